@@ -1,0 +1,1 @@
+"""GLSL shaders, loaded through importlib.resources."""

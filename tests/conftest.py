@@ -1,0 +1,31 @@
+import os
+import pathlib
+
+# Kernels compile on first use; keep Warp's cache in one known folder so reruns are fast.
+os.environ.setdefault("WARP_CACHE_PATH", str(pathlib.Path(__file__).resolve().parents[1] / ".warp_cache"))
+
+import pytest  # noqa: E402
+import warp as wp  # noqa: E402
+
+wp.config.quiet = True
+wp.init()
+
+
+def _test_devices():
+    devices = ["cpu"]
+    if wp.is_cuda_available():
+        devices.append("cuda:0")
+    return devices
+
+
+@pytest.fixture(params=_test_devices())
+def device(request):
+    """Each Warp device present: always 'cpu', and 'cuda:0' where a GPU exists."""
+    return request.param
+
+
+@pytest.fixture
+def cuda_device():
+    if not wp.is_cuda_available():
+        pytest.skip("no CUDA device")
+    return "cuda:0"
