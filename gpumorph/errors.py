@@ -1,0 +1,10 @@
+"""Errors that the command line maps to exit codes: 2 for bad usage or input, 1 for failed work."""
+from __future__ import annotations
+
+
+class UsageError(ValueError):
+    """Bad options or arguments (exit 2); the message is one line for a person."""
+
+
+class RenderError(RuntimeError):
+    """Work that was well asked for but failed (exit 1), e.g. no OpenGL context could be made."""
