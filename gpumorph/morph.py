@@ -1,0 +1,195 @@
+"""Morph: everything that does not depend on t is computed once, on one device; then
+`vertices(t)` costs one right-hand-side kernel and one solve."""
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from gpumorph import topology
+from gpumorph.kernels import morph_kernels as MK
+from gpumorph.kernels import solver_kernels as SK
+from gpumorph.mesh import MeshPair
+from gpumorph.solve import SOLVERS, NormalSystem, make_solver
+
+ANGLE_MODES = ("coherent", "naive")
+WEIGHT_MODES = ("uniform", "area")
+MAX_LOOPS = 10
+
+
+def parse_anchor(anchor: str, n_vertices: int) -> int | None:
+    """'centroid' -> None; 'vertex:K' -> K (checked against the vertex count)."""
+    if anchor == "centroid":
+        return None
+    if isinstance(anchor, str) and anchor.startswith("vertex:"):
+        try:
+            k = int(anchor.split(":", 1)[1])
+        except ValueError:
+            k = -1
+        if not 0 <= k < n_vertices:
+            raise ValueError(f"anchor {anchor!r}: vertex index must be in 0..{n_vertices - 1}")
+        return k
+    raise ValueError(f"unknown anchor {anchor!r}: expected 'centroid' or 'vertex:K'")
+
+
+def default_device() -> str:
+    wp.init()
+    return "cuda:0" if wp.is_cuda_available() else "cpu"
+
+
+class Morph:
+    """As-rigid-as-possible interpolation of a MeshPair with coherent (or naive) angles.
+
+    angles: 'coherent' (Choi & Szymczak's BFS) or 'naive' (a0 in (-pi, pi]);
+    weights: 'uniform' (w_T = 1, Alexa 2000) or 'area'; anchor: 'centroid' or 'vertex:K';
+    device: a Warp device ('cpu', 'cuda:0'; None picks cuda:0 when present);
+    solver: 'auto' (direct on CPU, cg on CUDA), 'direct' or 'cg'; root: the BFS root triangle.
+    """
+
+    def __init__(
+        self,
+        pair: MeshPair,
+        angles: str = "coherent",
+        weights: str = "uniform",
+        anchor: str = "centroid",
+        device: wp.DeviceLike = None,
+        solver: str = "auto",
+        root: int = 0,
+        solver_options: dict | None = None,
+    ):
+        if angles not in ANGLE_MODES:
+            raise ValueError(f"unknown angles {angles!r}: expected one of {', '.join(ANGLE_MODES)}")
+        if weights not in WEIGHT_MODES:
+            raise ValueError(f"unknown weights {weights!r}: expected one of {', '.join(WEIGHT_MODES)}")
+        if solver not in SOLVERS:
+            raise ValueError(f"unknown solver {solver!r}: expected one of {', '.join(SOLVERS)}")
+        wp.init()
+        self.pair = pair
+        self.angle_mode, self.weight_mode, self.anchor = angles, weights, anchor
+        self._anchor_vertex = parse_anchor(anchor, pair.n_vertices)
+        self.device = str(wp.get_device(device if device is not None else default_device()))
+        d = self.device
+        P, Q, F = pair.source, pair.target, pair.triangles
+        n, m = len(P), len(F)
+        self.triangles = F
+        self._P = wp.array(P, dtype=wp.vec2d, device=d)
+        self._Q = wp.array(Q, dtype=wp.vec2d, device=d)
+        self._F = wp.array(F.astype(np.int32), dtype=wp.vec3i, device=d)
+        angle0 = wp.zeros(m, dtype=wp.float64, device=d)
+        self._S = wp.zeros(m, dtype=wp.mat22d, device=d)
+        self._G = wp.zeros((m, 3), dtype=wp.vec2d, device=d)
+        det = wp.zeros(m, dtype=wp.float64, device=d)
+        area = wp.zeros(m, dtype=wp.float64, device=d)
+        wp.launch(MK.polar_decomposition, dim=m, inputs=[self._P, self._Q, self._F],
+                  outputs=[angle0, self._S, self._G, det, area], device=d)
+        self.angle0 = angle0.numpy()
+        self.source_areas = area.numpy()
+
+        self.graph = topology.dual_graph(F)
+        self.angles, self._bfs_pred = topology.assign_angles(self.angle0, self.graph, angles, root)
+        self._angles = wp.array(self.angles, dtype=wp.float64, device=d)
+        weight = np.ones(m) if weights == "uniform" else self.source_areas
+        self._w = wp.array(weight, dtype=wp.float64, device=d)
+
+        self.system = NormalSystem(F, self._G.numpy(), weight, n)
+        self.solver = make_solver(solver, self.system, d, **(solver_options or {}))
+        labels = self.system.labels
+        counts = np.bincount(labels, minlength=self.system.n_components).astype(np.float64)
+        self._counts = counts
+        self._mean_P = np.stack([np.bincount(labels, P[:, c], len(counts)) for c in range(2)], 1) / counts[:, None]
+        self._mean_Q = np.stack([np.bincount(labels, Q[:, c], len(counts)) for c in range(2)], 1) / counts[:, None]
+        self._labels = wp.array(labels.astype(np.int32), dtype=wp.int32, device=d)
+        self._rhs = wp.zeros(n, dtype=wp.vec2d, device=d)
+        self._sums = wp.zeros(len(counts), dtype=wp.vec2d, device=d)
+        self._areas = wp.zeros(m, dtype=wp.float64, device=d)
+        self.report = self._make_report(det.numpy())
+
+    # --- report -----------------------------------------------------------------------
+    def _make_report(self, det: np.ndarray) -> dict:
+        g = self.graph
+        violations = topology.find_violations(self.angles, g)
+        loops = [
+            topology.loop_report(self.pair.source, self.pair.target, g, self._bfs_pred, int(e))
+            for e in violations[:MAX_LOOPS]
+        ]
+        sizes = np.bincount(g.labels, minlength=g.n_components)
+        return {
+            "vertices": int(self.pair.n_vertices),
+            "triangles": int(self.pair.n_triangles),
+            "angles": self.angle_mode,
+            "weights": self.weight_mode,
+            "components": [
+                {"root": int(r), "triangles": int(s)} for r, s in zip(g.roots, sizes)
+            ],
+            "angle_range": [float(self.angles.min()), float(self.angles.max())],
+            "violations": int(len(violations)),
+            "violating_edges": g.pairs[violations[:1000]].tolist(),
+            "loops": loops,
+            "coherent": bool(len(violations) == 0),
+            "inverted": np.flatnonzero(det <= 0).tolist(),
+            "notes": list(getattr(self.pair, "notes", [])),
+        }
+
+    # --- per frame ----------------------------------------------------------------------
+    def rhs_device(self, t: float) -> wp.array:
+        """b(t): wp.array (n,) vec2d on this device (the Morph's own buffer)."""
+        self._rhs.zero_()
+        wp.launch(MK.assemble_rhs, dim=len(self.triangles),
+                  inputs=[wp.float64(t), self._F, self._angles, self._S, self._G, self._w],
+                  outputs=[self._rhs], device=self.device)
+        return self._rhs
+
+    def _shifts(self, t: float, comp_means: np.ndarray, anchor_value: np.ndarray | None) -> np.ndarray:
+        """Per-component translation that puts each component's centroid on its straight
+        path (or the anchor vertex on its own)."""
+        shifts = (1.0 - t) * self._mean_P + t * self._mean_Q - comp_means
+        k = self._anchor_vertex
+        if k is not None:
+            c = self.system.labels[k]
+            goal = (1.0 - t) * self.pair.source[k] + t * self.pair.target[k]
+            shifts[c] = goal - anchor_value
+        return shifts
+
+    def vertices_device(self, t: float) -> wp.array:
+        """V(t) as wp.array (n,) vec2d on this device. The array is reused by the next call
+        for solvers that keep their solution on the device: copy it to keep it."""
+        t = float(t)
+        rhs = self.rhs_device(t)
+        if self.solver.name == "direct":
+            V = self._translate_host(t, self.solver.solve(rhs.numpy()))
+            return wp.array(V, dtype=wp.vec2d, device=self.device)
+        X = self.solver.solve(rhs)
+        self._sums.zero_()
+        wp.launch(SK.component_sums, dim=len(X), inputs=[X, self._labels, self._sums], device=self.device)
+        means = self._sums.numpy() / self._counts[:, None]
+        anchor_value = None
+        if self._anchor_vertex is not None:
+            anchor_value = X[self._anchor_vertex : self._anchor_vertex + 1].numpy()[0]
+        shifts = wp.array(self._shifts(t, means, anchor_value), dtype=wp.vec2d, device=self.device)
+        wp.launch(SK.shift_components, dim=len(X), inputs=[X, self._labels, shifts], device=self.device)
+        return X
+
+    def _translate_host(self, t: float, X: np.ndarray) -> np.ndarray:
+        labels = self.system.labels
+        means = np.stack([np.bincount(labels, X[:, c], len(self._counts)) for c in range(2)], 1)
+        means /= self._counts[:, None]
+        anchor_value = X[self._anchor_vertex] if self._anchor_vertex is not None else None
+        return X + self._shifts(t, means, anchor_value)[labels]
+
+    def vertices(self, t: float) -> np.ndarray:
+        """V(t): (n, 2) float64 numpy. Any real t; outside [0, 1] extrapolates."""
+        t = float(t)
+        if self.solver.name == "direct":
+            return self._translate_host(t, self.solver.solve(self.rhs_device(t).numpy()))
+        # on the CPU .numpy() is a view of the solver's buffer, which the next frame overwrites
+        return self.vertices_device(t).numpy().copy()
+
+    def frames(self, times) -> np.ndarray:
+        """V at each t: (k, n, 2) float64."""
+        return np.stack([self.vertices(t) for t in np.asarray(times, dtype=np.float64).ravel()])
+
+    def signed_areas(self, V) -> np.ndarray:
+        """Signed area of each triangle for vertex positions V ((n, 2) numpy or wp.array): (m,)."""
+        if not isinstance(V, wp.array):
+            V = wp.array(np.asarray(V, dtype=np.float64), dtype=wp.vec2d, device=self.device)
+        wp.launch(MK.signed_areas, dim=len(self.triangles), inputs=[V, self._F, self._areas], device=self.device)
+        return self._areas.numpy().copy()

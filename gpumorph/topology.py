@@ -1,0 +1,186 @@
+"""The dual graph of a triangulation, coherent rotation angles (Choi & Szymczak 2003,
+Algorithm 1) and the dual loops whose winding numbers show why a coherent choice can fail.
+
+Everything here is vectorised numpy/scipy: the breadth-first order comes from
+scipy.sparse.csgraph and the angle offsets are summed down the BFS tree by pointer jumping,
+so a million triangles take seconds, with no recursion and no Python loop over triangles.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+
+TWO_PI = 2.0 * np.pi
+
+
+@dataclass
+class DualGraph:
+    """Triangles that share an edge.
+
+    pairs: (e, 2) int64, the two triangles of each interior edge (pairs[:, 0] < pairs[:, 1]);
+    shared: (e, 2) int64, the edge's two vertex indices; labels: (m,) int64 component of each
+    triangle; roots: (c,) int64 the BFS root of each component (its lowest triangle index).
+    """
+
+    n_triangles: int
+    pairs: np.ndarray
+    shared: np.ndarray
+    labels: np.ndarray
+    roots: np.ndarray
+    _matrix: sp.csr_matrix = field(repr=False, default=None)
+
+    @property
+    def n_components(self) -> int:
+        return len(self.roots)
+
+    def shared_edge(self, a: int, b: int) -> np.ndarray:
+        """The two vertices of the edge that triangles a and b share."""
+        lo, hi = min(a, b), max(a, b)
+        keys = self.pairs[:, 0] * self.n_triangles + self.pairs[:, 1]
+        k = np.searchsorted(keys, lo * self.n_triangles + hi)
+        if k >= len(keys) or keys[k] != lo * self.n_triangles + hi:
+            raise KeyError(f"triangles {a} and {b} share no edge")
+        return self.shared[k]
+
+
+def dual_graph(triangles: np.ndarray) -> DualGraph:
+    """Build the dual graph of (m, 3) triangles (edges shared by more than two triangles are
+    assumed rejected already by MeshPair's validation)."""
+    F = np.asarray(triangles, dtype=np.int64)
+    m = len(F)
+    edges = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    edges.sort(axis=1)
+    owner = np.tile(np.arange(m, dtype=np.int64), 3)
+    n = int(F.max()) + 1 if m else 0
+    keys = edges[:, 0] * n + edges[:, 1]
+    order = np.argsort(keys, kind="stable")
+    keys_sorted = keys[order]
+    same = np.flatnonzero(keys_sorted[1:] == keys_sorted[:-1])
+    a, b = owner[order[same]], owner[order[same + 1]]
+    pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
+    shared = edges[order[same]]
+    sort = np.lexsort((pairs[:, 1], pairs[:, 0]))
+    pairs, shared = pairs[sort], shared[sort]
+    data = np.ones(len(pairs), dtype=np.int8)
+    matrix = sp.coo_matrix((data, (pairs[:, 0], pairs[:, 1])), shape=(m, m)).tocsr()
+    matrix = (matrix + matrix.T).tocsr()
+    _, labels = csgraph.connected_components(matrix, directed=False)
+    labels = labels.astype(np.int64)
+    # connected_components numbers components by first appearance, so each root is the
+    # lowest triangle index of its component.
+    roots = np.full(labels.max() + 1 if m else 0, -1, dtype=np.int64)
+    roots[labels[::-1]] = np.arange(m - 1, -1, -1)
+    return DualGraph(m, pairs, shared, labels, roots, matrix)
+
+
+def _bfs_tree(graph: DualGraph, roots: np.ndarray) -> np.ndarray:
+    """Predecessor of each triangle in a breadth-first forest from `roots` (roots point to
+    themselves). One BFS from a virtual node joined to every root covers all components."""
+    m = graph.n_triangles
+    hub = sp.coo_matrix(
+        (np.ones(len(roots), dtype=np.int8), (np.full(len(roots), m), roots)), shape=(m + 1, m + 1)
+    )
+    base = graph._matrix
+    big = sp.bmat([[base, None], [None, sp.csr_matrix((1, 1), dtype=np.int8)]], format="csr")
+    big = (big + hub + hub.T).tocsr()
+    _, pred = csgraph.breadth_first_order(big, m, directed=False, return_predecessors=True)
+    pred = pred[:m].astype(np.int64)
+    pred[roots] = roots
+    if np.any(pred < 0):
+        raise RuntimeError("BFS did not reach every triangle")
+    return pred
+
+
+def _sum_to_root(values: np.ndarray, pred: np.ndarray) -> np.ndarray:
+    """For each node, the sum of `values` over its path to its root, by pointer jumping:
+    O(m log depth) vectorised work instead of a sequential walk. Roots must hold 0."""
+    acc = values.copy()
+    anc = pred.copy()
+    # invariant: acc[v] is the sum over the path from v (inclusive) to anc[v] (exclusive)
+    while True:
+        nxt = anc[anc]
+        if np.array_equal(nxt, anc):
+            return acc
+        acc = acc + acc[anc]
+        anc = nxt
+
+
+def assign_angles(
+    angle0: np.ndarray, graph: DualGraph, mode: str = "coherent", root: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation angles (m,) and the BFS predecessors (m,) used to pick them.
+
+    naive: a = a0 in (-pi, pi]. coherent: from each component's root (a = a0 there), each
+    triangle reached from a neighbour takes a0 + 2 pi k within pi of that neighbour.
+    `root` replaces the root of the component that contains it.
+    """
+    a0 = np.asarray(angle0, dtype=np.float64)
+    roots = graph.roots.copy()
+    if not 0 <= root < graph.n_triangles:
+        raise ValueError(f"root triangle {root} is out of range (0..{graph.n_triangles - 1})")
+    roots[graph.labels[root]] = root
+    pred = _bfs_tree(graph, roots)
+    if mode == "naive":
+        return a0.copy(), pred
+    if mode != "coherent":
+        raise ValueError(f"unknown angle mode {mode!r}: expected 'coherent' or 'naive'")
+    # k[v] = k[pred v] + round((a0[pred v] - a0[v]) / 2 pi): integers, so no rounding drift.
+    step = np.rint((a0[pred] - a0) / TWO_PI).astype(np.int64)
+    step[roots] = 0
+    k = _sum_to_root(step, pred)
+    return a0 + TWO_PI * k, pred
+
+
+def find_violations(angles: np.ndarray, graph: DualGraph) -> np.ndarray:
+    """Indices into graph.pairs of dual edges with |a(T) - a(T')| >= pi."""
+    a = np.asarray(angles)
+    diff = np.abs(a[graph.pairs[:, 0]] - a[graph.pairs[:, 1]])
+    return np.flatnonzero(diff >= np.pi)
+
+
+def tree_loop(pred: np.ndarray, a: int, b: int) -> list[int]:
+    """The dual loop a -> ... -> lca -> ... -> b (closed by the dual edge b-a) in the BFS tree."""
+    path_a = [a]
+    while pred[path_a[-1]] != path_a[-1]:
+        path_a.append(int(pred[path_a[-1]]))
+    depth_of = {t: i for i, t in enumerate(path_a)}
+    path_b = [b]
+    while path_b[-1] not in depth_of:
+        nxt = int(pred[path_b[-1]])
+        if nxt == path_b[-1]:
+            raise ValueError(f"triangles {a} and {b} lie in different components")
+        path_b.append(nxt)
+    lca = path_b[-1]
+    return path_a[: depth_of[lca] + 1] + path_b[-2::-1]
+
+
+def winding_number(X: np.ndarray, graph: DualGraph, loop: list[int]) -> float:
+    """Turning number of the closed polyline through the midpoints of the edges shared by
+    consecutive triangles of `loop` (the last triangle shares an edge with the first)."""
+    k = len(loop)
+    mids = np.empty((k, 2))
+    for i in range(k):
+        e = graph.shared_edge(loop[i], loop[(i + 1) % k])
+        mids[i] = 0.5 * (X[e[0]] + X[e[1]])
+    seg = np.roll(mids, -1, axis=0) - mids
+    nxt = np.roll(seg, -1, axis=0)
+    cross = seg[:, 0] * nxt[:, 1] - seg[:, 1] * nxt[:, 0]
+    dot = np.einsum("ij,ij->i", seg, nxt)
+    return float(np.arctan2(cross, dot).sum() / TWO_PI)
+
+
+def loop_report(
+    source: np.ndarray, target: np.ndarray, graph: DualGraph, pred: np.ndarray, edge: int
+) -> dict:
+    """The dual loop through violating dual edge `edge` and its winding numbers."""
+    a, b = (int(x) for x in graph.pairs[edge])
+    loop = tree_loop(pred, a, b)
+    return {
+        "edge": [a, b],
+        "triangles": loop,
+        "winding_source": round(winding_number(source, graph, loop), 6),
+        "winding_target": round(winding_number(target, graph, loop), 6),
+    }

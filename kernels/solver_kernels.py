@@ -1,0 +1,118 @@
+"""Warp kernels of the iterative solvers: CSR products with one scalar matrix and vec2d
+unknowns (x and y share the normal matrix, so one pass over the matrix serves both), the
+vector updates of preconditioned CG, and per-component translation."""
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def csr_matvec(
+    offsets: wp.array(dtype=wp.int32),
+    columns: wp.array(dtype=wp.int32),
+    values: wp.array(dtype=wp.float64),
+    x: wp.array(dtype=wp.vec2d),
+    y: wp.array(dtype=wp.vec2d),
+):
+    row = wp.tid()
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    for k in range(offsets[row], offsets[row + 1]):
+        acc += values[k] * x[columns[k]]
+    y[row] = acc
+
+
+@wp.kernel
+def residual(
+    offsets: wp.array(dtype=wp.int32),
+    columns: wp.array(dtype=wp.int32),
+    values: wp.array(dtype=wp.float64),
+    x: wp.array(dtype=wp.vec2d),
+    b: wp.array(dtype=wp.vec2d),
+    r: wp.array(dtype=wp.vec2d),
+):
+    row = wp.tid()
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    for k in range(offsets[row], offsets[row + 1]):
+        acc += values[k] * x[columns[k]]
+    r[row] = b[row] - acc
+
+
+@wp.func
+def cw_mul(a: wp.vec2d, b: wp.vec2d) -> wp.vec2d:
+    return wp.vec2d(a[0] * b[0], a[1] * b[1])
+
+
+@wp.func
+def cw_div(a: wp.vec2d, b: wp.vec2d) -> wp.vec2d:
+    # a zero denominator means that channel has converged exactly: take no step
+    x = wp.float64(0.0)
+    y = wp.float64(0.0)
+    if b[0] != wp.float64(0.0):
+        x = a[0] / b[0]
+    if b[1] != wp.float64(0.0):
+        y = a[1] / b[1]
+    return wp.vec2d(x, y)
+
+
+@wp.kernel
+def strided_dot(
+    a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), n: int, stride: int, out: wp.array(dtype=wp.vec2d)
+):
+    """out[0] += per-channel dot(a, b); launched with `stride` threads, each sums a strided
+    slice and adds it with one atomic."""
+    tid = wp.tid()
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    i = tid
+    while i < n:
+        acc += cw_mul(a[i], b[i])
+        i += stride
+    wp.atomic_add(out, 0, acc)
+
+
+@wp.kernel
+def jacobi_apply(inv_diag: wp.array(dtype=wp.float64), r: wp.array(dtype=wp.vec2d), z: wp.array(dtype=wp.vec2d)):
+    i = wp.tid()
+    z[i] = inv_diag[i] * r[i]
+
+
+@wp.kernel
+def cg_step_x_r(
+    rz: wp.array(dtype=wp.vec2d),
+    p_ap: wp.array(dtype=wp.vec2d),
+    p: wp.array(dtype=wp.vec2d),
+    ap: wp.array(dtype=wp.vec2d),
+    x: wp.array(dtype=wp.vec2d),
+    r: wp.array(dtype=wp.vec2d),
+):
+    i = wp.tid()
+    alpha = cw_div(rz[0], p_ap[0])
+    x[i] = x[i] + cw_mul(alpha, p[i])
+    r[i] = r[i] - cw_mul(alpha, ap[i])
+
+
+@wp.kernel
+def cg_step_p(
+    rz_new: wp.array(dtype=wp.vec2d),
+    rz_old: wp.array(dtype=wp.vec2d),
+    z: wp.array(dtype=wp.vec2d),
+    p: wp.array(dtype=wp.vec2d),
+):
+    i = wp.tid()
+    beta = cw_div(rz_new[0], rz_old[0])
+    p[i] = z[i] + cw_mul(beta, p[i])
+
+
+@wp.kernel
+def component_sums(
+    x: wp.array(dtype=wp.vec2d), labels: wp.array(dtype=wp.int32), sums: wp.array(dtype=wp.vec2d)
+):
+    i = wp.tid()
+    wp.atomic_add(sums, labels[i], x[i])
+
+
+@wp.kernel
+def shift_components(
+    x: wp.array(dtype=wp.vec2d), labels: wp.array(dtype=wp.int32), shifts: wp.array(dtype=wp.vec2d)
+):
+    i = wp.tid()
+    x[i] = x[i] + shifts[labels[i]]
