@@ -36,6 +36,64 @@ def default_device() -> str:
     return "cuda:0" if wp.is_cuda_available() else "cpu"
 
 
+class _Polar:
+    """Per-triangle data that depends on P and Q only, computed by one Warp launch."""
+
+    def __init__(self, pair: MeshPair, device: str):
+        m = pair.n_triangles
+        self.P = wp.array(pair.source, dtype=wp.vec2d, device=device)
+        self.Q = wp.array(pair.target, dtype=wp.vec2d, device=device)
+        self.F = wp.array(pair.triangles.astype(np.int32), dtype=wp.vec3i, device=device)
+        angle0 = wp.zeros(m, dtype=wp.float64, device=device)
+        self.S = wp.zeros(m, dtype=wp.mat22d, device=device)
+        self.G = wp.zeros((m, 3), dtype=wp.vec2d, device=device)
+        det = wp.zeros(m, dtype=wp.float64, device=device)
+        area = wp.zeros(m, dtype=wp.float64, device=device)
+        wp.launch(MK.polar_decomposition, dim=m, inputs=[self.P, self.Q, self.F],
+                  outputs=[angle0, self.S, self.G, det, area], device=device)
+        self.angle0 = angle0.numpy().copy()
+        self.source_areas = area.numpy().copy()
+        self.det = det.numpy().copy()
+
+
+def make_report(pair, graph, angles, bfs_pred, det, angle_mode, weight_mode=None) -> dict:
+    """What `gpumorph check` prints: components, violations with their dual loops and
+    winding numbers, inverted target triangles, notes."""
+    violations = topology.find_violations(angles, graph)
+    loops = [
+        topology.loop_report(pair.source, pair.target, graph, bfs_pred, int(e)) for e in violations[:MAX_LOOPS]
+    ]
+    sizes = np.bincount(graph.labels, minlength=graph.n_components)
+    report = {
+        "vertices": int(pair.n_vertices),
+        "triangles": int(pair.n_triangles),
+        "angles": angle_mode,
+        "components": [{"root": int(r), "triangles": int(s)} for r, s in zip(graph.roots, sizes)],
+        "angle_range": [float(angles.min()), float(angles.max())],
+        "coherent": bool(len(violations) == 0),
+        "violations": int(len(violations)),
+        "violating_edges": graph.pairs[violations[:1000]].tolist(),
+        "loops": loops,
+        "inverted": np.flatnonzero(det <= 0).tolist(),
+        "notes": list(getattr(pair, "notes", [])),
+    }
+    if weight_mode is not None:
+        report["weights"] = weight_mode
+    return report
+
+
+def check(pair: MeshPair, angles: str = "coherent", device: wp.DeviceLike = None, root: int = 0) -> dict:
+    """The report of a Morph without building or factoring its system (cheap at any size)."""
+    if angles not in ANGLE_MODES:
+        raise ValueError(f"unknown angles {angles!r}: expected one of {', '.join(ANGLE_MODES)}")
+    wp.init()
+    device = str(wp.get_device(device if device is not None else default_device()))
+    polar = _Polar(pair, device)
+    graph = topology.dual_graph(pair.triangles)
+    a, pred = topology.assign_angles(polar.angle0, graph, angles, root)
+    return make_report(pair, graph, a, pred, polar.det, angles)
+
+
 class Morph:
     """As-rigid-as-possible interpolation of a MeshPair with coherent (or naive) angles.
 
@@ -71,19 +129,9 @@ class Morph:
         P, Q, F = pair.source, pair.target, pair.triangles
         n, m = len(P), len(F)
         self.triangles = F
-        self._P = wp.array(P, dtype=wp.vec2d, device=d)
-        self._Q = wp.array(Q, dtype=wp.vec2d, device=d)
-        self._F = wp.array(F.astype(np.int32), dtype=wp.vec3i, device=d)
-        angle0 = wp.zeros(m, dtype=wp.float64, device=d)
-        self._S = wp.zeros(m, dtype=wp.mat22d, device=d)
-        self._G = wp.zeros((m, 3), dtype=wp.vec2d, device=d)
-        det = wp.zeros(m, dtype=wp.float64, device=d)
-        area = wp.zeros(m, dtype=wp.float64, device=d)
-        wp.launch(MK.polar_decomposition, dim=m, inputs=[self._P, self._Q, self._F],
-                  outputs=[angle0, self._S, self._G, det, area], device=d)
-        self.angle0 = angle0.numpy()
-        self.source_areas = area.numpy()
-
+        polar = _Polar(pair, d)
+        self._P, self._Q, self._F, self._S, self._G = polar.P, polar.Q, polar.F, polar.S, polar.G
+        self.angle0, self.source_areas = polar.angle0, polar.source_areas
         self.graph = topology.dual_graph(F)
         self.angles, self._bfs_pred = topology.assign_angles(self.angle0, self.graph, angles, root)
         self._angles = wp.array(self.angles, dtype=wp.float64, device=d)
@@ -101,33 +149,7 @@ class Morph:
         self._rhs = wp.zeros(n, dtype=wp.vec2d, device=d)
         self._sums = wp.zeros(len(counts), dtype=wp.vec2d, device=d)
         self._areas = wp.zeros(m, dtype=wp.float64, device=d)
-        self.report = self._make_report(det.numpy())
-
-    # --- report -----------------------------------------------------------------------
-    def _make_report(self, det: np.ndarray) -> dict:
-        g = self.graph
-        violations = topology.find_violations(self.angles, g)
-        loops = [
-            topology.loop_report(self.pair.source, self.pair.target, g, self._bfs_pred, int(e))
-            for e in violations[:MAX_LOOPS]
-        ]
-        sizes = np.bincount(g.labels, minlength=g.n_components)
-        return {
-            "vertices": int(self.pair.n_vertices),
-            "triangles": int(self.pair.n_triangles),
-            "angles": self.angle_mode,
-            "weights": self.weight_mode,
-            "components": [
-                {"root": int(r), "triangles": int(s)} for r, s in zip(g.roots, sizes)
-            ],
-            "angle_range": [float(self.angles.min()), float(self.angles.max())],
-            "violations": int(len(violations)),
-            "violating_edges": g.pairs[violations[:1000]].tolist(),
-            "loops": loops,
-            "coherent": bool(len(violations) == 0),
-            "inverted": np.flatnonzero(det <= 0).tolist(),
-            "notes": list(getattr(self.pair, "notes", [])),
-        }
+        self.report = make_report(pair, self.graph, self.angles, self._bfs_pred, polar.det, angles, weights)
 
     # --- per frame ----------------------------------------------------------------------
     def rhs_device(self, t: float) -> wp.array:

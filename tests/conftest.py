@@ -7,8 +7,9 @@ os.environ.setdefault("WARP_CACHE_PATH", str(pathlib.Path(__file__).resolve().pa
 import pytest  # noqa: E402
 import warp as wp  # noqa: E402
 
-wp.config.quiet = True
-wp.init()
+from gpumorph._warp import init_quiet  # noqa: E402
+
+init_quiet()
 
 
 def _test_devices():

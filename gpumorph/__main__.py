@@ -1,0 +1,5 @@
+import sys
+
+from gpumorph.cli import main
+
+sys.exit(main())
