@@ -1,0 +1,102 @@
+"""The command line: check, interpolate, exit codes and one-line errors."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gpumorph import gallery
+from gpumorph.cli import main
+
+
+def run_cli(*args, cwd=None):
+    """The installed entry point in a subprocess: what a user or a farm sees."""
+    env = dict(os.environ)
+    return subprocess.run([sys.executable, "-m", "gpumorph", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, env=env, timeout=300)
+
+
+@pytest.fixture
+def curl_npz(tmp_path):
+    path = tmp_path / "curl.npz"
+    gallery.example("curl", 800).save(path)
+    return path
+
+
+def test_check_json_reports_components_violations_winding(curl_npz):
+    result = run_cli("check", curl_npz, "--json", "--device", "cpu")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert len(report["components"]) == 1
+    assert report["violations"] > 0 and not report["coherent"]
+    loop = report["loops"][0]
+    assert sorted([abs(loop["winding_source"]), abs(loop["winding_target"])]) == [1.0, 2.0]
+
+
+def test_check_text_and_strict(curl_npz, capsys):
+    assert main(["check", str(curl_npz), "--device", "cpu"]) == 0
+    out = capsys.readouterr().out
+    assert "NOT coherent" in out and "winding number" in out
+    assert main(["check", str(curl_npz), "--device", "cpu", "--strict"]) == 1
+    assert main(["check", "--example", "spiral", "--example-size", "600", "--device", "cpu", "--strict"]) == 0
+
+
+def test_interpolate_writes_contract_npz(tmp_path):
+    pair = gallery.example("spiral", 600)
+    src = tmp_path / "pair.npz"
+    pair.save(src)
+    out = tmp_path / "out.npz"
+    result = run_cli("interpolate", src, "--times", "0,0.5,1", "-o", out, "--device", "cpu")
+    assert result.returncode == 0, result.stderr
+    data = np.load(out)
+    assert data["t"].tolist() == [0.0, 0.5, 1.0]
+    assert data["V"].shape == (3, pair.n_vertices, 2)
+    assert data["angles"].shape == (pair.n_triangles,)
+    np.testing.assert_allclose(data["V"][0], pair.source, atol=1e-9)
+    np.testing.assert_allclose(data["V"][2], pair.target, atol=1e-9)
+
+
+def test_interpolate_two_mesh_files_and_options(tmp_path):
+    pair = gallery.example("vortex", 400)
+    pair.save(tmp_path / "a.obj", tmp_path / "b.obj")
+    out = tmp_path / "o.npz"
+    assert main(["interpolate", str(tmp_path / "a.obj"), str(tmp_path / "b.obj"), "--times", "0.5", "-o", str(out),
+                 "--device", "cpu", "--angles", "naive", "--weights", "area", "--anchor", "vertex:3",
+                 "--solver", "cg"]) == 0
+    V = np.load(out)["V"][0]
+    np.testing.assert_allclose(V[3], 0.5 * (pair.source[3] + pair.target[3]), atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["check", "missing.npz"], "missing.npz"),
+        (["check"], "no input"),
+        (["check", "--example", "nope"], "nope"),
+        (["interpolate", "--example", "rigid", "--times", "x", "-o", "o.npz"], "--times"),
+        (["interpolate", "--example", "rigid", "-o", "o.txt"], ".npz"),
+        (["interpolate", "--example", "rigid", "-o", "o.npz", "--anchor", "vertex:-4"], "vertex"),
+        (["interpolate", "--example", "rigid", "-o", "o.npz", "--device", "cuda:7"], "cuda:7"),
+        (["check", "--example", "rigid", "--root", "999999"], "--root"),
+        (["check", "--bogus"], "bogus"),
+        (["check", "bad.npz"], "bad.npz"),
+    ],
+)
+def test_bad_input_exit_2_one_line(tmp_path, args, message):
+    (tmp_path / "bad.npz").write_bytes(b"not a zip file")
+    result = run_cli(*args, cwd=tmp_path)
+    assert result.returncode == 2, (result.stdout, result.stderr)
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip() and "CUDA" not in ln]
+    assert len(lines) == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    assert message in lines[0]
+
+
+def test_invalid_mesh_exit_2(tmp_path):
+    P = np.array([[0.0, 0], [1, 0], [0, 1], [1, 1]])
+    np.savez(tmp_path / "p.npz", source=P, target=P, triangles=np.array([[0, 1, 2], [1, 2, 2]]))
+    result = run_cli("check", tmp_path / "p.npz")
+    assert result.returncode == 2
+    assert "triangle 1" in result.stderr

@@ -1,0 +1,204 @@
+"""The morph on every device: endpoints, rigidity, coherent angles, degeneracy, solvers."""
+import json
+import pathlib
+
+import numpy as np
+import pytest
+import warp as wp
+
+from gpumorph import MeshPair, Morph, gallery
+from gpumorph.kernels import morph_kernels as MK
+from gpumorph.morph import check
+
+DATA = pathlib.Path(__file__).parent / "data" / "reference"
+
+
+def diameter(pair):
+    X = np.concatenate([pair.source, pair.target])
+    return float(np.linalg.norm(X.max(0) - X.min(0)))
+
+
+def test_endpoints_exact_with_direct_solver(device):
+    pair = gallery.example("vortex", 800)
+    morph = Morph(pair, device=device, solver="direct")
+    d = diameter(pair)
+    assert np.abs(morph.vertices(0.0) - pair.source).max() <= 1e-9 * d
+    assert np.abs(morph.vertices(1.0) - pair.target).max() <= 1e-9 * d
+
+
+def test_rigid_pair_stays_rigid(device):
+    pair = gallery.rigid(triangles=400, angle=2.0, offset=(3.0, -1.0))
+    morph = Morph(pair, device=device)
+    F = pair.triangles
+    for t in np.linspace(-0.5, 1.5, 9):
+        V = morph.vertices(t)
+        for a, b in [(0, 1), (1, 2), (2, 0)]:
+            np.testing.assert_allclose(
+                np.linalg.norm(V[F[:, a]] - V[F[:, b]], axis=1),
+                np.linalg.norm(pair.source[F[:, a]] - pair.source[F[:, b]], axis=1),
+                rtol=1e-9, atol=1e-12,
+            )
+    # the centroid moves on the straight line between the two centroids
+    np.testing.assert_allclose(morph.vertices(0.25).mean(0), 0.75 * pair.source.mean(0) + 0.25 * pair.target.mean(0))
+
+
+def _polar_svd(A):
+    U, s, Vt = np.linalg.svd(A)
+    R = U @ Vt
+    S = Vt.T @ np.diag(s) @ Vt
+    return R, S
+
+
+def test_polar_decomposition_matches_svd(device):
+    rng = np.random.default_rng(7)
+    m = 500
+    P = rng.normal(size=(m, 3, 2))
+    Q = rng.normal(size=(m, 3, 2))
+    # keep triangles counter-clockwise in both (det > 0: the rotation of the SVD polar form)
+    def ccw(X):
+        e = np.stack([X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]], axis=2)
+        flip = np.linalg.det(e) < 0
+        X[flip] = X[flip][:, [0, 2, 1]]
+        return X
+    P, Q = ccw(P), ccw(Q)
+    F = np.arange(3 * m).reshape(m, 3)
+    d = device
+    out = [wp.zeros(m, dtype=wp.float64, device=d), wp.zeros(m, dtype=wp.mat22d, device=d),
+           wp.zeros((m, 3), dtype=wp.vec2d, device=d), wp.zeros(m, dtype=wp.float64, device=d),
+           wp.zeros(m, dtype=wp.float64, device=d)]
+    wp.launch(MK.polar_decomposition, dim=m,
+              inputs=[wp.array(P.reshape(-1, 2), dtype=wp.vec2d, device=d),
+                      wp.array(Q.reshape(-1, 2), dtype=wp.vec2d, device=d),
+                      wp.array(F.astype(np.int32), dtype=wp.vec3i, device=d)], outputs=out, device=d)
+    a0, S = out[0].numpy(), out[1].numpy()
+    EP = np.stack([P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]], axis=2)
+    EQ = np.stack([Q[:, 1] - Q[:, 0], Q[:, 2] - Q[:, 0]], axis=2)
+    A = EQ @ np.linalg.inv(EP)
+    for i in range(m):
+        R_ref, S_ref = _polar_svd(A[i])
+        R = np.array([[np.cos(a0[i]), -np.sin(a0[i])], [np.sin(a0[i]), np.cos(a0[i])]])
+        np.testing.assert_allclose(R, R_ref, atol=1e-9)
+        np.testing.assert_allclose(S[i], S_ref, atol=1e-9 * max(1.0, np.abs(S_ref).max()))
+    assert np.all(a0 > -np.pi) and np.all(a0 <= np.pi)
+    # gradients: B_T(P) = E_P E_P^-1 = I, so sum_l p_l g_l^T is the identity
+    G = out[2].numpy()
+    np.testing.assert_allclose(np.einsum("mla,mlb->mab", P, G), np.broadcast_to(np.eye(2), (m, 2, 2)), atol=1e-9)
+
+
+def test_coherent_angles_do_not_depend_on_root(device):
+    pair = gallery.example("ring", 1500)
+    base = Morph(pair, device=device, root=0).angles
+    for root in [17, pair.n_triangles // 2, pair.n_triangles - 1]:
+        other = Morph(pair, device=device, root=root).angles
+        shift = other - base
+        k = np.rint(shift[0] / (2 * np.pi))
+        np.testing.assert_allclose(shift, 2 * np.pi * k, atol=1e-9)
+
+
+def _degenerate_frames(morph, frames=101):
+    return sum(int((morph.signed_areas(morph.vertices(t)) <= 0).sum()) for t in np.linspace(0, 1, frames))
+
+
+def test_spiral_coherent_never_degenerates_naive_does(device):
+    pair = gallery.example("spiral", 1200)
+    coherent = Morph(pair, device=device, angles="coherent")
+    assert np.ptp(coherent.angles) > 2 * np.pi
+    assert coherent.report["violations"] == 0
+    assert _degenerate_frames(coherent) == 0
+    naive = Morph(pair, device=device, angles="naive")
+    assert naive.report["violations"] > 0
+    assert _degenerate_frames(naive) > 0
+
+
+def test_extra_curl_reports_violation_with_differing_winding(device):
+    pair = gallery.example("curl", 1200)
+    report = check(pair, device=device)
+    assert not report["coherent"] and report["violations"] > 0
+    loop = report["loops"][0]
+    assert abs(loop["winding_source"]) != abs(loop["winding_target"])
+    assert sorted([abs(loop["winding_source"]), abs(loop["winding_target"])]) == [1.0, 2.0]
+    # the loop is closed: consecutive triangles (and last/first) share an edge
+    tris = pair.triangles[loop["triangles"]]
+    for a, b in zip(tris, np.roll(tris, -1, axis=0)):
+        assert len(set(a) & set(b)) == 2
+
+
+def test_cg_matches_direct(device):
+    pair = gallery.example("vortex", 1500)
+    direct = Morph(pair, device=device, solver="direct")
+    cg = Morph(pair, device=device, solver="cg")
+    d = diameter(pair)
+    for t in [0.0, 0.3, 0.7, 1.0, 1.2]:
+        assert np.abs(cg.vertices(t) - direct.vertices(t)).max() <= 1e-6 * d
+
+
+def test_cpu_and_cuda_agree(cuda_device):
+    pair = gallery.example("spiral", 2000)
+    cpu = Morph(pair, device="cpu")
+    gpu = Morph(pair, device=cuda_device)
+    np.testing.assert_allclose(gpu.angles, cpu.angles, atol=1e-9)
+    d = diameter(pair)
+    for t in np.linspace(0, 1, 7):
+        assert np.abs(gpu.vertices(t) - cpu.vertices(t)).max() <= 1e-4 * d
+
+
+def test_vertex_anchor_follows_its_linear_path():
+    pair = gallery.example("vortex", 600)
+    k = 5
+    centroid = Morph(pair, device="cpu")
+    pinned = Morph(pair, device="cpu", anchor=f"vertex:{k}")
+    for t in [0.25, 0.5]:
+        V = pinned.vertices(t)
+        np.testing.assert_allclose(V[k], (1 - t) * pair.source[k] + t * pair.target[k], atol=1e-12)
+        # same shape: only a translation differs
+        W = centroid.vertices(t)
+        np.testing.assert_allclose(V - V.mean(0), W - W.mean(0), atol=1e-9)
+    with pytest.raises(ValueError, match="vertex index"):
+        Morph(pair, device="cpu", anchor=f"vertex:{pair.n_vertices}")
+
+
+def test_components_get_their_own_root_and_anchor():
+    a = gallery.example("ring", 600)
+    b = gallery.example("rigid", 300)
+    n = a.n_vertices
+    shift = np.array([10.0, 0.0])
+    pair = MeshPair(np.concatenate([a.source, b.source + shift]), np.concatenate([a.target, b.target + shift]),
+                    np.concatenate([a.triangles, b.triangles + n]))
+    morph = Morph(pair, device="cpu")
+    assert len(morph.report["components"]) == 2
+    assert morph.report["components"][1]["root"] == a.n_triangles
+    for t in [0.0, 0.5, 1.0]:
+        V = morph.vertices(t)
+        # each component's centroid is on its own straight path
+        for sl in [slice(0, n), slice(n, None)]:
+            np.testing.assert_allclose(V[sl].mean(0), (1 - t) * pair.source[sl].mean(0) + t * pair.target[sl].mean(0),
+                                       atol=1e-9)
+    ring_alone = Morph(a, device="cpu")
+    np.testing.assert_allclose(morph.angles[: a.n_triangles], ring_alone.angles, atol=1e-12)
+
+
+def test_extrapolation_outside_unit_interval():
+    pair = gallery.example("rigid", 200)
+    morph = Morph(pair, device="cpu")
+    V = morph.vertices(2.0)
+    assert np.all(np.isfinite(V))
+    assert np.all(morph.signed_areas(V) > 0)
+
+
+@pytest.mark.parametrize("name", ["spiral_small", "curl_small", "ring_small"])
+def test_matches_independent_reference(name, device):
+    """Vertices from an independent float64 implementation of the same conventions."""
+    data = np.load(DATA / f"{name}.npz")
+    expected = json.loads((DATA / "expected.json").read_text())
+    pair = MeshPair(data["source"], data["target"], data["triangles"])
+    d = diameter(pair)
+    for angles in ["coherent", "naive"]:
+        np.testing.assert_allclose(check(pair, angles=angles, device=device)["violations"],
+                                   expected[f"{name}/{angles}"]["violations"])
+        for weights in ["uniform", "area"]:
+            morph = Morph(pair, angles=angles, weights=weights, device=device, solver="direct")
+            np.testing.assert_allclose(morph.angles, data[f"angles_{angles}"], atol=1e-9)
+            V = morph.frames(data["t"])
+            assert np.abs(V - data[f"V_{angles}_{weights}"]).max() <= 1e-9 * d
+        assert _degenerate_frames(Morph(pair, angles=angles, device=device)) == \
+            expected[f"{name}/{angles}"]["degenerate_triangle_frames_101"]
