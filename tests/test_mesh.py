@@ -1,0 +1,708 @@
+"""MeshPair validation, edge adjacency, and the npz / OBJ / OFF / PLY readers and writers."""
+from __future__ import annotations
+
+import re
+import struct
+
+import numpy as np
+import pytest
+
+from gpumorph.mesh import MeshError, MeshPair, edge_triangle_adjacency
+
+
+def grid(nx: int, ny: int) -> tuple[np.ndarray, np.ndarray]:
+    """A unit-spaced (nx x ny)-cell grid: vertices (n, 2) float64, triangles (2 nx ny, 3) CCW."""
+    x, y = np.meshgrid(np.arange(nx + 1, dtype=np.float64), np.arange(ny + 1, dtype=np.float64))
+    V = np.stack([x.ravel(), y.ravel()], axis=1)
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
+    a = (j * (nx + 1) + i).ravel()
+    b, c = a + 1, a + nx + 1
+    d = c + 1
+    F = np.concatenate([np.stack([a, b, d], axis=1), np.stack([a, d, c], axis=1)])
+    return V, F
+
+
+def shuffled_grid(nx: int, ny: int, seed: int = 0):
+    """A jittered grid with vertices and triangles in random order (still a valid CCW mesh)."""
+    rng = np.random.default_rng(seed)
+    V, F = grid(nx, ny)
+    V = V + rng.uniform(-0.2, 0.2, V.shape)
+    new_of_old = rng.permutation(len(V))
+    V2 = np.empty_like(V)
+    V2[new_of_old] = V
+    F2 = new_of_old[F][rng.permutation(len(F))]
+    return V2, F2
+
+
+def twisted(V: np.ndarray, angle: float = 1.0) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return V @ np.array([[c, s], [-s, c]]) * 1.5 + [0.25, -3.0]
+
+
+def esc(path) -> str:
+    return re.escape(str(path))
+
+
+# ----------------------------------------------------------------------------------------------
+# Construction and validation
+
+
+def test_valid_pair_attributes():
+    V, F = grid(3, 2)
+    Q = twisted(V)
+    pair = MeshPair(V.astype(np.float32), Q, F.astype(np.int32), name="g")
+    assert pair.source.dtype == np.float64 and pair.source.flags.c_contiguous
+    assert pair.target.dtype == np.float64 and pair.target.flags.c_contiguous
+    assert pair.triangles.dtype == np.int64 and pair.triangles.flags.c_contiguous
+    assert pair.source.shape == (12, 2) and pair.target.shape == (12, 2) and pair.triangles.shape == (12, 3)
+    assert pair.n_vertices == 12 and pair.n_triangles == 12
+    assert pair.name == "g" and pair.notes == []
+    assert pair.inverted.dtype == np.int64 and pair.inverted.shape == (0,)
+    np.testing.assert_array_equal(pair.triangles, F)
+    np.testing.assert_allclose(pair.diameter, max(np.hypot(3, 2), np.hypot(*np.ptp(Q, axis=0))))
+    assert "n_triangles=12" in repr(pair)
+
+
+def test_pair_copies_its_inputs():
+    V, F = grid(2, 2)
+    pair = MeshPair(V, V, F)
+    V[0] = 100.0
+    F[0] = 0
+    assert pair.source[0, 0] == 0.0 and pair.target[0, 0] == 0.0
+    assert pair.triangles[0].tolist() == [0, 1, 4]
+
+
+@pytest.mark.parametrize(
+    "which, bad, match",
+    [
+        ("source", np.zeros((9, 3)), r"source must have shape \(n, 2\), got \(9, 3\)"),
+        ("target", np.zeros(18), r"target must have shape \(n, 2\), got \(18,\)"),
+        ("triangles", np.zeros((8, 4), dtype=np.int64), r"triangles must have shape \(m, 3\), got \(8, 4\)"),
+        ("triangles", np.zeros((2, 4, 3), dtype=np.int64), r"triangles must have shape \(m, 3\)"),
+    ],
+)
+def test_wrong_shapes(which, bad, match):
+    V, F = grid(2, 2)
+    arrays = {"source": V, "target": V, "triangles": F}
+    arrays[which] = bad
+    with pytest.raises(MeshError, match=match):
+        MeshPair(**arrays)
+
+
+@pytest.mark.parametrize(
+    "which, bad, match",
+    [
+        ("triangles", "float", r"triangles must have an integer dtype, got float64"),
+        ("triangles", "bool", r"triangles must have an integer dtype, got bool"),
+        ("source", "str", r"source must hold real numbers, got dtype <U"),
+        ("target", "complex", r"target must hold real numbers, got dtype complex128"),
+        ("source", "object", r"source must hold real numbers, got dtype object"),
+    ],
+)
+def test_wrong_dtypes(which, bad, match):
+    V, F = grid(2, 2)
+    arrays = {"source": V, "target": V, "triangles": F}
+    converted = {
+        "float": lambda x: x.astype(np.float64) + 0.5,
+        "bool": lambda x: x > 2,
+        "str": lambda x: x.astype(str),
+        "complex": lambda x: x.astype(np.complex128),
+        "object": lambda x: x.astype(object),
+    }[bad]
+    arrays[which] = converted(arrays[which])
+    with pytest.raises(MeshError, match=match):
+        MeshPair(**arrays)
+
+
+def test_ragged_source_is_a_mesh_error():
+    with pytest.raises(MeshError, match=r"source must be an \(n, 2\) array"):
+        MeshPair([[0, 0], [1]], np.zeros((3, 2)), [[0, 1, 2]])
+
+
+@pytest.mark.parametrize("which", ["source", "target"])
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_non_finite_coordinates(which, value):
+    V, F = grid(2, 2)
+    arrays = {"source": V.copy(), "target": V.copy(), "triangles": F}
+    arrays[which][5, 1] = value
+    arrays[which][7, 0] = value
+    with pytest.raises(MeshError, match=rf"{which} vertex 5 is not finite.*2 such vertices in the {which}"):
+        MeshPair(**arrays)
+
+
+@pytest.mark.parametrize("index", [99, -1])
+def test_index_out_of_range(index):
+    V, F = grid(2, 2)
+    F[3, 2] = index
+    with pytest.raises(MeshError, match=rf"triangle 3 has vertex index {index}, out of range for 9 vertices"):
+        MeshPair(V, V, F)
+
+
+def test_huge_unsigned_index_does_not_wrap():
+    V, F = grid(2, 2)
+    F = F.astype(np.uint64)
+    F[2, 0] = np.iinfo(np.uint64).max
+    with pytest.raises(MeshError, match=r"triangle 2 has vertex index 18446744073709551615"):
+        MeshPair(V, V, F)
+
+
+def test_vertex_counts_differ():
+    V, F = grid(2, 2)
+    with pytest.raises(MeshError, match=r"the source has 9 vertices but the target has 8"):
+        MeshPair(V, V[:8], F)
+
+
+@pytest.mark.parametrize("triangles", [np.zeros((0, 3), dtype=np.int64), [], np.zeros((0, 3))])
+def test_no_triangles(triangles):
+    with pytest.raises(MeshError, match=r"no triangles"):
+        MeshPair(np.zeros((3, 2)), np.zeros((3, 2)), triangles)
+
+
+def test_repeated_vertex_in_a_triangle():
+    V, F = grid(2, 2)
+    F[6] = [4, 5, 4]
+    with pytest.raises(MeshError, match=r"triangle 6 is degenerate: it repeats a vertex \(4, 5, 4\)"):
+        MeshPair(V, V, F)
+
+
+def test_repeated_triangles_name_both():
+    V, F = grid(2, 2)
+    F = np.concatenate([F, F[[2]][:, [1, 2, 0]]])  # triangle 8 is triangle 2, rotated
+    with pytest.raises(MeshError, match=r"triangles 2 and 8 are the same triangle"):
+        MeshPair(V, V, F)
+
+
+def test_repeated_triangle_reversed():
+    V, F = grid(2, 2)
+    F = np.concatenate([F[:5], F[[1]][:, ::-1], F[5:]])  # triangle 5 is triangle 1, reversed
+    with pytest.raises(MeshError, match=r"triangles 1 and 5 are the same triangle"):
+        MeshPair(V, V, F)
+
+
+def test_zero_area_source_triangle():
+    # Vertex 4 (the centre) moved onto the diagonal of triangle 0 = (0, 1, 4)'s edge 0-1.
+    V, F = grid(2, 2)
+    V[4] = [0.5, 0.0]
+    with pytest.raises(MeshError, match=r"triangle 0 has zero area in the source \(vertices \(0, 1, 4\)\)"):
+        MeshPair(V, V, F)
+
+
+def test_coincident_vertices_give_zero_area():
+    V, F = grid(2, 2)
+    V[4] = V[0]
+    with pytest.raises(MeshError, match=r"triangle 0 has zero area in the source"):
+        MeshPair(V, V, F)
+
+
+def test_tiny_but_well_shaped_triangles_are_fine():
+    V, F = grid(3, 3)
+    MeshPair(V * 1e-9, V * 1e9, F)
+
+
+def test_edge_shared_by_three_triangles():
+    V = np.array([[0, 0], [1, 0], [0.5, 1], [0.5, -1], [0.5, 2]], dtype=np.float64)
+    F = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])
+    with pytest.raises(MeshError, match=r"edge \(0, 1\) is shared by 3 triangles \(0, 1, 2\)"):
+        MeshPair(V, V, F)
+
+
+def test_mixed_orientation_names_the_odd_triangle():
+    V, F = grid(3, 3)
+    F[5] = F[5, ::-1]
+    with pytest.raises(MeshError, match=r"inconsistent orientation.*17 triangles are counter-clockwise and 1 clockwise.*triangle 5 is clockwise"):
+        MeshPair(V, V, F)
+
+
+def test_mostly_clockwise_names_a_counter_clockwise_triangle():
+    V, F = grid(3, 3)
+    F = F[:, ::-1].copy()
+    F[7] = F[7, ::-1]
+    with pytest.raises(MeshError, match=r"inconsistent orientation.*triangle 7 is counter-clockwise"):
+        MeshPair(V, V, F)
+
+
+def test_shared_edge_traversed_in_the_same_direction():
+    # Both triangles counter-clockwise, both on the left of 0 -> 1: they overlap.
+    V = np.array([[0, 0], [1, 0], [0, 1], [0.6, 0.8]], dtype=np.float64)
+    F = np.array([[0, 1, 2], [0, 1, 3]])
+    with pytest.raises(MeshError, match=r"triangles 0 and 1 both traverse edge \(0, 1\) from 0 to 1"):
+        MeshPair(V, V, F)
+
+
+def test_same_direction_is_reported_after_the_clockwise_flip():
+    V = np.array([[0, 0], [1, 0], [0, 1], [0.6, 0.8]], dtype=np.float64)
+    F = np.array([[0, 2, 1], [0, 3, 1]])  # all clockwise: flipped to the mesh above
+    with pytest.raises(MeshError, match=r"triangles 0 and 1 both traverse edge \(0, 1\) from 0 to 1"):
+        MeshPair(V, V, F)
+
+
+def test_unused_vertices():
+    V, F = grid(2, 2)
+    V = np.concatenate([V[:3], [[7.0, 7.0], [8.0, 8.0]], V[3:]])
+    F = np.where(F >= 3, F + 2, F)
+    with pytest.raises(MeshError, match=r"vertex 3 is used by no triangle \(2 unused vertices of 11\)"):
+        MeshPair(V, V, F)
+
+
+def test_inverted_target_triangles_are_reported_not_rejected():
+    V, F = grid(2, 2)
+    Q = V.copy()
+    Q[4] = [1.0, -0.5]  # the centre pushed below the bottom edge
+    pair = MeshPair(V, Q, F)
+    u, w = Q[F[:, 1]] - Q[F[:, 0]], Q[F[:, 2]] - Q[F[:, 0]]
+    areas = 0.5 * (u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0])
+    np.testing.assert_array_equal(pair.inverted, np.flatnonzero(areas <= 0))
+    assert len(pair.inverted) > 0
+    assert any("inverted" in note and f"triangle {pair.inverted[0]}" in note for note in pair.notes)
+
+
+def test_degenerate_target_triangle_counts_as_inverted():
+    V, F = grid(2, 2)
+    Q = V.copy()
+    Q[4] = [0.5, 0.0]
+    pair = MeshPair(V, Q, F)
+    assert 0 in pair.inverted
+
+
+def test_all_clockwise_source_is_flipped_with_a_note():
+    V, F = grid(3, 2)
+    clockwise = F[:, [0, 2, 1]]
+    pair = MeshPair(V, twisted(V), clockwise)
+    np.testing.assert_array_equal(pair.triangles, F)
+    assert len(pair.inverted) == 0
+    assert any("clockwise" in note and "flipped" in note for note in pair.notes)
+
+
+def test_several_components_are_allowed():
+    V, F = grid(2, 2)
+    V2 = np.concatenate([V, V + [10.0, 0.0]])
+    F2 = np.concatenate([F, F + len(V)])
+    pair = MeshPair(V2, V2, F2)
+    assert pair.n_triangles == 16 and pair.notes == []
+
+
+def test_shuffled_valid_mesh():
+    V, F = shuffled_grid(6, 5, seed=3)
+    pair = MeshPair(V, twisted(V), F)
+    np.testing.assert_array_equal(pair.triangles, F)
+
+
+def test_one_million_triangles_validate():
+    V, F = grid(500, 1000)
+    assert len(F) == 1_000_000
+    pair = MeshPair(V, twisted(V, 0.3), F)
+    assert pair.n_triangles == 1_000_000 and len(pair.inverted) == 0
+    edges, tri_a, tri_b = edge_triangle_adjacency(pair.triangles)
+    assert int((tri_b < 0).sum()) == 2 * (500 + 1000)
+
+
+# ----------------------------------------------------------------------------------------------
+# edge_triangle_adjacency
+
+
+def brute_force_adjacency(F):
+    on_edge: dict[tuple[int, int], list[int]] = {}
+    for t, tri in enumerate(F.tolist()):
+        for k in range(3):
+            i, j = tri[k], tri[(k + 1) % 3]
+            on_edge.setdefault((min(i, j), max(i, j)), []).append(t)
+    return on_edge
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_edge_triangle_adjacency_matches_brute_force(seed):
+    _, F = shuffled_grid(5, 4, seed=seed)
+    edges, tri_a, tri_b = edge_triangle_adjacency(F)
+    assert edges.dtype == tri_a.dtype == tri_b.dtype == np.int64
+    assert edges.shape == (len(tri_a), 2) and tri_b.shape == tri_a.shape
+    assert (edges[:, 0] < edges[:, 1]).all()
+    keys = edges[:, 0] * (F.max() + 1) + edges[:, 1]
+    assert (np.diff(keys) > 0).all()  # sorted, no repeats
+    expected = brute_force_adjacency(F)
+    got = {
+        (i, j): [a] if b < 0 else [a, b]
+        for (i, j), a, b in zip(edges.tolist(), tri_a.tolist(), tri_b.tolist())
+    }
+    assert got == {edge: sorted(tris) for edge, tris in expected.items()}
+    assert int((tri_b < 0).sum()) == 2 * (5 + 4)  # the grid's boundary edges
+    assert len(edges) == 3 * len(F) // 2 + 9  # e = (3m + boundary) / 2
+
+
+def test_edge_triangle_adjacency_of_one_triangle():
+    edges, tri_a, tri_b = edge_triangle_adjacency([[2, 0, 1]])
+    np.testing.assert_array_equal(edges, [[0, 1], [0, 2], [1, 2]])
+    np.testing.assert_array_equal(tri_a, [0, 0, 0])
+    np.testing.assert_array_equal(tri_b, [-1, -1, -1])
+
+
+def test_edge_triangle_adjacency_rejects_crowded_edges():
+    with pytest.raises(MeshError, match=r"edge \(1, 2\) is shared by 3 triangles \(0, 2, 3\)"):
+        edge_triangle_adjacency([[0, 1, 2], [0, 3, 4], [2, 1, 5], [1, 2, 6]])
+
+
+def test_edge_triangle_adjacency_rejects_bad_input():
+    with pytest.raises(MeshError, match=r"triangles must have shape"):
+        edge_triangle_adjacency(np.zeros((3, 2), dtype=np.int64))
+    with pytest.raises(MeshError, match=r"triangle 1 has vertex index -2"):
+        edge_triangle_adjacency([[0, 1, 2], [0, -2, 1]])
+
+
+# ----------------------------------------------------------------------------------------------
+# Files: round trips
+
+
+@pytest.fixture
+def pair():
+    V, F = shuffled_grid(4, 3, seed=7)
+    Q = twisted(V)
+    Q[0] += 1e-3 / 3.0  # digits that a short float format would lose
+    return MeshPair(V, Q, F, name="p")
+
+
+def assert_same_pair(a: MeshPair, b: MeshPair):
+    np.testing.assert_array_equal(a.source, b.source)
+    np.testing.assert_array_equal(a.target, b.target)
+    np.testing.assert_array_equal(a.triangles, b.triangles)
+    np.testing.assert_array_equal(a.inverted, b.inverted)
+
+
+def test_npz_round_trip(pair, tmp_path):
+    path = tmp_path / "shape.npz"
+    pair.save(path)
+    loaded = MeshPair.load(path)
+    assert_same_pair(pair, loaded)
+    assert loaded.name == "shape"
+    with np.load(path) as data:
+        assert sorted(data.files) == ["source", "target", "triangles"]
+
+
+@pytest.mark.parametrize(
+    "src_name, dst_name, binary",
+    [
+        ("a.obj", "b.obj", False),
+        ("a.off", "b.off", False),
+        ("a.ply", "b.ply", False),
+        ("a.ply", "b.ply", True),
+        ("a.OBJ", "b.ply", False),
+        ("a.off", "b.ply", True),
+    ],
+)
+def test_mesh_file_round_trip(pair, tmp_path, src_name, dst_name, binary):
+    src, dst = tmp_path / src_name, tmp_path / dst_name
+    pair.save(src, dst, binary=binary)
+    loaded = MeshPair.load(src, dst)
+    assert_same_pair(pair, loaded)  # vertex order and triangle order kept exactly
+    assert loaded.name == "a_to_b"
+    assert loaded.notes == pair.notes
+
+
+def test_clockwise_files_load_flipped(tmp_path):
+    V, F = grid(2, 2)
+    src, dst = tmp_path / "a.obj", tmp_path / "b.obj"
+    write_obj(src, V, F[:, ::-1])
+    write_obj(dst, V + 1.0, F[:, ::-1])
+    loaded = MeshPair.load(src, dst)
+    np.testing.assert_array_equal(loaded.triangles, F[:, ::-1][:, [0, 2, 1]])
+    assert any("clockwise" in note for note in loaded.notes)
+
+
+def write_obj(path, V, F):
+    lines = [f"v {x!r} {y!r} 0" for x, y in V.tolist()] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F.tolist()]
+    path.write_text("\n".join(lines) + "\n")
+
+
+# ----------------------------------------------------------------------------------------------
+# Files: OBJ / OFF / PLY details
+
+OBJ_SQUARE = """\
+# a unit square, two triangles, in OBJ's many spellings
+mtllib square.mtl
+o square
+v 0 0
+v 1.0 0.0 0.0
+v 1 1 0
+vt 0 0
+vt 1 0
+vt 1 1
+vn 0 0 1
+g first
+s off
+usemtl none
+f 1/1/1 2/2/1 3/3/1
+v 0.0 1.0 -0.0
+f -4//1 -2//1 -1//1
+l 1 3
+"""
+
+
+def test_obj_forms(tmp_path):
+    src, dst = tmp_path / "s.obj", tmp_path / "d.obj"
+    src.write_text(OBJ_SQUARE)
+    dst.write_text(OBJ_SQUARE.replace("v 1 1 0", "v 2 2 0"))
+    pair = MeshPair.load(src, dst)
+    np.testing.assert_array_equal(pair.source, [[0, 0], [1, 0], [1, 1], [0, 1]])
+    np.testing.assert_array_equal(pair.target[2], [2, 2])
+    np.testing.assert_array_equal(pair.triangles, [[0, 1, 2], [0, 2, 3]])
+
+
+def test_obj_index_errors(tmp_path):
+    src = tmp_path / "s.obj"
+    src.write_text("v 0 0\nv 1 0\nv 0 1\nf 1 2 3\nf 1 2 9\n")
+    with pytest.raises(MeshError, match=rf"{esc(src)} line 5: face 1 refers to vertex 9, but the file has 3 vertices"):
+        MeshPair.load(src, src)
+    src.write_text("v 0 0\nv 1 0\nv 0 1\nf 0 1 2\n")
+    with pytest.raises(MeshError, match=r"line 4: face 0 refers to vertex 0, but OBJ indices start at 1"):
+        MeshPair.load(src, src)
+    src.write_text("v 0 0\nv 1 0\nf -3 1 2\n")
+    with pytest.raises(MeshError, match=r"line 3: face 0 refers to vertex -3"):
+        MeshPair.load(src, src)
+    src.write_text("v 0 0\nv 1 0\nv 0 1\nf 1 2 x\n")
+    with pytest.raises(MeshError, match=r"line 4: face 0: cannot read vertex index 'x'"):
+        MeshPair.load(src, src)
+    src.write_text("v 0 0\nv 1 zero\nv 0 1\nf 1 2 3\n")
+    with pytest.raises(MeshError, match=r"line 2, vertex 1: cannot read 'zero' as a number"):
+        MeshPair.load(src, src)
+
+
+PLY_ASCII_SQUARE = """\
+ply
+format ascii 1.0
+comment with extra properties that must be skipped
+element vertex 4
+property float x
+property float y
+property float z
+property uchar red
+element face 2
+property list uchar int vertex_indices
+property uchar flags
+element edge 1
+property int vertex1
+property int vertex2
+end_header
+0 0 0 255
+1 0 0 0
+1 1 {z} 0
+0 1 0 9
+3 0 1 2 7
+{face}
+0 2
+"""
+
+
+def ply_binary(vertices, faces, *, byte_order="<", texcoord=False):
+    """A binary PLY with float32 x y z, a uint8 colour, faces as uchar-int lists (+ an optional
+    6-float texcoord list per face, as Meshlab writes)."""
+    fmt = {"<": "binary_little_endian", ">": "binary_big_endian"}[byte_order]
+    head = [
+        "ply", f"format {fmt} 1.0", f"element vertex {len(vertices)}",
+        "property float x", "property float y", "property float z", "property uchar red",
+        f"element face {len(faces)}", "property list uchar int vertex_indices",
+    ]  # fmt: skip
+    if texcoord:
+        head.append("property list uchar float texcoord")
+    head.append("end_header")
+    body = b"".join(struct.pack(byte_order + "fffB", *v, 1) for v in vertices)
+    for face in faces:
+        body += struct.pack(f"{byte_order}B{len(face)}i", len(face), *face)
+        if texcoord:
+            body += struct.pack(f"{byte_order}B6f", 6, *range(6))
+    return ("\n".join(head) + "\n").encode("ascii") + body
+
+
+SQUARE3 = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+
+
+@pytest.mark.parametrize("byte_order", ["<", ">"])
+@pytest.mark.parametrize("texcoord", [False, True])
+def test_ply_binary_foreign_layouts(tmp_path, byte_order, texcoord):
+    src = tmp_path / "s.ply"
+    src.write_bytes(ply_binary(SQUARE3, [(0, 1, 2), (0, 2, 3)], byte_order=byte_order, texcoord=texcoord))
+    pair = MeshPair.load(src, src)
+    np.testing.assert_array_equal(pair.source, [[0, 0], [1, 0], [1, 1], [0, 1]])
+    np.testing.assert_array_equal(pair.triangles, [[0, 1, 2], [0, 2, 3]])
+
+
+def test_ply_ascii_with_extra_properties(tmp_path):
+    src = tmp_path / "s.ply"
+    src.write_text(PLY_ASCII_SQUARE.format(z=0, face="3 0 2 3 1"))
+    pair = MeshPair.load(src, src)
+    np.testing.assert_array_equal(pair.source, [[0, 0], [1, 0], [1, 1], [0, 1]])
+    np.testing.assert_array_equal(pair.triangles, [[0, 1, 2], [0, 2, 3]])
+
+
+def z_files(tmp_path):
+    """(format, path) of one square per format whose vertex 2 has z = 0.5."""
+    obj = tmp_path / "z.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0.5\nv 0 1 0\nf 1 2 3\nf 1 3 4\n")
+    off = tmp_path / "z.off"
+    off.write_text("OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0.5\n0 1 0\n3 0 1 2\n3 0 2 3\n")
+    ply = tmp_path / "z.ply"
+    ply.write_text(PLY_ASCII_SQUARE.format(z=0.5, face="3 0 2 3 1"))
+    plyb = tmp_path / "zb.ply"
+    plyb.write_bytes(ply_binary([(0, 0, 0), (1, 0, 0), (1, 1, 0.5), (0, 1, 0)], [(0, 1, 2), (0, 2, 3)]))
+    return [obj, off, ply, plyb]
+
+
+@pytest.mark.parametrize("k", range(4))
+def test_nonzero_z_is_rejected(tmp_path, k):
+    path = z_files(tmp_path)[k]
+    with pytest.raises(MeshError, match=rf"{esc(path)}: vertex 2 has z = 0\.5"):
+        MeshPair.load(path, path)
+
+
+def quad_files(tmp_path):
+    """One mesh per format whose face 1 is a quad."""
+    obj = tmp_path / "q.obj"
+    obj.write_text("v 0 0\nv 1 0\nv 1 1\nv 0 1\nv 2 0\nf 2 5 3\nf 1 2 3 4\n")
+    off = tmp_path / "q.off"
+    off.write_text("OFF\n5 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n2 0 0\n3 1 4 2\n4 0 1 2 3\n")
+    ply = tmp_path / "q.ply"
+    ply.write_text(PLY_ASCII_SQUARE.format(z=0, face="4 0 1 2 3 0"))
+    plyb = tmp_path / "qb.ply"
+    plyb.write_bytes(ply_binary(SQUARE3 + [(2, 0, 0)], [(1, 4, 2), (0, 1, 2, 3), (0, 1, 2)]))
+    return [obj, off, ply, plyb]
+
+
+@pytest.mark.parametrize("k", range(4))
+def test_quads_are_rejected(tmp_path, k):
+    path = quad_files(tmp_path)[k]
+    with pytest.raises(MeshError, match=rf"{esc(path)}.*face 1 has 4 vertices; only triangles"):
+        MeshPair.load(path, path)
+
+
+def test_off_with_comments_colours_and_counts_on_the_header_line(tmp_path):
+    src = tmp_path / "s.off"
+    src.write_text("OFF 4 2 0 # counts here\n# a comment\n0 0 0\n1 0 0 \n1 1 0\n0 1 0\n3 0 1 2 255 0 0\n3 0 2 3\n")
+    pair = MeshPair.load(src, src)
+    np.testing.assert_array_equal(pair.triangles, [[0, 1, 2], [0, 2, 3]])
+
+
+def test_off_that_ends_early(tmp_path):
+    src = tmp_path / "s.off"
+    src.write_text("OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n")
+    with pytest.raises(MeshError, match=rf"{esc(src)}: the file ends early"):
+        MeshPair.load(src, src)
+
+
+def test_ply_binary_that_ends_early(tmp_path):
+    src = tmp_path / "s.ply"
+    src.write_bytes(ply_binary(SQUARE3, [(0, 1, 2), (0, 2, 3)])[:-5])
+    with pytest.raises(MeshError, match=rf"{esc(src)}: the file ends early, in face 1"):
+        MeshPair.load(src, src)
+
+
+# ----------------------------------------------------------------------------------------------
+# Files: the pair of mesh files must agree
+
+
+def test_mesh_files_with_different_triangles(tmp_path):
+    V, F = grid(2, 2)
+    src, dst = tmp_path / "a.obj", tmp_path / "b.obj"
+    write_obj(src, V, F)
+    G = F.copy()
+    G[[3, 4]] = G[[4, 3]]
+    write_obj(dst, V, G)
+    with pytest.raises(MeshError, match=rf"{esc(src)} and {esc(dst)} have different triangles: triangle 3 is"):
+        MeshPair.load(src, dst)
+
+
+def test_mesh_files_with_different_counts(tmp_path):
+    V, F = grid(2, 2)
+    src, dst = tmp_path / "a.obj", tmp_path / "b.off"
+    write_obj(src, V, F)
+    dst.write_text("OFF\n9 7 0\n" + "".join(f"{x} {y} 0\n" for x, y in V) + "".join(f"3 {a} {b} {c}\n" for a, b, c in F[:7]))
+    with pytest.raises(MeshError, match=rf"{esc(src)} has 8 triangles but {esc(dst)} has 7"):
+        MeshPair.load(src, dst)
+    write_obj(dst.with_suffix(".obj"), np.concatenate([V, [[5.0, 5.0]]]), F)
+    with pytest.raises(MeshError, match=rf"{esc(src)} has 9 vertices but .*b\.obj has 10"):
+        MeshPair.load(src, dst.with_suffix(".obj"))
+
+
+def test_reordered_corners_in_the_target_file_are_accepted_with_a_note(tmp_path):
+    V, F = grid(2, 2)
+    src, dst = tmp_path / "a.obj", tmp_path / "b.obj"
+    write_obj(src, V, F)
+    write_obj(dst, V, F[:, [1, 2, 0]])
+    pair = MeshPair.load(src, dst)
+    np.testing.assert_array_equal(pair.triangles, F)
+    assert any("another order" in note for note in pair.notes)
+
+
+def test_validation_errors_from_files_name_the_file(tmp_path):
+    V, F = grid(2, 2)
+    V[4] = [0.5, 0.0]
+    path = tmp_path / "flat.npz"
+    np.savez(path, source=V, target=V, triangles=F)
+    with pytest.raises(MeshError, match=rf"^{esc(path)}: triangle 0 has zero area in the source"):
+        MeshPair.load(path)
+    src, dst = tmp_path / "a.ply", tmp_path / "b.ply"
+    np.savez(path, source=V, target=V, triangles=F.astype(float))
+    with pytest.raises(MeshError, match=rf"^{esc(path)}: triangles must have an integer dtype"):
+        MeshPair.load(path)
+    V, F = grid(2, 2)
+    MeshPair(V, V, F).save(src, dst)
+    dst.write_text(dst.read_text().replace("\n1.0 1.0 0\n", "\nnan 1.0 0\n"))
+    with pytest.raises(MeshError, match=rf"^{esc(src)}, {esc(dst)}: target vertex 4 is not finite"):
+        MeshPair.load(src, dst)
+
+
+# ----------------------------------------------------------------------------------------------
+# Files: what cannot be read
+
+
+def test_missing_file(tmp_path):
+    for path in (tmp_path / "nope.npz", tmp_path / "nope.obj"):
+        with pytest.raises(MeshError, match=rf"{esc(path)}: no such file"):
+            MeshPair.load(path, None if path.suffix == ".npz" else path)
+
+
+def test_unreadable_file(tmp_path):
+    folder = tmp_path / "folder.obj"
+    folder.mkdir()
+    with pytest.raises(MeshError, match=rf"{esc(folder)}: cannot read it"):
+        MeshPair.load(folder, folder)
+    garbage = tmp_path / "garbage.npz"
+    garbage.write_bytes(b"PK\x03\x04 not really a zip archive")
+    with pytest.raises(MeshError, match=rf"{esc(garbage)}: cannot read it as a \.npz pair"):
+        MeshPair.load(garbage)
+    ply = tmp_path / "garbage.ply"
+    ply.write_bytes(b"\x00\x01binary noise")
+    with pytest.raises(MeshError, match=rf"{esc(ply)}: not a PLY file"):
+        MeshPair.load(ply, ply)
+    off = tmp_path / "garbage.off"
+    off.write_text("hello\n")
+    with pytest.raises(MeshError, match=rf"{esc(off)}: not an OFF file"):
+        MeshPair.load(off, off)
+
+
+def test_npz_missing_keys(tmp_path):
+    path = tmp_path / "partial.npz"
+    np.savez(path, source=np.zeros((3, 2)), faces=np.zeros((1, 3), dtype=int))
+    with pytest.raises(MeshError, match=rf"{esc(path)}: missing key\(s\) target, triangles"):
+        MeshPair.load(path)
+
+
+def test_unknown_extensions(tmp_path, pair):
+    stl = tmp_path / "shape.stl"
+    stl.write_text("solid")
+    with pytest.raises(MeshError, match=rf"{esc(stl)}: unknown file type '\.stl'"):
+        MeshPair.load(stl)
+    with pytest.raises(MeshError, match=rf"{esc(stl)}: unknown file type '\.stl'"):
+        MeshPair.load(tmp_path / "a.obj", stl)
+    with pytest.raises(MeshError, match=r"unknown file type"):
+        pair.save(stl)
+    with pytest.raises(MeshError, match=r"unknown file type"):
+        pair.save(tmp_path / "a.obj", stl)
+
+
+def test_one_mesh_file_is_not_a_pair(tmp_path, pair):
+    src = tmp_path / "a.obj"
+    with pytest.raises(MeshError, match=r"give a target path too"):
+        pair.save(src)
+    pair.save(src, tmp_path / "b.obj")
+    with pytest.raises(MeshError, match=rf"{esc(src)}: a \.obj file holds one mesh; give the target mesh file too"):
+        MeshPair.load(src)
+    pair.save(tmp_path / "p.npz")
+    with pytest.raises(MeshError, match=r"a \.npz file is a whole pair"):
+        MeshPair.load(tmp_path / "p.npz", src)
