@@ -1,0 +1,44 @@
+#version 430 core
+// Flat colour per triangle from its current rotation angle t * a_T through a colormap table.
+// Per-triangle data is read by gl_PrimitiveID, so vertices are never duplicated.
+
+layout(std430, binding = 0) readonly buffer Angles { float angle[]; };  // a_T, one per triangle
+layout(std430, binding = 1) readonly buffer Table { vec4 table[]; };    // colormap entries, sRGB
+
+uniform float t;
+uniform int cyclic;          // 1: the table spans one period of 2*pi; 0: it spans value_range
+uniform vec2 value_range;    // (lo, hi) for a sequential table
+uniform int highlight;       // 1: back-facing (signed area <= 0) triangles get highlight_color
+uniform vec4 highlight_color;
+
+out vec4 color;
+
+const float TWO_PI = 6.28318530717958647692;
+
+// Piecewise-linear lookup between table entries; render.py's colormap_colors() is its twin.
+vec3 lookup(float value) {
+    int n = table.length();
+    if (cyclic != 0) {
+        float x = value / TWO_PI * float(n);
+        x -= float(n) * floor(x / float(n));
+        int i = min(int(floor(x)), n - 1);
+        float f = x - float(i);
+        return mix(table[i].rgb, table[(i + 1) % n].rgb, f);
+    }
+    float span = value_range.y - value_range.x;
+    float u = span > 0.0 ? clamp((value - value_range.x) / span, 0.0, 1.0) : 0.5;
+    float x = u * float(n - 1);
+    int i = min(int(floor(x)), n - 2);
+    float f = x - float(i);
+    return mix(table[i].rgb, table[i + 1].rgb, f);
+}
+
+void main() {
+    // Source triangles are counter-clockwise and the view is not mirrored: a back face is a
+    // triangle whose signed area is negative in this frame.
+    if (highlight != 0 && !gl_FrontFacing) {
+        color = highlight_color;
+        return;
+    }
+    color = vec4(lookup(t * angle[gl_PrimitiveID]), 1.0);
+}

@@ -1,0 +1,393 @@
+"""Renderer tests on Mesa llvmpipe, through EGL and through OSMesa (and on CUDA where present)."""
+import importlib.resources
+import math
+
+import moderngl
+import numpy as np
+import pytest
+
+from gpumorph import render
+from gpumorph.errors import RenderError, UsageError
+from gpumorph.render import (
+    PROGRAMS,
+    Renderer,
+    check_view,
+    colormap_colors,
+    colormap_range,
+    create_context,
+    fit_view,
+    get_colormap,
+    parse_color,
+    parse_size,
+    parse_view,
+)
+
+_contexts = {}
+
+
+def _context(backend):
+    if backend not in _contexts:
+        try:
+            _contexts[backend] = create_context(backend)
+        except RenderError as error:
+            _contexts[backend] = error
+    ctx = _contexts[backend]
+    if isinstance(ctx, RenderError):
+        pytest.skip(f"{backend} unavailable: {ctx}")
+    return ctx
+
+
+@pytest.fixture(params=["egl", "osmesa"])
+def ctx(request):
+    """One context per backend for the whole module; each test must leave it error-free."""
+    context = _context(request.param)
+    yield context
+    with context:
+        assert context.error == "GL_NO_ERROR"
+
+
+def grid(k, extent=1.0):
+    """A k x k grid of squares over [-extent, extent]^2, two CCW triangles each."""
+    xs = np.linspace(-extent, extent, k + 1)
+    X, Y = np.meshgrid(xs, xs)
+    V = np.stack([X.ravel(), Y.ravel()], axis=1)
+    F = []
+    for j in range(k):
+        for i in range(k):
+            a = j * (k + 1) + i
+            b, c, d = a + 1, a + k + 1, a + k + 2
+            F += [(a, b, d), (a, d, c)]
+    return V, np.array(F, dtype=np.int64)
+
+
+def signed_areas(V, F):
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+
+
+def world_to_pixel(points, view, size):
+    """(x, y) world -> (row, col) of the returned image (row 0 at the top)."""
+    x0, x1, y0, y1 = view
+    width, height = size
+    col = (points[:, 0] - x0) / (x1 - x0) * width
+    row = (y1 - points[:, 1]) / (y1 - y0) * height
+    return np.floor(row).astype(int), np.floor(col).astype(int)
+
+
+def rotate(V, angle):
+    c, s = math.cos(angle), math.sin(angle)
+    return V @ np.array([[c, s], [-s, c]])
+
+
+# --- shaders -----------------------------------------------------------------------------------
+
+
+def test_every_shader_compiles_from_the_installed_package(ctx):
+    package = importlib.resources.files("gpumorph.shaders")
+    shipped = {entry.name for entry in package.iterdir() if entry.name.endswith(".glsl")}
+    used = {name for stages in PROGRAMS.values() for name in stages.values()}
+    assert used == shipped, "every shipped .glsl file belongs to a program, and every program's file ships"
+    with ctx:
+        for name in PROGRAMS:
+            program = render._compile_program(ctx, name)
+            program.release()
+
+
+def test_a_compile_error_names_the_file(ctx, monkeypatch):
+    original = render.load_shader
+
+    def broken(name):
+        source = original(name)
+        return source.replace("void main() {", "void main() { this is not glsl;") if name == "fill_fragment.glsl" else source
+
+    monkeypatch.setattr(render, "load_shader", broken)
+    with pytest.raises(RenderError, match=r"shaders/fill_fragment\.glsl"):
+        Renderer(ctx, *grid(2)[1:], np.zeros(8), size=(32, 32))
+
+
+# --- pixels ------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("samples", [0, 4])
+def test_covered_pixels_match_the_mesh_area(ctx, samples):
+    V, F = grid(12, extent=0.7)
+    V = rotate(V, 0.3) + [0.1, -0.05]
+    size, view = (320, 240), (-1.6, 1.6, -1.2, 1.2)
+    pixel_area = (3.2 / 320) * (2.4 / 240)
+    expected = signed_areas(V, F).sum() / pixel_area
+    with Renderer(ctx, F, np.linspace(-5, 5, len(F)), size=size, samples=samples, view=view, background=None) as r:
+        image = r.render(V, 0.6)
+    assert image.shape == (240, 320, 4) and image.dtype == np.uint8
+    covered = image[..., 3].astype(np.float64).sum() / 255.0  # MSAA: alpha is the coverage
+    assert covered == pytest.approx(expected, rel=0.01)
+    if samples == 0:
+        assert set(np.unique(image[..., 3])) <= {0, 255}
+
+
+def test_covered_pixels_on_an_opaque_background(ctx):
+    V, F = grid(10, extent=0.65)
+    size, view = (200, 200), (-1.0, 1.0, -1.0, 1.0)
+    with Renderer(ctx, F, np.full(len(F), 1.0), size=size, samples=0, view=view) as r:
+        image = r.render(rotate(V, 0.5), 1.0)
+    assert image.shape == (200, 200, 3)
+    covered = np.any(image != 255, axis=-1).sum()
+    assert covered == pytest.approx(1.3 * 1.3 / (2.0 / 200) ** 2, rel=0.01)
+
+
+@pytest.mark.parametrize("colormap", ["cyclic", "sequential", "sequential-frame"])
+def test_centroid_colours_match_the_colormap_of_t_times_a(ctx, colormap):
+    rng = np.random.default_rng(7)
+    V, F = grid(8)
+    angles = rng.uniform(-3 * math.pi, 4 * math.pi, len(F))
+    size, view, t = (256, 256), (-1.0, 1.0, -1.0, 1.0), 0.7
+    with Renderer(ctx, F, angles, size=size, samples=0, view=view, colormap=colormap) as r:
+        image = r.render(V, t)
+    centroids = V[F].mean(axis=1)
+    rows, cols = world_to_pixel(centroids, view, size)
+    expected = np.round(colormap_colors(colormap, angles, t) * 255.0)
+    np.testing.assert_allclose(image[rows, cols].astype(float), expected, atol=2.0)
+
+
+def test_cyclic_map_has_period_two_pi_and_sequential_maps_their_range():
+    angles = np.array([0.3, 0.3 + 2 * math.pi, 0.3 - 6 * math.pi])
+    colors = colormap_colors("cyclic", angles, 1.0)
+    np.testing.assert_allclose(colors[1], colors[0], atol=1e-5)
+    np.testing.assert_allclose(colors[2], colors[0], atol=1e-5)
+    angles = np.array([-2.0, 1.0, 4.0])
+    assert colormap_range("sequential", angles, 0.25) == (-2.0, 4.0)
+    assert colormap_range("sequential-frame", angles, 0.5) == (-1.0, 2.0)
+    table = get_colormap("sequential").table
+    np.testing.assert_allclose(colormap_colors("sequential-frame", angles, 0.5)[[0, 2]], table[[0, -1]], atol=1e-6)
+    with pytest.raises(UsageError, match="colormap 'jet'"):
+        get_colormap("jet")
+
+
+def test_cyclic_map_is_perceptually_even():
+    # Equal steps of angle are equal steps in Oklab.
+    table = get_colormap("cyclic").table.astype(np.float64)
+    linear = np.where(table <= 0.04045, table / 12.92, ((table + 0.055) / 1.055) ** 2.4)
+    M1 = np.array([[0.4122214708, 0.5363325363, 0.0514459929],
+                   [0.2119034982, 0.6806995451, 0.1073969566],
+                   [0.0883024619, 0.2817188376, 0.6299787005]])  # fmt: skip
+    M2 = np.array([[0.2104542553, 0.7936177850, -0.0040720468],
+                   [1.9779984951, -2.4285922050, 0.4505937099],
+                   [0.0259040371, 0.7827717662, -0.8086757660]])  # fmt: skip
+    lab = np.cbrt(linear @ M1.T) @ M2.T
+    steps = np.linalg.norm(np.diff(np.concatenate([lab, lab[:1]]), axis=0), axis=1)
+    assert steps.std() / steps.mean() < 0.05
+    np.testing.assert_allclose(lab[:, 0], lab[0, 0], atol=0.01)
+
+
+def test_a_flipped_triangle_shows_the_highlight_colour(ctx):
+    V, F = grid(8)
+    folded = V.copy()
+    centre = 4 * 9 + 4  # the middle vertex, pushed past its neighbours
+    folded[centre] += [0.45, 0.4]
+    flipped = np.flatnonzero(signed_areas(folded, F) <= 0)
+    assert len(flipped) > 0
+    size, view = (256, 256), (-1.0, 1.0, -1.0, 1.0)
+    with Renderer(ctx, F, np.full(len(F), 1.0), size=size, samples=0, view=view) as r:
+        image = r.render(folded, 1.0)
+    with Renderer(ctx, F, np.full(len(F), 1.0), size=size, samples=0, view=view, highlight_degenerate=False) as r:
+        plain = r.render(folded, 1.0)
+    # The incentre of each flipped triangle, where it is widest.
+    for index in flipped:
+        a, b, c = folded[F[index]]
+        la, lb, lc = np.linalg.norm(b - c), np.linalg.norm(c - a), np.linalg.norm(a - b)
+        incentre = (la * a + lb * b + lc * c) / (la + lb + lc)
+        row, col = world_to_pixel(incentre[None], view, size)
+        assert tuple(image[row[0], col[0]]) == (0, 0, 0), f"triangle {index}"
+        assert tuple(plain[row[0], col[0]]) != (0, 0, 0)
+    corner = world_to_pixel(np.array([[-0.9, -0.9]]), view, size)
+    assert tuple(image[corner[0][0], corner[1][0]]) != (0, 0, 0)
+
+
+def test_row_zero_is_the_top_of_the_image(ctx):
+    F = np.array([[0, 1, 2]])
+    V = np.array([[-0.5, 0.2], [0.5, 0.2], [0.0, 0.9]])  # in the upper half of the view
+    with Renderer(ctx, F, [0.0], size=(64, 64), samples=0, view=(-1, 1, -1, 1), background=None) as r:
+        image = r.render(V, 0.0)
+    rows = np.flatnonzero(image[..., 3].any(axis=1))
+    assert rows.min() > 0 and rows.max() < 32
+
+
+def test_wireframe_and_transparent_background(ctx):
+    V, F = grid(6, extent=0.9)
+    size, view = (128, 128), (-1.0, 1.0, -1.0, 1.0)
+    with Renderer(ctx, F, np.zeros(len(F)), size=size, view=view, background=None) as r:
+        fill = r.render(V, 0.0)
+    with Renderer(ctx, F, np.zeros(len(F)), size=size, view=view, background=None, wireframe=True) as r:
+        wire = r.render(V, 0.0)
+    assert fill[0, 0, 3] == 0 and fill[64, 70, 3] == 255
+    darker = wire[..., :3].astype(int).sum(-1) < fill[..., :3].astype(int).sum(-1) - 60
+    assert darker.mean() > 0.05  # the edges show
+    np.testing.assert_array_equal(wire[..., 3] > 0, fill[..., 3] > 0)
+
+
+def test_far_off_meshes_keep_their_precision(ctx):
+    V, F = grid(6, extent=0.5)
+    size, view = (96, 96), (-1.0, 1.0, -1.0, 1.0)
+    offset = np.array([3.0e6, -7.0e6])
+    with Renderer(ctx, F, np.linspace(0, 6, len(F)), size=size, view=view) as r:
+        near = r.render(V, 0.5)
+    far_view = (view[0] + offset[0], view[1] + offset[0], view[2] + offset[1], view[3] + offset[1])
+    with Renderer(ctx, F, np.linspace(0, 6, len(F)), size=size, view=far_view) as r:
+        far = r.render(V + offset, 0.5)
+    assert np.mean(np.any(near != far, axis=-1)) < 0.002
+
+
+def test_a_fitted_view_follows_each_frame_when_none_is_given(ctx):
+    V, F = grid(4)
+    with Renderer(ctx, F, np.zeros(len(F)), size=(100, 50), samples=0, background=None) as r:
+        small = r.render(V, 0.0)
+        large = r.render(V * 10 + 100, 0.0)
+    np.testing.assert_array_equal(small, large)
+
+
+def test_samples_are_clamped_and_gl_stays_error_free(ctx):
+    V, F = grid(4)
+    with Renderer(ctx, F, np.ones(len(F)), size=(64, 64), samples=64, wireframe=True) as r:
+        assert r.samples == ctx.max_samples
+        for t in np.linspace(0, 1, 4):
+            r.render(rotate(V, t), t)
+        with ctx:
+            assert ctx.error == "GL_NO_ERROR"
+    with Renderer(ctx, F, np.ones(len(F)), size=(64, 64), samples=1) as r:
+        assert r.samples == 0
+
+
+def test_size_beyond_the_context_limit_is_a_clear_error(ctx):
+    limit = render._context_limit(ctx)
+    with pytest.raises(UsageError, match=f"exceeds the largest image .* \\({limit} px per side\\)"):
+        Renderer(ctx, *grid(1)[1:], np.zeros(2), size=(limit + 1, 16))
+
+
+def test_bad_arrays_are_named(ctx):
+    V, F = grid(2)
+    with pytest.raises(UsageError, match="angles must have shape \\(8,\\)"):
+        Renderer(ctx, F, np.zeros(7), size=(16, 16))
+    with pytest.raises(UsageError, match="triangles must be an \\(m, 3\\) integer array"):
+        Renderer(ctx, F.astype(float), np.zeros(8), size=(16, 16))
+    with Renderer(ctx, F, np.zeros(8), size=(16, 16)) as r:
+        with pytest.raises(UsageError, match="V has 4 vertices but the triangles use vertex 8"):
+            r.render(V[:4], 0.0)
+
+
+def test_two_contexts_take_turns():
+    egl, osmesa = _context("egl"), _context("osmesa")
+    V, F = grid(5)
+    renderers = [Renderer(c, F, np.linspace(0, 3, len(F)), size=(64, 48)) for c in (egl, osmesa)]
+    images = [[r.render(rotate(V, k * 0.2), 0.5) for r in renderers] for k in range(3)]
+    for first, second in images:
+        assert np.mean(np.any(first != second, axis=-1)) < 0.01
+    for r in renderers:
+        r.release()
+    for c in (egl, osmesa):
+        with c:
+            assert c.error == "GL_NO_ERROR"
+
+
+# --- Warp arrays -------------------------------------------------------------------------------
+
+
+def test_render_device_takes_warp_arrays(ctx, device):
+    import warp as wp
+
+    V, F = grid(6)
+    V = rotate(V, 0.4)
+    with ctx:
+        ctx_renderer = ctx.info["GL_RENDERER"]
+    if device.startswith("cuda") and "llvmpipe" in ctx_renderer:
+        pytest.skip("CUDA-GL interop needs the GL context on the GPU")
+    with Renderer(ctx, F, np.linspace(-2, 2, len(F)), size=(96, 64), view=fit_view((-1.5, 1.5, -1.5, 1.5), (96, 64))) as r:
+        host = r.render(V, 0.3)
+        V_wp = wp.array(V, dtype=wp.vec2d, device=device)
+        on_device = r.render_device(V_wp, 0.3)
+        again = r.render_device(V_wp, 0.3)
+        assert not r._interop_failed
+    np.testing.assert_array_equal(on_device, host)
+    np.testing.assert_array_equal(again, host)
+
+
+# --- contexts ----------------------------------------------------------------------------------
+
+
+def test_create_context_rejects_unknown_backends():
+    with pytest.raises(UsageError, match="GL backend 'glx' is not one of auto, egl, osmesa"):
+        create_context("glx")
+    with pytest.raises(UsageError, match="EGL backend only"):
+        create_context("osmesa", device_index=0)
+
+
+def test_no_context_names_the_debian_packages(monkeypatch):
+    def fail(*args):
+        raise RenderError("nothing here")
+
+    monkeypatch.setattr(render, "_create_egl", fail)
+    monkeypatch.setattr(render, "_create_osmesa", fail)
+    with pytest.raises(RenderError, match="libegl1 libgl1.*libosmesa6"):
+        create_context("auto")
+
+
+def test_osmesa_loader_reports_a_missing_library():
+    with pytest.raises(RenderError, match="OSMesa library not found"):
+        render._OSMesaLoader(library="libOSMesa-does-not-exist.so")
+
+
+def test_contexts_are_gl_4_3_or_newer(ctx):
+    assert ctx.version_code >= 430
+    assert isinstance(ctx, moderngl.Context)
+
+
+# --- views and parsing -------------------------------------------------------------------------
+
+
+def test_explicit_view_with_the_wrong_aspect_is_a_usage_error(ctx):
+    with pytest.raises(UsageError, match="aspect 2 .* image 100x100 has 1"):
+        Renderer(ctx, *grid(1)[1:], np.zeros(2), size=(100, 100), view=(-2, 2, -1, 1))
+    assert check_view((-2, 2, -1, 1), (200, 100)) == (-2.0, 2.0, -1.0, 1.0)
+    assert check_view((-2, 2, -1, 1), (2001, 1000))  # within 1e-3
+
+
+def test_fit_view_keeps_the_bounds_and_the_image_aspect():
+    for bounds, size in [((0, 10, 0, 1), (100, 100)), ((-1, 1, -5, 5), (1920, 1080)), ((2, 2, 3, 3), (64, 32))]:
+        x0, x1, y0, y1 = fit_view(bounds, size)
+        assert (x1 - x0) / (y1 - y0) == pytest.approx(size[0] / size[1])
+        assert x0 < bounds[0] and x1 > bounds[1] and y0 < bounds[2] and y1 > bounds[3]
+    x0, x1, y0, y1 = fit_view((0, 10, 0, 10), (100, 100), margin=0.1)
+    assert (x0, x1, y0, y1) == pytest.approx((-1, 11, -1, 11))
+
+
+def test_parse_size():
+    assert parse_size("3840x2160") == (3840, 2160)
+    assert parse_size("1080p") == (1920, 1080)
+    assert parse_size("4K") == (3840, 2160)
+    assert parse_size("8k") == (7680, 4320)
+    assert parse_size((64, 32)) == (64, 32)
+    for bad in ["", "1080", "0x10", "12xx3", "big"]:
+        with pytest.raises(UsageError, match="size"):
+            parse_size(bad)
+
+
+def test_parse_view():
+    assert parse_view("-2,2,-1,1") == (-2.0, 2.0, -1.0, 1.0)
+    assert parse_view("-2 2 -1 1") == (-2.0, 2.0, -1.0, 1.0)
+    with pytest.raises(UsageError, match="four numbers"):
+        parse_view("1,2,3")
+    with pytest.raises(UsageError, match="x0 < x1 and y0 < y1"):
+        parse_view("2,-2,-1,1")
+    with pytest.raises(UsageError, match="finite"):
+        parse_view("0,inf,0,1")
+
+
+def test_parse_color():
+    assert parse_color("white") == (1.0, 1.0, 1.0)
+    assert parse_color("#ff8000") == pytest.approx((1.0, 128 / 255, 0.0))
+    assert parse_color("ff8000") == pytest.approx((1.0, 128 / 255, 0.0))
+    assert parse_color("#0f0") == (0.0, 1.0, 0.0)
+    assert parse_color("0.5,0.25,1") == (0.5, 0.25, 1.0)
+    assert parse_color("none") is None and parse_color(None) is None
+    assert parse_color((0.1, 0.2, 0.3)) == (0.1, 0.2, 0.3)
+    for bad in ["mauve-ish", "#12345", "2,0,0"]:
+        with pytest.raises(UsageError, match="colour"):
+            parse_color(bad)
