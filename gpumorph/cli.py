@@ -42,8 +42,8 @@ def add_morph_arguments(parser: argparse.ArgumentParser, with_solver: bool = Tru
                             help="per-triangle energy weights (default: uniform)")
         parser.add_argument("--anchor", default="centroid",
                             help="translation: centroid (default) or vertex:K")
-        parser.add_argument("--solver", choices=["auto", "direct", "cg"], default="auto",
-                            help="auto: direct on cpu, cg on CUDA")
+        parser.add_argument("--solver", choices=["auto", "direct", "cg", "amg"], default="auto",
+                            help="auto (default): direct on cpu, amg on CUDA; cg: Jacobi-PCG; amg: multigrid-PCG")
 
 
 def load_pair(args) -> MeshPair:

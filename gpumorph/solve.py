@@ -9,6 +9,9 @@ gauge vertex per component at 0; the caller then translates each component to it
   float64. The CPU reference and the CPU default.
 - `cg`: Jacobi-preconditioned conjugate gradients in Warp kernels, both coordinates at once,
   warm-started from the previous solution.
+- `amg`: the same CG with a smoothed-aggregation multigrid V-cycle as preconditioner (hierarchy
+  from pyamg, built once; cycles in Warp kernels): iterations that do not grow with the mesh.
+  The CUDA default.
 """
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ from scipy.sparse import csgraph
 
 from gpumorph.kernels import solver_kernels as K
 
-SOLVERS = ("auto", "direct", "cg")
+SOLVERS = ("auto", "direct", "cg", "amg")
 
 
 class NormalSystem:
@@ -84,42 +87,150 @@ class DirectSolver:
         return X
 
 
-class WarpCG:
-    """Jacobi-preconditioned CG on the pinned matrix, in Warp, both coordinates at once,
-    warm-started from the previous call's solution.
+class _DeviceCSR:
+    """A scipy CSR matrix on a Warp device: int32 offsets/columns, float64 values."""
 
-    tol: stop when ||r|| <= tol * ||b|| in each coordinate; check_every: residual readbacks
-    (host synchronisations) happen only every that many iterations.
+    def __init__(self, matrix: sp.csr_matrix, device):
+        matrix = matrix.tocsr()
+        matrix.sort_indices()
+        self.shape = matrix.shape
+        self.offsets = wp.array(matrix.indptr.astype(np.int32), dtype=wp.int32, device=device)
+        self.columns = wp.array(matrix.indices.astype(np.int32), dtype=wp.int32, device=device)
+        self.values = wp.array(matrix.data.astype(np.float64), dtype=wp.float64, device=device)
+
+    @property
+    def args(self):
+        return [self.offsets, self.columns, self.values]
+
+
+class JacobiPreconditioner:
+    """z = D^-1 r."""
+
+    def __init__(self, A: sp.csr_matrix, device):
+        self.device = device
+        self.inv_diag = wp.array(1.0 / A.diagonal(), dtype=wp.float64, device=device)
+        self.levels = 1
+
+    def apply(self, r: wp.array, z: wp.array) -> None:
+        wp.launch(K.jacobi_apply, dim=len(r), inputs=[self.inv_diag, r, z], device=self.device)
+
+
+class AMGPreconditioner:
+    """One V-cycle of a smoothed-aggregation hierarchy (built once by pyamg on the CPU),
+    applied with Warp kernels: one damped Jacobi sweep before and after each coarse
+    correction (symmetric, so CG stays valid), a dense inverse on the coarsest level."""
+
+    def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400):
+        try:
+            import pyamg
+        except ImportError as error:  # pragma: no cover - pyamg is a dependency
+            raise ImportError("the 'amg' solver needs pyamg: pip install pyamg") from error
+        self.device = device
+        hierarchy = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=max_coarse, keep=False)
+        self.levels = len(hierarchy.levels)
+        self._A, self._P, self._R, self._omega_inv_diag = [], [], [], []
+        self._b, self._x, self._tmp = [], [], []
+        for level in hierarchy.levels[:-1]:
+            Al = level.A.tocsr()
+            rho = pyamg.util.linalg.approximate_spectral_radius(sp.diags(1.0 / Al.diagonal()) @ Al)
+            # damping 4/(3 rho) keeps Jacobi a smoother for the high frequencies
+            self._omega_inv_diag.append(wp.array((4.0 / (3.0 * rho)) / Al.diagonal(), dtype=wp.float64, device=device))
+            self._A.append(_DeviceCSR(Al, device))
+            self._P.append(_DeviceCSR(level.P, device))
+            self._R.append(_DeviceCSR(level.P.T.tocsr(), device))
+        coarse = hierarchy.levels[-1].A.toarray()
+        self._coarse_inverse = wp.array(np.linalg.pinv(coarse), dtype=wp.float64, device=device)
+        sizes = [lvl.A.shape[0] for lvl in hierarchy.levels]
+        self.sizes = sizes
+        for n in sizes:
+            self._b.append(wp.zeros(n, dtype=wp.vec2d, device=device))
+            self._x.append(wp.zeros(n, dtype=wp.vec2d, device=device))
+            self._tmp.append(wp.zeros(n, dtype=wp.vec2d, device=device))
+
+    def apply(self, r: wp.array, z: wp.array) -> None:
+        d = self.device
+        last = len(self.sizes) - 1
+        wp.copy(self._b[0], r)
+        for lvl in range(last):
+            n = self.sizes[lvl]
+            A, b, x, tmp = self._A[lvl], self._b[lvl], self._x[lvl], self._tmp[lvl]
+            wp.launch(K.jacobi_from_zero, dim=n, inputs=[self._omega_inv_diag[lvl], b, x], device=d)
+            wp.launch(K.residual, dim=n, inputs=[*A.args, x, b, tmp], device=d)
+            wp.launch(K.csr_matvec, dim=self.sizes[lvl + 1], inputs=[*self._R[lvl].args, tmp, self._b[lvl + 1]], device=d)
+        wp.launch(K.dense_matvec, dim=self.sizes[last], inputs=[self._coarse_inverse, self._b[last], self._x[last]], device=d)
+        for lvl in range(last - 1, -1, -1):
+            n = self.sizes[lvl]
+            A, b, x, tmp = self._A[lvl], self._b[lvl], self._x[lvl], self._tmp[lvl]
+            wp.launch(K.csr_matvec_add, dim=n, inputs=[*self._P[lvl].args, self._x[lvl + 1], x], device=d)
+            out = z if lvl == 0 else tmp
+            wp.launch(K.jacobi_sweep, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], x, b, out], device=d)
+            if lvl > 0:
+                wp.copy(x, tmp)
+
+
+class WarpPCG:
+    """Preconditioned CG on the pinned matrix, in Warp, both coordinates at once,
+    warm-started from the previous call's solution (or from `guess`).
+
+    preconditioner: 'jacobi' (the plain `cg` solver) or 'amg' (smoothed aggregation);
+    tol: stop when ||r|| <= tol * ||b|| in each coordinate; check_every: iterations between
+    residual readbacks (host synchronisations); on CUDA such a block of iterations is
+    captured once as a CUDA graph and replayed.
     """
 
-    name = "cg"
-
-    def __init__(self, system: NormalSystem, device, tol: float = 1e-10, max_iter: int | None = None, check_every: int = 16):
+    def __init__(self, system: NormalSystem, device, preconditioner: str = "jacobi", tol: float = 1e-10,
+                 max_iter: int | None = None, check_every: int | None = None, graph: bool = True):
         self.system = system
         self.device = wp.get_device(device)
-        A = system.pinned_matrix()
         d = self.device
-        self.n = system.n
-        self.offsets = wp.array(A.indptr.astype(np.int32), dtype=wp.int32, device=d)
-        self.columns = wp.array(A.indices.astype(np.int32), dtype=wp.int32, device=d)
-        self.values = wp.array(A.data, dtype=wp.float64, device=d)
-        self.inv_diag = wp.array(1.0 / A.diagonal(), dtype=wp.float64, device=d)
+        A = system.pinned_matrix()
+        self.n = n = system.n
+        self.matrix = _DeviceCSR(A, d)
+        self.name = "cg" if preconditioner == "jacobi" else preconditioner
+        self.preconditioner = (
+            JacobiPreconditioner(A, d) if preconditioner == "jacobi" else AMGPreconditioner(A, d)
+        )
         self.free_mask = wp.array(system.free.astype(np.float64), dtype=wp.float64, device=d)
         self.tol = tol
-        self.max_iter = max_iter or max(100, 10 * self.n)
-        self.check_every = check_every
+        self.max_iter = max_iter or max(100, 10 * n)
+        self.check_every = check_every or (16 if preconditioner == "jacobi" else 4)
         self.iterations = 0
-        n = self.n
         self.x = wp.zeros(n, dtype=wp.vec2d, device=d)
         self._r, self._z, self._p, self._ap, self._b = (wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(5))
         self._scalars = wp.zeros(4, dtype=wp.vec2d, device=d)
         self._stride = min(n, 1 << 16) if d.is_cuda else min(n, 64)
+        self._use_graph = graph and d.is_cuda
+        self._graph = None
 
     def _dot(self, a, b, out):
         out.zero_()
         wp.launch(K.strided_dot, dim=self._stride, inputs=[a, b, self.n, self._stride, out], device=self.device)
 
-    def solve(self, rhs: wp.array) -> wp.array:
+    def _iterations(self):
+        d, n = self.device, self.n
+        r, z, p, ap = self._r, self._z, self._p, self._ap
+        rz, pap, rz_new = (self._scalars[i : i + 1] for i in range(3))
+        for _ in range(self.check_every):
+            wp.launch(K.csr_matvec, dim=n, inputs=[*self.matrix.args, p, ap], device=d)
+            self._dot(p, ap, pap)
+            wp.launch(K.cg_step_x_r, dim=n, inputs=[rz, pap, p, ap, self.x, r], device=d)
+            self.preconditioner.apply(r, z)
+            self._dot(r, z, rz_new)
+            wp.launch(K.cg_step_p, dim=n, inputs=[rz_new, rz, z, p], device=d)
+            wp.copy(rz, rz_new)
+        self._dot(r, r, rz_new)
+
+    def _run_block(self):
+        if not self._use_graph:
+            self._iterations()
+            return
+        if self._graph is None:
+            with wp.ScopedCapture(device=self.device, force_module_load=True) as capture:
+                self._iterations()
+            self._graph = capture.graph
+        wp.capture_launch(self._graph)
+
+    def solve(self, rhs: wp.array, guess: wp.array | None = None) -> wp.array:
         """rhs: wp.array(dtype=wp.vec2d) of length n on this device (gauge entries ignored).
         Returns the solver's own solution array (overwritten by the next call)."""
         if rhs.device != self.device:
@@ -127,41 +238,34 @@ class WarpCG:
         d, n = self.device, self.n
         b = self._b
         wp.launch(K.jacobi_apply, dim=n, inputs=[self.free_mask, rhs, b], device=d)
-        r, z, p, ap = self._r, self._z, self._p, self._ap
-        rz, pap, rz_new, bb = (self._scalars[i : i + 1] for i in range(4))
-        csr = [self.offsets, self.columns, self.values]
+        if guess is not None:
+            wp.copy(self.x, guess)
+        r, z, p = self._r, self._z, self._p
+        rz, _, rz_new, bb = (self._scalars[i : i + 1] for i in range(4))
         self._dot(b, b, bb)
-        b_norm = np.sqrt(bb.numpy()[0])
-        threshold = (self.tol * np.maximum(b_norm, 1e-300)) ** 2
-        wp.launch(K.residual, dim=n, inputs=[*csr, self.x, b, r], device=d)
-        wp.launch(K.jacobi_apply, dim=n, inputs=[self.inv_diag, r, z], device=d)
+        threshold = (self.tol * max(float(np.sqrt(bb.numpy()[0]).max()), 1e-300)) ** 2
+        wp.launch(K.residual, dim=n, inputs=[*self.matrix.args, self.x, b, r], device=d)
+        self.preconditioner.apply(r, z)
         wp.copy(p, z)
         self._dot(r, z, rz)
+        self._dot(r, r, rz_new)
         iterations = 0
-        while iterations < self.max_iter:
-            self._dot(r, r, rz_new)
-            if np.all(rz_new.numpy()[0] <= threshold):
-                break
-            for _ in range(self.check_every):
-                wp.launch(K.csr_matvec, dim=n, inputs=[*csr, p, ap], device=d)
-                self._dot(p, ap, pap)
-                wp.launch(K.cg_step_x_r, dim=n, inputs=[rz, pap, p, ap, self.x, r], device=d)
-                wp.launch(K.jacobi_apply, dim=n, inputs=[self.inv_diag, r, z], device=d)
-                self._dot(r, z, rz_new)
-                wp.launch(K.cg_step_p, dim=n, inputs=[rz_new, rz, z, p], device=d)
-                wp.copy(rz, rz_new)
-                iterations += 1
+        while iterations < self.max_iter and not np.all(rz_new.numpy()[0] <= threshold):
+            self._run_block()
+            iterations += self.check_every
         self.iterations = iterations
         return self.x
 
 
 def make_solver(name: str, system: NormalSystem, device, **options):
-    """`auto`: direct on the CPU, cg on CUDA."""
+    """`auto`: direct on the CPU, amg on CUDA."""
     device = wp.get_device(device)
     if name == "auto":
-        name = "cg" if device.is_cuda else "direct"
+        name = "amg" if device.is_cuda else "direct"
     if name == "direct":
         return DirectSolver(system)
     if name == "cg":
-        return WarpCG(system, device, **options)
+        return WarpPCG(system, device, preconditioner="jacobi", **options)
+    if name == "amg":
+        return WarpPCG(system, device, preconditioner="amg", **options)
     raise ValueError(f"unknown solver {name!r}: expected one of {', '.join(SOLVERS)}")

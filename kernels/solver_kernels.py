@@ -116,3 +116,58 @@ def shift_components(
 ):
     i = wp.tid()
     x[i] = x[i] + shifts[labels[i]]
+
+
+@wp.kernel
+def csr_matvec_add(
+    offsets: wp.array(dtype=wp.int32),
+    columns: wp.array(dtype=wp.int32),
+    values: wp.array(dtype=wp.float64),
+    x: wp.array(dtype=wp.vec2d),
+    y: wp.array(dtype=wp.vec2d),
+):
+    """y += M x (the prolongation step of a V-cycle)."""
+    row = wp.tid()
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    for k in range(offsets[row], offsets[row + 1]):
+        acc += values[k] * x[columns[k]]
+    y[row] = y[row] + acc
+
+
+@wp.kernel
+def jacobi_from_zero(
+    omega_inv_diag: wp.array(dtype=wp.float64), b: wp.array(dtype=wp.vec2d), x: wp.array(dtype=wp.vec2d)
+):
+    """One damped Jacobi sweep from x = 0: x = omega D^-1 b."""
+    i = wp.tid()
+    x[i] = omega_inv_diag[i] * b[i]
+
+
+@wp.kernel
+def jacobi_sweep(
+    offsets: wp.array(dtype=wp.int32),
+    columns: wp.array(dtype=wp.int32),
+    values: wp.array(dtype=wp.float64),
+    omega_inv_diag: wp.array(dtype=wp.float64),
+    x_in: wp.array(dtype=wp.vec2d),
+    b: wp.array(dtype=wp.vec2d),
+    x_out: wp.array(dtype=wp.vec2d),
+):
+    """x_out = x_in + omega D^-1 (b - A x_in)."""
+    row = wp.tid()
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    for k in range(offsets[row], offsets[row + 1]):
+        acc += values[k] * x_in[columns[k]]
+    x_out[row] = x_in[row] + omega_inv_diag[row] * (b[row] - acc)
+
+
+@wp.kernel
+def dense_matvec(
+    matrix: wp.array(dtype=wp.float64, ndim=2), x: wp.array(dtype=wp.vec2d), y: wp.array(dtype=wp.vec2d)
+):
+    """y = M x for the small dense inverse of the coarsest multigrid level."""
+    row = wp.tid()
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    for k in range(matrix.shape[1]):
+        acc += matrix[row, k] * x[k]
+    y[row] = acc

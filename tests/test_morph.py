@@ -123,13 +123,15 @@ def test_extra_curl_reports_violation_with_differing_winding(device):
         assert len(set(a) & set(b)) == 2
 
 
-def test_cg_matches_direct(device):
-    pair = gallery.example("vortex", 1500)
+@pytest.mark.parametrize("solver", ["cg", "amg"])
+def test_iterative_solvers_match_direct(device, solver):
+    pair = gallery.vortex(3000, layout="grid", twist=np.pi)
     direct = Morph(pair, device=device, solver="direct")
-    cg = Morph(pair, device=device, solver="cg")
+    fast = Morph(pair, device=device, solver=solver)
     d = diameter(pair)
     for t in [0.0, 0.3, 0.7, 1.0, 1.2]:
-        assert np.abs(cg.vertices(t) - direct.vertices(t)).max() <= 1e-6 * d
+        assert np.abs(fast.vertices(t) - direct.vertices(t)).max() <= 1e-6 * d
+    assert fast.solver.iterations > 0
 
 
 def test_cpu_and_cuda_agree(cuda_device):
