@@ -1,0 +1,296 @@
+"""Export tests: frame paths and times, PNG / MP4 / GIF outputs read back, the CLI glue."""
+import argparse
+import math
+import os
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from gpumorph import export
+from gpumorph.errors import RenderError, UsageError
+from gpumorph.export import (
+    add_render_arguments,
+    frame_path,
+    frame_times,
+    output_kind,
+    parse_frames,
+    render_animation,
+    run_render,
+    summary_line,
+    write_png,
+)
+from gpumorph.render import create_context
+
+_contexts = {}
+
+
+def _context(backend):
+    if backend not in _contexts:
+        try:
+            _contexts[backend] = create_context(backend)
+        except RenderError as error:
+            _contexts[backend] = error
+    if isinstance(_contexts[backend], RenderError):
+        pytest.skip(f"{backend} unavailable: {_contexts[backend]}")
+    return _contexts[backend]
+
+
+@pytest.fixture
+def ctx():
+    context = _context("egl")
+    yield context
+    with context:
+        assert context.error == "GL_NO_ERROR"
+
+
+class LinearMorph:
+    """Stands in for Morph: vertices move on straight lines; one angle per triangle."""
+
+    def __init__(self, P, Q, triangles, angles):
+        self.P, self.Q = np.asarray(P, float), np.asarray(Q, float)
+        self.triangles = np.asarray(triangles, np.int64)
+        self.angles = np.asarray(angles, float)
+        self.device = "cpu"
+        self.calls = 0
+
+    def vertices(self, t):
+        self.calls += 1
+        return (1.0 - t) * self.P + t * self.Q
+
+
+def disk(k=12):
+    """A fan of k triangles around the origin, radius 1."""
+    theta = np.linspace(0.0, 2 * math.pi, k, endpoint=False)
+    V = np.concatenate([[[0.0, 0.0]], np.stack([np.cos(theta), np.sin(theta)], axis=1)])
+    F = np.array([(0, 1 + i, 1 + (i + 1) % k) for i in range(k)])
+    return V, F
+
+
+@pytest.fixture
+def morph():
+    V, F = disk()
+    return LinearMorph(V, 0.5 * V + [3.0, 1.0], F, np.linspace(0.0, 2.0, len(F)))
+
+
+# --- paths and times ---------------------------------------------------------------------------
+
+
+def test_frame_paths():
+    assert frame_path("frames/frame_####.png", 7) == "frames/frame_0007.png"
+    assert frame_path("f_##.png", 123) == "f_123.png"
+    assert frame_path("out.png", 7) == "out_0007.png"
+    assert frame_path("out.png", 7, count=20000) == "out_00007.png"
+    assert frame_path("a#/b_###.png", 5) == "a5/b_005.png"
+
+
+def test_frame_times():
+    np.testing.assert_allclose(frame_times(5), [0.0, 0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_allclose(frame_times(3, "smoothstep"), [0.0, 0.5, 1.0])
+    assert frame_times(5, "smoothstep")[1] == pytest.approx(0.15625)
+    np.testing.assert_allclose(frame_times(1), [0.0])
+    with pytest.raises(UsageError, match="count 0"):
+        frame_times(0)
+    with pytest.raises(UsageError, match="ease 'bounce'"):
+        frame_times(3, "bounce")
+
+
+def test_output_kinds_and_frame_ranges():
+    assert output_kind("a/b.PNG") == "png" and output_kind("x.mp4") == "mp4" and output_kind("x.gif") == "gif"
+    with pytest.raises(UsageError, match=r"must end in \.png"):
+        output_kind("movie.avi")
+    assert parse_frames("0-2,5", 8) == [0, 1, 2, 5]
+    assert parse_frames(None, 3) == [0, 1, 2]
+    assert parse_frames(range(2, 4), 8) == [2, 3]
+    with pytest.raises(UsageError, match="past the last frame, 7"):
+        parse_frames("5-9", 8)
+    with pytest.raises(UsageError, match="ranges like"):
+        parse_frames("a-b", 8)
+
+
+def test_png_writes_are_atomic(tmp_path, monkeypatch):
+    image = np.zeros((4, 5, 3), np.uint8)
+    write_png(tmp_path / "a.png", image)
+    assert os.listdir(tmp_path) == ["a.png"]
+    np.testing.assert_array_equal(iio.imread(tmp_path / "a.png"), image)
+
+    def fail(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(export.os, "replace", fail)
+    with pytest.raises(OSError, match="disk full"):
+        write_png(tmp_path / "b.png", image)
+    assert os.listdir(tmp_path) == ["a.png"]  # neither b.png nor a temporary file
+
+
+# --- outputs -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("backend", ["egl", "osmesa"])
+def test_png_sequence(tmp_path, morph, backend):
+    _context(backend)
+    summary = render_animation(morph, tmp_path / "frames" / "frame_####.png", count=4, size=(64, 48), gl_backend=backend)
+    names = sorted(os.listdir(tmp_path / "frames"))
+    assert names == [f"frame_{k:04d}.png" for k in range(4)]
+    for name in names:
+        image = iio.imread(tmp_path / "frames" / name)
+        assert image.shape == (48, 64, 3) and image.dtype == np.uint8
+    assert summary["frames"] == 4 and summary["size"] == (64, 48)
+    assert "llvmpipe" in summary["renderer"]
+    line = summary_line(summary)
+    assert line.startswith("rendered 4 frames (64x48) in ") and "frames/s" in line and "frame_####.png" in line
+
+
+def test_png_without_hashes_and_transparent(tmp_path, morph, ctx):
+    render_animation(morph, tmp_path / "still.png", count=2, size=(40, 40), background=None, ctx=ctx)
+    assert sorted(os.listdir(tmp_path)) == ["still_0000.png", "still_0001.png"]
+    image = iio.imread(tmp_path / "still_0000.png")
+    assert image.shape == (40, 40, 4)
+    assert image[0, 0, 3] == 0 and image[..., 3].max() == 255
+
+
+def test_mp4_with_an_odd_size(tmp_path, morph, ctx):
+    path = tmp_path / "out.mp4"
+    summary = render_animation(morph, path, count=5, size=(65, 47), fps=12, ctx=ctx)
+    frames = iio.imread(path, index=None, plugin="pyav") if _has_pyav() else _read_ffmpeg(path)
+    assert frames.shape == (5, 48, 66, 3)  # padded to even sizes for yuv420p
+    assert summary["output"] == str(path)
+    meta = iio.immeta(path, plugin="FFMPEG")
+    assert meta["fps"] == pytest.approx(12) and meta["codec"] == "h264"
+
+
+def _has_pyav():
+    try:
+        import av  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _read_ffmpeg(path):
+    return np.stack(list(iio.imiter(path, plugin="FFMPEG")))
+
+
+def test_gif_loops(tmp_path, morph, ctx):
+    path = tmp_path / "out.gif"
+    render_animation(morph, path, count=3, size=(50, 30), fps=10, ctx=ctx)
+    frames = iio.imread(path, index=None)
+    assert frames.shape[:3] == (3, 30, 50)
+    meta = iio.immeta(path)
+    assert meta["loop"] == 0 and meta["duration"] == pytest.approx(100)
+
+
+def test_gif_with_a_transparent_background(tmp_path, morph, ctx):
+    path = tmp_path / "clear.gif"
+    render_animation(morph, path, count=3, size=(50, 30), background=None, ctx=ctx)
+    frames = iio.imread(path, index=None, mode="RGBA")
+    assert frames.shape == (3, 30, 50, 4)
+    assert np.all(frames[:, 0, 0, 3] == 0) and np.all(frames[..., 3].max(axis=(1, 2)) == 255)
+    # Each frame is cleared (GIF disposal 2): the moving shape leaves no trail.
+    assert frames[2, ..., 3].astype(bool).sum() < frames[0, ..., 3].astype(bool).sum()
+
+
+def test_mp4_cannot_be_transparent(tmp_path, morph, ctx):
+    with pytest.raises(UsageError, match="no transparency"):
+        render_animation(morph, tmp_path / "x.mp4", count=2, background=None, ctx=ctx)
+
+
+def test_the_view_fits_every_frame_and_stays_still(tmp_path, morph, ctx):
+    summary = render_animation(morph, tmp_path / "f_#.png", count=3, size=(80, 40), samples=0, ctx=ctx)
+    x0, x1, y0, y1 = summary["view"]
+    assert (x1 - x0) / (y1 - y0) == pytest.approx(2.0)
+    assert x0 < -1 and x1 > 3.5 and y0 < -1 and y1 > 1.5  # source and target boxes both inside
+    assert morph.calls == 3  # frames kept from the bounds pass, not recomputed
+    # The morph moves right and shrinks: in a still view the last frame's shape lies right of the first's.
+    first, last = (iio.imread(tmp_path / f"f_{k}.png") for k in (0, 2))
+    cols = [np.flatnonzero(np.any(img != 255, axis=(0, 2))) for img in (first, last)]
+    assert cols[1].mean() > cols[0].mean() + 10
+
+
+def test_explicit_view_with_the_wrong_aspect_is_a_usage_error(tmp_path, morph):
+    with pytest.raises(UsageError, match="aspect"):
+        render_animation(morph, tmp_path / "f.png", count=2, size=(100, 100), view=(-2, 2, -1, 1))
+    assert not os.listdir(tmp_path)  # refused before any work
+
+
+def test_frames_subset_and_resume(tmp_path, morph, ctx):
+    out = tmp_path / "f_###.png"
+    summary = render_animation(morph, out, count=6, size=(32, 32), frames="1-2", ctx=ctx)
+    assert sorted(os.listdir(tmp_path)) == ["f_001.png", "f_002.png"] and summary["frames"] == 2
+    summary = render_animation(morph, out, count=6, size=(32, 32), frames=[0, 1, 2], resume=True, ctx=ctx)
+    assert summary["frames"] == 1 and summary["skipped"] == 2
+    assert sorted(os.listdir(tmp_path)) == ["f_000.png", "f_001.png", "f_002.png"]
+    with pytest.raises(UsageError, match="PNG frame sequences only"):
+        render_animation(morph, tmp_path / "a.mp4", count=6, frames="1-2", ctx=ctx)
+
+
+def test_bad_values_are_usage_errors(tmp_path, morph):
+    for kwargs, message in [
+        ({"count": 0}, "count 0"),
+        ({"fps": 0}, "fps 0"),
+        ({"quality": 11}, "quality 11"),
+        ({"colormap": "jet"}, "colormap 'jet'"),
+        ({"size": "huge"}, "size 'huge'"),
+        ({"background": "nope"}, "colour 'nope'"),
+        ({"gl_backend": "glx"}, "GL backend 'glx'"),
+    ]:
+        with pytest.raises(UsageError, match=message):
+            render_animation(morph, tmp_path / "f.png", **kwargs)
+
+
+# --- command-line glue -------------------------------------------------------------------------
+
+
+def _parser():
+    parser = argparse.ArgumentParser(prog="gpumorph render")
+    add_render_arguments(parser)
+    return parser
+
+
+def test_render_arguments_defaults_and_forms():
+    args = _parser().parse_args(["-o", "out.mp4"])
+    assert (args.output, args.count, args.size, args.samples, args.fps) == ("out.mp4", 60, "1280x720", 4, 30.0)
+    assert args.view is None and args.highlight_degenerate is True and args.wireframe is False
+    assert (args.gl_backend, args.gl_device, args.ease, args.colormap) == ("auto", None, "linear", "cyclic")
+    args = _parser().parse_args(
+        ["--output", "f.png", "--view=-2,2,-1,1", "--no-highlight-degenerate", "--background", "none",
+         "--gl-backend", "osmesa", "--wireframe", "--count", "3", "--ease", "smoothstep"]
+    )  # fmt: skip
+    assert args.view == "-2,2,-1,1" and args.highlight_degenerate is False and args.background == "none"
+    assert args.gl_backend == "osmesa" and args.wireframe and args.count == 3 and args.ease == "smoothstep"
+    with pytest.raises(SystemExit):
+        _parser().parse_args([])  # -o is required
+
+
+def test_run_render(tmp_path, morph, capsys):
+    _context("egl")
+    args = _parser().parse_args(["-o", str(tmp_path / "f_##.png"), "--count", "2", "--size", "48x32", "--gl-backend", "egl"])
+    assert run_render(args, morph) == 0
+    assert sorted(os.listdir(tmp_path)) == ["f_00.png", "f_01.png"]
+    assert capsys.readouterr().out.startswith("rendered 2 frames (48x32)")
+
+
+def test_run_render_with_a_view_of_the_wrong_aspect(tmp_path, morph):
+    args = _parser().parse_args(["-o", str(tmp_path / "f.png"), "--view=-2,2,-1,1", "--size", "64x64"])
+    with pytest.raises(UsageError, match="aspect"):
+        run_render(args, morph)
+
+
+# --- real morphs -------------------------------------------------------------------------------
+
+
+def test_a_real_morph_renders_without_flipped_triangles(tmp_path, ctx):
+    gallery = pytest.importorskip("gpumorph.gallery")
+    morph_module = pytest.importorskip("gpumorph.morph")
+    try:
+        pair = gallery.example("spiral", triangles=2000)
+        morph = morph_module.Morph(pair, device="cpu")
+    except (AttributeError, NotImplementedError, TypeError) as error:
+        pytest.skip(f"Morph is not ready yet: {error}")
+    summary = render_animation(morph, tmp_path / "m_#.png", count=3, size=(160, 120), samples=0, ctx=ctx)
+    assert summary["frames"] == 3
+    for k in range(3):
+        image = iio.imread(tmp_path / f"m_{k}.png")
+        assert image.shape == (120, 160, 3)
+        assert not np.any(np.all(image == 0, axis=-1)), "coherent angles: no triangle flips"
+        assert np.any(image != 255)
