@@ -3,9 +3,10 @@
 Every generator returns a :class:`gpumorph.mesh.MeshPair` whose ``source`` and ``target`` are
 ``(n, 2) float64`` and whose ``triangles`` are ``(m, 3) int64``, counter-clockwise in the source,
 with the same vertex order in both. The meshes are structured (rows x columns of vertices, each
-quad split into two triangles), built with vectorised numpy only, so a pair of a million
-triangles takes well under a second or two. ``triangles=`` is the approximate triangle count;
-each generator raises it to the smallest mesh that still resolves its shape.
+quad split into two triangles), built with vectorised numpy only: a pair of a million
+triangles takes about a second, most of it MeshPair's validation. ``triangles=`` is the
+approximate triangle count; each generator raises it to the smallest mesh that still resolves
+its shape.
 
 ==========  ===============================================================  ==================
 name        pair                                                             what it exercises
@@ -78,16 +79,12 @@ def _grid_quads(nu: int, nv: int, *, periodic_u: bool = False, periodic_v: bool 
     """
     cu = nu if periodic_u else nu - 1
     cv = nv if periodic_v else nv - 1
-    iu, iv = np.meshgrid(np.arange(cu, dtype=np.int64), np.arange(cv, dtype=np.int64), indexing="ij")
+    iu, iv = np.meshgrid(np.arange(cu, dtype=np.int64), np.arange(cv, dtype=np.int64),
+                         indexing="ij")
     iu, iv = iu.ravel(), iv.ravel()
     iu1 = (iu + 1) % nu
     iv1 = (iv + 1) % nv
     return first + np.stack([iu * nv + iv, iu1 * nv + iv, iu1 * nv + iv1, iu * nv + iv1], axis=1)
-
-
-def _doubled_areas(X: np.ndarray, F: np.ndarray) -> np.ndarray:
-    a, b, c = X[F[:, 0]], X[F[:, 1]], X[F[:, 2]]
-    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
 
 
 def _split_quads(quads: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
@@ -99,21 +96,32 @@ def _split_quads(quads: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
     target and a folded one.
     """
     a, b, c, d = quads.T
-    splits = (
-        (np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)),
-        (np.stack([a, b, d], axis=1), np.stack([b, c, d], axis=1)),
-    )
-    scores = []
-    for t1, t2 in splits:
-        p1, p2 = _doubled_areas(P, t1), _doubled_areas(P, t2)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            score = np.minimum(_doubled_areas(Q, t1) / p1, _doubled_areas(Q, t2) / p2)
-        scores.append(np.where((p1 > 0) & (p2 > 0), score, -np.inf))
-    second = (scores[1] > scores[0])[:, None]
-    t1 = np.where(second, splits[1][0], splits[0][0])
-    t2 = np.where(second, splits[1][1], splits[0][1])
+
+    def areas(X):
+        # Doubled signed areas of abc, acd (diagonal ac) and abd, bcd (diagonal bd).
+        xa, ya, xb, yb = X[a, 0], X[a, 1], X[b, 0], X[b, 1]
+        xc, yc, xd, yd = X[c, 0], X[c, 1], X[d, 0], X[d, 1]
+        return (
+            (xb - xa) * (yc - ya) - (yb - ya) * (xc - xa),
+            (xc - xa) * (yd - ya) - (yc - ya) * (xd - xa),
+            (xb - xa) * (yd - ya) - (yb - ya) * (xd - xa),
+            (xc - xb) * (yd - yb) - (yc - yb) * (xd - xb),
+        )
+
+    p_abc, p_acd, p_abd, p_bcd = areas(P)
+    q_abc, q_acd, q_abd, q_bcd = areas(Q)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio_ac = np.minimum(q_abc / p_abc, q_acd / p_acd)
+        ratio_bd = np.minimum(q_abd / p_abd, q_bcd / p_bcd)
+    score_ac = np.where((p_abc > 0) & (p_acd > 0), ratio_ac, -np.inf)
+    score_bd = np.where((p_abd > 0) & (p_bcd > 0), ratio_bd, -np.inf)
+    # Ties (a rigid target, a flat shear) keep diagonal ac, not whichever rounding favours.
+    bd = score_bd > score_ac + 1e-9
+    F = np.empty((len(quads), 2, 3), dtype=np.int64)
     # Interleaved, so the two halves of a quad (and neighbouring quads) stay neighbours in order.
-    return np.stack([t1, t2], axis=1).reshape(-1, 3)
+    F[:, 0, 0], F[:, 0, 1], F[:, 0, 2] = a, b, np.where(bd, d, c)
+    F[:, 1, 0], F[:, 1, 1], F[:, 1, 2] = np.where(bd, b, a), c, d
+    return F.reshape(-1, 3)
 
 
 def _rotate(X: np.ndarray, angle) -> np.ndarray:
@@ -136,11 +144,12 @@ def spiral(triangles: int = DEFAULT_TRIANGLES, turns: float = 3.0) -> MeshPair:
 
     Source: the bar ``[-L/2, L/2] x [-1/2, 1/2]`` (width 1, length ``L = 2π turns (turns + 2)``,
     so that it rolls up exactly), ``nu`` columns along the bar by ``nv`` rows across, vertex
-    (column i, row j) at index ``i nv + j``, about ``triangles`` triangles. Target: the bar's centerline laid along the Archimedean spiral
-    ``r = 2 + φ/π`` (pitch 2: a gap of one bar width between turns) by arc length, the bar's
-    width across it (radially, outer edge of the bar outward), so lengths along the centerline
-    are kept. The rotation angle along the bar grows by ``2π turns`` (6π by default): coherent
-    angles are needed, naive ones fold the mesh.
+    (column i, row j) at index ``i nv + j``, about ``triangles`` triangles. Target: the bar's
+    centerline laid by arc length along the Archimedean spiral ``r = 2 + φ/π`` (pitch 2: a gap
+    of one bar width between turns), from the inner end outward, the bar's width across it
+    (radially), so lengths along the centerline are kept. The rotation angle along the bar
+    grows by ``2π turns`` (6π by default): coherent angles are needed, naive ones fold the
+    mesh.
 
     Returns MeshPair with source/target (nu*nv, 2) float64, triangles (2(nu-1)(nv-1), 3) int64.
     """
@@ -154,7 +163,7 @@ def spiral(triangles: int = DEFAULT_TRIANGLES, turns: float = 3.0) -> MeshPair:
     r_end = r_start + pitch * turns
     # Arc length ~ ∫ r dφ (the spiral's pitch is small against r), so r(s)^2 = r_start^2 + 2 b s.
     length = (r_end**2 - r_start**2) / (2.0 * b)
-    # Square-ish cells: cols/rows ~ length/width; but no more than π/8 of turn per column at the core.
+    # Square-ish cells (cols/rows ~ length/width), but at most π/8 of turn per column at the core.
     rows = max(1, int(round(np.sqrt(m * width / (2.0 * length)))))
     cols = max(int(round(m / (2.0 * rows))), int(np.ceil(length / (r_start * np.pi / 8.0))))
     u = np.linspace(0.0, length, cols + 1)
@@ -174,10 +183,10 @@ def spiral(triangles: int = DEFAULT_TRIANGLES, turns: float = 3.0) -> MeshPair:
 def ring(triangles: int = DEFAULT_TRIANGLES, turns: float = 1.5) -> MeshPair:
     """An annulus and the same annulus with its inner rim turned by ``2π turns``.
 
-    Source: the annulus ``1 <= r <= 4``, a polar grid of ``nr`` rings (geometrically spaced
+    Source: the annulus ``1/4 <= r <= 4``, a polar grid of ``nr`` rings (geometrically spaced
     radii, so cells keep their shape) by ``na`` spokes, about ``triangles`` triangles. Target:
     every vertex keeps its radius and turns counter-clockwise by ``2π turns s(r)`` with
-    ``s = log(4/r) / log 4`` (1 on the inner rim, 0 on the outer, linear in log r: the
+    ``s = log(4/r) / log 16`` (1 on the inner rim, 0 on the outer, linear in log r: the
     least shear for the given turn). There are enough rings that the twist between neighbouring
     rings stays within one spoke spacing, so no target triangle inverts at any size.
 
@@ -185,7 +194,10 @@ def ring(triangles: int = DEFAULT_TRIANGLES, turns: float = 1.5) -> MeshPair:
     """
     m = _count(triangles)
     turns = float(turns)
-    r_inner, r_outer = 1.0, 4.0
+    # A wide annulus (radii 1:16) spreads the turn over more log-radius: shear r dθ/dr =
+    # 2π turns / log 16, about 3.4 at 1.5 turns. At 1:4 (shear 6.8) coherent morphs fold
+    # triangles at the inner rim mid-way; at 1:16 none fold up to 3 turns.
+    r_inner, r_outer = 0.25, 4.0
     log_ratio = np.log(r_outer / r_inner)
     # Steps (rings - 1) per spoke: the twist per ring step 2π|turns|/steps stays within
     # _SHEAR_MARGIN of a spoke step 2π/spokes; and radial steps no longer than the spoke spacing.
@@ -286,14 +298,14 @@ def _vortex_radii(spokes: int, twist: float, r_v: float) -> np.ndarray:
     h = r_v / inner
     cap = r_v * 2.0 * np.pi / spokes
     growth = 1.2
-    most = int(np.ceil(np.log(max(cap / h, 1.0)) / np.log(growth))) + int(np.ceil((1.0 - r_v) / cap)) + 2
+    growing = int(np.ceil(np.log(max(cap / h, 1.0)) / np.log(growth)))
+    most = growing + int(np.ceil((1.0 - r_v) / cap)) + 2
     spacing = np.minimum(h * growth ** np.arange(1, most + 1), cap)
     outer = int(np.searchsorted(np.cumsum(spacing), 1.0 - r_v)) + 1
     spacing = spacing[:outer] * ((1.0 - r_v) / spacing[:outer].sum())
     rho = np.concatenate([np.linspace(0.0, r_v, inner + 1)[1:], r_v + np.cumsum(spacing)])
     rho[-1] = 1.0  # exactly on the square
     return rho
-
 
 
 def vortex(triangles: int = DEFAULT_TRIANGLES, twist: float = 3.0 * np.pi, *,

@@ -32,6 +32,10 @@ def turning_number(polyline):
     return turn.sum() / (2.0 * np.pi)
 
 
+def closed_length(polyline):
+    return np.linalg.norm(np.roll(polyline, -1, axis=0) - polyline, axis=1).sum()
+
+
 def check_clean(pair):
     """What MeshPair may not catch yet, checked here independently."""
     P, Q, F = pair.source, pair.target, pair.triangles
@@ -115,8 +119,7 @@ def test_curl_turning_numbers_differ():
     assert abs(turning_number(source_line)) == pytest.approx(1.0, abs=1e-9)
     assert abs(turning_number(target_line)) == pytest.approx(2.0, abs=1e-9)
     # Same band, same length: the curl is a change of shape, not of size.
-    length = lambda line: np.linalg.norm(np.roll(line, -1, axis=0) - line, axis=1).sum()  # noqa: E731
-    assert length(target_line) == pytest.approx(length(source_line), rel=0.02)
+    assert closed_length(target_line) == pytest.approx(closed_length(source_line), rel=0.02)
     # The curl stays clean: narrow against its curvature, no triangle inverted.
     assert pair.inverted.size == 0
 
@@ -207,4 +210,5 @@ def test_bad_parameters_are_refused():
 
 
 def test_numpy_integer_size_is_accepted():
-    assert gallery.curl(triangles=np.int64(600)).n_triangles == gallery.curl(triangles=600).n_triangles
+    size = np.int64(600)
+    assert gallery.curl(triangles=size).n_triangles == gallery.curl(triangles=600).n_triangles
