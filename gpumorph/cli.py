@@ -54,7 +54,7 @@ def load_pair(args) -> MeshPair:
 
         try:
             return gallery.example(args.example, args.example_size)
-        except KeyError as error:
+        except (KeyError, ValueError) as error:  # unknown name, or a bad --example-size
             raise UsageError(str(error.args[0]) if error.args else str(error)) from None
     if len(args.pair) == 1:
         return MeshPair.load(args.pair[0])

@@ -75,6 +75,7 @@ def test_interpolate_two_mesh_files_and_options(tmp_path):
         (["check", "missing.npz"], "missing.npz"),
         (["check"], "no input"),
         (["check", "--example", "nope"], "nope"),
+        (["check", "--example", "spiral", "--example-size", "0"], "triangles"),
         (["interpolate", "--example", "rigid", "--times", "x", "-o", "o.npz"], "--times"),
         (["interpolate", "--example", "rigid", "-o", "o.txt"], ".npz"),
         (["interpolate", "--example", "rigid", "-o", "o.npz", "--anchor", "vertex:-4"], "vertex"),

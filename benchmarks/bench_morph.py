@@ -1,0 +1,110 @@
+"""Per-frame vertex update: setup, RHS, solve, iterations and accuracy, against the CPU
+reference (scipy's prefactored direct solve on the CPU) measured in the same run.
+
+    python benchmarks/bench_morph.py --sizes 10000,100000 --frames 20
+    python benchmarks/bench_morph.py --sizes 1000000 --devices cuda:0 --solvers amg,cg --frames 60
+
+Prints one row per (size, device, solver): the reference row first, ratios relative to it.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import platform
+import time
+
+import numpy as np
+import warp as wp
+
+from gpumorph import Morph, gallery
+from gpumorph._warp import init_quiet
+
+
+def timed(fn, device):
+    wp.synchronize_device(device)
+    start = time.perf_counter()
+    out = fn()
+    wp.synchronize_device(device)
+    return out, time.perf_counter() - start
+
+
+def measure(pair, device, solver, times, reference=None, solver_options=None):
+    morph, setup = timed(lambda: Morph(pair, device=device, solver=solver, solver_options=solver_options), device)
+    morph.vertices(times[0])  # first call compiles/captures; not part of the per-frame cost
+    rhs_s, frame_s, iterations, frames = [], [], [], []
+    for t in times:
+        _, dt_rhs = timed(lambda: morph.rhs_device(t), device)
+        V, dt = timed(lambda: morph.vertices_device(t), device)
+        rhs_s.append(dt_rhs)
+        frame_s.append(dt)
+        iterations.append(getattr(morph.solver, "iterations", 0))
+        frames.append(V.numpy().copy())
+    frames = np.stack(frames)
+    X = np.concatenate([pair.source, pair.target])
+    diameter = float(np.linalg.norm(X.max(0) - X.min(0)))
+    error = 0.0 if reference is None else float(np.abs(frames - reference).max() / diameter)
+    return {
+        "triangles": pair.n_triangles,
+        "vertices": pair.n_vertices,
+        "device": device,
+        "solver": morph.solver.name,
+        "setup_s": setup,
+        "rhs_ms": 1e3 * float(np.median(rhs_s)),
+        "frame_ms": 1e3 * float(np.median(frame_s)),
+        "solve_ms": 1e3 * float(np.median(np.array(frame_s) - np.array(rhs_s))),
+        "iterations": float(np.mean(iterations)),
+        "error_rel_diameter": error,
+    }, frames
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sizes", default="10000,100000", help="approximate triangle counts")
+    parser.add_argument("--frames", type=int, default=20)
+    parser.add_argument("--devices", default=None, help="default: cpu and cuda:0 when present")
+    parser.add_argument("--solvers", default="direct,cg,amg", help="solvers to run on each device")
+    parser.add_argument("--twist", type=float, default=3 * np.pi)
+    parser.add_argument("--tol", type=float, default=None, help="iterative solvers' relative tolerance")
+    parser.add_argument("--json", help="also write the rows to this JSON file")
+    args = parser.parse_args(argv)
+    init_quiet()
+    devices = args.devices.split(",") if args.devices else ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
+    solvers = args.solvers.split(",")
+    options = {"tol": args.tol} if args.tol else None
+    times = np.linspace(0.0, 1.0, args.frames)
+    rows = []
+    print(f"# gpumorph bench_morph  {datetime.date.today()}  {platform.node()}  "
+          f"{', '.join(wp.get_device(d).name for d in devices)}")
+    header = (f"{'triangles':>10} {'device':>7} {'solver':>7} {'setup s':>8} {'rhs ms':>8} {'solve ms':>9} "
+              f"{'frame ms':>9} {'iters':>6} {'err/diam':>9} {'x ref':>7}")
+    print(header)
+    for size in (int(s) for s in args.sizes.split(",")):
+        pair = gallery.vortex(size, twist=args.twist, layout="grid")
+        ref, ref_frames = measure(pair, "cpu", "direct", times)
+        ref["speedup"] = 1.0
+        rows.append(ref)
+        print(_row(ref, " (reference)"))
+        for device in devices:
+            for solver in solvers:
+                if device == "cpu" and solver == "direct":
+                    continue
+                if device == "cpu" and solver != "direct" and pair.n_triangles > 200_000:
+                    continue  # Warp's CPU kernels are single-threaded: too slow to be worth timing
+                row, _ = measure(pair, device, solver, times, ref_frames, options)
+                row["speedup"] = ref["frame_ms"] / row["frame_ms"]
+                rows.append(row)
+                print(_row(row))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(rows, f, indent=1)
+
+
+def _row(r, suffix=""):
+    return (f"{r['triangles']:>10} {r['device']:>7} {r['solver']:>7} {r['setup_s']:>8.2f} {r['rhs_ms']:>8.3f} "
+            f"{r['solve_ms']:>9.3f} {r['frame_ms']:>9.3f} {r['iterations']:>6.1f} {r['error_rel_diameter']:>9.1e} "
+            f"{r['speedup']:>7.2f}{suffix}")
+
+
+if __name__ == "__main__":
+    main()
