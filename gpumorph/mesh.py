@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import re
 import struct
 import zipfile
 
@@ -472,8 +473,10 @@ def _read_obj(path, data: bytes):
     f_lines: list[int] = []
     f_seen: list[int] = []  # vertices defined before each face, for negative (relative) indices
     for lineno, line in enumerate(text.splitlines(), 1):
-        if not line or line[0] not in "vf":
-            continue
+        if line[:1] not in ("v", "f"):
+            line = line.lstrip()
+            if line[:1] not in ("v", "f"):
+                continue
         parts = line.split()
         tag = parts[0]
         if tag == "v":
@@ -493,21 +496,18 @@ def _read_obj(path, data: bytes):
             f_lines.append(lineno)
             f_seen.append(len(xs))
     n = len(xs)
+    if not f_lines:
+        raise MeshError(f"{path}: no faces (f lines)")
 
     def where(k):
         return f"line {v_lines[k]}, vertex {k}"
 
-    if not f_lines:
-        raise MeshError(f"{path}: no faces (f lines)")
     X = np.stack([_floats(path, xs, where), _floats(path, ys, where), _floats(path, zs, where)], axis=1)
     try:
         idx = np.array(corners, dtype=np.int64).reshape(-1, 3)
     except ValueError:
-        idx = None
-    if idx is None:
         # 'a/b/c', 'a//c', 'a/b': the vertex index is the part before the first slash.
-        corners = [c.partition("/")[0] for c in corners]
-        idx = _obj_indices(path, corners, f_lines)
+        idx = _obj_indices(path, [c.partition("/")[0] for c in corners], f_lines)
     seen = np.array(f_seen, dtype=np.int64)[:, None]
     F = np.where(idx < 0, seen + idx, idx - 1)
     bad = (idx == 0) | (F < 0) | (F >= n)
@@ -534,57 +534,79 @@ def _obj_indices(path, corners: list, f_lines: list) -> np.ndarray:
         raise
 
 
+_OFF_HEADERS = ("OFF", "COFF", "NOFF", "CNOFF", "STOFF", "STCOFF", "STNOFF")
+
+
 def _read_off(path, data: bytes):
     text = data.decode("utf-8", errors="replace")
-    lines = []
-    for lineno, line in enumerate(text.splitlines(), 1):
-        if "#" in line:
-            line = line.partition("#")[0]
-        parts = line.split()
-        if parts:
-            lines.append((lineno, parts))
-    if not lines or not lines[0][1][0].endswith("OFF"):
+    if "#" in text:
+        text = re.sub(r"#[^\n\r]*", "", text)
+    lines = [line for line in text.splitlines() if line and not line.isspace()]
+    first = lines[0].split() if lines else []
+    if not first or not first[0].endswith("OFF"):
         raise MeshError(f"{path}: not an OFF file (the first line must be OFF)")
-    header = lines[0][1][0]
-    if header not in ("OFF", "COFF", "NOFF", "CNOFF", "STOFF", "STCOFF", "STNOFF"):
-        raise MeshError(f"{path}: unsupported OFF variant {header!r}")
-    rest = lines[0][1][1:]
-    body = 1
-    if not rest:
+    if first[0] not in _OFF_HEADERS:
+        raise MeshError(f"{path}: unsupported OFF variant {first[0]!r}")
+    counts, body = first[1:], 1
+    if not counts:
         if len(lines) < 2:
             raise MeshError(f"{path}: the vertex and face counts are missing")
-        rest = lines[1][1]
-        body = 2
+        counts, body = lines[1].split(), 2
     try:
-        nv, nf = int(rest[0]), int(rest[1])
+        nv, nf = int(counts[0]), int(counts[1])
     except (ValueError, IndexError):
-        raise MeshError(f"{path}: cannot read the vertex and face counts from {' '.join(rest)!r}") from None
+        raise MeshError(f"{path}: cannot read the vertex and face counts from {' '.join(counts)!r}") from None
     if nf <= 0:
         raise MeshError(f"{path}: no faces")
     if len(lines) < body + nv + nf:
         raise MeshError(f"{path}: the file ends early: {nv} vertices and {nf} faces announced")
     v_rows = lines[body : body + nv]
     f_rows = lines[body + nv : body + nv + nf]
+    # Plain OFF (x y z vertices, "3 a b c" faces, nothing more) as one token stream; anything
+    # else (colours, 2D vertices, polygons, junk) is read and reported line by line.
+    tokens = "\n".join(lines[body:]).split()
+    if len(tokens) == 3 * nv + 4 * nf:
+        try:
+            values = np.array(tokens, dtype=np.float64)
+        except ValueError:
+            values = None
+        if values is not None:
+            X = values[: 3 * nv].reshape(nv, 3)
+            faces = values[3 * nv :].reshape(nf, 4)
+            F = faces[:, 1:].astype(np.int64)
+            if (faces[:, 0] == 3).all() and (F == faces[:, 1:]).all():
+                return X, F
+    return _off_vertices(path, v_rows), _off_faces(path, f_rows)
+
+
+def _off_vertices(path, rows: list[str]) -> np.ndarray:
     coords = []
-    for k, (lineno, parts) in enumerate(v_rows):
+    for k, row in enumerate(rows):
+        parts = row.split()
         if len(parts) < 2:
-            raise MeshError(f"{path} line {lineno}: vertex {k} has fewer than 2 coordinates")
-        coords.append(parts[:3] if len(parts) >= 3 else parts[:2] + ["0"])
-    X = _floats(path, [c for row in coords for c in row], lambda i: f"line {v_rows[i // 3][0]}, vertex {i // 3}")
+            raise MeshError(f"{path}: vertex {k} has fewer than 2 coordinates")
+        coords.extend(parts[:3] if len(parts) >= 3 else parts[:2] + ["0"])
+    return _floats(path, coords, lambda i: f"vertex {i // 3}").reshape(-1, 3)
+
+
+def _off_faces(path, rows: list[str]) -> np.ndarray:
     corners = []
-    for t, (lineno, parts) in enumerate(f_rows):
+    for t, row in enumerate(rows):
+        parts = row.split()
         if parts[0] != "3":
-            raise MeshError(
-                f"{path} line {lineno}: face {t} has {parts[0]} vertices; only triangles are supported"
-            )
+            raise MeshError(f"{path}: face {t} has {parts[0]} vertices; only triangles are supported")
         if len(parts) < 4:
-            raise MeshError(f"{path} line {lineno}: face {t} lists fewer than 3 vertex indices")
+            raise MeshError(f"{path}: face {t} lists fewer than 3 vertex indices")
         corners.extend(parts[1:4])
     try:
-        F = np.array(corners, dtype=np.int64).reshape(-1, 3)
+        return np.array(corners, dtype=np.int64).reshape(-1, 3)
     except ValueError:
-        raise MeshError(f"{path}: cannot read the face vertex indices as integers") from None
-    return X.reshape(-1, 3), F
+        for k, c in enumerate(corners):
+            try:
+                int(c)
+            except ValueError:
+                raise MeshError(f"{path}: face {k // 3}: cannot read vertex index {c!r}") from None
+        raise
 
 
 _PLY_TYPES = {
@@ -647,7 +669,13 @@ def _read_ply(path, data: bytes):
     key = "vertex_indices" if "vertex_indices" in face else "vertex_index" if "vertex_index" in face else None
     if key is None:
         raise MeshError(f"{path}: the face element has no vertex_indices list")
-    return X, face[key]
+    indices = face[key]
+    F = indices.astype(np.int64)
+    fractional = (F != indices).any(axis=1)
+    if fractional.any():
+        t = int(np.argmax(fractional))
+        raise MeshError(f"{path}: face {t} has a vertex index that is not an integer: {indices[t].tolist()}")
+    return X, F
 
 
 def _ply_ascii_elements(path, values: np.ndarray, elements):
@@ -670,7 +698,7 @@ def _ply_ascii_elements(path, values: np.ndarray, elements):
             out, col = {}, 0
             for name, _, list_type in props:
                 if list_type:
-                    out[name] = block[:, col + 1 : col + 4].astype(np.int64)
+                    out[name] = block[:, col + 1 : col + 4]
                     col += 4
                 else:
                     out[name] = block[:, col]
@@ -687,6 +715,8 @@ def _ply_ascii_elements(path, values: np.ndarray, elements):
                     c = int(values[pos])
                     if elem == "face" and name in ("vertex_indices", "vertex_index") and c != 3:
                         raise MeshError(f"{path}: face {k} has {c} vertices; only triangles are supported")
+                    if pos + 1 + c > len(values):
+                        raise MeshError(f"{path}: the file ends early, in {elem} {k}")
                     out[name].append(values[pos + 1 : pos + 1 + c])
                     pos += 1 + c
                 else:
@@ -714,10 +744,7 @@ def _ply_binary_elements(path, body: bytes, elements, byte_order: str):
             if has_list and not all((records[p[0] + "\0count"] == 3).all() for p in props if p[2]):
                 records = None
         if records is not None:
-            parsed[elem] = {
-                name: records[name].astype(np.int64) if list_type else records[name]
-                for name, _, list_type in props
-            }
+            parsed[elem] = {name: records[name] for name, _, _ in props}
             pos += count * dtype.itemsize
             continue
         if not has_list:
@@ -746,11 +773,11 @@ def _ply_binary_elements(path, body: bytes, elements, byte_order: str):
 
 
 def _ply_column(values: list, list_type):
-    """Scalars -> (count,) array; equal-length lists -> (count, k) int64; ragged lists stay lists."""
+    """Scalars -> (count,) array; equal-length lists -> (count, k) array; ragged lists stay lists."""
     if not list_type:
         return np.array(values)
     if len({len(v) for v in values}) <= 1:
-        return np.array(values, dtype=np.int64).reshape(len(values), -1)
+        return np.array(values).reshape(len(values), -1)
     return values
 
 
@@ -792,23 +819,21 @@ def _write_mesh(path: pathlib.Path, X: np.ndarray, F: np.ndarray, *, binary: boo
             f.write(vertices.tobytes())
             f.write(faces.tobytes())
         return
-    # repr gives the shortest string that reads back as the same float64.
-    vertex_lines = [f"{x!r} {y!r} 0" for x, y in X.tolist()]
-    face_lines = [f"{a} {b} {c}" for a, b, c in F.tolist()]
     if suffix == ".obj":
-        parts = [f"# gpumorph {what} mesh: {n} vertices, {m} triangles"]
-        parts += ["v " + line for line in vertex_lines]
-        parts += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F.tolist()]
+        head = f"# gpumorph {what} mesh: {n} vertices, {m} triangles\n"
+        vertex_format, face_format, F = "v {!r} {!r} 0", "f {} {} {}", F + 1
     elif suffix == ".off":
-        parts = ["OFF", f"# gpumorph {what} mesh", f"{n} {m} 0"]
-        parts += vertex_lines
-        parts += ["3 " + line for line in face_lines]
+        head = f"OFF\n# gpumorph {what} mesh\n{n} {m} 0\n"
+        vertex_format, face_format = "{!r} {!r} 0", "3 {} {} {}"
     else:
-        parts = [_ply_header("ascii", n, m).rstrip("\n")]
-        parts += vertex_lines
-        parts += ["3 " + line for line in face_lines]
+        head = _ply_header("ascii", n, m)
+        vertex_format, face_format = "{!r} {!r} 0", "3 {} {} {}"
+    # repr gives the shortest string that reads back as the same float64.
     with open(path, "w", encoding="ascii", newline="\n") as f:
-        f.write("\n".join(parts))
+        f.write(head)
+        f.write("\n".join(map(vertex_format.format, *X.T.tolist())))
+        f.write("\n")
+        f.write("\n".join(map(face_format.format, *F.T.tolist())))
         f.write("\n")
 
 

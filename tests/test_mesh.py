@@ -445,6 +445,15 @@ def test_obj_forms(tmp_path):
     np.testing.assert_array_equal(pair.triangles, [[0, 1, 2], [0, 2, 3]])
 
 
+def test_obj_indented_lines_and_uneven_vertex_records(tmp_path):
+    # A homogeneous w after z, then a 2D vertex: the coordinates must not slide between lines.
+    src = tmp_path / "s.obj"
+    src.write_text("v 0 0 0 1\nv 1 0\n  v 0 1 0\n\tf 1 2 3\n")
+    pair = MeshPair.load(src, src)
+    np.testing.assert_array_equal(pair.source, [[0, 0], [1, 0], [0, 1]])
+    np.testing.assert_array_equal(pair.triangles, [[0, 1, 2]])
+
+
 def test_obj_index_errors(tmp_path):
     src = tmp_path / "s.obj"
     src.write_text("v 0 0\nv 1 0\nv 0 1\nf 1 2 3\nf 1 2 9\n")
@@ -523,6 +532,30 @@ def test_ply_binary_foreign_layouts(tmp_path, byte_order, texcoord):
     np.testing.assert_array_equal(pair.triangles, [[0, 1, 2], [0, 2, 3]])
 
 
+def test_ply_ascii_int_coordinates_and_vertex_index_name(tmp_path):
+    src = tmp_path / "s.ply"
+    src.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty int x\nproperty short y\n"
+        "element face 1\nproperty list uint8 uint vertex_index\nend_header\n0 0\n2 0\n0 2\n3 0 1 2\n"
+    )
+    pair = MeshPair.load(src, src)
+    np.testing.assert_array_equal(pair.source, [[0, 0], [2, 0], [0, 2]])
+
+
+def test_ply_ascii_face_lists_of_other_lengths(tmp_path):
+    src = tmp_path / "s.ply"
+    src.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 4\nproperty double x\nproperty double y\n"
+        "element face 2\nproperty list uchar int vertex_indices\nproperty list uchar float texcoord\n"
+        "end_header\n0 0\n1 0\n1 1\n0 1\n3 0 1 2 6 0 0 1 0 1 1\n3 0 2 3 2 0.5 0.5\n"
+    )
+    pair = MeshPair.load(src, src)
+    np.testing.assert_array_equal(pair.triangles, [[0, 1, 2], [0, 2, 3]])
+    src.write_text(src.read_text().replace("3 0 2 3 2", "3 0 2.5 3 2"))
+    with pytest.raises(MeshError, match=rf"{esc(src)}: face 1 has a vertex index that is not an integer"):
+        MeshPair.load(src, src)
+
+
 def test_ply_ascii_with_extra_properties(tmp_path):
     src = tmp_path / "s.ply"
     src.write_text(PLY_ASCII_SQUARE.format(z=0, face="3 0 2 3 1"))
@@ -576,6 +609,37 @@ def test_off_with_comments_colours_and_counts_on_the_header_line(tmp_path):
     src.write_text("OFF 4 2 0 # counts here\n# a comment\n0 0 0\n1 0 0 \n1 1 0\n0 1 0\n3 0 1 2 255 0 0\n3 0 2 3\n")
     pair = MeshPair.load(src, src)
     np.testing.assert_array_equal(pair.triangles, [[0, 1, 2], [0, 2, 3]])
+
+
+@pytest.mark.parametrize(
+    "vertex_suffix, face_suffix",
+    [("", ""), (" 0.5 0.5 0.5 1", ""), ("", " 255 0 0"), (" 1", " 7")],
+)
+def test_off_variants_read_the_same(tmp_path, pair, vertex_suffix, face_suffix):
+    # Plain OFF goes through the token stream; colours per vertex or face through the lines.
+    src, dst = tmp_path / "a.off", tmp_path / "b.off"
+    for path, X in ((src, pair.source), (dst, pair.target)):
+        lines = ["COFF" if vertex_suffix else "OFF", f"{pair.n_vertices} {pair.n_triangles} 0"]
+        lines += [f"{x!r} {y!r} 0{vertex_suffix}" for x, y in X.tolist()]
+        lines += [f"3 {a} {b} {c}{face_suffix}" for a, b, c in pair.triangles.tolist()]
+        path.write_text("\n".join(lines) + "\n")
+    assert_same_pair(pair, MeshPair.load(src, dst))
+
+
+def test_off_2d_vertices(tmp_path):
+    src = tmp_path / "s.off"
+    src.write_text("OFF\n3 1 0\n0 0\n1 0\n0 1\n3 0 1 2\n")
+    np.testing.assert_array_equal(MeshPair.load(src, src).source, [[0, 0], [1, 0], [0, 1]])
+
+
+def test_off_bad_number(tmp_path):
+    src = tmp_path / "s.off"
+    src.write_text("OFF\n3 1 0\n0 0 0\n1 x 0\n0 1 0\n3 0 1 2\n")
+    with pytest.raises(MeshError, match=rf"{esc(src)}: vertex 1: cannot read 'x' as a number"):
+        MeshPair.load(src, src)
+    src.write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2.5\n")
+    with pytest.raises(MeshError, match=rf"{esc(src)}: face 0: cannot read vertex index '2.5'"):
+        MeshPair.load(src, src)
 
 
 def test_off_that_ends_early(tmp_path):
