@@ -1,7 +1,7 @@
 """Compatible triangle mesh pairs: validation at the boundary, readers and writers.
 
 A :class:`MeshPair` is two planar vertex sets over one triangulation. It is validated once, on
-construction, with vectorised numpy (a million triangles take well under a second); every
+construction, with vectorised numpy (a million triangles: about a second on two CPU cores); every
 failure is a :class:`MeshError` whose message names the culprit (file, triangle, edge, vertex).
 
 Files: one ``.npz`` pair (keys ``source`` (n, 2), ``target`` (n, 2), ``triangles`` (m, 3)
@@ -139,10 +139,14 @@ class MeshPair:
         suffix = path.suffix.lower()
         if target_path is None:
             if suffix in PAIR_SUFFIXES:
-                np.savez(path, source=self.source, target=self.target, triangles=self.triangles)
+                # Through a file object: np.savez appends ".npz" to names that lack it in lower case.
+                with open(path, "wb") as f:
+                    np.savez(f, source=self.source, target=self.target, triangles=self.triangles)
                 return
             if suffix in MESH_SUFFIXES:
-                raise MeshError(f"{path}: a {suffix} file holds one mesh; give a target path too, or a .npz path")
+                raise MeshError(
+                    f"{path}: a {suffix} file holds one mesh; give a target path too, or a .npz path"
+                )
             raise _unknown_suffix(path)
         target_path = pathlib.Path(target_path)
         for p in (path, target_path):
@@ -239,9 +243,10 @@ def _validate(source, target, triangles):
     elif n_cw:
         minority = clockwise if n_cw <= m - n_cw else ~clockwise
         t = int(np.argmax(minority))
+        odd = "clockwise" if clockwise[t] else "counter-clockwise"
         raise MeshError(
             f"inconsistent orientation in the source: {m - n_cw} triangles are counter-clockwise "
-            f"and {n_cw} clockwise (e.g. triangle {t} is {'clockwise' if clockwise[t] else 'counter-clockwise'})"
+            f"and {n_cw} clockwise (e.g. triangle {t} is {odd})"
         )
     # Flipping every triangle reverses every half-edge: same-direction pairs stay so.
     halves.check_directions(reversed_=n_cw == m)
@@ -320,8 +325,9 @@ class _HalfEdges:
         hi = np.maximum(self.tail, self.head)
         if n is None:
             n = int(F.max()) + 1 if F.size else 1
-        self.order = np.argsort(lo * n + hi, kind="stable")
-        key = (lo * n + hi)[self.order]
+        key = lo * n + hi
+        self.order = np.argsort(key, kind="stable")
+        key = key[self.order]
         first = np.ones(len(key), dtype=bool)
         first[1:] = key[1:] != key[:-1]
         self.starts = np.flatnonzero(first)
@@ -383,7 +389,9 @@ def edge_triangle_adjacency(triangles) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
     Raises:
         MeshError: triangles not (m, 3) integer, negative indices, or an edge shared by more
-            than two triangles (named with its triangles).
+            than two triangles (named with its triangles). Nothing else is checked: a triangle
+            that repeats a vertex gives an edge (i, i), or one edge with tri_a == tri_b; a
+            validated ``MeshPair.triangles`` has neither.
     """
     F = _as_triangles(triangles)
     if (F < 0).any():
@@ -759,7 +767,9 @@ def _ply_binary_elements(path, body: bytes, elements, byte_order: str):
                         (c,) = struct.unpack_from(fmt, body, pos)
                         pos += struct.calcsize(fmt)
                         if elem == "face" and name in ("vertex_indices", "vertex_index") and c != 3:
-                            raise MeshError(f"{path}: face {k} has {c} vertices; only triangles are supported")
+                            raise MeshError(
+                                f"{path}: face {k} has {c} vertices; only triangles are supported"
+                            )
                         fmt = f"{byte_order}{c}{_STRUCT_CODES[item]}"
                     else:
                         fmt = byte_order + _STRUCT_CODES[item]
@@ -796,7 +806,10 @@ def _compare_meshes(src, P, F, dst, Q, G) -> list[str]:
         )
     reordered = int((F != G).any(axis=1).sum())
     if reordered:
-        return [f"{reordered} triangles list their vertices in another order in {dst}; the order in {src} is kept"]
+        return [
+            f"{reordered} triangles list their vertices in another order in {dst}; "
+            f"the order in {src} is kept"
+        ]
     return []
 
 

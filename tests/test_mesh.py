@@ -209,7 +209,8 @@ def test_edge_shared_by_three_triangles():
 def test_mixed_orientation_names_the_odd_triangle():
     V, F = grid(3, 3)
     F[5] = F[5, ::-1]
-    with pytest.raises(MeshError, match=r"inconsistent orientation.*17 triangles are counter-clockwise and 1 clockwise.*triangle 5 is clockwise"):
+    match = r"inconsistent orientation.*17 triangles are counter-clockwise and 1 clockwise.*triangle 5 is clockwise"
+    with pytest.raises(MeshError, match=match):
         MeshPair(V, V, F)
 
 
@@ -376,6 +377,19 @@ def test_npz_round_trip(pair, tmp_path):
         assert sorted(data.files) == ["source", "target", "triangles"]
 
 
+def test_npz_with_an_upper_case_suffix(pair, tmp_path):
+    path = tmp_path / "SHAPE.NPZ"
+    pair.save(path)
+    assert path.exists()
+    assert_same_pair(pair, MeshPair.load(path))
+
+
+def test_small_integer_dtypes_are_accepted():
+    V, F = grid(2, 2)
+    pair = MeshPair(V.astype(np.int16), V.astype(np.int16), F.astype(np.uint8))
+    assert pair.triangles.dtype == np.int64 and pair.source.dtype == np.float64
+
+
 @pytest.mark.parametrize(
     "src_name, dst_name, binary",
     [
@@ -407,7 +421,8 @@ def test_clockwise_files_load_flipped(tmp_path):
 
 
 def write_obj(path, V, F):
-    lines = [f"v {x!r} {y!r} 0" for x, y in V.tolist()] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F.tolist()]
+    lines = [f"v {x!r} {y!r} 0" for x, y in V.tolist()]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F.tolist()]
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -457,7 +472,7 @@ def test_obj_indented_lines_and_uneven_vertex_records(tmp_path):
 def test_obj_index_errors(tmp_path):
     src = tmp_path / "s.obj"
     src.write_text("v 0 0\nv 1 0\nv 0 1\nf 1 2 3\nf 1 2 9\n")
-    with pytest.raises(MeshError, match=rf"{esc(src)} line 5: face 1 refers to vertex 9, but the file has 3 vertices"):
+    with pytest.raises(MeshError, match=rf"{esc(src)} line 5: face 1 refers to vertex 9, but the file has 3 vert"):
         MeshPair.load(src, src)
     src.write_text("v 0 0\nv 1 0\nv 0 1\nf 0 1 2\n")
     with pytest.raises(MeshError, match=r"line 4: face 0 refers to vertex 0, but OBJ indices start at 1"):
@@ -606,7 +621,9 @@ def test_quads_are_rejected(tmp_path, k):
 
 def test_off_with_comments_colours_and_counts_on_the_header_line(tmp_path):
     src = tmp_path / "s.off"
-    src.write_text("OFF 4 2 0 # counts here\n# a comment\n0 0 0\n1 0 0 \n1 1 0\n0 1 0\n3 0 1 2 255 0 0\n3 0 2 3\n")
+    src.write_text(
+        "OFF 4 2 0 # counts here\n# a comment\n0 0 0\n1 0 0 \n1 1 0\n0 1 0\n3 0 1 2 255 0 0\n3 0 2 3\n"
+    )
     pair = MeshPair.load(src, src)
     np.testing.assert_array_equal(pair.triangles, [[0, 1, 2], [0, 2, 3]])
 
@@ -667,7 +684,8 @@ def test_mesh_files_with_different_triangles(tmp_path):
     G = F.copy()
     G[[3, 4]] = G[[4, 3]]
     write_obj(dst, V, G)
-    with pytest.raises(MeshError, match=rf"{esc(src)} and {esc(dst)} have different triangles: triangle 3 is"):
+    match = rf"{esc(src)} and {esc(dst)} have different triangles: triangle 3 is"
+    with pytest.raises(MeshError, match=match):
         MeshPair.load(src, dst)
 
 
@@ -675,7 +693,11 @@ def test_mesh_files_with_different_counts(tmp_path):
     V, F = grid(2, 2)
     src, dst = tmp_path / "a.obj", tmp_path / "b.off"
     write_obj(src, V, F)
-    dst.write_text("OFF\n9 7 0\n" + "".join(f"{x} {y} 0\n" for x, y in V) + "".join(f"3 {a} {b} {c}\n" for a, b, c in F[:7]))
+    dst.write_text(
+        "OFF\n9 7 0\n"
+        + "".join(f"{x} {y} 0\n" for x, y in V)
+        + "".join(f"3 {a} {b} {c}\n" for a, b, c in F[:7])
+    )
     with pytest.raises(MeshError, match=rf"{esc(src)} has 8 triangles but {esc(dst)} has 7"):
         MeshPair.load(src, dst)
     write_obj(dst.with_suffix(".obj"), np.concatenate([V, [[5.0, 5.0]]]), F)
@@ -765,7 +787,7 @@ def test_one_mesh_file_is_not_a_pair(tmp_path, pair):
     with pytest.raises(MeshError, match=r"give a target path too"):
         pair.save(src)
     pair.save(src, tmp_path / "b.obj")
-    with pytest.raises(MeshError, match=rf"{esc(src)}: a \.obj file holds one mesh; give the target mesh file too"):
+    with pytest.raises(MeshError, match=rf"{esc(src)}: a \.obj file holds one mesh; give the target mesh"):
         MeshPair.load(src)
     pair.save(tmp_path / "p.npz")
     with pytest.raises(MeshError, match=r"a \.npz file is a whole pair"):
