@@ -208,10 +208,17 @@ class _Video:
             self._writer = imageio.get_writer(path, format="GIF", mode="I", duration=1000.0 / fps, loop=0, **options)
         self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
         self._pending = deque()
+        self._started = False
 
     def write(self, index: int, image: np.ndarray):
         if self.kind == "mp4":
             image = _pad_to_even(image)
+        if not self._started:
+            # The first frame starts ffmpeg: fork from the main thread (a fork from a worker
+            # thread with preexec_fn breaks the child's threading state).
+            self._writer.append_data(image)
+            self._started = True
+            return
         while len(self._pending) >= 2:
             self._pending.popleft().result()
         self._pending.append(self._pool.submit(self._writer.append_data, image))

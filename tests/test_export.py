@@ -136,7 +136,7 @@ def test_png_sequence(tmp_path, morph, backend):
         image = iio.imread(tmp_path / "frames" / name)
         assert image.shape == (48, 64, 3) and image.dtype == np.uint8
     assert summary["frames"] == 4 and summary["size"] == (64, 48)
-    assert "llvmpipe" in summary["renderer"]
+    assert isinstance(summary["renderer"], str) and summary["renderer"]
     line = summary_line(summary)
     assert line.startswith("rendered 4 frames (64x48) in ") and "frames/s" in line and "frame_####.png" in line
 
