@@ -13,6 +13,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
+from gpumorph.mesh import edge_triangle_adjacency
+
 TWO_PI = 2.0 * np.pi
 
 
@@ -47,21 +49,14 @@ class DualGraph:
 
 
 def dual_graph(triangles: np.ndarray) -> DualGraph:
-    """Build the dual graph of (m, 3) triangles (edges shared by more than two triangles are
-    assumed rejected already by MeshPair's validation)."""
+    """Build the dual graph of (m, 3) triangles (edges shared by more than two triangles
+    raise MeshError)."""
     F = np.asarray(triangles, dtype=np.int64)
     m = len(F)
-    edges = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    edges.sort(axis=1)
-    owner = np.tile(np.arange(m, dtype=np.int64), 3)
-    n = int(F.max()) + 1 if m else 0
-    keys = edges[:, 0] * n + edges[:, 1]
-    order = np.argsort(keys, kind="stable")
-    keys_sorted = keys[order]
-    same = np.flatnonzero(keys_sorted[1:] == keys_sorted[:-1])
-    a, b = owner[order[same]], owner[order[same + 1]]
-    pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
-    shared = edges[order[same]]
+    edges, tri_a, tri_b = edge_triangle_adjacency(F)
+    interior = tri_b >= 0
+    pairs = np.stack([tri_a[interior], tri_b[interior]], axis=1)
+    shared = edges[interior]
     sort = np.lexsort((pairs[:, 1], pairs[:, 0]))
     pairs, shared = pairs[sort], shared[sort]
     data = np.ones(len(pairs), dtype=np.int8)
