@@ -162,7 +162,7 @@ class _PngSequence:
         self.template, self.count = template, count
         self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=workers)
         self._pending = deque()
-        self._limit = 2 * workers
+        self._limit = workers + 2
 
     def path(self, index: int) -> str:
         return frame_path(self.template, index, self.count)
@@ -377,7 +377,7 @@ def render_animation(
             background=background,
         )
         if kind == "png":
-            writer = _PngSequence(template, count, workers=max(1, min(4, (os.cpu_count() or 2) - 1)))
+            writer = _PngSequence(template, count, workers=max(1, min(8, (os.cpu_count() or 2) - 1)))
         else:
             writer = _Video(output, kind, fps, quality, transparent=background is None)
         from tqdm import tqdm

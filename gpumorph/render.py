@@ -669,11 +669,12 @@ class Renderer:
         if self._vbo is not None and n == self._n_vertices:
             return
         ctx = self.ctx
+        # Unregister from CUDA while the buffer still exists and the context is current.
+        self._registered = None
         for obj in (self._fill_vao, self._wire_vao, self._vbo):
             if obj is not None:
                 obj.release()
                 self._objects.remove(obj)
-        self._registered = None
         self._n_vertices = n
         self._vbo = self._keep(ctx.buffer(reserve=max(n, 1) * 8, dynamic=True))
         self._fill_vao = self._keep(
@@ -815,10 +816,12 @@ class Renderer:
 
     def release(self):
         """Free the GL objects (the context stays the caller's)."""
-        self._registered = None
         if not self._objects:
+            self._registered = None
             return
         with self.ctx:
+            # Unregister from CUDA first: with the context current and the buffer still alive.
+            self._registered = None
             for obj in reversed(self._objects):
                 obj.release()
         self._objects.clear()

@@ -391,3 +391,16 @@ def test_parse_color():
     for bad in ["mauve-ish", "#12345", "2,0,0"]:
         with pytest.raises(UsageError, match="colour"):
             parse_color(bad)
+
+
+def test_transparent_edges_have_straight_alpha(ctx):
+    # MSAA edge pixels come out of the resolve premultiplied; PNG wants the colour undarkened.
+    F = np.array([[0, 1, 2]])
+    V = np.array([[-0.83, -0.71], [0.77, -0.52], [0.11, 0.87]])
+    with Renderer(ctx, F, [1.0], size=(64, 64), samples=4, view=(-1, 1, -1, 1), background=None) as r:
+        image = r.render(V, 1.0)
+    colour = np.round(colormap_colors("cyclic", [1.0], 1.0)[0] * 255)
+    alpha = image[..., 3]
+    edge = (alpha > 64) & (alpha < 255)
+    assert edge.sum() > 20
+    np.testing.assert_allclose(image[edge][:, :3].astype(float), np.broadcast_to(colour, (edge.sum(), 3)), atol=6)
