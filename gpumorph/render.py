@@ -196,8 +196,8 @@ def fit_view(bounds, size, margin: float = 0.05) -> tuple[float, float, float, f
     if not all(math.isfinite(v) for v in (x0, x1, y0, y1)) or x1 < x0 or y1 < y0:
         raise UsageError(f"bounds {bounds!r} must be finite with x0 <= x1 and y0 <= y1")
     extent = max(x1 - x0, y1 - y0)
-    if extent <= 0.0:
-        extent = max(abs(x0), abs(y0), 1.0) * 1e-3 if (x0 or y0) else 1.0
+    if extent <= 0.0:  # a single point: a unit window around it
+        extent = 1.0
     pad = margin * extent
     x0, x1, y0, y1 = x0 - pad, x1 + pad, y0 - pad, y1 + pad
     aspect = width / height
@@ -599,7 +599,7 @@ class Renderer:
         if samples < 0:
             raise UsageError(f"samples {samples} must be >= 0")
         self.samples = min(samples, int(ctx.max_samples)) if samples > 1 else 0
-        self.view = None if view is None else check_view(view, self.size)
+        self.view = view
         self.colormap = get_colormap(colormap)
         self.wireframe = bool(wireframe)
         self.highlight_degenerate = bool(highlight_degenerate)
@@ -628,6 +628,15 @@ class Renderer:
         except moderngl.Error as error:
             self.release()
             raise RenderError(f"OpenGL could not set up a {self.size[0]}x{self.size[1]} renderer: {error}") from None
+
+    @property
+    def view(self):
+        """(x0, x1, y0, y1) mapped exactly onto the image, or None: fit each frame."""
+        return self._view
+
+    @view.setter
+    def view(self, view):
+        self._view = None if view is None else check_view(view, self.size)
 
     # -- setup ----------------------------------------------------------------------------------
 
