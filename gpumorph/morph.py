@@ -149,6 +149,12 @@ class Morph:
         self._rhs = wp.zeros(n, dtype=wp.vec2d, device=d)
         self._sums = wp.zeros(len(counts), dtype=wp.vec2d, device=d)
         self._areas = wp.zeros(m, dtype=wp.float64, device=d)
+        if self.solver.name != "direct":
+            # the iterative solvers start from earlier frames' solutions (gauge space, untranslated)
+            self._V = wp.zeros(n, dtype=wp.vec2d, device=d)
+            self._guess_buffer = wp.zeros(n, dtype=wp.vec2d, device=d)
+            self._spare = [wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(3)]
+            self._history: list[tuple[float, wp.array]] = []
         self.report = make_report(pair, self.graph, self.angles, self._bfs_pred, polar.det, angles, weights)
 
     # --- per frame ----------------------------------------------------------------------
@@ -171,6 +177,32 @@ class Morph:
             shifts[c] = goal - anchor_value
         return shifts
 
+    def _guess(self, t: float):
+        """An initial guess for the iterative solvers: the Lagrange polynomial through the last
+        (up to three) solutions, evaluated at t; the last solution where t is far from them."""
+        hist = self._history
+        if not hist:
+            return None
+        ts = [h[0] for h in hist]
+        if t in ts:
+            return hist[ts.index(t)][1]
+        gaps = np.abs(np.diff(ts)) if len(ts) > 1 else np.array([np.inf])
+        if len(hist) == 1 or abs(t - ts[-1]) > 4.0 * gaps.max():
+            return hist[-1][1]
+        coeffs = [np.prod([(t - tj) / (ti - tj) for tj in ts if tj != ti]) for ti in ts]
+        arrays = [h[1] for h in hist] + [hist[-1][1]] * (3 - len(hist))
+        coeffs = coeffs + [0.0] * (3 - len(coeffs))
+        wp.launch(SK.combine3, dim=self.pair.n_vertices,
+                  inputs=[*(wp.float64(c) for c in coeffs), *arrays, self._guess_buffer], device=self.device)
+        return self._guess_buffer
+
+    def _remember(self, t: float, X: wp.array) -> None:
+        if any(h[0] == t for h in self._history):
+            return
+        buffer = self._spare.pop() if len(self._history) < 3 else self._history.pop(0)[1]
+        wp.copy(buffer, X)
+        self._history.append((t, buffer))
+
     def vertices_device(self, t: float) -> wp.array:
         """V(t) as wp.array (n,) vec2d on this device. The array is reused by the next call
         for solvers that keep their solution on the device: copy it to keep it."""
@@ -179,16 +211,19 @@ class Morph:
         if self.solver.name == "direct":
             V = self._translate_host(t, self.solver.solve(rhs.numpy()))
             return wp.array(V, dtype=wp.vec2d, device=self.device)
-        X = self.solver.solve(rhs)
+        X = self.solver.solve(rhs, guess=self._guess(t))
+        self._remember(t, X)
+        V = self._V
+        wp.copy(V, X)
         self._sums.zero_()
-        wp.launch(SK.component_sums, dim=len(X), inputs=[X, self._labels, self._sums], device=self.device)
+        wp.launch(SK.component_sums, dim=len(V), inputs=[V, self._labels, self._sums], device=self.device)
         means = self._sums.numpy() / self._counts[:, None]
         anchor_value = None
         if self._anchor_vertex is not None:
-            anchor_value = X[self._anchor_vertex : self._anchor_vertex + 1].numpy()[0]
+            anchor_value = V[self._anchor_vertex : self._anchor_vertex + 1].numpy()[0]
         shifts = wp.array(self._shifts(t, means, anchor_value), dtype=wp.vec2d, device=self.device)
-        wp.launch(SK.shift_components, dim=len(X), inputs=[X, self._labels, shifts], device=self.device)
-        return X
+        wp.launch(SK.shift_components, dim=len(V), inputs=[V, self._labels, shifts], device=self.device)
+        return V
 
     def _translate_host(self, t: float, X: np.ndarray) -> np.ndarray:
         labels = self.system.labels

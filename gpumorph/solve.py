@@ -178,7 +178,7 @@ class WarpPCG:
     captured once as a CUDA graph and replayed.
     """
 
-    def __init__(self, system: NormalSystem, device, preconditioner: str = "jacobi", tol: float = 1e-10,
+    def __init__(self, system: NormalSystem, device, preconditioner: str = "jacobi", tol: float = 1e-6,
                  max_iter: int | None = None, check_every: int | None = None, graph: bool = True):
         self.system = system
         self.device = wp.get_device(device)

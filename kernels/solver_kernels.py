@@ -171,3 +171,14 @@ def dense_matvec(
     for k in range(matrix.shape[1]):
         acc += matrix[row, k] * x[k]
     y[row] = acc
+
+
+@wp.kernel
+def combine3(
+    c0: wp.float64, c1: wp.float64, c2: wp.float64,
+    x0: wp.array(dtype=wp.vec2d), x1: wp.array(dtype=wp.vec2d), x2: wp.array(dtype=wp.vec2d),
+    out: wp.array(dtype=wp.vec2d),
+):
+    """out = c0 x0 + c1 x1 + c2 x2 (the extrapolated initial guess from earlier frames)."""
+    i = wp.tid()
+    out[i] = c0 * x0[i] + c1 * x1[i] + c2 * x2[i]

@@ -26,9 +26,10 @@ def test_endpoints_exact_with_direct_solver(device):
     assert np.abs(morph.vertices(1.0) - pair.target).max() <= 1e-9 * d
 
 
-def test_rigid_pair_stays_rigid(device):
+@pytest.mark.parametrize("solver, rtol", [("direct", 1e-9), ("auto", 1e-6)])
+def test_rigid_pair_stays_rigid(device, solver, rtol):
     pair = gallery.rigid(triangles=400, angle=2.0, offset=(3.0, -1.0))
-    morph = Morph(pair, device=device)
+    morph = Morph(pair, device=device, solver=solver)
     F = pair.triangles
     for t in np.linspace(-0.5, 1.5, 9):
         V = morph.vertices(t)
@@ -36,10 +37,11 @@ def test_rigid_pair_stays_rigid(device):
             np.testing.assert_allclose(
                 np.linalg.norm(V[F[:, a]] - V[F[:, b]], axis=1),
                 np.linalg.norm(pair.source[F[:, a]] - pair.source[F[:, b]], axis=1),
-                rtol=1e-9, atol=1e-12,
+                rtol=rtol, atol=1e-12,
             )
     # the centroid moves on the straight line between the two centroids
-    np.testing.assert_allclose(morph.vertices(0.25).mean(0), 0.75 * pair.source.mean(0) + 0.25 * pair.target.mean(0))
+    np.testing.assert_allclose(morph.vertices(0.25).mean(0), 0.75 * pair.source.mean(0) + 0.25 * pair.target.mean(0),
+                               atol=1e-12)
 
 
 def _polar_svd(A):
