@@ -9,7 +9,7 @@ from gpumorph import topology
 from gpumorph.kernels import morph_kernels as MK
 from gpumorph.kernels import solver_kernels as SK
 from gpumorph.mesh import MeshPair
-from gpumorph.solve import SOLVERS, NormalSystem, make_solver
+from gpumorph.solve import SOLVERS, DeviceDot, NormalSystem, make_solver
 
 ANGLE_MODES = ("coherent", "naive")
 WEIGHT_MODES = ("uniform", "area")
@@ -147,6 +147,12 @@ class Morph:
         self._mean_Q = np.stack([np.bincount(labels, Q[:, c], len(counts)) for c in range(2)], 1) / counts[:, None]
         self._labels = wp.array(labels.astype(np.int32), dtype=wp.int32, device=d)
         self._rhs = wp.zeros(n, dtype=wp.vec2d, device=d)
+        self._affines = wp.zeros(m, dtype=wp.mat22d, device=d)
+        # the corners (3 T + l) at each vertex, grouped by vertex, for the RHS gather
+        corners = np.argsort(F.ravel(), kind="stable").astype(np.int32)
+        offsets = np.concatenate([[0], np.cumsum(np.bincount(F.ravel(), minlength=n))]).astype(np.int32)
+        self._corners = wp.array(corners, dtype=wp.int32, device=d)
+        self._corner_offsets = wp.array(offsets, dtype=wp.int32, device=d)
         self._sums = wp.zeros(len(counts), dtype=wp.vec2d, device=d)
         self._areas = wp.zeros(m, dtype=wp.float64, device=d)
         if self.solver.name != "direct":
@@ -155,15 +161,18 @@ class Morph:
             self._guess_buffer = wp.zeros(n, dtype=wp.vec2d, device=d)
             self._spare = [wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(3)]
             self._history: list[tuple[float, wp.array]] = []
+            self._component_dot = DeviceDot(n, d)
+            self._ones = wp.array(np.ones((n, 2)), dtype=wp.vec2d, device=d)
         self.report = make_report(pair, self.graph, self.angles, self._bfs_pred, polar.det, angles, weights)
 
     # --- per frame ----------------------------------------------------------------------
     def rhs_device(self, t: float) -> wp.array:
         """b(t): wp.array (n,) vec2d on this device (the Morph's own buffer)."""
-        self._rhs.zero_()
-        wp.launch(MK.assemble_rhs, dim=len(self.triangles),
-                  inputs=[wp.float64(t), self._F, self._angles, self._S, self._G, self._w],
-                  outputs=[self._rhs], device=self.device)
+        d = self.device
+        wp.launch(MK.frame_affines, dim=len(self.triangles),
+                  inputs=[wp.float64(t), self._angles, self._S, self._w], outputs=[self._affines], device=d)
+        wp.launch(MK.gather_rhs, dim=self.pair.n_vertices,
+                  inputs=[self._corner_offsets, self._corners, self._affines, self._G], outputs=[self._rhs], device=d)
         return self._rhs
 
     def _shifts(self, t: float, comp_means: np.ndarray, anchor_value: np.ndarray | None) -> np.ndarray:
@@ -215,8 +224,11 @@ class Morph:
         self._remember(t, X)
         V = self._V
         wp.copy(V, X)
-        self._sums.zero_()
-        wp.launch(SK.component_sums, dim=len(V), inputs=[V, self._labels, self._sums], device=self.device)
+        if self.system.n_components == 1:
+            self._component_dot(V, self._ones, self._sums)  # deterministic
+        else:  # several components: atomics, so the last bits may vary between runs on CUDA
+            self._sums.zero_()
+            wp.launch(SK.component_sums, dim=len(V), inputs=[V, self._labels, self._sums], device=self.device)
         means = self._sums.numpy() / self._counts[:, None]
         anchor_value = None
         if self._anchor_vertex is not None:

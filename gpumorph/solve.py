@@ -168,6 +168,27 @@ class AMGPreconditioner:
                 wp.copy(x, tmp)
 
 
+class DeviceDot:
+    """Per-channel dot products of vec2d arrays of length n, deterministic (no float atomics):
+    block partial sums then one ordered pass on CUDA, one ordered loop on the CPU."""
+
+    def __init__(self, n: int, device):
+        self.n = n
+        self.device = wp.get_device(device)
+        self._blocks = int(min(1024, max(1, -(-n // K.DOT_BLOCK))))
+        self._partial = wp.zeros(self._blocks, dtype=wp.vec2d, device=self.device)
+
+    def __call__(self, a: wp.array, b: wp.array, out: wp.array) -> None:
+        """out[0] = (sum a.x b.x, sum a.y b.y)."""
+        d = self.device
+        if not d.is_cuda:
+            wp.launch(K.serial_dot, dim=1, inputs=[a, b, self.n, out], device=d)
+            return
+        block = int(K.DOT_BLOCK)
+        wp.launch(K.block_dot, dim=[self._blocks, block], inputs=[a, b, self.n, self._partial], block_dim=block, device=d)
+        wp.launch(K.sum_partials, dim=[1, block], inputs=[self._partial, out], block_dim=block, device=d)
+
+
 class WarpPCG:
     """Preconditioned CG on the pinned matrix, in Warp, both coordinates at once,
     warm-started from the previous call's solution (or from `guess`).
@@ -198,13 +219,9 @@ class WarpPCG:
         self.x = wp.zeros(n, dtype=wp.vec2d, device=d)
         self._r, self._z, self._p, self._ap, self._b = (wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(5))
         self._scalars = wp.zeros(4, dtype=wp.vec2d, device=d)
-        self._stride = min(n, 1 << 16) if d.is_cuda else min(n, 64)
+        self._dot = DeviceDot(n, d)
         self._use_graph = graph and d.is_cuda
         self._graph = None
-
-    def _dot(self, a, b, out):
-        out.zero_()
-        wp.launch(K.strided_dot, dim=self._stride, inputs=[a, b, self.n, self._stride, out], device=self.device)
 
     def _iterations(self):
         d, n = self.device, self.n

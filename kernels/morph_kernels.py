@@ -64,22 +64,36 @@ def frame_affine(t: wp.float64, angle: wp.float64, s: wp.mat22d) -> wp.mat22d:
 
 
 @wp.kernel
-def assemble_rhs(
+def frame_affines(
     t: wp.float64,
-    triangles: wp.array(dtype=wp.vec3i),
     angles: wp.array(dtype=wp.float64),
     stretch: wp.array(dtype=wp.mat22d),
-    gradients: wp.array(dtype=wp.vec2d, ndim=2),
     weights: wp.array(dtype=wp.float64),
+    affines: wp.array(dtype=wp.mat22d),
+):
+    """w_T A_T(t) for each triangle."""
+    tid = wp.tid()
+    affines[tid] = weights[tid] * frame_affine(t, angles[tid], stretch[tid])
+
+
+@wp.kernel
+def gather_rhs(
+    offsets: wp.array(dtype=wp.int32),
+    corners: wp.array(dtype=wp.int32),
+    affines: wp.array(dtype=wp.mat22d),
+    gradients: wp.array(dtype=wp.vec2d, ndim=2),
     rhs: wp.array(dtype=wp.vec2d),
 ):
-    """Scatter b_v += w_T A_T(t) g_{T,v} for the three vertices of each triangle (rhs zeroed first)."""
-    tid = wp.tid()
-    f = triangles[tid]
-    a = weights[tid] * frame_affine(t, angles[tid], stretch[tid])
-    wp.atomic_add(rhs, f[0], a * gradients[tid, 0])
-    wp.atomic_add(rhs, f[1], a * gradients[tid, 1])
-    wp.atomic_add(rhs, f[2], a * gradients[tid, 2])
+    """b_v = sum over the triangle corners at v of w_T A_T(t) g_{T,corner}. A gather over a
+    fixed incidence list (corner index = 3 T + l) instead of scattered atomics: no
+    contention, and the same bits on every run."""
+    v = wp.tid()
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    for k in range(offsets[v], offsets[v + 1]):
+        c = corners[k]
+        tri = c / 3
+        acc += affines[tri] * gradients[tri, c - 3 * tri]
+    rhs[v] = acc
 
 
 @wp.kernel

@@ -54,19 +54,43 @@ def cw_div(a: wp.vec2d, b: wp.vec2d) -> wp.vec2d:
     return wp.vec2d(x, y)
 
 
+# Reductions are deterministic (no floating-point atomics): the same inputs give the same
+# bits on every run, so frames rendered on different workers are identical.
+DOT_BLOCK = wp.constant(256)
+
+
 @wp.kernel
-def strided_dot(
-    a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), n: int, stride: int, out: wp.array(dtype=wp.vec2d)
-):
-    """out[0] += per-channel dot(a, b); launched with `stride` threads, each sums a strided
-    slice and adds it with one atomic."""
-    tid = wp.tid()
+def block_dot(a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), n: int, partial: wp.array(dtype=wp.vec2d)):
+    """CUDA, launched as (blocks, DOT_BLOCK): partial[block] = this block's share of dot(a, b)."""
+    block, lane = wp.tid()
+    stride = partial.shape[0] * DOT_BLOCK
     acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
-    i = tid
+    i = block * DOT_BLOCK + lane
     while i < n:
         acc += cw_mul(a[i], b[i])
         i += stride
-    wp.atomic_add(out, 0, acc)
+    wp.tile_store(partial, wp.tile_sum(wp.tile(acc, preserve_type=True)), offset=block)
+
+
+@wp.kernel
+def sum_partials(partial: wp.array(dtype=wp.vec2d), out: wp.array(dtype=wp.vec2d)):
+    """CUDA, launched as (1, DOT_BLOCK): out[0] = sum of partial."""
+    _, lane = wp.tid()
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    i = lane
+    while i < partial.shape[0]:
+        acc += partial[i]
+        i += DOT_BLOCK
+    wp.tile_store(out, wp.tile_sum(wp.tile(acc, preserve_type=True)), offset=0)
+
+
+@wp.kernel
+def serial_dot(a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), n: int, out: wp.array(dtype=wp.vec2d)):
+    """CPU (Warp runs CPU kernels on one thread anyway): out[0] = dot(a, b), in order."""
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    for i in range(n):
+        acc += cw_mul(a[i], b[i])
+    out[0] = acc
 
 
 @wp.kernel
