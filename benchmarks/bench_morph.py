@@ -67,6 +67,8 @@ def main(argv=None):
     parser.add_argument("--twist", type=float, default=3 * np.pi)
     parser.add_argument("--tol", type=float, default=None, help="iterative solvers' relative tolerance")
     parser.add_argument("--json", help="also write the rows to this JSON file")
+    parser.add_argument("--kernel-timing", action="store_true",
+                        help="on CUDA, also print per-kernel GPU time of one frame (no graph capture)")
     args = parser.parse_args(argv)
     init_quiet()
     devices = args.devices.split(",") if args.devices else ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
@@ -95,9 +97,23 @@ def main(argv=None):
                 row["speedup"] = ref["frame_ms"] / row["frame_ms"]
                 rows.append(row)
                 print(_row(row))
+                if args.kernel_timing and wp.get_device(device).is_cuda and solver != "direct":
+                    _kernel_timing(pair, device, solver, options)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)
+
+
+def _kernel_timing(pair, device, solver, options):
+    morph = Morph(pair, device=device, solver=solver, solver_options={**(options or {}), "graph": False})
+    morph.vertices(0.0)
+    morph.vertices(0.02)
+    wp.synchronize_device(device)
+    wp.timing_begin(cuda_filter=wp.TIMING_ALL)
+    morph.vertices(0.04)
+    wp.synchronize_device(device)
+    print(f"# per-kernel GPU time of one frame ({morph.solver.iterations} iterations, no graph):")
+    wp.timing_print(wp.timing_end())
 
 
 def _row(r, suffix=""):
