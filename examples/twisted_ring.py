@@ -1,0 +1,94 @@
+"""A twisted ring: an annulus whose inner rim turns 1.5 times while the outer rim stays put.
+
+``gallery.ring`` twists the annulus 1/4 <= r <= 4 so that every ring of vertices turns by
+``2*pi*turns*s(r)``, s = 1 on the inner rim and 0 on the outer one. The coherent rotation angles
+span those 1.5 turns, from about -0.17 turn at the outer rim (its triangles are strongly
+sheared, and shear tilts them) to about 1.33 at the inner one: far outside (-pi, pi], so naive
+angles could not morph it. Each triangle is filled with its current angle ``t * a_T`` through the
+cyclic colormap (once round the hue circle per full turn), so bands of colour pile up toward the
+inner rim as it winds up; ``--wireframe`` draws the mesh edges, which show the twist itself.
+No triangle folds. Mid-way the annulus bulges: the interpolated stretch ``(1 - t) I + t S`` of
+a strongly sheared triangle has more area than either end.
+
+The output is a looping GIF, an MP4, or a PNG sequence (``frames/ring_####.png``), by extension.
+
+    python examples/twisted_ring.py -o twisted_ring.gif
+    python examples/twisted_ring.py --turns 2.5 --triangles 50000 --size 1080x1080 -o ring.mp4
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+
+def parse_args(argv):
+    from gpumorph.errors import UsageError
+    from gpumorph.render import BACKENDS, parse_size
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("-o", "--output", default="twisted_ring.gif",
+                        help="out.gif, out.mp4 or frames/ring_####.png (default twisted_ring.gif)")
+    parser.add_argument("--triangles", type=int, default=3000, help="approximate triangle count (default 3000)")
+    parser.add_argument("--turns", type=float, default=1.5, help="turns of the inner rim (default 1.5)")
+    parser.add_argument("--count", type=int, default=24, help="frames, t from 0 to 1 (default 24)")
+    parser.add_argument("--size", default="360x360", help="WIDTHxHEIGHT of a frame (default 360x360)")
+    parser.add_argument("--fps", type=float, default=12.0, help="frames per second of a GIF/MP4 (default 12)")
+    parser.add_argument("--samples", type=int, default=4, help="MSAA samples (default 4)")
+    parser.add_argument("--wireframe", action="store_true",
+                        help="draw the mesh edges (they show the twist, but crowd the small inner rings)")
+    parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
+    parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
+    args = parser.parse_args(argv)
+    try:
+        args.size = parse_size(args.size)
+    except UsageError as error:
+        parser.error(str(error))
+    return args
+
+
+def quiet_warp():
+    import warp as wp
+
+    # Warp greets on stdout at init; keep stdout for this script's results.
+    if hasattr(wp, "LOG_WARNING"):
+        wp.config.log_level = wp.LOG_WARNING
+    wp.init()
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    quiet_warp()
+    from gpumorph import Morph, gallery
+    from gpumorph.export import frame_times, render_animation, summary_line
+
+    pair = gallery.ring(triangles=args.triangles, turns=args.turns)
+    # The BFS takes its root's angle in (-pi, pi] and builds the rest from it. Triangle 0 sits on
+    # the inner rim, which turns 1.5 times: rooted there, the outer rim would spin a full turn
+    # backwards. Root on the outer rim, which stays put, so its angles are near 0.
+    radius = np.linalg.norm(pair.source[pair.triangles].mean(axis=1), axis=1)
+    morph = Morph(pair, angles="coherent", device=args.device, root=int(np.argmax(radius)))
+    turns = morph.angles / (2.0 * np.pi)
+    folded = sum(int((morph.signed_areas(morph.vertices(t)) <= 0.0).sum()) for t in frame_times(args.count))
+    print(f"ring: {pair.n_triangles} triangles; rotation angles {turns.min():.2f} .. {turns.max():.2f} turns "
+          f"(outer rim .. inner rim); {morph.report['violations']} incoherent dual edges; "
+          f"{folded} degenerate triangle-frames in {args.count} frames")
+    summary = render_animation(
+        morph,
+        args.output,
+        count=args.count,
+        size=args.size,
+        samples=args.samples,
+        fps=args.fps,
+        colormap="cyclic",
+        wireframe=args.wireframe,
+        gl_backend=args.gl_backend,
+        progress=False,
+    )
+    print(summary_line(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

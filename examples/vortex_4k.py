@@ -1,0 +1,99 @@
+"""The product's main job through the Python API: a vortex twist morph, rendered to an MP4.
+
+``gallery.vortex`` turns the interior of the square [-1, 1]^2 about its centre by up to
+``twist`` (3*pi by default: one and a half turns at the centre, falling smoothly to none at
+radius 0.8, the boundary fixed). ``Morph`` does the t-independent work once (polar
+decompositions, coherent angles, the factored or preconditioned system) on the chosen Warp
+device; ``render_animation`` then evaluates and draws each frame headless (moderngl) and
+encodes the video (H.264). On a CUDA device the vertices go from the solver to OpenGL without a
+host copy. Triangles are coloured by their rotation angle (cyclic colormap), so the vortex shows
+as colour bands winding up toward the centre.
+
+The defaults are small enough for a laptop CPU. The job the name refers to, 4K at a million
+triangles on a GPU:
+
+    python examples/vortex_4k.py -o vortex.mp4
+    python examples/vortex_4k.py --triangles 1000000 --size 4k --count 120 --fps 30 --device cuda:0 -o vortex_4k.mp4
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+
+def parse_args(argv):
+    from gpumorph.errors import UsageError
+    from gpumorph.render import BACKENDS, parse_size
+    from gpumorph.solve import SOLVERS
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("-o", "--output", default="vortex.mp4",
+                        help="out.mp4, out.gif or frames/vortex_####.png (default vortex.mp4)")
+    parser.add_argument("--triangles", type=int, default=5000, help="approximate triangle count (default 5000)")
+    parser.add_argument("--twist", type=float, default=1.5, help="turns at the centre (default 1.5, i.e. 3*pi)")
+    parser.add_argument("--size", default="640x360", help="WIDTHxHEIGHT, or 1080p, 4k, ... (default 640x360)")
+    parser.add_argument("--count", type=int, default=24, help="frames, t from 0 to 1 (default 24)")
+    parser.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
+    parser.add_argument("--samples", type=int, default=4, help="MSAA samples (default 4)")
+    parser.add_argument("--ease", choices=("linear", "smoothstep"), default="smoothstep",
+                        help="time easing (default smoothstep: start and end at rest)")
+    parser.add_argument("--wireframe", action="store_true", help="draw the mesh edges")
+    parser.add_argument("--solver", choices=SOLVERS, default="auto", help="linear solver (default auto)")
+    parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
+    parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
+    args = parser.parse_args(argv)
+    try:
+        args.size = parse_size(args.size)
+    except UsageError as error:
+        parser.error(str(error))
+    return args
+
+
+def quiet_warp():
+    import warp as wp
+
+    # Warp greets on stdout at init; keep stdout for this script's results.
+    if hasattr(wp, "LOG_WARNING"):
+        wp.config.log_level = wp.LOG_WARNING
+    wp.init()
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    quiet_warp()
+    from gpumorph import Morph, gallery
+    from gpumorph.export import render_animation, summary_line
+
+    start = time.perf_counter()
+    pair = gallery.vortex(triangles=args.triangles, twist=2.0 * np.pi * args.twist)
+    # The BFS takes its root's angle in (-pi, pi] and builds the rest from it. Triangle 0 is at
+    # the centre, turned by 3*pi: rooted there, the fixed boundary would spin a full turn
+    # backwards. Root at a corner, which stays put.
+    radius = np.linalg.norm(pair.source[pair.triangles].mean(axis=1), axis=1)
+    morph = Morph(pair, device=args.device, solver=args.solver, root=int(np.argmax(radius)))
+    setup = time.perf_counter() - start
+    print(f"vortex: {pair.n_triangles} triangles, {pair.n_vertices} vertices, twist {args.twist:g} turns; "
+          f"setup {setup:.2f} s on {morph.device} (solver {morph.solver.name}); "
+          f"{morph.report['violations']} incoherent dual edges")
+    summary = render_animation(
+        morph,
+        args.output,
+        count=args.count,
+        size=args.size,
+        samples=args.samples,
+        fps=args.fps,
+        ease=args.ease,
+        colormap="cyclic",
+        wireframe=args.wireframe,
+        gl_backend=args.gl_backend,
+        progress=None,
+    )
+    print(summary_line(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
