@@ -150,6 +150,9 @@ class AMGPreconditioner:
     def apply(self, r: wp.array, z: wp.array) -> None:
         d = self.device
         last = len(self.sizes) - 1
+        if last == 0:  # a mesh small enough for one level: the dense inverse is the preconditioner
+            wp.launch(K.dense_matvec, dim=self.sizes[0], inputs=[self._coarse_inverse, r, z], device=d)
+            return
         wp.copy(self._b[0], r)
         for lvl in range(last):
             n = self.sizes[lvl]

@@ -26,7 +26,7 @@ def test_endpoints_exact_with_direct_solver(device):
     assert np.abs(morph.vertices(1.0) - pair.target).max() <= 1e-9 * d
 
 
-@pytest.mark.parametrize("solver, rtol", [("direct", 1e-9), ("auto", 1e-6)])
+@pytest.mark.parametrize("solver, rtol", [("direct", 1e-9), ("auto", 1e-6), ("amg", 1e-6)])
 def test_rigid_pair_stays_rigid(device, solver, rtol):
     pair = gallery.rigid(triangles=400, angle=2.0, offset=(3.0, -1.0))
     morph = Morph(pair, device=device, solver=solver)
@@ -126,8 +126,9 @@ def test_extra_curl_reports_violation_with_differing_winding(device):
 
 
 @pytest.mark.parametrize("solver", ["cg", "amg"])
-def test_iterative_solvers_match_direct(device, solver):
-    pair = gallery.vortex(3000, layout="grid", twist=np.pi)
+@pytest.mark.parametrize("triangles", [300, 3000])  # one multigrid level, and several
+def test_iterative_solvers_match_direct(device, solver, triangles):
+    pair = gallery.vortex(triangles, layout="grid", twist=np.pi)
     direct = Morph(pair, device=device, solver="direct")
     fast = Morph(pair, device=device, solver=solver)
     d = diameter(pair)
