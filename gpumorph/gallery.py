@@ -215,6 +215,9 @@ def ring(triangles: int = DEFAULT_TRIANGLES, turns: float = 1.5) -> MeshPair:
     Q = _rotate(P, 2.0 * np.pi * turns * s)
     # u = radius, v = angle: (e_r, e_θ) is counter-clockwise.
     F = _split_quads(_grid_quads(steps + 1, spokes, periodic_v=True), P, Q)
+    # Triangle 0 is the default BFS root, whose angle is taken in (-pi, pi]: put the fixed outer
+    # rim first, so the part that does not move keeps angle ~0 instead of spinning a full turn.
+    F = np.ascontiguousarray(F[::-1])
     return MeshPair(P, Q, F, name="ring")
 
 
@@ -372,6 +375,9 @@ def vortex(triangles: int = DEFAULT_TRIANGLES, twist: float = 3.0 * np.pi, *,
     # u = ring, v = spoke angle: (e_r, e_θ) is counter-clockwise.
     quads = _grid_quads(rings, spokes, periodic_v=True, first=1)
     F = np.concatenate([fan, _split_quads(quads, P, Q)])
+    # Triangle 0 is the default BFS root, whose angle is taken in (-pi, pi]: put the fixed outer
+    # rim first, so the part that does not move keeps angle ~0 instead of spinning a full turn.
+    F = np.ascontiguousarray(F[::-1])
     return MeshPair(P, Q, F, name="vortex")
 
 
