@@ -58,6 +58,38 @@ def measure(pair, device, solver, times, reference=None, solver_options=None):
     }, frames
 
 
+def plain_scipy(pair, morph_reference, times):
+    """The textbook implementation, for comparison: numpy right-hand side (np.bincount scatter)
+    and scipy's `factorized` (SuperLU, default COLAMD ordering) of the reduced matrix, with the
+    same angles, stretches and gradients as the Morph."""
+    import scipy.sparse.linalg as spla
+
+    m = morph_reference
+    F = pair.triangles
+    S = m._S.numpy().copy()
+    G = m._G.numpy().copy()
+    a = m.angles
+    free = m.system.free
+    start = time.perf_counter()
+    solve = spla.factorized(m.system.L[free][:, free].tocsc())
+    setup = time.perf_counter() - start
+    frame_s, frames = [], []
+    n = pair.n_vertices
+    for t in times:
+        start = time.perf_counter()
+        c, s_ = np.cos(t * a), np.sin(t * a)
+        R = np.stack([np.stack([c, -s_], -1), np.stack([s_, c], -1)], -2)
+        A = R @ ((1 - t) * np.eye(2) + t * S)
+        contrib = np.einsum("mij,mlj->mli", A, G)  # A g_l for each corner
+        b = np.stack([np.bincount(F.ravel(), contrib[..., k].ravel(), n) for k in range(2)], 1)
+        X = np.zeros((n, 2))
+        X[free] = np.stack([solve(b[free, k]) for k in range(2)], 1)
+        V = m._translate_host(t, X)
+        frame_s.append(time.perf_counter() - start)
+        frames.append(V)
+    return setup, 1e3 * float(np.median(frame_s)), np.stack(frames)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", default="10000,100000", help="approximate triangle counts")
@@ -67,6 +99,8 @@ def main(argv=None):
     parser.add_argument("--twist", type=float, default=3 * np.pi)
     parser.add_argument("--tol", type=float, default=None, help="iterative solvers' relative tolerance")
     parser.add_argument("--json", help="also write the rows to this JSON file")
+    parser.add_argument("--plain-scipy", action="store_true",
+                        help="also time a plain numpy + scipy.sparse.linalg.factorized implementation on the CPU")
     parser.add_argument("--kernel-timing", action="store_true",
                         help="on CUDA, also print per-kernel GPU time of one frame (no graph capture)")
     args = parser.parse_args(argv)
@@ -87,6 +121,14 @@ def main(argv=None):
         ref["speedup"] = 1.0
         rows.append(ref)
         print(_row(ref, " (reference)"))
+        if args.plain_scipy:
+            setup, frame_ms, frames = plain_scipy(pair, Morph(pair, device="cpu", solver="direct"), times)
+            X = np.concatenate([pair.source, pair.target])
+            plain = {**ref, "solver": "scipy", "setup_s": setup, "rhs_ms": float("nan"), "solve_ms": float("nan"),
+                     "frame_ms": frame_ms, "speedup": ref["frame_ms"] / frame_ms,
+                     "error_rel_diameter": float(np.abs(frames - ref_frames).max() / np.linalg.norm(X.max(0) - X.min(0)))}
+            rows.append(plain)
+            print(_row(plain, " (plain numpy + scipy factorized)"))
         for device in devices:
             for solver in solvers:
                 if device == "cpu" and solver == "direct":
