@@ -224,13 +224,14 @@ class WarpPCG:
         self._scalars = wp.zeros(4, dtype=wp.vec2d, device=d)
         self._dot = DeviceDot(n, d)
         self._use_graph = graph and d.is_cuda
-        self._graph = None
+        self._graphs = {}
+        self._expected = 0  # the previous solve's iteration count: run that many before checking
 
-    def _iterations(self):
+    def _iterations(self, count: int):
         d, n = self.device, self.n
         r, z, p, ap = self._r, self._z, self._p, self._ap
         rz, pap, rz_new = (self._scalars[i : i + 1] for i in range(3))
-        for _ in range(self.check_every):
+        for _ in range(count):
             wp.launch(K.csr_matvec, dim=n, inputs=[*self.matrix.args, p, ap], device=d)
             self._dot(p, ap, pap)
             wp.launch(K.cg_step_x_r, dim=n, inputs=[rz, pap, p, ap, self.x, r], device=d)
@@ -240,15 +241,16 @@ class WarpPCG:
             wp.copy(rz, rz_new)
         self._dot(r, r, rz_new)
 
-    def _run_block(self):
+    def _run_block(self, count: int):
+        """`count` CG iterations then the residual norm, as one CUDA graph per count."""
         if not self._use_graph:
-            self._iterations()
+            self._iterations(count)
             return
-        if self._graph is None:
+        if count not in self._graphs:
             with wp.ScopedCapture(device=self.device, force_module_load=True) as capture:
-                self._iterations()
-            self._graph = capture.graph
-        wp.capture_launch(self._graph)
+                self._iterations(count)
+            self._graphs[count] = capture.graph
+        wp.capture_launch(self._graphs[count])
 
     def solve(self, rhs: wp.array, guess: wp.array | None = None) -> wp.array:
         """rhs: wp.array(dtype=wp.vec2d) of length n on this device (gauge entries ignored).
@@ -270,10 +272,17 @@ class WarpPCG:
         self._dot(r, z, rz)
         self._dot(r, r, rz_new)
         iterations = 0
+        # consecutive frames need about as many iterations as the last one: run most of those
+        # without a host check, then check after every single iteration
+        ahead = max(0, self._expected - 2)
+        if ahead:
+            self._run_block(ahead)
+            iterations = ahead
         while iterations < self.max_iter and not np.all(rz_new.numpy()[0] <= threshold):
-            self._run_block()
-            iterations += self.check_every
-        self.iterations = iterations
+            step = 1 if iterations >= ahead and ahead else self.check_every
+            self._run_block(step)
+            iterations += step
+        self.iterations = self._expected = iterations
         return self.x
 
 
