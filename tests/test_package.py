@@ -1,0 +1,66 @@
+"""The installable package, and the rendered image against an independent rasterization."""
+import subprocess
+import sys
+import zipfile
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from gpumorph import Morph, gallery
+from gpumorph.cli import main
+
+
+def test_wheel_holds_kernels_and_shaders(tmp_path):
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
+                    str(tmp_path), str(root)], check=True, capture_output=True, timeout=300)
+    wheel = next(tmp_path.glob("gpumorph-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "gpumorph/kernels/morph_kernels.py" in names
+    assert "gpumorph/kernels/solver_kernels.py" in names
+    shaders = [n for n in names if n.startswith("gpumorph/shaders/") and n.endswith(".glsl")]
+    assert len(shaders) >= 3
+    assert any(n.endswith("entry_points.txt") for n in names)
+
+
+def rasterize(V, F, view, size):
+    """Pixels whose centers lie inside some triangle (numpy, no OpenGL): (h, w) bool, row 0 on top."""
+    (x0, x1, y0, y1), (w, h) = view, size
+    covered = np.zeros((h, w), dtype=bool)
+    px = x0 + (np.arange(w) + 0.5) / w * (x1 - x0)
+    py = y1 - (np.arange(h) + 0.5) / h * (y1 - y0)
+    for a, b, c in V[F]:
+        lo, hi = np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
+        cols = np.flatnonzero((px >= lo[0]) & (px <= hi[0]))
+        rows = np.flatnonzero((py >= lo[1]) & (py <= hi[1]))
+        if not len(cols) or not len(rows):
+            continue
+        X, Y = np.meshgrid(px[cols], py[rows])
+
+        def edge(p, q):
+            return (q[0] - p[0]) * (Y - p[1]) - (q[1] - p[1]) * (X - p[0])
+
+        e0, e1, e2 = edge(a, b), edge(b, c), edge(c, a)
+        inside = ((e0 >= 0) & (e1 >= 0) & (e2 >= 0)) | ((e0 <= 0) & (e1 <= 0) & (e2 <= 0))
+        covered[np.ix_(rows, cols)] |= inside
+    return covered
+
+
+@pytest.mark.parametrize("samples", [0, 4])
+def test_render_with_explicit_view_matches_independent_rasterization(tmp_path, samples):
+    pair = gallery.ring(1200, turns=1.0)
+    pair.save(tmp_path / "pair.npz")
+    count, frame, size = 5, 2, (640, 360)
+    view = (-8.0, 8.0, -4.5, 4.5)
+    code = main(["render", str(tmp_path / "pair.npz"), "-o", str(tmp_path / "f_####.png"), "--count", str(count),
+                 "--size", "640x360", f"--view={','.join(map(str, view))}", "--samples", str(samples),
+                 "--device", "cpu", "--background", "white"])
+    assert code == 0
+    image = iio.imread(tmp_path / f"f_{frame:04d}.png")
+    assert image.shape[:2] == (360, 640)
+    rendered = np.any(image[..., :3] != 255, axis=-1)
+    V = Morph(pair, device="cpu", solver="direct").vertices(frame / (count - 1))
+    expected = rasterize(V, pair.triangles, view, size)
+    iou = (rendered & expected).sum() / (rendered | expected).sum()
+    assert iou >= 0.97, iou
