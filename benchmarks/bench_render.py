@@ -1,0 +1,124 @@
+"""End to end: solve + render + readback + encode, per stage and as whole exports, against the
+CPU reference path (direct solve on the CPU, host upload) measured in the same run.
+
+    python benchmarks/bench_render.py --triangles 100000 --size 1280x720 --frames 24
+    python benchmarks/bench_render.py --triangles 1000000 --size 4k --samples 4 --frames 120 --device cuda:0
+
+Stages are timed one frame at a time with the device synchronised (the "where each millisecond
+goes" table); the exports (PNG sequence, MP4) run the real pipeline of `render_animation`, in
+which encoding overlaps solving and drawing.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import shutil
+import tempfile
+import time
+
+import numpy as np
+import warp as wp
+
+from gpumorph import Morph, gallery
+from gpumorph._warp import init_quiet
+from gpumorph.export import render_animation, write_png
+from gpumorph.render import Renderer, create_context, fit_view, parse_size
+
+
+def _sync(device):
+    wp.synchronize_device(device)
+
+
+def stage_times(morph, ctx, size, samples, frames, view):
+    """Median milliseconds per frame of: vertex update, draw + readback, PNG encode, H.264 encode."""
+    import imageio.v2 as iio2
+
+    device = morph.device
+    on_device = wp.get_device(device).is_cuda
+    renderer = Renderer(ctx, morph.triangles, morph.angles, size=size, samples=samples, view=view)
+    times = np.linspace(0.0, 1.0, frames)
+    solve, draw, png, mp4 = [], [], [], []
+    folder = tempfile.mkdtemp()
+    writer = iio2.get_writer(os.path.join(folder, "x.mp4"), fps=30, codec="libx264", quality=8,
+                             pixelformat="yuv420p", macro_block_size=2, ffmpeg_log_level="error")
+    try:
+        for i, t in enumerate(times):
+            _sync(device)
+            start = time.perf_counter()
+            V = morph.vertices_device(t) if on_device else morph.vertices(t)
+            _sync(device)
+            mid = time.perf_counter()
+            image = renderer.render_device(V, t) if on_device else renderer.render(V, t)
+            end = time.perf_counter()
+            write_png(os.path.join(folder, f"f{i}.png"), image)
+            png_end = time.perf_counter()
+            writer.append_data(image[..., :3])
+            mp4_end = time.perf_counter()
+            if i:  # the first frame compiles kernels and starts ffmpeg
+                solve.append(mid - start)
+                draw.append(end - mid)
+                png.append(png_end - end)
+                mp4.append(mp4_end - png_end)
+    finally:
+        writer.close()
+        renderer.release()
+        shutil.rmtree(folder, ignore_errors=True)
+    return {k: 1e3 * float(np.median(v)) for k, v in
+            {"solve_ms": solve, "render_readback_ms": draw, "png_ms": png, "mp4_ms": mp4}.items()}
+
+
+def export_rate(morph, output, frames, size, samples, view):
+    start = time.perf_counter()
+    summary = render_animation(morph, output, count=frames, size=size, samples=samples, view=view, progress=False)
+    return frames / (time.perf_counter() - start), summary
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--triangles", type=int, default=100_000)
+    parser.add_argument("--size", default="1280x720")
+    parser.add_argument("--samples", type=int, default=4)
+    parser.add_argument("--frames", type=int, default=24)
+    parser.add_argument("--device", default=None, help="default: cuda:0 when present, else cpu")
+    parser.add_argument("--no-reference", action="store_true", help="skip the CPU reference rows")
+    args = parser.parse_args(argv)
+    init_quiet()
+    device = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
+    size = parse_size(args.size)
+    pair = gallery.vortex(args.triangles, layout="grid")
+    ctx = create_context("egl", device_index=None)
+    print(f"# gpumorph bench_render  {datetime.date.today()}  {platform.node()}  {wp.get_device(device).name}  "
+          f"GL: {ctx.info['GL_RENDERER']}  cores: {os.cpu_count()}")
+    print(f"# {pair.n_triangles} triangles, {pair.n_vertices} vertices, {size[0]}x{size[1]}, {args.samples}x MSAA, "
+          f"{args.frames} frames")
+    view = fit_view((-1.5, 1.5, -1.5, 1.5), size)
+    runs = [("reference", "cpu", "direct")] if not args.no_reference else []
+    runs.append(("this", device, "auto"))
+    rows = {}
+    for label, dev, solver in runs:
+        start = time.perf_counter()
+        morph = Morph(pair, device=dev, solver=solver)
+        setup = time.perf_counter() - start
+        stages = stage_times(morph, ctx, size, args.samples, min(args.frames, 12), view)
+        folder = tempfile.mkdtemp()
+        try:
+            png_fps, _ = export_rate(morph, os.path.join(folder, "f_####.png"), args.frames, size, args.samples, view)
+            mp4_fps, _ = export_rate(morph, os.path.join(folder, "out.mp4"), args.frames, size, args.samples, view)
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+        rows[label] = {"device": dev, "solver": morph.solver.name, "setup_s": setup, **stages,
+                       "png_fps": png_fps, "mp4_fps": mp4_fps}
+    print(f"{'path':>10} {'device':>7} {'solver':>7} {'setup s':>8} {'solve ms':>9} {'draw+read ms':>13} "
+          f"{'png ms':>8} {'h264 ms':>8} {'PNG seq fps':>12} {'MP4 fps':>8} {'x ref':>6}")
+    ref = rows.get("reference")
+    for label, r in rows.items():
+        ratio = r["mp4_fps"] / ref["mp4_fps"] if ref else float("nan")
+        print(f"{label:>10} {r['device']:>7} {r['solver']:>7} {r['setup_s']:>8.2f} {r['solve_ms']:>9.2f} "
+              f"{r['render_readback_ms']:>13.2f} {r['png_ms']:>8.2f} {r['mp4_ms']:>8.2f} {r['png_fps']:>12.2f} "
+              f"{r['mp4_fps']:>8.2f} {ratio:>6.2f}")
+
+
+if __name__ == "__main__":
+    main()
