@@ -88,15 +88,15 @@ class DirectSolver:
 
 
 class _DeviceCSR:
-    """A scipy CSR matrix on a Warp device: int32 offsets/columns, float64 values."""
+    """A scipy CSR matrix on a Warp device: int32 offsets/columns, float64 (or float32) values."""
 
-    def __init__(self, matrix: sp.csr_matrix, device):
+    def __init__(self, matrix: sp.csr_matrix, device, dtype=wp.float64):
         matrix = matrix.tocsr()
         matrix.sort_indices()
         self.shape = matrix.shape
         self.offsets = wp.array(matrix.indptr.astype(np.int32), dtype=wp.int32, device=device)
         self.columns = wp.array(matrix.indices.astype(np.int32), dtype=wp.int32, device=device)
-        self.values = wp.array(matrix.data.astype(np.float64), dtype=wp.float64, device=device)
+        self.values = wp.array(matrix.data, dtype=dtype, device=device)
 
     @property
     def args(self):
@@ -118,57 +118,72 @@ class JacobiPreconditioner:
 class AMGPreconditioner:
     """One V-cycle of a smoothed-aggregation hierarchy (built once by pyamg on the CPU),
     applied with Warp kernels: one damped Jacobi sweep before and after each coarse
-    correction (symmetric, so CG stays valid), a dense inverse on the coarsest level."""
+    correction (symmetric, so CG stays valid), a dense inverse on the coarsest level.
 
-    def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400):
+    precision: 'float32' (default: the cycle moves half the bytes; CG itself stays float64,
+    so the solution's accuracy is unchanged, only the preconditioner is rounded) or 'float64'.
+    """
+
+    def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400, precision: str = "float32"):
         try:
             import pyamg
         except ImportError as error:  # pragma: no cover - pyamg is a dependency
             raise ImportError("the 'amg' solver needs pyamg: pip install pyamg") from error
+        if precision not in ("float32", "float64"):
+            raise ValueError(f"precision must be 'float32' or 'float64', got {precision!r}")
         self.device = device
+        self.precision = precision
+        scalar, vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
         hierarchy = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=max_coarse, keep=False)
         self.levels = len(hierarchy.levels)
         self._A, self._P, self._R, self._omega_inv_diag = [], [], [], []
-        self._b, self._x, self._tmp = [], [], []
         for level in hierarchy.levels[:-1]:
             Al = level.A.tocsr()
             rho = pyamg.util.linalg.approximate_spectral_radius(sp.diags(1.0 / Al.diagonal()) @ Al)
             # damping 4/(3 rho) keeps Jacobi a smoother for the high frequencies
-            self._omega_inv_diag.append(wp.array((4.0 / (3.0 * rho)) / Al.diagonal(), dtype=wp.float64, device=device))
-            self._A.append(_DeviceCSR(Al, device))
-            self._P.append(_DeviceCSR(level.P, device))
-            self._R.append(_DeviceCSR(level.P.T.tocsr(), device))
+            self._omega_inv_diag.append(wp.array((4.0 / (3.0 * rho)) / Al.diagonal(), dtype=scalar, device=device))
+            self._A.append(_DeviceCSR(Al, device, scalar))
+            self._P.append(_DeviceCSR(level.P, device, scalar))
+            self._R.append(_DeviceCSR(level.P.T.tocsr(), device, scalar))
         coarse = hierarchy.levels[-1].A.toarray()
-        self._coarse_inverse = wp.array(np.linalg.pinv(coarse), dtype=wp.float64, device=device)
-        sizes = [lvl.A.shape[0] for lvl in hierarchy.levels]
-        self.sizes = sizes
-        for n in sizes:
-            self._b.append(wp.zeros(n, dtype=wp.vec2d, device=device))
-            self._x.append(wp.zeros(n, dtype=wp.vec2d, device=device))
-            self._tmp.append(wp.zeros(n, dtype=wp.vec2d, device=device))
+        self._coarse_inverse = wp.array(np.linalg.pinv(coarse), dtype=scalar, device=device)
+        self.sizes = [lvl.A.shape[0] for lvl in hierarchy.levels]
+        self._b = [wp.zeros(n, dtype=vector, device=device) for n in self.sizes]
+        self._x = [wp.zeros(n, dtype=vector, device=device) for n in self.sizes]
+        self._tmp = [wp.zeros(n, dtype=vector, device=device) for n in self.sizes]
+        self._convert = precision == "float32"
 
     def apply(self, r: wp.array, z: wp.array) -> None:
+        """z = M^-1 r for float64 r, z."""
         d = self.device
         last = len(self.sizes) - 1
+        n0 = self.sizes[0]
+        if self._convert:
+            wp.launch(K.to_float32, dim=n0, inputs=[r, self._b[0]], device=d)
+        else:
+            wp.copy(self._b[0], r)
         if last == 0:  # a mesh small enough for one level: the dense inverse is the preconditioner
-            wp.launch(K.dense_matvec, dim=self.sizes[0], inputs=[self._coarse_inverse, r, z], device=d)
-            return
-        wp.copy(self._b[0], r)
+            wp.launch(K.dense_matvec, dim=n0, inputs=[self._coarse_inverse, self._b[0], self._x[0]], device=d)
         for lvl in range(last):
             n = self.sizes[lvl]
             A, b, x, tmp = self._A[lvl], self._b[lvl], self._x[lvl], self._tmp[lvl]
             wp.launch(K.jacobi_from_zero, dim=n, inputs=[self._omega_inv_diag[lvl], b, x], device=d)
             wp.launch(K.residual, dim=n, inputs=[*A.args, x, b, tmp], device=d)
             wp.launch(K.csr_matvec, dim=self.sizes[lvl + 1], inputs=[*self._R[lvl].args, tmp, self._b[lvl + 1]], device=d)
-        wp.launch(K.dense_matvec, dim=self.sizes[last], inputs=[self._coarse_inverse, self._b[last], self._x[last]], device=d)
+        if last > 0:
+            wp.launch(K.dense_matvec, dim=self.sizes[last],
+                      inputs=[self._coarse_inverse, self._b[last], self._x[last]], device=d)
         for lvl in range(last - 1, -1, -1):
             n = self.sizes[lvl]
             A, b, x, tmp = self._A[lvl], self._b[lvl], self._x[lvl], self._tmp[lvl]
             wp.launch(K.csr_matvec_add, dim=n, inputs=[*self._P[lvl].args, self._x[lvl + 1], x], device=d)
-            out = z if lvl == 0 else tmp
-            wp.launch(K.jacobi_sweep, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], x, b, out], device=d)
-            if lvl > 0:
-                wp.copy(x, tmp)
+            # the smoothed result lands in tmp; swap so that x names it for the level above
+            wp.launch(K.jacobi_sweep, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], x, b, tmp], device=d)
+            self._x[lvl], self._tmp[lvl] = tmp, x
+        if self._convert:
+            wp.launch(K.to_float64, dim=n0, inputs=[self._x[0], z], device=d)
+        else:
+            wp.copy(z, self._x[0])
 
 
 class DeviceDot:

@@ -1,6 +1,12 @@
-"""Warp kernels of the iterative solvers: CSR products with one scalar matrix and vec2d
+"""Warp kernels of the iterative solvers: CSR products with one scalar matrix and vec2
 unknowns (x and y share the normal matrix, so one pass over the matrix serves both), the
-vector updates of preconditioned CG, and per-component translation."""
+vector updates of preconditioned CG, and per-component translation.
+
+The CSR and smoothing kernels are generic (`Any`): float64 for CG itself, float32 for the
+multigrid V-cycle, which moves half the bytes.
+"""
+from typing import Any
+
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})
@@ -10,12 +16,12 @@ wp.set_module_options({"enable_backward": False})
 def csr_matvec(
     offsets: wp.array(dtype=wp.int32),
     columns: wp.array(dtype=wp.int32),
-    values: wp.array(dtype=wp.float64),
-    x: wp.array(dtype=wp.vec2d),
-    y: wp.array(dtype=wp.vec2d),
+    values: wp.array(dtype=Any),
+    x: wp.array(dtype=Any),
+    y: wp.array(dtype=Any),
 ):
     row = wp.tid()
-    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    acc = type(y[row])()
     for k in range(offsets[row], offsets[row + 1]):
         acc += values[k] * x[columns[k]]
     y[row] = acc
@@ -25,13 +31,13 @@ def csr_matvec(
 def residual(
     offsets: wp.array(dtype=wp.int32),
     columns: wp.array(dtype=wp.int32),
-    values: wp.array(dtype=wp.float64),
-    x: wp.array(dtype=wp.vec2d),
-    b: wp.array(dtype=wp.vec2d),
-    r: wp.array(dtype=wp.vec2d),
+    values: wp.array(dtype=Any),
+    x: wp.array(dtype=Any),
+    b: wp.array(dtype=Any),
+    r: wp.array(dtype=Any),
 ):
     row = wp.tid()
-    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    acc = type(r[row])()
     for k in range(offsets[row], offsets[row + 1]):
         acc += values[k] * x[columns[k]]
     r[row] = b[row] - acc
@@ -146,22 +152,20 @@ def shift_components(
 def csr_matvec_add(
     offsets: wp.array(dtype=wp.int32),
     columns: wp.array(dtype=wp.int32),
-    values: wp.array(dtype=wp.float64),
-    x: wp.array(dtype=wp.vec2d),
-    y: wp.array(dtype=wp.vec2d),
+    values: wp.array(dtype=Any),
+    x: wp.array(dtype=Any),
+    y: wp.array(dtype=Any),
 ):
     """y += M x (the prolongation step of a V-cycle)."""
     row = wp.tid()
-    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    acc = type(y[row])()
     for k in range(offsets[row], offsets[row + 1]):
         acc += values[k] * x[columns[k]]
     y[row] = y[row] + acc
 
 
 @wp.kernel
-def jacobi_from_zero(
-    omega_inv_diag: wp.array(dtype=wp.float64), b: wp.array(dtype=wp.vec2d), x: wp.array(dtype=wp.vec2d)
-):
+def jacobi_from_zero(omega_inv_diag: wp.array(dtype=Any), b: wp.array(dtype=Any), x: wp.array(dtype=Any)):
     """One damped Jacobi sweep from x = 0: x = omega D^-1 b."""
     i = wp.tid()
     x[i] = omega_inv_diag[i] * b[i]
@@ -171,27 +175,25 @@ def jacobi_from_zero(
 def jacobi_sweep(
     offsets: wp.array(dtype=wp.int32),
     columns: wp.array(dtype=wp.int32),
-    values: wp.array(dtype=wp.float64),
-    omega_inv_diag: wp.array(dtype=wp.float64),
-    x_in: wp.array(dtype=wp.vec2d),
-    b: wp.array(dtype=wp.vec2d),
-    x_out: wp.array(dtype=wp.vec2d),
+    values: wp.array(dtype=Any),
+    omega_inv_diag: wp.array(dtype=Any),
+    x_in: wp.array(dtype=Any),
+    b: wp.array(dtype=Any),
+    x_out: wp.array(dtype=Any),
 ):
     """x_out = x_in + omega D^-1 (b - A x_in)."""
     row = wp.tid()
-    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    acc = type(x_out[row])()
     for k in range(offsets[row], offsets[row + 1]):
         acc += values[k] * x_in[columns[k]]
     x_out[row] = x_in[row] + omega_inv_diag[row] * (b[row] - acc)
 
 
 @wp.kernel
-def dense_matvec(
-    matrix: wp.array(dtype=wp.float64, ndim=2), x: wp.array(dtype=wp.vec2d), y: wp.array(dtype=wp.vec2d)
-):
+def dense_matvec(matrix: wp.array(dtype=Any, ndim=2), x: wp.array(dtype=Any), y: wp.array(dtype=Any)):
     """y = M x for the small dense inverse of the coarsest multigrid level."""
     row = wp.tid()
-    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    acc = type(y[row])()
     for k in range(matrix.shape[1]):
         acc += matrix[row, k] * x[k]
     y[row] = acc
@@ -206,3 +208,15 @@ def combine3(
     """out = c0 x0 + c1 x1 + c2 x2 (the extrapolated initial guess from earlier frames)."""
     i = wp.tid()
     out[i] = c0 * x0[i] + c1 * x1[i] + c2 * x2[i]
+
+
+@wp.kernel
+def to_float32(x: wp.array(dtype=wp.vec2d), y: wp.array(dtype=wp.vec2f)):
+    i = wp.tid()
+    y[i] = wp.vec2f(wp.float32(x[i][0]), wp.float32(x[i][1]))
+
+
+@wp.kernel
+def to_float64(x: wp.array(dtype=wp.vec2f), y: wp.array(dtype=wp.vec2d)):
+    i = wp.tid()
+    y[i] = wp.vec2d(wp.float64(x[i][0]), wp.float64(x[i][1]))
