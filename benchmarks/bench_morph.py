@@ -43,7 +43,7 @@ def measure(pair, device, solver, times, reference=None, solver_options=None):
     frames = np.stack(frames)
     X = np.concatenate([pair.source, pair.target])
     diameter = float(np.linalg.norm(X.max(0) - X.min(0)))
-    error = 0.0 if reference is None else float(np.abs(frames - reference).max() / diameter)
+    error = float("nan") if reference is None else float(np.abs(frames - reference).max() / diameter)
     return {
         "triangles": pair.n_triangles,
         "vertices": pair.n_vertices,
@@ -99,6 +99,8 @@ def main(argv=None):
     parser.add_argument("--twist", type=float, default=3 * np.pi)
     parser.add_argument("--tol", type=float, default=None, help="iterative solvers' relative tolerance")
     parser.add_argument("--json", help="also write the rows to this JSON file")
+    parser.add_argument("--reference-max", type=int, default=None, metavar="TRIANGLES",
+                        help="skip the CPU reference above this size (no ratio or error column there)")
     parser.add_argument("--plain-scipy", action="store_true",
                         help="also time a plain numpy + scipy.sparse.linalg.factorized implementation on the CPU")
     parser.add_argument("--kernel-timing", action="store_true",
@@ -117,11 +119,15 @@ def main(argv=None):
     print(header)
     for size in (int(s) for s in args.sizes.split(",")):
         pair = gallery.vortex(size, twist=args.twist, layout="grid")
-        ref, ref_frames = measure(pair, "cpu", "direct", times)
-        ref["speedup"] = 1.0
-        rows.append(ref)
-        print(_row(ref, " (reference)"))
-        if args.plain_scipy:
+        if args.reference_max is not None and pair.n_triangles > args.reference_max:
+            ref, ref_frames = None, None
+        else:
+            ref, ref_frames = measure(pair, "cpu", "direct", times)
+            ref["error_rel_diameter"] = 0.0
+            ref["speedup"] = 1.0
+            rows.append(ref)
+            print(_row(ref, " (reference)"))
+        if args.plain_scipy and ref is not None:
             setup, frame_ms, frames = plain_scipy(pair, Morph(pair, device="cpu", solver="direct"), times)
             X = np.concatenate([pair.source, pair.target])
             plain = {**ref, "solver": "scipy", "setup_s": setup, "rhs_ms": float("nan"), "solve_ms": float("nan"),
@@ -136,7 +142,7 @@ def main(argv=None):
                 if device == "cpu" and solver != "direct" and pair.n_triangles > 200_000:
                     continue  # Warp's CPU kernels are single-threaded: too slow to be worth timing
                 row, _ = measure(pair, device, solver, times, ref_frames, options)
-                row["speedup"] = ref["frame_ms"] / row["frame_ms"]
+                row["speedup"] = ref["frame_ms"] / row["frame_ms"] if ref else float("nan")
                 rows.append(row)
                 print(_row(row))
                 if args.kernel_timing and wp.get_device(device).is_cuda and solver != "direct":
