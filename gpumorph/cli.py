@@ -153,11 +153,16 @@ def cmd_interpolate(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from gpumorph import export
+    from gpumorph import export, farm
 
-    pair = load_pair(args)
-    morph = build_morph(args, pair)
-    return export.run_render(args, morph)
+    pair = load_pair(args)  # a bad input is exit 2 before any work, in a dry run too
+    on_farm = bool(args.workers or args.scheduler)
+    if args.dry_run:
+        return export.run_dry_run(args, farm.dry_run_chunks(args) if on_farm else None)
+    if on_farm:
+        return farm.run_farm(args, pair)
+    # The Morph is built only if some frame is not there yet: a re-run of a finished job is quick.
+    return export.run_render(args, lambda: build_morph(args, pair))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -191,6 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
         add_pair_arguments(render)
         add_morph_arguments(render)
         export.add_render_arguments(render)
+        from gpumorph import farm
+
+        farm.add_farm_arguments(render)
         render.set_defaults(run=cmd_render)
     return parser
 

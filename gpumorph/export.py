@@ -5,15 +5,25 @@
 so the animation does not jitter. Encoding, not drawing, bounds the speed of export: PNG frames
 are encoded in a few threads while the next frame renders, and video frames go to ffmpeg from a
 background thread.
+
+PNG sequences are safe to interrupt and re-run, which is what render farms do: a frame is
+written to a temporary file in its folder and renamed into place, so a frame file that exists is
+complete; frames that exist are skipped unless ``overwrite``; temporary files of processes that
+died (SIGKILL) are removed by the next run that renders those frames.
 """
 from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import contextlib
+import json
 import os
 import re
+import signal
+import socket
 import sys
 import tempfile
+import threading
 import time
 from collections import deque
 
@@ -35,28 +45,43 @@ from gpumorph.render import (
 
 __all__ = [
     "EASES",
+    "LOG_FORMATS",
+    "Interrupted",
     "add_render_arguments",
+    "format_frames",
     "frame_path",
     "frame_times",
+    "is_complete",
     "output_kind",
     "parse_frames",
+    "plan_frames",
+    "remove_stale_temporaries",
     "render_animation",
+    "render_items",
+    "run_dry_run",
     "run_render",
+    "stop_on_signals",
     "summary_line",
     "write_png",
 ]
 
 EASES = ("linear", "smoothstep")
+LOG_FORMATS = ("human", "json")
 OUTPUT_KINDS = {".png": "png", ".mp4": "mp4", ".gif": "gif"}
 DEFAULT_QUALITY = 8
 # Frames of all N vertex sets are kept between the bounds pass and the render pass up to this
 # many bytes; beyond it they are computed a second time.
 FRAME_CACHE_BYTES = 256 * 2**20
 _HASH_RUN = re.compile(r"#+")
+_FRAME_PART = re.compile(r"([0-9]+)(?:\s*(?:-|\.\.)\s*([0-9]+)(?:\s*:\s*([0-9]+))?)?")
+_FRAMES_FORMS = "a frame (7), a range (0-59 or 0..59, inclusive) or a range with a step (0-59:10)"
+# mkstemp makes 0600 files; frames get the mode that open() would give them.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 
 
 # ---------------------------------------------------------------------------------------------
-# Times and paths
+# Times, frame specs and paths
 
 
 def frame_times(count: int, ease: str = "linear") -> np.ndarray:
@@ -102,10 +127,13 @@ def frame_path(template, index: int, count: int | None = None) -> str:
 
 
 def parse_frames(text, count: int) -> list[int]:
-    """``"0-59"``, ``"7"``, ``"0-9,20-29"`` (inclusive ranges), or indices -> sorted indices < count.
+    """A frame spec -> the sorted, distinct frame indices it names, each in [0, count).
 
-    None means every frame.
+    text: comma-separated parts, each a frame ``7``, an inclusive range ``0-59`` or ``0..59``,
+    or an inclusive range with a step ``0-59:10`` (0, 10, ..., 50); e.g. ``"0-9,20..29:3,40"``.
+    An iterable of indices is checked against ``count``; None means every frame.
     """
+    count = int(count)
     if text is None:
         return list(range(count))
     if not isinstance(text, str):
@@ -113,38 +141,128 @@ def parse_frames(text, count: int) -> list[int]:
         if indices and (indices[0] < 0 or indices[-1] >= count):
             raise UsageError(f"frame indices must be in 0-{count - 1} (count {count})")
         return indices
+    if not text.strip():
+        raise UsageError(f"frames {text!r} is empty: give {_FRAMES_FORMS}, comma-separated")
     indices = set()
-    for part in str(text).split(","):
+    for part in text.split(","):
         part = part.strip()
-        match = re.fullmatch(r"(\d+)(?:\s*-\s*(\d+))?", part)
+        match = _FRAME_PART.fullmatch(part)
         if not match:
-            raise UsageError(f"frames {text!r} must be ranges like 0-59 or 0-9,20-29")
+            raise UsageError(f"frames {text!r}: {part!r} is not {_FRAMES_FORMS}")
         first = int(match.group(1))
         last = int(match.group(2)) if match.group(2) is not None else first
+        step = int(match.group(3)) if match.group(3) is not None else 1
+        if step < 1:
+            raise UsageError(f"frame range {part!r}: the step must be at least 1")
         if last < first:
             raise UsageError(f"frame range {part!r} runs backwards")
         if last >= count:
-            raise UsageError(f"frame range {part!r} goes past the last frame, {count - 1} (count {count})")
-        indices.update(range(first, last + 1))
+            raise UsageError(f"frame {last} in {part!r} is past the last frame, {count - 1} (count {count})")
+        indices.update(range(first, last + 1, step))
     return sorted(indices)
+
+
+def format_frames(indices) -> str:
+    """Frame indices -> the shortest spec of single frames and ranges: [0, 1, 2, 5] -> "0-2,5"."""
+    indices = sorted({int(index) for index in indices})
+    parts = []
+    start = 0
+    for position in range(1, len(indices) + 1):
+        if position == len(indices) or indices[position] != indices[position - 1] + 1:
+            first, last = indices[start], indices[position - 1]
+            parts.append(str(first) if first == last else f"{first}-{last}")
+            start = position
+    return ",".join(parts)
+
+
+def is_complete(path) -> bool:
+    """A frame file that exists is complete (frames are renamed into place when written)."""
+    try:
+        return os.path.isfile(path) and os.path.getsize(path) > 0
+    except OSError:
+        return False
+
+
+def plan_frames(output, count: int, frames=None, *, ease: str = "linear", overwrite: bool = False) -> list[dict]:
+    """What a run writes: one ``{"frame", "t", "path", "action"}`` per requested frame, in order.
+
+    action is ``"skip"`` for a PNG frame that is already there (unless ``overwrite``), else
+    ``"render"``. Video outputs (MP4, GIF) hold every frame: ``frames`` must be None, and each
+    entry's path is the video. Nothing is rendered or written.
+    """
+    kind = output_kind(output)
+    times = frame_times(count, ease)
+    count = len(times)
+    if kind != "png" and frames is not None:
+        raise UsageError(
+            f"--frames picks frames of a PNG sequence; an {kind.upper()} holds every frame: "
+            "drop --frames, or write frames/frame_####.png"
+        )
+    indices = parse_frames(frames, count)
+    template = _frame_template(output, count) if kind == "png" else os.fspath(output)
+    plan = []
+    for k in indices:
+        path = frame_path(template, k, count) if kind == "png" else template
+        skip = kind == "png" and not overwrite and is_complete(path)
+        plan.append({"frame": k, "t": float(times[k]), "path": path, "action": "skip" if skip else "render"})
+    return plan
+
+
+def frame_record(item: dict, status: str, seconds: float = 0.0, error=None) -> dict:
+    """The log entry of a finished frame: frame, t, path, seconds, skipped, status (and error)."""
+    record = {
+        "frame": item["frame"],
+        "t": item["t"],
+        "path": item["path"],
+        "seconds": round(float(seconds), 6),
+        "skipped": status == "skipped",
+        "status": status,
+    }
+    if error is not None:
+        record["error"] = _describe(error)
+    return record
+
+
+def _describe(error) -> str:
+    if isinstance(error, str):
+        return error
+    if isinstance(error, OSError) and error.strerror:
+        # os.replace names the temporary file first; the frame's own path is the one to show.
+        target = error.filename2 if error.filename2 is not None else error.filename
+        where = f": {target}" if target is not None else ""
+        return f"{error.strerror}{where}"
+    text = str(error) or type(error).__name__
+    return text if isinstance(error, (RenderError, UsageError)) else f"{type(error).__name__}: {text}"
 
 
 # ---------------------------------------------------------------------------------------------
 # Writers
 
 
+def _host_tag() -> str:
+    return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname()) or "host"
+
+
+def _temporary_prefix(path: str) -> str:
+    # .<frame name>.<host>.<pid>.<random>.tmp: a later run can tell whose it was, and whether
+    # that process still lives.
+    return f".{os.path.basename(path)}.{_host_tag()}.{os.getpid()}."
+
+
 def write_png(path, image: np.ndarray, compress_level: int = 4) -> None:
     """Write one PNG atomically: a temporary file in the same folder, then ``os.replace``.
 
-    A crash or a kill mid-write never leaves a truncated frame under the final name.
+    A crash or a kill mid-write never leaves a truncated frame under the final name. The bytes
+    depend only on the image (no time stamps or other metadata: IHDR, IDAT, IEND).
     """
     import imageio.v3 as iio
 
     path = os.fspath(path)
     folder = os.path.dirname(path) or "."
     data = iio.imwrite("<bytes>", image, extension=".png", compress_level=compress_level)
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp", dir=folder)
+    descriptor, temporary = tempfile.mkstemp(prefix=_temporary_prefix(path), suffix=".tmp", dir=folder)
     try:
+        os.fchmod(descriptor, 0o666 & ~_UMASK)
         with os.fdopen(descriptor, "wb") as handle:
             handle.write(data)
         os.replace(temporary, path)
@@ -156,28 +274,85 @@ def write_png(path, image: np.ndarray, compress_level: int = 4) -> None:
         raise
 
 
+def _process_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(paths) -> list[str]:
+    """Remove the temporary files that dead processes of this host left for these frame paths.
+
+    A run killed with SIGKILL cannot clean up; the next run that renders the same frames does.
+    Temporary files of live processes (another farm task writing the same frame) and of other
+    hosts are left alone. Returns the removed paths.
+    """
+    wanted: dict[str, set[str]] = {}
+    for path in paths:
+        path = os.fspath(path)
+        wanted.setdefault(os.path.dirname(path) or ".", set()).add(os.path.basename(path))
+    host = _host_tag()
+    removed = []
+    for folder, names in wanted.items():
+        try:
+            entries = os.listdir(folder)
+        except OSError:
+            continue
+        for entry in entries:
+            if not (entry.startswith(".") and entry.endswith(".tmp")):
+                continue
+            parts = entry[1 : -len(".tmp")].rsplit(".", 3)
+            if len(parts) != 4 or parts[0] not in names or parts[1] != host or not parts[2].isdigit():
+                continue
+            if _process_alive(int(parts[2])):
+                continue
+            try:
+                os.unlink(os.path.join(folder, entry))
+            except OSError:
+                continue
+            removed.append(os.path.join(folder, entry))
+    return removed
+
+
 class _PngSequence:
-    def __init__(self, template: str, count: int, workers: int):
-        self.template, self.count = template, count
+    """PNG frames encoded and written in a few threads; each finished frame is reported in order."""
+
+    def __init__(self, workers: int, on_done):
         self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=workers)
         self._pending = deque()
         self._limit = workers + 2
+        self._on_done = on_done
 
-    def path(self, index: int) -> str:
-        return frame_path(self.template, index, self.count)
-
-    def write(self, index: int, image: np.ndarray):
+    def write(self, item: dict, image: np.ndarray, started: float):
         # At most a few frames wait for encoding, so memory stays bounded at 8K too.
         while len(self._pending) >= self._limit:
-            self._pending.popleft().result()
-        self._pending.append(self._pool.submit(write_png, self.path(index), image))
+            self._finish(*self._pending.popleft())
+        self._pending.append((item, started, self._pool.submit(write_png, item["path"], image)))
 
-    def close(self):
+    def _finish(self, item, started, future):
+        try:
+            future.result()
+        except Exception as error:  # reported with the frame; the other frames go on
+            self._on_done(frame_record(item, "failed", time.perf_counter() - started, error))
+            return
+        self._on_done(frame_record(item, "rendered", time.perf_counter() - started))
+
+    def close(self, cancel: bool = False):
+        """Wait for the frames being written; with ``cancel``, drop those not started yet."""
         try:
             while self._pending:
-                self._pending.popleft().result()
+                item, started, future = self._pending.popleft()
+                if cancel and future.cancel():
+                    continue
+                self._finish(item, started, future)
         finally:
-            self._pool.shutdown(wait=True)
+            self._pool.shutdown(wait=True, cancel_futures=cancel)
 
 
 class _Video:
@@ -265,6 +440,132 @@ def _vertex_bounds(V, on_device: bool) -> tuple[float, float, float, float]:
     return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
 
 
+def renders_on_device(morph) -> bool:
+    """True where frames go from the morph's CUDA arrays to OpenGL without a host copy."""
+    return str(getattr(morph, "device", "cpu")).startswith("cuda") and hasattr(morph, "vertices_device")
+
+
+def union_bounds(boxes) -> tuple[float, float, float, float]:
+    """The smallest (x0, x1, y0, y1) holding every box; (inf, -inf, inf, -inf) for none."""
+    box = [np.inf, -np.inf, np.inf, -np.inf]
+    for x0, x1, y0, y1 in boxes:
+        box = [min(box[0], x0), max(box[1], x1), min(box[2], y0), max(box[3], y1)]
+    return tuple(box)
+
+
+def frame_bounds(morph, times, keep=(), keep_bytes: int = FRAME_CACHE_BYTES):
+    """The union of the boxes of the frames at ``times``, and the vertex sets of the frame
+    indices in ``keep`` (while they fit in ``keep_bytes``) for rendering without a new solve."""
+    on_device = renders_on_device(morph)
+    keep = set(keep)
+    cache, boxes, fits = {}, [], True
+    for k, t in enumerate(times):
+        V = _frame_vertices(morph, float(t), on_device)
+        fits = fits and len(keep) * len(V) * 16 <= keep_bytes
+        boxes.append(_vertex_bounds(V, on_device))
+        if fits and k in keep:
+            cache[k] = V
+    return union_bounds(boxes), cache
+
+
+def fit_frames(box, size) -> tuple[float, float, float, float]:
+    """The view of the whole animation from the union of its frames' boxes."""
+    if not np.all(np.isfinite(box)):
+        raise RenderError("the morph's vertices are not finite in some frame; nothing to frame")
+    return fit_view(box, size)
+
+
+def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fps: float = 30,
+                    quality: int | None = None, colormap: str = "cyclic", wireframe: bool = False,
+                    highlight_degenerate: bool = True, background=DEFAULT_BACKGROUND,
+                    gl_backend: str = "auto") -> dict:
+    """The checked drawing options of an animation (UsageError for a bad one), as a dict.
+
+    Both the one-process export and the farm's workers draw with exactly these.
+    """
+    kind = output_kind(output)
+    size = parse_size(size)
+    if colormap not in COLORMAPS:
+        raise UsageError(f"colormap {colormap!r} is not one of {', '.join(COLORMAPS)}")
+    background = parse_color(background)
+    fps = float(fps)
+    if not fps > 0:
+        raise UsageError(f"fps {fps:g} must be > 0")
+    if quality is not None and not (0 <= quality <= 10):
+        raise UsageError(f"quality {quality} must be between 0 and 10")
+    if int(samples) < 0:
+        raise UsageError(f"samples {samples} must be >= 0")
+    if gl_backend not in BACKENDS:
+        raise UsageError(f"GL backend {gl_backend!r} is not one of {', '.join(BACKENDS)}")
+    if view is not None:
+        view = check_view(view, size)
+    if kind == "mp4" and background is None:
+        raise UsageError("MP4 (H.264, yuv420p) has no transparency: give a background colour, or write PNG frames")
+    return {
+        "size": size,
+        "samples": int(samples),
+        "view": view,
+        "fps": fps,
+        "quality": quality,
+        "colormap": colormap,
+        "wireframe": bool(wireframe),
+        "highlight_degenerate": bool(highlight_degenerate),
+        "background": background,
+        "gl_backend": gl_backend,
+    }
+
+
+def make_renderer(ctx, morph, settings: dict, view) -> Renderer:
+    """The Renderer of ``morph`` for these ``render_settings`` and the animation's fixed view."""
+    return Renderer(
+        ctx,
+        morph.triangles,
+        morph.angles,
+        size=settings["size"],
+        samples=settings["samples"],
+        view=view,
+        colormap=settings["colormap"],
+        wireframe=settings["wireframe"],
+        highlight_degenerate=settings["highlight_degenerate"],
+        background=settings["background"],
+    )
+
+
+def _png_workers() -> int:
+    return max(1, min(8, (os.cpu_count() or 2) - 1))
+
+
+def render_items(morph, renderer, items, *, on_record, cache=None, workers: int | None = None) -> None:
+    """Render the PNG frames of ``items`` (entries of :func:`plan_frames`) and write them.
+
+    Each finished frame goes to ``on_record`` as a :func:`frame_record` (status "rendered", or
+    "failed" with the error: a frame that cannot be drawn or written does not stop the others).
+    ``cache``: vertex sets by frame index, used instead of solving again.
+    """
+    on_device = renders_on_device(morph)
+    cache = {} if cache is None else cache
+    writer = _PngSequence(workers or _png_workers(), on_record)
+    finished = False
+    try:
+        for item in items:
+            started = time.perf_counter()
+            k, t = item["frame"], float(item["t"])
+            try:
+                V = cache.pop(k) if k in cache else _frame_vertices(morph, t, on_device)
+                image = renderer.render_device(V, t) if on_device else renderer.render(V, t)
+            except UsageError:
+                raise
+            except Exception as error:  # reported with the frame; the other frames go on
+                on_record(frame_record(item, "failed", time.perf_counter() - started, error))
+                continue
+            writer.write(item, image, started)
+        finished = True
+    finally:
+        # Interrupted: frames not yet being encoded are dropped; those being written finish
+        # (or remove their temporary file), so no temporary file of this process stays behind.
+        writer.close(cancel=not finished)
+
+
 def render_animation(
     morph,
     output,
@@ -284,72 +585,72 @@ def render_animation(
     gl_device: int | None = None,
     progress: bool | None = None,
     frames=None,
-    resume: bool = False,
+    overwrite: bool = False,
+    on_frame=None,
     ctx=None,
 ) -> dict:
     """Render ``count`` frames of ``morph`` to ``output`` and return a summary dict.
 
     morph: has ``vertices(t) -> (n, 2)``, ``angles (m,)``, ``triangles (m, 3)``, ``device``, and on
-    CUDA ``vertices_device(t) -> wp.array(vec2d)`` (then frames go to OpenGL without a host copy).
+    CUDA ``vertices_device(t) -> wp.array(vec2d)`` (then frames go to OpenGL without a host copy);
+    or a function of no arguments that returns one, called only if some frame needs rendering.
     output: ``frames/frame_####.png`` (a PNG per frame; without ``#``, ``_####`` is appended),
     ``out.mp4`` (H.264; ``quality`` 0-10, default 8) or ``out.gif`` (looping).
     view: (x0, x1, y0, y1) with the image's aspect, or None to fit the union of all frames' boxes.
     background: (r, g, b) in [0, 1], or None for transparent RGBA (PNG and GIF only).
-    frames: indices (or ``"0-59"``) of the frames to write, PNG sequences only; the times and the
-    fitted view still come from all ``count`` frames, so chunks rendered apart fit together.
-    resume: skip PNG frames that already exist.
+    frames: a spec (``"0-59"``, ``"0..99:10,120"``, see :func:`parse_frames`) or indices of the
+    frames to write, PNG sequences only; the times and the fitted view still come from all
+    ``count`` frames, so chunks rendered apart fit together.
+    overwrite: render PNG frames that already exist too; by default they are skipped (a frame
+    file that exists is complete: frames are written to a temporary file and renamed).
+    on_frame: called with a :func:`frame_record` dict for each finished frame (skipped ones too).
     ctx: a moderngl context to draw with; None makes one (``gl_backend``, ``gl_device``).
     progress: a tqdm bar on stderr; None shows it when stderr is a terminal.
 
-    Returns {"frames", "seconds", "frames_per_second", "output", "size", "view", "samples",
-    "renderer", "skipped"}.
+    Returns {"frames" (rendered), "requested", "skipped", "failed" (records of the frames that
+    failed or are missing after the run), "seconds", "frames_per_second", "output", "size",
+    "view", "samples", "renderer"}.
     """
     start = time.perf_counter()
+    settings = render_settings(output, size=size, samples=samples, view=view, fps=fps, quality=quality,
+                               colormap=colormap, wireframe=wireframe, highlight_degenerate=highlight_degenerate,
+                               background=background, gl_backend=gl_backend)
     kind = output_kind(output)
     output = os.fspath(output)
-    size = parse_size(size)
+    size, view = settings["size"], settings["view"]
     times = frame_times(count, ease)
     count = len(times)
-    if colormap not in COLORMAPS:
-        raise UsageError(f"colormap {colormap!r} is not one of {', '.join(COLORMAPS)}")
-    background = parse_color(background)
-    fps = float(fps)
-    if not fps > 0:
-        raise UsageError(f"fps {fps:g} must be > 0")
-    if quality is not None and not (0 <= quality <= 10):
-        raise UsageError(f"quality {quality} must be between 0 and 10")
-    if int(samples) < 0:
-        raise UsageError(f"samples {samples} must be >= 0")
-    if view is not None:
-        view = check_view(view, size)
-    if kind == "mp4" and background is None:
-        raise UsageError("MP4 (H.264, yuv420p) has no transparency: give a background colour, or write PNG frames")
-    if kind != "png" and (frames is not None or resume):
-        raise UsageError("frame ranges and resume apply to PNG frame sequences only, not to video")
-    indices = parse_frames(frames, count)
+    plan = plan_frames(output, count, frames, ease=ease, overwrite=overwrite)
     template = _frame_template(output, count) if kind == "png" else output
-    skipped = []
-    if kind == "png" and resume:
-        skipped = [k for k in indices if os.path.exists(frame_path(template, k, count))]
-        indices = [k for k in indices if k not in set(skipped)]
+    records = []
 
-    on_device = str(getattr(morph, "device", "cpu")).startswith("cuda") and hasattr(morph, "vertices_device")
-    cache = {}
-    if view is None:
-        # The union of every frame's box: the framing stays still for the whole animation.
-        box = [np.inf, -np.inf, np.inf, -np.inf]
-        wanted = set(indices)
-        keep = True
-        for k, t in enumerate(times):
-            V = _frame_vertices(morph, float(t), on_device)
-            keep = keep and len(wanted) * len(V) * 16 <= FRAME_CACHE_BYTES
-            x0, x1, y0, y1 = _vertex_bounds(V, on_device)
-            box = [min(box[0], x0), max(box[1], x1), min(box[2], y0), max(box[3], y1)]
-            if keep and k in wanted:
-                cache[k] = V
-        if not np.all(np.isfinite(box)):
-            raise RenderError("the morph's vertices are not finite in some frame; nothing to frame")
-        view = fit_view(box, size)
+    def report(record):
+        records.append(record)
+        if on_frame is not None:
+            on_frame(record)
+
+    for item in plan:
+        if item["action"] == "skip":
+            report(frame_record(item, "skipped"))
+    todo = [item for item in plan if item["action"] == "render"]
+    gl_renderer, used_samples = None, 0
+    if todo:
+        if callable(morph) and not hasattr(morph, "vertices"):
+            morph = morph()
+        cache = {}
+        if view is None:
+            # The union of every frame's box: the framing stays still for the whole animation.
+            box, cache = frame_bounds(morph, times, keep=[item["frame"] for item in todo])
+            view = fit_frames(box, size)
+        gl_renderer, used_samples = _render_todo(morph, kind, output, template, todo, settings, view, cache,
+                                                 ctx, gl_backend, gl_device, progress, report)
+    return _summary(plan, records, kind, template, settings, view, used_samples, gl_renderer,
+                    time.perf_counter() - start)
+
+
+def _render_todo(morph, kind, output, template, todo, settings, view, cache, ctx, gl_backend, gl_device,
+                 progress, report):
+    from tqdm import tqdm
 
     own_context = ctx is None
     if own_context:
@@ -358,56 +659,72 @@ def render_animation(
         gl_renderer = ctx.info.get("GL_RENDERER", "?")
     show = sys.stderr.isatty() if progress is None else bool(progress)
     folder = os.path.dirname(template if kind == "png" else output)
-    if folder:
-        os.makedirs(folder, exist_ok=True)
-    writer = None
     renderer = None
     try:
-        renderer = Renderer(
-            ctx,
-            morph.triangles,
-            morph.angles,
-            size=size,
-            samples=samples,
-            view=view,
-            colormap=colormap,
-            wireframe=wireframe,
-            highlight_degenerate=highlight_degenerate,
-            background=background,
-        )
-        if kind == "png":
-            writer = _PngSequence(template, count, workers=max(1, min(8, (os.cpu_count() or 2) - 1)))
-        else:
-            writer = _Video(output, kind, fps, quality, transparent=background is None)
-        from tqdm import tqdm
+        if folder:
+            os.makedirs(folder, exist_ok=True)
+        renderer = make_renderer(ctx, morph, settings, view)
+        with tqdm(total=len(todo), unit="frame", file=sys.stderr, disable=not show, leave=False) as bar:
 
-        with tqdm(total=len(indices), unit="frame", file=sys.stderr, disable=not show, leave=False) as bar:
-            for k in indices:
-                t = float(times[k])
-                V = cache.pop(k) if k in cache else _frame_vertices(morph, t, on_device)
-                image = renderer.render_device(V, t) if on_device else renderer.render(V, t)
-                writer.write(k, image)
+            def finished(record):
                 bar.update(1)
+                report(record)
+
+            if kind == "png":
+                remove_stale_temporaries([item["path"] for item in todo])
+                render_items(morph, renderer, todo, on_record=finished, cache=cache)
+            else:
+                _render_video(morph, renderer, kind, output, todo, settings, cache, finished)
     finally:
+        samples = renderer.samples if renderer is not None else 0
         try:
-            if writer is not None:
-                writer.close()
-        finally:
             if renderer is not None:
                 renderer.release()
+        finally:
             if own_context:
                 ctx.release()
-    seconds = time.perf_counter() - start
+    return gl_renderer, samples
+
+
+def _render_video(morph, renderer, kind, output, todo, settings, cache, finished):
+    # A video cannot leave out a frame: any failure ends the run (exit 1).
+    on_device = renders_on_device(morph)
+    writer = _Video(output, kind, settings["fps"], settings["quality"], transparent=settings["background"] is None)
+    try:
+        for item in todo:
+            started = time.perf_counter()
+            k, t = item["frame"], float(item["t"])
+            V = cache.pop(k) if k in cache else _frame_vertices(morph, t, on_device)
+            image = renderer.render_device(V, t) if on_device else renderer.render(V, t)
+            writer.write(k, image)
+            finished(frame_record(item, "rendered", time.perf_counter() - started))
+    finally:
+        writer.close()
+
+
+def _summary(plan, records, kind, template, settings, view, samples, gl_renderer, seconds) -> dict:
+    by_frame = {record["frame"]: record for record in records}
+    failed = [record for record in records if record["status"] == "failed"]
+    if kind == "png":
+        # Exit 0 means every requested frame exists: check that, not only what was reported.
+        for item in plan:
+            if item["frame"] not in by_frame or by_frame[item["frame"]]["status"] != "failed":
+                if not is_complete(item["path"]):
+                    failed.append(frame_record(item, "failed", error="the frame file is missing after the run"))
+    failed.sort(key=lambda record: record["frame"])
+    rendered = sum(record["status"] == "rendered" for record in records)
     return {
-        "frames": len(indices),
+        "frames": rendered,
+        "requested": len(plan),
+        "skipped": sum(record["status"] == "skipped" for record in records),
+        "failed": failed,
         "seconds": seconds,
-        "frames_per_second": len(indices) / seconds if seconds > 0 else float("inf"),
-        "output": template if kind == "png" else output,
-        "size": size,
-        "view": tuple(view),
-        "samples": renderer.samples if renderer is not None else 0,
+        "frames_per_second": rendered / seconds if seconds > 0 else float("inf"),
+        "output": template,
+        "size": settings["size"],
+        "view": tuple(view) if view is not None else None,
+        "samples": samples,
         "renderer": gl_renderer,
-        "skipped": len(skipped),
     }
 
 
@@ -415,10 +732,73 @@ def summary_line(summary: dict) -> str:
     """One line for people: frames, seconds, frames per second, output."""
     width, height = summary["size"]
     skipped = f", {summary['skipped']} already there" if summary.get("skipped") else ""
+    failed = f", {len(summary['failed'])} FAILED" if summary.get("failed") else ""
     return (
-        f"rendered {summary['frames']} frames{skipped} ({width}x{height}) in {summary['seconds']:.2f} s "
+        f"rendered {summary['frames']} frames{skipped}{failed} ({width}x{height}) in {summary['seconds']:.2f} s "
         f"({summary['frames_per_second']:.1f} frames/s) -> {summary['output']}"
     )
+
+
+def summary_record(summary: dict, exit_code: int, **extra) -> dict:
+    """The final JSON log line of a run: counts, the failed frames, exit code."""
+    record = {
+        "event": "summary",
+        "requested": summary["requested"],
+        "rendered": summary["frames"],
+        "skipped": summary["skipped"],
+        "failed": [record["frame"] for record in summary["failed"]],
+        "output": summary["output"],
+        "seconds": round(summary["seconds"], 6),
+        "frames_per_second": round(summary["frames_per_second"], 3) if np.isfinite(summary["frames_per_second"]) else None,
+        "size": list(summary["size"]),
+        "view": list(summary["view"]) if summary["view"] is not None else None,
+        "exit_code": exit_code,
+    }
+    record.update(extra)
+    return record
+
+
+# ---------------------------------------------------------------------------------------------
+# Interruption
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived: the run stops, cleans up its temporary files, exits 128 + signal."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
+@contextlib.contextmanager
+def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
+    """While inside, SIGINT and SIGTERM raise :class:`Interrupted` in the main thread (once), so
+    that ``finally`` blocks run: frames being written finish, temporary files go away.
+
+    A farm manager stops a task with SIGTERM; Python's default for it ends the process at once.
+    Later signals are ignored while the run cleans up.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired = []
+
+    def handler(signum, frame):
+        if fired:
+            return
+        fired.append(signum)
+        raise Interrupted(signum)
+
+    previous = {number: signal.signal(number, handler) for number in signals}
+    try:
+        yield
+    finally:
+        for number, old in previous.items():
+            signal.signal(number, old)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -436,15 +816,18 @@ def _positive_int(text: str) -> int:
 
 
 def add_render_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the options of ``gpumorph render`` (output, frames, image, GL) to ``parser``."""
+    """Add the options of ``gpumorph render`` (output, frames, image, GL, logs) to ``parser``."""
     group = parser.add_argument_group("rendering")
     group.add_argument("-o", "--output", required=True,
                        help="frames/frame_####.png (# runs become the frame number), out.mp4 or out.gif")
     group.add_argument("--count", type=_positive_int, default=60,
                        help="number of frames; frame k of N has t = k/(N-1) (default 60)")
-    group.add_argument("--frames", default=None,
-                       help="write only these frames, e.g. 0-59 or 0-9,20-29 (PNG sequences)")
-    group.add_argument("--resume", action="store_true", help="skip PNG frames that already exist")
+    group.add_argument("--frames", default=None, metavar="SPEC",
+                       help="write only these frames of a PNG sequence: comma-separated frames and inclusive "
+                            "ranges, e.g. 0-59, 0..59, 0-59:10 (every 10th), 0-9,20-29")
+    group.add_argument("--overwrite", action="store_true",
+                       help="render PNG frames that already exist too (default: skip them; a frame file that "
+                            "exists is complete)")
     group.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT, or 720p, 1080p, 4k, 8k (default 1280x720)")
     group.add_argument("--samples", type=int, default=4, help="MSAA samples, 0 for none (default 4)")
     group.add_argument("--view", default=None,
@@ -464,28 +847,113 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--gl-backend", choices=BACKENDS, default="auto",
                        help="headless OpenGL: egl, osmesa, or auto (EGL, then OSMesa)")
     group.add_argument("--gl-device", type=int, default=None, help="EGL device index (GPU) to render on")
+    group.add_argument("--log-format", choices=LOG_FORMATS, default="human",
+                       help="human (default): a progress bar and a summary line; json: one JSON object per "
+                            "finished frame and a final summary, on stderr")
+    group.add_argument("--dry-run", action="store_true",
+                       help="print the plan (frames, paths, skip or render) as JSON on stdout; render nothing")
 
 
-def run_render(args: argparse.Namespace, morph) -> int:
-    """Render as the parsed ``args`` ask; print the one-line summary; return the exit code 0."""
-    summary = render_animation(
-        morph,
+def _render_settings_from(args) -> dict:
+    return render_settings(
         args.output,
-        count=args.count,
-        size=parse_size(args.size),
+        size=args.size,
         samples=args.samples,
         view=parse_view(args.view) if args.view is not None else None,
         fps=args.fps,
         quality=args.quality,
-        ease=args.ease,
         colormap=args.colormap,
         wireframe=args.wireframe,
         highlight_degenerate=args.highlight_degenerate,
-        background=parse_color(args.background),
+        background=args.background,
         gl_backend=args.gl_backend,
-        gl_device=args.gl_device,
-        frames=getattr(args, "frames", None),
-        resume=getattr(args, "resume", False),
     )
-    print(summary_line(summary))
+
+
+def run_dry_run(args: argparse.Namespace, extra: dict | None = None) -> int:
+    """Print the plan of ``gpumorph render ... --dry-run`` as JSON on stdout; return 0."""
+    _render_settings_from(args)  # bad options are usage errors in a dry run too
+    plan = plan_frames(args.output, args.count, args.frames, ease=args.ease, overwrite=args.overwrite)
+    kind = output_kind(args.output)
+    document = {
+        "output": _frame_template(args.output, args.count) if kind == "png" else args.output,
+        "kind": kind,
+        "count": args.count,
+        "requested": len(plan),
+        "render": sum(item["action"] == "render" for item in plan),
+        "skip": sum(item["action"] == "skip" for item in plan),
+        "frames": plan,
+    }
+    document.update(extra or {})
+    print(json.dumps(document))
     return 0
+
+
+def emit_json(record: dict) -> None:
+    """One JSON log line on stderr, flushed at once (farm managers read logs as they grow)."""
+    sys.stderr.write(json.dumps(record) + "\n")
+    sys.stderr.flush()
+
+
+def report_outcome(args, summary: dict, **extra) -> int:
+    """Print the end of a run (summary line and failed frames, or the JSON summary); the exit code."""
+    exit_code = 1 if summary["failed"] else 0
+    if args.log_format == "json":
+        emit_json(summary_record(summary, exit_code, **extra))
+        return exit_code
+    print(summary_line(summary))
+    for record in summary["failed"]:
+        print(f"gpumorph: failed: frame {record['frame']} ({record['path']}): {record['error']}", file=sys.stderr)
+    if summary["failed"]:
+        frames = format_frames(record["frame"] for record in summary["failed"])
+        print(f"gpumorph: failed: {len(summary['failed'])} of {summary['requested']} frames ({frames}); "
+              "re-run the same command to retry them", file=sys.stderr)
+    return exit_code
+
+
+def report_interrupted(args, error: Interrupted, done: int) -> int:
+    """Print how a run was stopped; the exit code, 128 + the signal's number."""
+    name = signal.Signals(error.signum).name
+    if args.log_format == "json":
+        emit_json({"event": "summary", "interrupted": name, "finished": done, "exit_code": error.exit_code})
+    else:
+        print(f"gpumorph: interrupted by {name} after {done} frames; re-run the same command to finish",
+              file=sys.stderr)
+    return error.exit_code
+
+
+def run_render(args: argparse.Namespace, morph) -> int:
+    """Render as the parsed ``args`` ask and report; return the exit code.
+
+    morph: a Morph, or a function of no arguments that builds it (only if some frame needs it).
+    0: every requested frame exists; 1: some failed (listed); 128 + signal when interrupted.
+    """
+    if getattr(args, "dry_run", False):
+        return run_dry_run(args)
+    log_format = getattr(args, "log_format", "human")
+    settings = _render_settings_from(args)
+    finished = []
+
+    def on_frame(record):
+        finished.append(record)
+        if log_format == "json":
+            emit_json({"event": "frame", **record})
+
+    try:
+        with stop_on_signals():
+            summary = render_animation(
+                morph,
+                args.output,
+                count=args.count,
+                ease=args.ease,
+                gl_device=args.gl_device,
+                frames=getattr(args, "frames", None),
+                overwrite=getattr(args, "overwrite", False),
+                progress=False if log_format == "json" else None,
+                on_frame=on_frame,
+                **{key: settings[key] for key in ("size", "samples", "view", "fps", "quality", "colormap",
+                                                  "wireframe", "highlight_degenerate", "background", "gl_backend")},
+            )
+    except Interrupted as error:
+        return report_interrupted(args, error, sum(record["status"] != "failed" for record in finished))
+    return report_outcome(args, summary)

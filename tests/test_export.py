@@ -104,7 +104,7 @@ def test_output_kinds_and_frame_ranges():
     assert parse_frames(range(2, 4), 8) == [2, 3]
     with pytest.raises(UsageError, match="past the last frame, 7"):
         parse_frames("5-9", 8)
-    with pytest.raises(UsageError, match="ranges like"):
+    with pytest.raises(UsageError, match="is not a frame"):
         parse_frames("a-b", 8)
 
 
@@ -213,15 +213,40 @@ def test_explicit_view_with_the_wrong_aspect_is_a_usage_error(tmp_path, morph):
     assert not os.listdir(tmp_path)  # refused before any work
 
 
-def test_frames_subset_and_resume(tmp_path, morph, ctx):
+def test_frames_subset_skip_and_overwrite(tmp_path, morph, ctx):
     out = tmp_path / "f_###.png"
     summary = render_animation(morph, out, count=6, size=(32, 32), frames="1-2", ctx=ctx)
     assert sorted(os.listdir(tmp_path)) == ["f_001.png", "f_002.png"] and summary["frames"] == 2
-    summary = render_animation(morph, out, count=6, size=(32, 32), frames=[0, 1, 2], resume=True, ctx=ctx)
-    assert summary["frames"] == 1 and summary["skipped"] == 2
+    seen = []
+    summary = render_animation(morph, out, count=6, size=(32, 32), frames=[0, 1, 2], ctx=ctx, on_frame=seen.append)
+    assert summary["frames"] == 1 and summary["skipped"] == 2 and summary["failed"] == []
+    assert [(r["frame"], r["status"], r["skipped"]) for r in seen] == [
+        (1, "skipped", True), (2, "skipped", True), (0, "rendered", False)]
     assert sorted(os.listdir(tmp_path)) == ["f_000.png", "f_001.png", "f_002.png"]
-    with pytest.raises(UsageError, match="PNG frame sequences only"):
+    summary = render_animation(morph, out, count=6, size=(32, 32), frames="0-2", overwrite=True, ctx=ctx)
+    assert summary["frames"] == 3 and summary["skipped"] == 0
+    with pytest.raises(UsageError, match="PNG sequence"):
         render_animation(morph, tmp_path / "a.mp4", count=6, frames="1-2", ctx=ctx)
+
+
+def test_nothing_to_render_needs_no_morph_and_no_context(tmp_path, morph, ctx):
+    out = tmp_path / "f_#.png"
+    render_animation(morph, out, count=3, size=(16, 16), ctx=ctx)
+
+    def no_morph():
+        raise AssertionError("the Morph is built only when a frame needs it")
+
+    summary = render_animation(no_morph, out, count=3, size=(16, 16), gl_backend="osmesa", gl_device=None)
+    assert summary["frames"] == 0 and summary["skipped"] == 3 and summary["renderer"] is None
+
+
+def test_a_frame_that_cannot_be_written_fails_alone(tmp_path, morph, ctx):
+    (tmp_path / "f_1.png").mkdir()
+    summary = render_animation(morph, tmp_path / "f_#.png", count=3, size=(16, 16), ctx=ctx)
+    assert summary["frames"] == 2 and [r["frame"] for r in summary["failed"]] == [1]
+    assert "f_1.png" in summary["failed"][0]["error"]
+    assert sorted(os.listdir(tmp_path)) == ["f_0.png", "f_1.png", "f_2.png"]  # no temporary file stays
+    assert "1 FAILED" in summary_line(summary)
 
 
 def test_bad_values_are_usage_errors(tmp_path, morph):
