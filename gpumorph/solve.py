@@ -212,12 +212,13 @@ class WarpPCG:
     warm-started from the previous call's solution (or from `guess`).
 
     preconditioner: 'jacobi' (the plain `cg` solver) or 'amg' (smoothed aggregation);
-    tol: stop when ||r|| <= tol * ||b|| in each coordinate; check_every: iterations between
+    tol: stop when ||r|| <= tol * ||b|| in each coordinate (default 1e-5 for amg, 1e-6 for
+    jacobi); check_every: iterations between
     residual readbacks (host synchronisations); on CUDA such a block of iterations is
     captured once as a CUDA graph and replayed.
     """
 
-    def __init__(self, system: NormalSystem, device, preconditioner: str = "jacobi", tol: float = 1e-6,
+    def __init__(self, system: NormalSystem, device, preconditioner: str = "jacobi", tol: float | None = None,
                  max_iter: int | None = None, check_every: int | None = None, graph: bool = True):
         self.system = system
         self.device = wp.get_device(device)
@@ -230,7 +231,9 @@ class WarpPCG:
             JacobiPreconditioner(A, d) if preconditioner == "jacobi" else AMGPreconditioner(A, d)
         )
         self.free_mask = wp.array(system.free.astype(np.float64), dtype=wp.float64, device=d)
-        self.tol = tol
+        # ||r|| <= 1e-5 ||b|| leaves vertex errors ~1e-7 of the mesh diameter with multigrid
+        # (measured on the gallery pairs), far below a pixel at 8K; Jacobi-PCG gets 1e-6.
+        self.tol = tol if tol is not None else (1e-6 if preconditioner == "jacobi" else 1e-5)
         self.max_iter = max_iter or max(100, 10 * n)
         self.check_every = check_every or (16 if preconditioner == "jacobi" else 4)
         self.iterations = 0
