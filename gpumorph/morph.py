@@ -94,6 +94,54 @@ def check(pair: MeshPair, angles: str = "coherent", device: wp.DeviceLike = None
     return make_report(pair, graph, a, pred, polar.det, angles)
 
 
+class _Batch:
+    """The per-batch-size state of an iterative Morph: a solver for `size` frames at once
+    (sharing the matrices and multigrid hierarchy), its right-hand side, guess and output
+    buffers."""
+
+    def __init__(self, morph: "Morph", size: int):
+        d, n = morph.device, morph.pair.n_vertices
+        self.morph, self.size = morph, size
+        self.solver = morph.solver if size == 1 else morph.solver.with_batch(size)
+        self.rhs = wp.zeros(n * size, dtype=wp.vec2d, device=d)
+        self.guess = wp.zeros(n * size, dtype=wp.vec2d, device=d)
+        self.outputs = [wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(size)]
+        self.ones = wp.array(np.ones((n * size, 2)), dtype=wp.vec2d, device=d)
+        self.sums = wp.zeros(size * morph.system.n_components, dtype=wp.vec2d, device=d)
+        self.dot = DeviceDot(n, d, size)
+
+    def solve(self, times: list[float]) -> list[wp.array]:
+        m, k, d = self.morph, self.size, self.morph.device
+        n = m.pair.n_vertices
+        for f, t in enumerate(times):
+            m.rhs_device(t, self.rhs, f, k)
+        guesses = [m._extrapolation(t) for t in times]
+        guess = None
+        if all(g is not None for g in guesses):
+            for f, (coeffs, arrays) in enumerate(guesses):
+                wp.launch(SK.combine3, dim=n, inputs=[*(wp.float64(c) for c in coeffs), *arrays, f, k, self.guess],
+                          device=d)
+            guess = self.guess
+        X = self.solver.solve(self.rhs, guess=guess)
+        for f in range(max(0, k - 3), k):
+            m._remember(times[f], X, f, k)
+        n_comp = m.system.n_components
+        if n_comp == 1:
+            self.dot(X, self.ones, self.sums)  # deterministic
+        else:  # several components: atomics, so the last bits may vary between runs on CUDA
+            self.sums.zero_()
+            wp.launch(SK.component_sums, dim=n * k, inputs=[X, m._labels, n_comp, k, self.sums], device=d)
+        means = self.sums.numpy().reshape(k, n_comp, 2) / m._counts[None, :, None]
+        anchor = None
+        if m._anchor_vertex is not None:
+            a = m._anchor_vertex
+            anchor = X[a * k : (a + 1) * k].numpy()
+        for f, t in enumerate(times):
+            shifts = wp.array(m._shifts(t, means[f], None if anchor is None else anchor[f]), dtype=wp.vec2d, device=d)
+            wp.launch(SK.extract_frame, dim=n, inputs=[X, f, k, m._labels, shifts, self.outputs[f]], device=d)
+        return self.outputs
+
+
 class Morph:
     """As-rigid-as-possible interpolation of a MeshPair with coherent (or naive) angles.
 
@@ -153,27 +201,27 @@ class Morph:
         offsets = np.concatenate([[0], np.cumsum(np.bincount(F.ravel(), minlength=n))]).astype(np.int32)
         self._corners = wp.array(corners, dtype=wp.int32, device=d)
         self._corner_offsets = wp.array(offsets, dtype=wp.int32, device=d)
-        self._sums = wp.zeros(len(counts), dtype=wp.vec2d, device=d)
         self._areas = wp.zeros(m, dtype=wp.float64, device=d)
         if self.solver.name != "direct":
             # the iterative solvers start from earlier frames' solutions (gauge space, untranslated)
-            self._V = wp.zeros(n, dtype=wp.vec2d, device=d)
-            self._guess_buffer = wp.zeros(n, dtype=wp.vec2d, device=d)
-            self._spare = [wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(3)]
             self._history: list[tuple[float, wp.array]] = []
-            self._component_dot = DeviceDot(n, d)
-            self._ones = wp.array(np.ones((n, 2)), dtype=wp.vec2d, device=d)
+            self._spare = [wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(3)]
+            self._batches: dict[int, _Batch] = {}
+            self._zero_shifts = wp.zeros(len(counts), dtype=wp.vec2d, device=d)
         self.report = make_report(pair, self.graph, self.angles, self._bfs_pred, polar.det, angles, weights)
 
     # --- per frame ----------------------------------------------------------------------
-    def rhs_device(self, t: float) -> wp.array:
-        """b(t): wp.array (n,) vec2d on this device (the Morph's own buffer)."""
+    def rhs_device(self, t: float, out: wp.array | None = None, frame: int = 0, batch: int = 1) -> wp.array:
+        """b(t): wp.array (n,) vec2d on this device (the Morph's own buffer), or into entries
+        v * batch + frame of `out` (an interleaved batch)."""
         d = self.device
+        out = self._rhs if out is None else out
         wp.launch(MK.frame_affines, dim=len(self.triangles),
                   inputs=[wp.float64(t), self._angles, self._S, self._w], outputs=[self._affines], device=d)
         wp.launch(MK.gather_rhs, dim=self.pair.n_vertices,
-                  inputs=[self._corner_offsets, self._corners, self._affines, self._G], outputs=[self._rhs], device=d)
-        return self._rhs
+                  inputs=[self._corner_offsets, self._corners, self._affines, self._G, frame, batch],
+                  outputs=[out], device=d)
+        return out
 
     def _shifts(self, t: float, comp_means: np.ndarray, anchor_value: np.ndarray | None) -> np.ndarray:
         """Per-component translation that puts each component's centroid on its straight
@@ -186,56 +234,69 @@ class Morph:
             shifts[c] = goal - anchor_value
         return shifts
 
-    def _guess(self, t: float):
-        """An initial guess for the iterative solvers: the Lagrange polynomial through the last
-        (up to three) solutions, evaluated at t; the last solution where t is far from them."""
+    def _extrapolation(self, t: float):
+        """The Lagrange polynomial through the last (up to three) solutions, evaluated at t,
+        as (coefficients, arrays); the last solution alone where t is far from them; None
+        before the first solve."""
         hist = self._history
         if not hist:
             return None
         ts = [h[0] for h in hist]
         if t in ts:
-            return hist[ts.index(t)][1]
+            x = hist[ts.index(t)][1]
+            return (1.0, 0.0, 0.0), (x, x, x)
         gaps = np.abs(np.diff(ts)) if len(ts) > 1 else np.array([np.inf])
         if len(hist) == 1 or abs(t - ts[-1]) > 4.0 * gaps.max():
-            return hist[-1][1]
+            x = hist[-1][1]
+            return (1.0, 0.0, 0.0), (x, x, x)
         coeffs = [np.prod([(t - tj) / (ti - tj) for tj in ts if tj != ti]) for ti in ts]
         arrays = [h[1] for h in hist] + [hist[-1][1]] * (3 - len(hist))
-        coeffs = coeffs + [0.0] * (3 - len(coeffs))
-        wp.launch(SK.combine3, dim=self.pair.n_vertices,
-                  inputs=[*(wp.float64(c) for c in coeffs), *arrays, self._guess_buffer], device=self.device)
-        return self._guess_buffer
+        return tuple(coeffs + [0.0] * (3 - len(coeffs))), tuple(arrays)
 
-    def _remember(self, t: float, X: wp.array) -> None:
+    def _remember(self, t: float, X: wp.array, frame: int, batch: int) -> None:
         if any(h[0] == t for h in self._history):
             return
         buffer = self._spare.pop() if len(self._history) < 3 else self._history.pop(0)[1]
-        wp.copy(buffer, X)
+        wp.launch(SK.extract_frame, dim=self.pair.n_vertices,
+                  inputs=[X, frame, batch, self._labels, self._zero_shifts, buffer], device=self.device)
         self._history.append((t, buffer))
+
+    def _batch(self, size: int) -> "_Batch":
+        if size not in self._batches:
+            self._batches[size] = _Batch(self, size)
+        return self._batches[size]
+
+    def _solve_batch(self, times) -> list[wp.array]:
+        """V at each of `times` (one batch), solved together: the Morph's own output buffers."""
+        batch = self._batch(len(times))
+        return batch.solve([float(t) for t in times])
 
     def vertices_device(self, t: float) -> wp.array:
         """V(t) as wp.array (n,) vec2d on this device. The array is reused by the next call
         for solvers that keep their solution on the device: copy it to keep it."""
         t = float(t)
-        rhs = self.rhs_device(t)
         if self.solver.name == "direct":
-            V = self._translate_host(t, self.solver.solve(rhs.numpy()))
+            V = self._translate_host(t, self.solver.solve(self.rhs_device(t).numpy()))
             return wp.array(V, dtype=wp.vec2d, device=self.device)
-        X = self.solver.solve(rhs, guess=self._guess(t))
-        self._remember(t, X)
-        V = self._V
-        wp.copy(V, X)
-        if self.system.n_components == 1:
-            self._component_dot(V, self._ones, self._sums)  # deterministic
-        else:  # several components: atomics, so the last bits may vary between runs on CUDA
-            self._sums.zero_()
-            wp.launch(SK.component_sums, dim=len(V), inputs=[V, self._labels, self._sums], device=self.device)
-        means = self._sums.numpy() / self._counts[:, None]
-        anchor_value = None
-        if self._anchor_vertex is not None:
-            anchor_value = V[self._anchor_vertex : self._anchor_vertex + 1].numpy()[0]
-        shifts = wp.array(self._shifts(t, means, anchor_value), dtype=wp.vec2d, device=self.device)
-        wp.launch(SK.shift_components, dim=len(V), inputs=[V, self._labels, shifts], device=self.device)
-        return V
+        return self._solve_batch([t])[0]
+
+    def frames_device(self, times, batch: int | None = None):
+        """Yield (t, V) for each t, V a wp.array (n,) vec2d on this device, valid until the next
+        item. Iterative solvers solve `batch` frames together (default 8 on CUDA, 1 on the
+        CPU): one pass over each matrix serves them all."""
+        times = [float(t) for t in np.asarray(times, dtype=np.float64).ravel()]
+        if self.solver.name == "direct":
+            for t in times:
+                yield t, self.vertices_device(t)
+            return
+        size = batch or (8 if wp.get_device(self.device).is_cuda else 1)
+        size = max(1, min(size, len(times)))
+        for start in range(0, len(times), size):
+            chunk = times[start : start + size]
+            # a short last chunk is padded with its last t, so one batched solver serves all
+            padded = chunk + [chunk[-1]] * (size - len(chunk))
+            for t, V in zip(chunk, self._solve_batch(padded)):
+                yield t, V
 
     def _translate_host(self, t: float, X: np.ndarray) -> np.ndarray:
         labels = self.system.labels
@@ -252,9 +313,9 @@ class Morph:
         # on the CPU .numpy() is a view of the solver's buffer, which the next frame overwrites
         return self.vertices_device(t).numpy().copy()
 
-    def frames(self, times) -> np.ndarray:
-        """V at each t: (k, n, 2) float64."""
-        return np.stack([self.vertices(t) for t in np.asarray(times, dtype=np.float64).ravel()])
+    def frames(self, times, batch: int | None = None) -> np.ndarray:
+        """V at each t: (k, n, 2) float64 (iterative solvers solve `batch` frames together)."""
+        return np.stack([V.numpy().copy() for _, V in self.frames_device(times, batch)])
 
     def signed_areas(self, V) -> np.ndarray:
         """Signed area of each triangle for vertex positions V ((n, 2) numpy or wp.array): (m,)."""

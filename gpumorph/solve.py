@@ -15,6 +15,8 @@ gauge vertex per component at 0; the caller then translates each component to it
 """
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -106,13 +108,19 @@ class _DeviceCSR:
 class JacobiPreconditioner:
     """z = D^-1 r."""
 
-    def __init__(self, A: sp.csr_matrix, device):
+    def __init__(self, A: sp.csr_matrix, device, batch: int = 1):
         self.device = device
+        self.batch = batch
         self.inv_diag = wp.array(1.0 / A.diagonal(), dtype=wp.float64, device=device)
         self.levels = 1
 
+    def with_batch(self, batch: int) -> "JacobiPreconditioner":
+        other = copy.copy(self)
+        other.batch = batch
+        return other
+
     def apply(self, r: wp.array, z: wp.array) -> None:
-        wp.launch(K.jacobi_apply, dim=len(r), inputs=[self.inv_diag, r, z], device=self.device)
+        wp.launch(K.scale_rows, dim=len(r), inputs=[self.inv_diag, r, z, self.batch], device=self.device)
 
 
 class AMGPreconditioner:
@@ -122,9 +130,11 @@ class AMGPreconditioner:
 
     precision: 'float32' (default: the cycle moves half the bytes; CG itself stays float64,
     so the solution's accuracy is unchanged, only the preconditioner is rounded) or 'float64'.
+    batch: frames per application (interleaved vectors, see kernels/solver_kernels.py).
     """
 
-    def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400, precision: str = "float32"):
+    def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400, precision: str = "float32",
+                 batch: int = 1):
         try:
             import pyamg
         except ImportError as error:  # pragma: no cover - pyamg is a dependency
@@ -133,7 +143,8 @@ class AMGPreconditioner:
             raise ValueError(f"precision must be 'float32' or 'float64', got {precision!r}")
         self.device = device
         self.precision = precision
-        scalar, vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
+        self._scalar, self._vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
+        scalar = self._scalar
         hierarchy = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=max_coarse, keep=False)
         self.levels = len(hierarchy.levels)
         self._A, self._P, self._R, self._omega_inv_diag = [], [], [], []
@@ -148,37 +159,49 @@ class AMGPreconditioner:
         coarse = hierarchy.levels[-1].A.toarray()
         self._coarse_inverse = wp.array(np.linalg.pinv(coarse), dtype=scalar, device=device)
         self.sizes = [lvl.A.shape[0] for lvl in hierarchy.levels]
-        self._b = [wp.zeros(n, dtype=vector, device=device) for n in self.sizes]
-        self._x = [wp.zeros(n, dtype=vector, device=device) for n in self.sizes]
-        self._tmp = [wp.zeros(n, dtype=vector, device=device) for n in self.sizes]
         self._convert = precision == "float32"
+        self._allocate(batch)
+
+    def _allocate(self, batch: int) -> None:
+        self.batch = batch
+        d, v = self.device, self._vector
+        self._b = [wp.zeros(n * batch, dtype=v, device=d) for n in self.sizes]
+        self._x = [wp.zeros(n * batch, dtype=v, device=d) for n in self.sizes]
+        self._tmp = [wp.zeros(n * batch, dtype=v, device=d) for n in self.sizes]
+
+    def with_batch(self, batch: int) -> "AMGPreconditioner":
+        """The same hierarchy (shared device matrices) with work vectors for `batch` frames."""
+        other = copy.copy(self)
+        other._allocate(batch)
+        return other
 
     def apply(self, r: wp.array, z: wp.array) -> None:
         """z = M^-1 r for float64 r, z."""
-        d = self.device
+        d, k = self.device, self.batch
         last = len(self.sizes) - 1
-        n0 = self.sizes[0]
+        n0 = self.sizes[0] * k
         if self._convert:
             wp.launch(K.to_float32, dim=n0, inputs=[r, self._b[0]], device=d)
         else:
             wp.copy(self._b[0], r)
         if last == 0:  # a mesh small enough for one level: the dense inverse is the preconditioner
-            wp.launch(K.dense_matvec, dim=n0, inputs=[self._coarse_inverse, self._b[0], self._x[0]], device=d)
+            wp.launch(K.dense_matvec, dim=n0, inputs=[self._coarse_inverse, self._b[0], self._x[0], k], device=d)
         for lvl in range(last):
-            n = self.sizes[lvl]
+            n = self.sizes[lvl] * k
             A, b, x, tmp = self._A[lvl], self._b[lvl], self._x[lvl], self._tmp[lvl]
-            wp.launch(K.jacobi_from_zero, dim=n, inputs=[self._omega_inv_diag[lvl], b, x], device=d)
-            wp.launch(K.residual, dim=n, inputs=[*A.args, x, b, tmp], device=d)
-            wp.launch(K.csr_matvec, dim=self.sizes[lvl + 1], inputs=[*self._R[lvl].args, tmp, self._b[lvl + 1]], device=d)
+            wp.launch(K.scale_rows, dim=n, inputs=[self._omega_inv_diag[lvl], b, x, k], device=d)
+            wp.launch(K.residual, dim=n, inputs=[*A.args, x, b, tmp, k], device=d)
+            wp.launch(K.csr_matvec, dim=self.sizes[lvl + 1] * k,
+                      inputs=[*self._R[lvl].args, tmp, self._b[lvl + 1], k], device=d)
         if last > 0:
-            wp.launch(K.dense_matvec, dim=self.sizes[last],
-                      inputs=[self._coarse_inverse, self._b[last], self._x[last]], device=d)
+            wp.launch(K.dense_matvec, dim=self.sizes[last] * k,
+                      inputs=[self._coarse_inverse, self._b[last], self._x[last], k], device=d)
         for lvl in range(last - 1, -1, -1):
-            n = self.sizes[lvl]
+            n = self.sizes[lvl] * k
             A, b, x, tmp = self._A[lvl], self._b[lvl], self._x[lvl], self._tmp[lvl]
-            wp.launch(K.csr_matvec_add, dim=n, inputs=[*self._P[lvl].args, self._x[lvl + 1], x], device=d)
+            wp.launch(K.csr_matvec_add, dim=n, inputs=[*self._P[lvl].args, self._x[lvl + 1], x, k], device=d)
             # the smoothed result lands in tmp; swap so that x names it for the level above
-            wp.launch(K.jacobi_sweep, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], x, b, tmp], device=d)
+            wp.launch(K.jacobi_sweep, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], x, b, tmp, k], device=d)
             self._x[lvl], self._tmp[lvl] = tmp, x
         if self._convert:
             wp.launch(K.to_float64, dim=n0, inputs=[self._x[0], z], device=d)
@@ -187,80 +210,97 @@ class AMGPreconditioner:
 
 
 class DeviceDot:
-    """Per-channel dot products of vec2d arrays of length n, deterministic (no float atomics):
-    block partial sums then one ordered pass on CUDA, one ordered loop on the CPU."""
+    """Per-frame, per-channel dot products of interleaved vec2d batches of `rows` rows,
+    deterministic (no float atomics): block partial sums then one ordered pass on CUDA, one
+    ordered loop per frame on the CPU."""
 
-    def __init__(self, n: int, device):
-        self.n = n
+    def __init__(self, rows: int, device, batch: int = 1):
+        self.rows, self.batch = rows, batch
         self.device = wp.get_device(device)
-        self._blocks = int(min(1024, max(1, -(-n // K.DOT_BLOCK))))
-        self._partial = wp.zeros(self._blocks, dtype=wp.vec2d, device=self.device)
+        self._blocks = int(min(1024, max(1, -(-rows // K.DOT_BLOCK))))
+        self._partial = wp.zeros((batch, self._blocks), dtype=wp.vec2d, device=self.device)
 
     def __call__(self, a: wp.array, b: wp.array, out: wp.array) -> None:
-        """out[0] = (sum a.x b.x, sum a.y b.y)."""
-        d = self.device
+        """out[f] = (sum a.x b.x, sum a.y b.y) over frame f, for each frame of the batch."""
+        d, k = self.device, self.batch
         if not d.is_cuda:
-            wp.launch(K.serial_dot, dim=1, inputs=[a, b, self.n, out], device=d)
+            wp.launch(K.serial_dot, dim=k, inputs=[a, b, self.rows, k, out], device=d)
             return
         block = int(K.DOT_BLOCK)
-        wp.launch(K.block_dot, dim=[self._blocks, block], inputs=[a, b, self.n, self._partial], block_dim=block, device=d)
-        wp.launch(K.sum_partials, dim=[1, block], inputs=[self._partial, out], block_dim=block, device=d)
+        wp.launch(K.block_dot, dim=[k, self._blocks, block], inputs=[a, b, self.rows, k, self._partial],
+                  block_dim=block, device=d)
+        wp.launch(K.sum_partials, dim=[k, block], inputs=[self._partial, out], block_dim=block, device=d)
 
 
 class WarpPCG:
-    """Preconditioned CG on the pinned matrix, in Warp, both coordinates at once,
-    warm-started from the previous call's solution (or from `guess`).
+    """Preconditioned CG on the pinned matrix, in Warp, both coordinates at once and `batch`
+    frames at once (interleaved), warm-started from the previous call's solution (or `guess`).
 
-    preconditioner: 'jacobi' (the plain `cg` solver) or 'amg' (smoothed aggregation);
-    tol: stop when ||r|| <= tol * ||b|| in each coordinate (default 1e-5 for amg, 1e-6 for
-    jacobi); check_every: iterations between
-    residual readbacks (host synchronisations); on CUDA such a block of iterations is
+    preconditioner: 'jacobi' (the plain `cg` solver) or 'amg' (smoothed aggregation), or a
+    preconditioner object to share (its `with_batch` gives this batch's work vectors);
+    tol: stop when ||r|| <= tol * ||b|| in each coordinate of every frame (default 1e-5 for
+    amg, 1e-6 for jacobi); check_every: iterations between residual readbacks (host
+    synchronisations) until an iteration count is known; on CUDA each block of iterations is
     captured once as a CUDA graph and replayed.
     """
 
-    def __init__(self, system: NormalSystem, device, preconditioner: str = "jacobi", tol: float | None = None,
-                 max_iter: int | None = None, check_every: int | None = None, graph: bool = True):
+    def __init__(self, system: NormalSystem, device, preconditioner="jacobi", tol: float | None = None,
+                 max_iter: int | None = None, check_every: int | None = None, graph: bool = True, batch: int = 1):
         self.system = system
         self.device = wp.get_device(device)
         d = self.device
         A = system.pinned_matrix()
         self.n = n = system.n
+        self.batch = batch
         self.matrix = _DeviceCSR(A, d)
-        self.name = "cg" if preconditioner == "jacobi" else preconditioner
-        self.preconditioner = (
-            JacobiPreconditioner(A, d) if preconditioner == "jacobi" else AMGPreconditioner(A, d)
-        )
+        if isinstance(preconditioner, str):
+            kind = preconditioner
+            self.preconditioner = (
+                JacobiPreconditioner(A, d, batch) if kind == "jacobi" else AMGPreconditioner(A, d, batch=batch)
+            )
+        else:
+            kind = "jacobi" if isinstance(preconditioner, JacobiPreconditioner) else "amg"
+            self.preconditioner = preconditioner.with_batch(batch)
+        self.kind = kind
+        self.name = "cg" if kind == "jacobi" else kind
         self.free_mask = wp.array(system.free.astype(np.float64), dtype=wp.float64, device=d)
         # ||r|| <= 1e-5 ||b|| leaves vertex errors ~1e-7 of the mesh diameter with multigrid
         # (measured on the gallery pairs), far below a pixel at 8K; Jacobi-PCG gets 1e-6.
-        self.tol = tol if tol is not None else (1e-6 if preconditioner == "jacobi" else 1e-5)
+        self.tol = tol if tol is not None else (1e-6 if kind == "jacobi" else 1e-5)
         self.max_iter = max_iter or max(100, 10 * n)
-        self.check_every = check_every or (16 if preconditioner == "jacobi" else 4)
+        self.check_every = check_every or (16 if kind == "jacobi" else 4)
         self.iterations = 0
-        self.x = wp.zeros(n, dtype=wp.vec2d, device=d)
-        self._r, self._z, self._p, self._ap, self._b = (wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(5))
-        self._scalars = wp.zeros(4, dtype=wp.vec2d, device=d)
-        self._dot = DeviceDot(n, d)
+        size = n * batch
+        self.x = wp.zeros(size, dtype=wp.vec2d, device=d)
+        self._r, self._z, self._p, self._ap, self._b = (wp.zeros(size, dtype=wp.vec2d, device=d) for _ in range(5))
+        # rz, p.Ap, rz_new, b.b: one vec2d per frame each
+        self._scalars = [wp.zeros(batch, dtype=wp.vec2d, device=d) for _ in range(4)]
+        self._dot = DeviceDot(n, d, batch)
         self._use_graph = graph and d.is_cuda
         self._graphs = {}
         self._expected = 0  # the previous solve's iteration count: run that many before checking
 
+    def with_batch(self, batch: int) -> "WarpPCG":
+        """A solver for `batch` frames at once sharing this one's matrices and hierarchy."""
+        return WarpPCG(self.system, self.device, self.preconditioner, self.tol, self.max_iter,
+                       self.check_every, self._use_graph, batch)
+
     def _iterations(self, count: int):
-        d, n = self.device, self.n
+        d, size, k = self.device, self.n * self.batch, self.batch
         r, z, p, ap = self._r, self._z, self._p, self._ap
-        rz, pap, rz_new = (self._scalars[i : i + 1] for i in range(3))
+        rz, pap, rz_new, _ = self._scalars
         for _ in range(count):
-            wp.launch(K.csr_matvec, dim=n, inputs=[*self.matrix.args, p, ap], device=d)
+            wp.launch(K.csr_matvec, dim=size, inputs=[*self.matrix.args, p, ap, k], device=d)
             self._dot(p, ap, pap)
-            wp.launch(K.cg_step_x_r, dim=n, inputs=[rz, pap, p, ap, self.x, r], device=d)
+            wp.launch(K.cg_step_x_r, dim=size, inputs=[rz, pap, p, ap, self.x, r, k], device=d)
             self.preconditioner.apply(r, z)
             self._dot(r, z, rz_new)
-            wp.launch(K.cg_step_p, dim=n, inputs=[rz_new, rz, z, p], device=d)
+            wp.launch(K.cg_step_p, dim=size, inputs=[rz_new, rz, z, p, k], device=d)
             wp.copy(rz, rz_new)
         self._dot(r, r, rz_new)
 
     def _run_block(self, count: int):
-        """`count` CG iterations then the residual norm, as one CUDA graph per count."""
+        """`count` CG iterations then the residual norms, as one CUDA graph per count."""
         if not self._use_graph:
             self._iterations(count)
             return
@@ -271,32 +311,34 @@ class WarpPCG:
         wp.capture_launch(self._graphs[count])
 
     def solve(self, rhs: wp.array, guess: wp.array | None = None) -> wp.array:
-        """rhs: wp.array(dtype=wp.vec2d) of length n on this device (gauge entries ignored).
-        Returns the solver's own solution array (overwritten by the next call)."""
+        """rhs: wp.array(dtype=wp.vec2d) of n * batch entries on this device (interleaved;
+        gauge entries ignored). Returns the solver's own solution array (overwritten by the
+        next call)."""
         if rhs.device != self.device:
             raise ValueError(f"Incompatible rhs.device: expected {self.device}, got {rhs.device}")
-        d, n = self.device, self.n
+        d, size, k = self.device, self.n * self.batch, self.batch
         b = self._b
-        wp.launch(K.jacobi_apply, dim=n, inputs=[self.free_mask, rhs, b], device=d)
+        wp.launch(K.scale_rows, dim=size, inputs=[self.free_mask, rhs, b, k], device=d)
         if guess is not None:
             wp.copy(self.x, guess)
         r, z, p = self._r, self._z, self._p
-        rz, _, rz_new, bb = (self._scalars[i : i + 1] for i in range(4))
+        rz, _, rz_new, bb = self._scalars
         self._dot(b, b, bb)
-        threshold = (self.tol * max(float(np.sqrt(bb.numpy()[0]).max()), 1e-300)) ** 2
-        wp.launch(K.residual, dim=n, inputs=[*self.matrix.args, self.x, b, r], device=d)
+        # every frame to its own relative tolerance
+        threshold = (self.tol * np.maximum(np.sqrt(bb.numpy()), 1e-300)) ** 2
+        wp.launch(K.residual, dim=size, inputs=[*self.matrix.args, self.x, b, r, k], device=d)
         self.preconditioner.apply(r, z)
         wp.copy(p, z)
         self._dot(r, z, rz)
         self._dot(r, r, rz_new)
         iterations = 0
-        # consecutive frames need about as many iterations as the last one: run most of those
+        # consecutive frames need about as many iterations as the last ones: run most of those
         # without a host check, then check after every single iteration
         ahead = max(0, self._expected - 2)
         if ahead:
             self._run_block(ahead)
             iterations = ahead
-        while iterations < self.max_iter and not np.all(rz_new.numpy()[0] <= threshold):
+        while iterations < self.max_iter and not np.all(rz_new.numpy() <= threshold):
             step = 1 if iterations >= ahead and ahead else self.check_every
             self._run_block(step)
             iterations += step

@@ -82,18 +82,21 @@ def gather_rhs(
     corners: wp.array(dtype=wp.int32),
     affines: wp.array(dtype=wp.mat22d),
     gradients: wp.array(dtype=wp.vec2d, ndim=2),
+    frame: int,
+    batch: int,
     rhs: wp.array(dtype=wp.vec2d),
 ):
-    """b_v = sum over the triangle corners at v of w_T A_T(t) g_{T,corner}. A gather over a
-    fixed incidence list (corner index = 3 T + l) instead of scattered atomics: no
-    contention, and the same bits on every run."""
+    """b_v = sum over the triangle corners at v of w_T A_T(t) g_{T,corner}, into entry
+    v * batch + frame (interleaved batches). A gather over a fixed incidence list (corner
+    index = 3 T + l) instead of scattered atomics: no contention, and the same bits on every
+    run."""
     v = wp.tid()
     acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
     for k in range(offsets[v], offsets[v + 1]):
         c = corners[k]
         tri = c / 3
         acc += affines[tri] * gradients[tri, c - 3 * tri]
-    rhs[v] = acc
+    rhs[v * batch + frame] = acc
 
 
 @wp.kernel

@@ -2,14 +2,21 @@
 unknowns (x and y share the normal matrix, so one pass over the matrix serves both), the
 vector updates of preconditioned CG, and per-component translation.
 
+Batches: `batch` frames are solved together, stored interleaved (entry `row * batch + f` is
+vertex `row` of frame `f`), so one pass over a matrix row serves every frame of the batch and
+neighbouring threads read neighbouring memory. batch = 1 is the single-frame case.
+
 The CSR and smoothing kernels are generic (`Any`): float64 for CG itself, float32 for the
-multigrid V-cycle, which moves half the bytes.
+multigrid V-cycle, which moves half the bytes. Reductions are deterministic (no
+floating-point atomics): the same inputs give the same bits on every run.
 """
 from typing import Any
 
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})
+
+DOT_BLOCK = wp.constant(256)
 
 
 @wp.kernel
@@ -19,12 +26,16 @@ def csr_matvec(
     values: wp.array(dtype=Any),
     x: wp.array(dtype=Any),
     y: wp.array(dtype=Any),
+    batch: int,
 ):
-    row = wp.tid()
-    acc = type(y[row])()
+    """y = M x."""
+    tid = wp.tid()
+    row = tid / batch
+    f = tid - row * batch
+    acc = type(y[tid])()
     for k in range(offsets[row], offsets[row + 1]):
-        acc += values[k] * x[columns[k]]
-    y[row] = acc
+        acc += values[k] * x[columns[k] * batch + f]
+    y[tid] = acc
 
 
 @wp.kernel
@@ -35,12 +46,75 @@ def residual(
     x: wp.array(dtype=Any),
     b: wp.array(dtype=Any),
     r: wp.array(dtype=Any),
+    batch: int,
 ):
-    row = wp.tid()
-    acc = type(r[row])()
+    """r = b - M x."""
+    tid = wp.tid()
+    row = tid / batch
+    f = tid - row * batch
+    acc = type(r[tid])()
     for k in range(offsets[row], offsets[row + 1]):
-        acc += values[k] * x[columns[k]]
-    r[row] = b[row] - acc
+        acc += values[k] * x[columns[k] * batch + f]
+    r[tid] = b[tid] - acc
+
+
+@wp.kernel
+def csr_matvec_add(
+    offsets: wp.array(dtype=wp.int32),
+    columns: wp.array(dtype=wp.int32),
+    values: wp.array(dtype=Any),
+    x: wp.array(dtype=Any),
+    y: wp.array(dtype=Any),
+    batch: int,
+):
+    """y += M x (the prolongation step of a V-cycle)."""
+    tid = wp.tid()
+    row = tid / batch
+    f = tid - row * batch
+    acc = type(y[tid])()
+    for k in range(offsets[row], offsets[row + 1]):
+        acc += values[k] * x[columns[k] * batch + f]
+    y[tid] = y[tid] + acc
+
+
+@wp.kernel
+def jacobi_sweep(
+    offsets: wp.array(dtype=wp.int32),
+    columns: wp.array(dtype=wp.int32),
+    values: wp.array(dtype=Any),
+    omega_inv_diag: wp.array(dtype=Any),
+    x_in: wp.array(dtype=Any),
+    b: wp.array(dtype=Any),
+    x_out: wp.array(dtype=Any),
+    batch: int,
+):
+    """x_out = x_in + omega D^-1 (b - A x_in)."""
+    tid = wp.tid()
+    row = tid / batch
+    f = tid - row * batch
+    acc = type(x_out[tid])()
+    for k in range(offsets[row], offsets[row + 1]):
+        acc += values[k] * x_in[columns[k] * batch + f]
+    x_out[tid] = x_in[tid] + omega_inv_diag[row] * (b[tid] - acc)
+
+
+@wp.kernel
+def scale_rows(scale: wp.array(dtype=Any), x: wp.array(dtype=Any), y: wp.array(dtype=Any), batch: int):
+    """y = diag(scale) x: Jacobi preconditioning, a damped Jacobi sweep from zero, masking."""
+    tid = wp.tid()
+    y[tid] = scale[tid / batch] * x[tid]
+
+
+@wp.kernel
+def dense_matvec(matrix: wp.array(dtype=Any, ndim=2), x: wp.array(dtype=Any), y: wp.array(dtype=Any), batch: int):
+    """y = M x for the small dense inverse of the coarsest multigrid level."""
+    tid = wp.tid()
+    row = tid / batch
+    f = tid - row * batch
+    acc = type(y[tid])()
+    for k in range(matrix.shape[1]):
+        acc += matrix[row, k] * x[k * batch + f]
+    y[tid] = acc
 
 
 @wp.func
@@ -60,49 +134,44 @@ def cw_div(a: wp.vec2d, b: wp.vec2d) -> wp.vec2d:
     return wp.vec2d(x, y)
 
 
-# Reductions are deterministic (no floating-point atomics): the same inputs give the same
-# bits on every run, so frames rendered on different workers are identical.
-DOT_BLOCK = wp.constant(256)
-
-
 @wp.kernel
-def block_dot(a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), n: int, partial: wp.array(dtype=wp.vec2d)):
-    """CUDA, launched as (blocks, DOT_BLOCK): partial[block] = this block's share of dot(a, b)."""
-    block, lane = wp.tid()
-    stride = partial.shape[0] * DOT_BLOCK
+def block_dot(
+    a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), rows: int, batch: int,
+    partial: wp.array(dtype=wp.vec2d, ndim=2),
+):
+    """CUDA, launched as (batch, blocks, DOT_BLOCK): partial[f, block] = this block's share of
+    frame f's per-channel dot(a, b)."""
+    f, block, lane = wp.tid()
+    stride = partial.shape[1] * DOT_BLOCK
     acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
     i = block * DOT_BLOCK + lane
-    while i < n:
-        acc += cw_mul(a[i], b[i])
+    while i < rows:
+        acc += cw_mul(a[i * batch + f], b[i * batch + f])
         i += stride
-    wp.tile_store(partial, wp.tile_sum(wp.tile(acc, preserve_type=True)), offset=block)
+    wp.tile_store(partial[f], wp.tile_sum(wp.tile(acc, preserve_type=True)), offset=block)
 
 
 @wp.kernel
-def sum_partials(partial: wp.array(dtype=wp.vec2d), out: wp.array(dtype=wp.vec2d)):
-    """CUDA, launched as (1, DOT_BLOCK): out[0] = sum of partial."""
-    _, lane = wp.tid()
+def sum_partials(partial: wp.array(dtype=wp.vec2d, ndim=2), out: wp.array(dtype=wp.vec2d)):
+    """CUDA, launched as (batch, DOT_BLOCK): out[f] = sum of partial[f]."""
+    f, lane = wp.tid()
     acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
     i = lane
-    while i < partial.shape[0]:
-        acc += partial[i]
+    while i < partial.shape[1]:
+        acc += partial[f, i]
         i += DOT_BLOCK
-    wp.tile_store(out, wp.tile_sum(wp.tile(acc, preserve_type=True)), offset=0)
+    wp.tile_store(out, wp.tile_sum(wp.tile(acc, preserve_type=True)), offset=f)
 
 
 @wp.kernel
-def serial_dot(a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), n: int, out: wp.array(dtype=wp.vec2d)):
-    """CPU (Warp runs CPU kernels on one thread anyway): out[0] = dot(a, b), in order."""
+def serial_dot(a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), rows: int, batch: int,
+               out: wp.array(dtype=wp.vec2d)):
+    """CPU (Warp runs CPU kernels on one thread anyway), one thread per frame, in order."""
+    f = wp.tid()
     acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
-    for i in range(n):
-        acc += cw_mul(a[i], b[i])
-    out[0] = acc
-
-
-@wp.kernel
-def jacobi_apply(inv_diag: wp.array(dtype=wp.float64), r: wp.array(dtype=wp.vec2d), z: wp.array(dtype=wp.vec2d)):
-    i = wp.tid()
-    z[i] = inv_diag[i] * r[i]
+    for i in range(rows):
+        acc += cw_mul(a[i * batch + f], b[i * batch + f])
+    out[f] = acc
 
 
 @wp.kernel
@@ -113,9 +182,11 @@ def cg_step_x_r(
     ap: wp.array(dtype=wp.vec2d),
     x: wp.array(dtype=wp.vec2d),
     r: wp.array(dtype=wp.vec2d),
+    batch: int,
 ):
     i = wp.tid()
-    alpha = cw_div(rz[0], p_ap[0])
+    f = i - (i / batch) * batch
+    alpha = cw_div(rz[f], p_ap[f])
     x[i] = x[i] + cw_mul(alpha, p[i])
     r[i] = r[i] - cw_mul(alpha, ap[i])
 
@@ -126,88 +197,46 @@ def cg_step_p(
     rz_old: wp.array(dtype=wp.vec2d),
     z: wp.array(dtype=wp.vec2d),
     p: wp.array(dtype=wp.vec2d),
+    batch: int,
 ):
     i = wp.tid()
-    beta = cw_div(rz_new[0], rz_old[0])
+    f = i - (i / batch) * batch
+    beta = cw_div(rz_new[f], rz_old[f])
     p[i] = z[i] + cw_mul(beta, p[i])
 
 
 @wp.kernel
 def component_sums(
-    x: wp.array(dtype=wp.vec2d), labels: wp.array(dtype=wp.int32), sums: wp.array(dtype=wp.vec2d)
+    x: wp.array(dtype=wp.vec2d), labels: wp.array(dtype=wp.int32), n_components: int, batch: int,
+    sums: wp.array(dtype=wp.vec2d),
 ):
+    """sums[f * n_components + c] += x over component c of frame f (atomics: meshes of several
+    components only; one component uses the deterministic dot)."""
     i = wp.tid()
-    wp.atomic_add(sums, labels[i], x[i])
+    row = i / batch
+    wp.atomic_add(sums, (i - row * batch) * n_components + labels[row], x[i])
 
 
 @wp.kernel
-def shift_components(
-    x: wp.array(dtype=wp.vec2d), labels: wp.array(dtype=wp.int32), shifts: wp.array(dtype=wp.vec2d)
+def extract_frame(
+    x: wp.array(dtype=wp.vec2d), f: int, batch: int, labels: wp.array(dtype=wp.int32),
+    shifts: wp.array(dtype=wp.vec2d), out: wp.array(dtype=wp.vec2d),
 ):
-    i = wp.tid()
-    x[i] = x[i] + shifts[labels[i]]
-
-
-@wp.kernel
-def csr_matvec_add(
-    offsets: wp.array(dtype=wp.int32),
-    columns: wp.array(dtype=wp.int32),
-    values: wp.array(dtype=Any),
-    x: wp.array(dtype=Any),
-    y: wp.array(dtype=Any),
-):
-    """y += M x (the prolongation step of a V-cycle)."""
+    """out[row] = x[row * batch + f] + shifts[labels[row]]: one frame of a batch, translated."""
     row = wp.tid()
-    acc = type(y[row])()
-    for k in range(offsets[row], offsets[row + 1]):
-        acc += values[k] * x[columns[k]]
-    y[row] = y[row] + acc
-
-
-@wp.kernel
-def jacobi_from_zero(omega_inv_diag: wp.array(dtype=Any), b: wp.array(dtype=Any), x: wp.array(dtype=Any)):
-    """One damped Jacobi sweep from x = 0: x = omega D^-1 b."""
-    i = wp.tid()
-    x[i] = omega_inv_diag[i] * b[i]
-
-
-@wp.kernel
-def jacobi_sweep(
-    offsets: wp.array(dtype=wp.int32),
-    columns: wp.array(dtype=wp.int32),
-    values: wp.array(dtype=Any),
-    omega_inv_diag: wp.array(dtype=Any),
-    x_in: wp.array(dtype=Any),
-    b: wp.array(dtype=Any),
-    x_out: wp.array(dtype=Any),
-):
-    """x_out = x_in + omega D^-1 (b - A x_in)."""
-    row = wp.tid()
-    acc = type(x_out[row])()
-    for k in range(offsets[row], offsets[row + 1]):
-        acc += values[k] * x_in[columns[k]]
-    x_out[row] = x_in[row] + omega_inv_diag[row] * (b[row] - acc)
-
-
-@wp.kernel
-def dense_matvec(matrix: wp.array(dtype=Any, ndim=2), x: wp.array(dtype=Any), y: wp.array(dtype=Any)):
-    """y = M x for the small dense inverse of the coarsest multigrid level."""
-    row = wp.tid()
-    acc = type(y[row])()
-    for k in range(matrix.shape[1]):
-        acc += matrix[row, k] * x[k]
-    y[row] = acc
+    out[row] = x[row * batch + f] + shifts[labels[row]]
 
 
 @wp.kernel
 def combine3(
     c0: wp.float64, c1: wp.float64, c2: wp.float64,
     x0: wp.array(dtype=wp.vec2d), x1: wp.array(dtype=wp.vec2d), x2: wp.array(dtype=wp.vec2d),
-    out: wp.array(dtype=wp.vec2d),
+    f: int, batch: int, out: wp.array(dtype=wp.vec2d),
 ):
-    """out = c0 x0 + c1 x1 + c2 x2 (the extrapolated initial guess from earlier frames)."""
+    """out[row * batch + f] = c0 x0 + c1 x1 + c2 x2 (an initial guess extrapolated from
+    earlier frames)."""
     i = wp.tid()
-    out[i] = c0 * x0[i] + c1 * x1[i] + c2 * x2[i]
+    out[i * batch + f] = c0 * x0[i] + c1 * x1[i] + c2 * x2[i]
 
 
 @wp.kernel

@@ -207,3 +207,23 @@ def test_matches_independent_reference(name, device):
             assert np.abs(V - data[f"V_{angles}_{weights}"]).max() <= 1e-9 * d
         assert _degenerate_frames(Morph(pair, angles=angles, device=device)) == \
             expected[f"{name}/{angles}"]["degenerate_triangle_frames_101"]
+
+
+@pytest.mark.parametrize("solver", ["cg", "amg"])
+def test_batched_frames_match_direct(device, solver):
+    """Frames solved several at once (interleaved batches, a padded last batch) agree with the
+    direct solve, also with two components and a vertex anchor."""
+    a = gallery.vortex(1200, layout="grid", twist=np.pi)
+    b = gallery.rigid(300)
+    n = a.n_vertices
+    pair = MeshPair(np.concatenate([a.source, b.source + 5.0]), np.concatenate([a.target, b.target + 5.0]),
+                    np.concatenate([a.triangles, b.triangles + n]))
+    times = np.linspace(-0.1, 1.1, 11)
+    d = diameter(pair)
+    for anchor in ["centroid", "vertex:7"]:
+        direct = Morph(pair, device=device, solver="direct", anchor=anchor).frames(times)
+        fast = Morph(pair, device=device, solver=solver, anchor=anchor)
+        for batch in [1, 4]:
+            V = fast.frames(times, batch=batch)
+            assert V.shape == direct.shape
+            assert np.abs(V - direct).max() <= 1e-6 * d
