@@ -29,17 +29,33 @@ def timed(fn, device):
     return out, time.perf_counter() - start
 
 
-def measure(pair, device, solver, times, reference=None, solver_options=None):
+def measure(pair, device, solver, times, reference=None, solver_options=None, batch=None):
+    """batch None: frames one at a time, each timed alone (median); batch k: the whole
+    sequence through Morph.frames_device(times, k), timed together (mean per frame)."""
     morph, setup = timed(lambda: Morph(pair, device=device, solver=solver, solver_options=solver_options), device)
     morph.vertices(times[0])  # first call compiles/captures; not part of the per-frame cost
     rhs_s, frame_s, iterations, frames = [], [], [], []
-    for t in times:
-        _, dt_rhs = timed(lambda: morph.rhs_device(t), device)
-        V, dt = timed(lambda: morph.vertices_device(t), device)
-        rhs_s.append(dt_rhs)
-        frame_s.append(dt)
-        iterations.append(getattr(morph.solver, "iterations", 0))
-        frames.append(V.numpy().copy())
+    if batch is None:
+        for t in times:
+            _, dt_rhs = timed(lambda: morph.rhs_device(t), device)
+            V, dt = timed(lambda: morph.vertices_device(t), device)
+            rhs_s.append(dt_rhs)
+            frame_s.append(dt)
+            iterations.append(getattr(morph.solver, "iterations", 0))
+            frames.append(V.numpy().copy())
+    else:
+        for _ in morph.frames_device(times[: 2 * batch], batch):  # compile and capture this batch size
+            pass
+        for t in times:
+            _, dt_rhs = timed(lambda: morph.rhs_device(t), device)
+            rhs_s.append(dt_rhs)
+        wp.synchronize_device(device)
+        start = time.perf_counter()
+        for _, V in morph.frames_device(times, batch):
+            iterations.append(morph._batch(min(batch, len(times))).solver.iterations)
+        wp.synchronize_device(device)
+        frame_s = [(time.perf_counter() - start) / len(times)] * len(times)
+        frames = [V.numpy().copy() for _, V in morph.frames_device(times, batch)]
     frames = np.stack(frames)
     X = np.concatenate([pair.source, pair.target])
     diameter = float(np.linalg.norm(X.max(0) - X.min(0)))
@@ -48,7 +64,7 @@ def measure(pair, device, solver, times, reference=None, solver_options=None):
         "triangles": pair.n_triangles,
         "vertices": pair.n_vertices,
         "device": device,
-        "solver": morph.solver.name,
+        "solver": morph.solver.name + ("" if batch is None else f" b{batch}"),
         "setup_s": setup,
         "rhs_ms": 1e3 * float(np.median(rhs_s)),
         "frame_ms": 1e3 * float(np.median(frame_s)),
@@ -98,6 +114,8 @@ def main(argv=None):
     parser.add_argument("--solvers", default="direct,cg,amg", help="solvers to run on each device")
     parser.add_argument("--twist", type=float, default=3 * np.pi)
     parser.add_argument("--tol", type=float, default=None, help="iterative solvers' relative tolerance")
+    parser.add_argument("--batches", default="", help="also time whole sequences solved this many frames "
+                        "at a time, e.g. 4,8 (iterative solvers)")
     parser.add_argument("--json", help="also write the rows to this JSON file")
     parser.add_argument("--reference-max", type=int, default=None, metavar="TRIANGLES",
                         help="skip the CPU reference above this size (no ratio or error column there)")
@@ -145,6 +163,11 @@ def main(argv=None):
                 row["speedup"] = ref["frame_ms"] / row["frame_ms"] if ref else float("nan")
                 rows.append(row)
                 print(_row(row))
+                for b in (int(x) for x in args.batches.split(",") if x) if solver != "direct" else ():
+                    row, _ = measure(pair, device, solver, times, ref_frames, options, batch=b)
+                    row["speedup"] = ref["frame_ms"] / row["frame_ms"] if ref else float("nan")
+                    rows.append(row)
+                    print(_row(row))
                 if args.kernel_timing and wp.get_device(device).is_cuda and solver != "direct":
                     _kernel_timing(pair, device, solver, options)
     if args.json:
