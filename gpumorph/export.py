@@ -741,6 +741,7 @@ def summary_line(summary: dict) -> str:
 
 def summary_record(summary: dict, exit_code: int, **extra) -> dict:
     """The final JSON log line of a run: counts, the failed frames, exit code."""
+    rate = summary["frames_per_second"]
     record = {
         "event": "summary",
         "requested": summary["requested"],
@@ -749,7 +750,7 @@ def summary_record(summary: dict, exit_code: int, **extra) -> dict:
         "failed": [record["frame"] for record in summary["failed"]],
         "output": summary["output"],
         "seconds": round(summary["seconds"], 6),
-        "frames_per_second": round(summary["frames_per_second"], 3) if np.isfinite(summary["frames_per_second"]) else None,
+        "frames_per_second": round(rate, 3) if np.isfinite(rate) else None,
         "size": list(summary["size"]),
         "view": list(summary["view"]) if summary["view"] is not None else None,
         "exit_code": exit_code,
@@ -917,7 +918,7 @@ def report_interrupted(args, error: Interrupted, done: int) -> int:
     if args.log_format == "json":
         emit_json({"event": "summary", "interrupted": name, "finished": done, "exit_code": error.exit_code})
     else:
-        print(f"gpumorph: interrupted by {name} after {done} frames; re-run the same command to finish",
+        print(f"gpumorph: interrupted by {name} ({done} frames finished); re-run the same command to finish",
               file=sys.stderr)
     return error.exit_code
 
