@@ -423,6 +423,63 @@ def _frame_vertices(morph, t: float, on_device: bool):
     return morph.vertices_device(t) if on_device else morph.vertices(t)
 
 
+def frame_sequence(morph, times, indices, on_device: bool):
+    """Yield (k, V) for the frame indices `indices` (ascending) of the sequence `times`.
+
+    A Morph solves aligned blocks of frames together (Morph.frame_sequence), so a frame's bits
+    do not depend on which other frames a run renders; other morph-like objects are asked frame
+    by frame. V is valid until the next item.
+    """
+    if hasattr(morph, "frame_sequence"):
+        for k, V in morph.frame_sequence(times, indices):
+            yield k, (V if on_device else V.numpy())
+        return
+    for k in indices:
+        yield k, _frame_vertices(morph, float(times[k]), on_device)
+
+
+def _keep(V, on_device: bool):
+    """A copy of a frame's vertices that outlives the solver's reused buffers."""
+    if on_device:
+        import warp as wp
+
+        return wp.clone(V)
+    return np.array(V, copy=True)
+
+
+def _items_with_vertices(morph, items, times, cache, on_device: bool):
+    """(item, V or the error of its solve) for each item, in order: cached frames first-hand,
+    the others from one `frame_sequence` over their indices (items come in ascending frames)."""
+    if times is None:  # no sequence given: frame by frame
+        for item in items:
+            k = item["frame"]
+            try:
+                yield item, cache.pop(k) if k in cache else _frame_vertices(morph, float(item["t"]), on_device)
+            except UsageError:
+                raise
+            except Exception as error:
+                yield item, error
+        return
+    needed = sorted(item["frame"] for item in items if item["frame"] not in cache)
+    sequence = frame_sequence(morph, times, needed, on_device)
+    for item in items:
+        k = item["frame"]
+        if k in cache:
+            yield item, cache.pop(k)
+            continue
+        try:
+            got, V = next(sequence)
+        except UsageError:
+            raise
+        except Exception as error:  # a failed solve fails this frame; later ones start anew
+            sequence = frame_sequence(morph, times, [j for j in needed if j > k], on_device)
+            yield item, error
+            continue
+        if got != k:
+            raise RuntimeError(f"frame order: expected {k}, solved {got}")
+        yield item, V
+
+
 def _vertex_bounds(V, on_device: bool) -> tuple[float, float, float, float]:
     if on_device:
         import warp as wp
@@ -453,18 +510,19 @@ def union_bounds(boxes) -> tuple[float, float, float, float]:
     return tuple(box)
 
 
-def frame_bounds(morph, times, keep=(), keep_bytes: int = FRAME_CACHE_BYTES):
-    """The union of the boxes of the frames at ``times``, and the vertex sets of the frame
-    indices in ``keep`` (while they fit in ``keep_bytes``) for rendering without a new solve."""
+def frame_bounds(morph, times, keep=(), keep_bytes: int = FRAME_CACHE_BYTES, indices=None):
+    """The union of the boxes of the frames ``indices`` (default: all) of the sequence
+    ``times``, and the vertex sets of the frame indices in ``keep`` (while they fit in
+    ``keep_bytes``) for rendering without a new solve."""
     on_device = renders_on_device(morph)
     keep = set(keep)
+    indices = range(len(times)) if indices is None else sorted(indices)
     cache, boxes, fits = {}, [], True
-    for k, t in enumerate(times):
-        V = _frame_vertices(morph, float(t), on_device)
+    for k, V in frame_sequence(morph, times, indices, on_device):
         fits = fits and len(keep) * len(V) * 16 <= keep_bytes
         boxes.append(_vertex_bounds(V, on_device))
         if fits and k in keep:
-            cache[k] = V
+            cache[k] = _keep(V, on_device)
     return union_bounds(boxes), cache
 
 
@@ -535,30 +593,36 @@ def _png_workers() -> int:
     return max(1, min(8, (os.cpu_count() or 2) - 1))
 
 
-def render_items(morph, renderer, items, *, on_record, cache=None, workers: int | None = None) -> None:
-    """Render the PNG frames of ``items`` (entries of :func:`plan_frames`) and write them.
+def render_items(morph, renderer, items, *, on_record, cache=None, workers: int | None = None,
+                 times=None) -> None:
+    """Render the PNG frames of ``items`` (entries of :func:`plan_frames`, ascending frames)
+    and write them.
 
     Each finished frame goes to ``on_record`` as a :func:`frame_record` (status "rendered", or
     "failed" with the error: a frame that cannot be drawn or written does not stop the others).
-    ``cache``: vertex sets by frame index, used instead of solving again.
+    ``cache``: vertex sets by frame index, used instead of solving again. ``times``: the whole
+    sequence's t values, so that frames are solved in the Morph's aligned blocks.
     """
     on_device = renders_on_device(morph)
     cache = {} if cache is None else cache
     writer = _PngSequence(workers or _png_workers(), on_record)
     finished = False
     try:
-        for item in items:
-            started = time.perf_counter()
-            k, t = item["frame"], float(item["t"])
+        started = time.perf_counter()
+        for item, V in _items_with_vertices(morph, items, times, cache, on_device):
+            t = float(item["t"])
             try:
-                V = cache.pop(k) if k in cache else _frame_vertices(morph, t, on_device)
+                if isinstance(V, Exception):
+                    raise V
                 image = renderer.render_device(V, t) if on_device else renderer.render(V, t)
             except UsageError:
                 raise
             except Exception as error:  # reported with the frame; the other frames go on
                 on_record(frame_record(item, "failed", time.perf_counter() - started, error))
+                started = time.perf_counter()
                 continue
             writer.write(item, image, started)
+            started = time.perf_counter()
         finished = True
     finally:
         # Interrupted: frames not yet being encoded are dropped; those being written finish
@@ -643,13 +707,13 @@ def render_animation(
             box, cache = frame_bounds(morph, times, keep=[item["frame"] for item in todo])
             view = fit_frames(box, size)
         gl_renderer, used_samples = _render_todo(morph, kind, output, template, todo, settings, view, cache,
-                                                 ctx, gl_backend, gl_device, progress, report)
+                                                 ctx, gl_backend, gl_device, progress, report, times)
     return _summary(plan, records, kind, template, settings, view, used_samples, gl_renderer,
                     time.perf_counter() - start)
 
 
 def _render_todo(morph, kind, output, template, todo, settings, view, cache, ctx, gl_backend, gl_device,
-                 progress, report):
+                 progress, report, times=None):
     from tqdm import tqdm
 
     own_context = ctx is None
@@ -672,9 +736,9 @@ def _render_todo(morph, kind, output, template, todo, settings, view, cache, ctx
 
             if kind == "png":
                 remove_stale_temporaries([item["path"] for item in todo])
-                render_items(morph, renderer, todo, on_record=finished, cache=cache)
+                render_items(morph, renderer, todo, on_record=finished, cache=cache, times=times)
             else:
-                _render_video(morph, renderer, kind, output, todo, settings, cache, finished)
+                _render_video(morph, renderer, kind, output, todo, settings, cache, finished, times)
     finally:
         samples = renderer.samples if renderer is not None else 0
         try:
@@ -686,18 +750,20 @@ def _render_todo(morph, kind, output, template, todo, settings, view, cache, ctx
     return gl_renderer, samples
 
 
-def _render_video(morph, renderer, kind, output, todo, settings, cache, finished):
+def _render_video(morph, renderer, kind, output, todo, settings, cache, finished, times=None):
     # A video cannot leave out a frame: any failure ends the run (exit 1).
     on_device = renders_on_device(morph)
     writer = _Video(output, kind, settings["fps"], settings["quality"], transparent=settings["background"] is None)
     try:
-        for item in todo:
-            started = time.perf_counter()
+        started = time.perf_counter()
+        for item, V in _items_with_vertices(morph, todo, times, cache, on_device):
+            if isinstance(V, Exception):
+                raise V
             k, t = item["frame"], float(item["t"])
-            V = cache.pop(k) if k in cache else _frame_vertices(morph, t, on_device)
             image = renderer.render_device(V, t) if on_device else renderer.render(V, t)
             writer.write(k, image)
             finished(frame_record(item, "rendered", time.perf_counter() - started))
+            started = time.perf_counter()
     finally:
         writer.close()
 

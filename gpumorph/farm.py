@@ -184,7 +184,7 @@ def bounds_task(job: dict, frames: list[int], pair=None) -> tuple[float, float, 
     with _WORKER_LOCK:
         morph = _worker_morph(job, pair)
         times = export.frame_times(job["count"], job["ease"])
-        box, _ = export.frame_bounds(morph, [times[k] for k in frames], keep_bytes=0)
+        box, _ = export.frame_bounds(morph, times, keep_bytes=0, indices=frames)
         return box
 
 
@@ -198,7 +198,8 @@ def render_task(job: dict, frames: list[int], pair=None) -> list[dict]:
             morph = _worker_morph(job, pair)
             renderer = _worker_renderer(job, morph)
             export.remove_stale_temporaries([item["path"] for item in todo])
-            export.render_items(morph, renderer, todo, on_record=records.append)
+            times = export.frame_times(job["count"], job["ease"])
+            export.render_items(morph, renderer, todo, on_record=records.append, times=times)
         name = _worker_name()
         for record in records:
             record["worker"] = name

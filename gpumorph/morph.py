@@ -110,21 +110,27 @@ class _Batch:
         self.sums = wp.zeros(size * morph.system.n_components, dtype=wp.vec2d, device=d)
         self.dot = DeviceDot(n, d, size)
 
-    def solve(self, times: list[float]) -> list[wp.array]:
+    def solve(self, times: list[float], cold: bool = False) -> list[wp.array]:
+        """cold: start from zero, ignore and keep no history, fixed convergence checks: the
+        result is a function of `times` alone."""
         m, k, d = self.morph, self.size, self.morph.device
         n = m.pair.n_vertices
         for f, t in enumerate(times):
             m.rhs_device(t, self.rhs, f, k)
-        guesses = [m._extrapolation(t) for t in times]
+        guesses = [None] if cold else [m._extrapolation(t) for t in times]
         guess = None
-        if all(g is not None for g in guesses):
+        if cold:
+            self.guess.zero_()
+            guess = self.guess
+        elif all(g is not None for g in guesses):
             for f, (coeffs, arrays) in enumerate(guesses):
                 wp.launch(SK.combine3, dim=n, inputs=[*(wp.float64(c) for c in coeffs), *arrays, f, k, self.guess],
                           device=d)
             guess = self.guess
-        X = self.solver.solve(self.rhs, guess=guess)
-        for f in range(max(0, k - 3), k):
-            m._remember(times[f], X, f, k)
+        X = self.solver.solve(self.rhs, guess=guess, adaptive=not cold)
+        if not cold:
+            for f in range(max(0, k - 3), k):
+                m._remember(times[f], X, f, k)
         n_comp = m.system.n_components
         if n_comp == 1:
             self.dot(X, self.ones, self.sums)  # deterministic
@@ -266,10 +272,34 @@ class Morph:
             self._batches[size] = _Batch(self, size)
         return self._batches[size]
 
-    def _solve_batch(self, times) -> list[wp.array]:
+    def _solve_batch(self, times, cold: bool = False) -> list[wp.array]:
         """V at each of `times` (one batch), solved together: the Morph's own output buffers."""
         batch = self._batch(len(times))
-        return batch.solve([float(t) for t in times])
+        return batch.solve([float(t) for t in times], cold)
+
+    def frame_sequence(self, times, indices=None, batch: int | None = None):
+        """Yield (k, V) for each frame index k in `indices` (default: all, in order) of the
+        sequence `times`; V is a wp.array (n,) vec2d on this device, valid until the next item.
+
+        Iterative solvers solve aligned blocks of `batch` consecutive frames (block k // batch;
+        default 8 on CUDA, 1 on the CPU) together from a zero start, so every bit of a frame
+        depends only on its block: a farm chunk and a one-process run give identical frames.
+        """
+        times = [float(t) for t in np.asarray(times, dtype=np.float64).ravel()]
+        indices = range(len(times)) if indices is None else sorted(int(k) for k in indices)
+        if self.solver.name == "direct":
+            for k in indices:
+                yield k, self.vertices_device(times[k])
+            return
+        size = batch or (8 if wp.get_device(self.device).is_cuda else 1)
+        block, solved = None, None
+        for k in indices:
+            if k // size != block:
+                block = k // size
+                chunk = times[block * size : (block + 1) * size]
+                # a short last block is padded with its last t: one batched solver serves all
+                solved = self._solve_batch(chunk + [chunk[-1]] * (size - len(chunk)), cold=True)
+            yield k, solved[k - block * size]
 
     def vertices_device(self, t: float) -> wp.array:
         """V(t) as wp.array (n,) vec2d on this device. The array is reused by the next call

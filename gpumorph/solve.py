@@ -145,17 +145,24 @@ class AMGPreconditioner:
         self.precision = precision
         self._scalar, self._vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
         scalar = self._scalar
-        hierarchy = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=max_coarse, keep=False)
-        self.levels = len(hierarchy.levels)
-        self._A, self._P, self._R, self._omega_inv_diag = [], [], [], []
-        for level in hierarchy.levels[:-1]:
-            Al = level.A.tocsr()
-            rho = pyamg.util.linalg.approximate_spectral_radius(sp.diags(1.0 / Al.diagonal()) @ Al)
-            # damping 4/(3 rho) keeps Jacobi a smoother for the high frequencies
-            self._omega_inv_diag.append(wp.array((4.0 / (3.0 * rho)) / Al.diagonal(), dtype=scalar, device=device))
-            self._A.append(_DeviceCSR(Al, device, scalar))
-            self._P.append(_DeviceCSR(level.P, device, scalar))
-            self._R.append(_DeviceCSR(level.P.T.tocsr(), device, scalar))
+        # pyamg's spectral-radius estimates start from np.random vectors: a fixed seed makes
+        # the hierarchy (and so every frame's bits) the same in every process, e.g. farm workers.
+        state = np.random.get_state()
+        np.random.seed(20031)
+        try:
+            hierarchy = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=max_coarse, keep=False)
+            self.levels = len(hierarchy.levels)
+            self._A, self._P, self._R, self._omega_inv_diag = [], [], [], []
+            for level in hierarchy.levels[:-1]:
+                Al = level.A.tocsr()
+                rho = pyamg.util.linalg.approximate_spectral_radius(sp.diags(1.0 / Al.diagonal()) @ Al)
+                # damping 4/(3 rho) keeps Jacobi a smoother for the high frequencies
+                self._omega_inv_diag.append(wp.array((4.0 / (3.0 * rho)) / Al.diagonal(), dtype=scalar, device=device))
+                self._A.append(_DeviceCSR(Al, device, scalar))
+                self._P.append(_DeviceCSR(level.P, device, scalar))
+                self._R.append(_DeviceCSR(level.P.T.tocsr(), device, scalar))
+        finally:
+            np.random.set_state(state)
         coarse = hierarchy.levels[-1].A.toarray()
         self._coarse_inverse = wp.array(np.linalg.pinv(coarse), dtype=scalar, device=device)
         self.sizes = [lvl.A.shape[0] for lvl in hierarchy.levels]
@@ -310,10 +317,12 @@ class WarpPCG:
             self._graphs[count] = capture.graph
         wp.capture_launch(self._graphs[count])
 
-    def solve(self, rhs: wp.array, guess: wp.array | None = None) -> wp.array:
+    def solve(self, rhs: wp.array, guess: wp.array | None = None, adaptive: bool = True) -> wp.array:
         """rhs: wp.array(dtype=wp.vec2d) of n * batch entries on this device (interleaved;
         gauge entries ignored). Returns the solver's own solution array (overwritten by the
-        next call)."""
+        next call). adaptive=False: check convergence in fixed blocks from the start, so the
+        iteration count (and every bit of the result) depends on rhs and guess alone, not on
+        earlier solves."""
         if rhs.device != self.device:
             raise ValueError(f"Incompatible rhs.device: expected {self.device}, got {rhs.device}")
         d, size, k = self.device, self.n * self.batch, self.batch
@@ -334,7 +343,7 @@ class WarpPCG:
         iterations = 0
         # consecutive frames need about as many iterations as the last ones: run most of those
         # without a host check, then check after every single iteration
-        ahead = max(0, self._expected - 2)
+        ahead = max(0, self._expected - 2) if adaptive else 0
         if ahead:
             self._run_block(ahead)
             iterations = ahead
@@ -342,7 +351,9 @@ class WarpPCG:
             step = 1 if iterations >= ahead and ahead else self.check_every
             self._run_block(step)
             iterations += step
-        self.iterations = self._expected = iterations
+        self.iterations = iterations
+        if adaptive:
+            self._expected = iterations
         return self.x
 
 

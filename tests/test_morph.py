@@ -227,3 +227,19 @@ def test_batched_frames_match_direct(device, solver):
             V = fast.frames(times, batch=batch)
             assert V.shape == direct.shape
             assert np.abs(V - direct).max() <= 1e-6 * d
+
+
+@pytest.mark.parametrize("solver", ["amg", "cg"])
+def test_frame_sequence_bits_do_not_depend_on_which_frames_are_asked(device, solver):
+    """Aligned blocks from a zero start: a chunk of frames (as a farm worker renders it) gives
+    the same bits as the whole sequence in one process, whatever was solved before."""
+    pair = gallery.vortex(1500, layout="grid", twist=np.pi)
+    times = np.linspace(0.0, 1.0, 13)
+    whole = {k: V.numpy().copy() for k, V in Morph(pair, device=device, solver=solver).frame_sequence(times, batch=4)}
+    other = Morph(pair, device=device, solver=solver)
+    other.vertices(0.37)  # history that must not leak into the sequence
+    for chunk in [[5, 6, 7], [12], [0, 9]]:
+        for k, V in other.frame_sequence(times, chunk, batch=4):
+            assert np.array_equal(V.numpy(), whole[k]), k
+    reference = Morph(pair, device=device, solver="direct").frames(times)
+    assert np.abs(np.stack([whole[k] for k in range(13)]) - reference).max() <= 1e-6 * diameter(pair)
