@@ -13,8 +13,15 @@ from gpumorph.cli import main
 
 def test_wheel_holds_kernels_and_shaders(tmp_path):
     root = __import__("pathlib").Path(__file__).resolve().parents[1]
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
-                    str(tmp_path), str(root)], check=True, capture_output=True, timeout=300)
+    build = [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(root)]
+    # with this environment's setuptools where it can build wheels, else in pip's isolated
+    # build environment (which needs the package index)
+    results = [subprocess.run(build + ["--no-build-isolation"], capture_output=True, text=True, timeout=300)]
+    if results[0].returncode != 0:
+        results.append(subprocess.run(build, capture_output=True, text=True, timeout=300))
+    if results[-1].returncode != 0 and "No matching distribution" in results[-1].stderr:
+        pytest.skip("no package index to fetch setuptools from, and this environment cannot build wheels")
+    assert results[-1].returncode == 0, results[-1].stderr[-2000:]
     wheel = next(tmp_path.glob("gpumorph-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     assert "gpumorph/kernels/morph_kernels.py" in names
