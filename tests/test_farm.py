@@ -287,6 +287,8 @@ def slow_replace(src, dst, **kwargs):
         time.sleep(float(os.environ["DELAY"]))
     return replace(src, dst, **kwargs)
 os.replace = slow_replace
+import gpumorph.export
+gpumorph.export._png_workers = lambda: 1  # one frame in flight at a time, however many cores
 from gpumorph.cli import main
 sys.exit(main(sys.argv[1:]))
 """
