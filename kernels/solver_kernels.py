@@ -19,6 +19,24 @@ wp.set_module_options({"enable_backward": False})
 DOT_BLOCK = wp.constant(256)
 
 
+@wp.func
+def row_product(
+    offsets: wp.array(dtype=wp.int32),
+    columns: wp.array(dtype=wp.int32),
+    values: wp.array(dtype=Any),
+    x: wp.array(dtype=Any),
+    row: int,
+    f: int,
+    batch: int,
+    zero: Any,
+):
+    """(M x)[row] for frame f of an interleaved batch."""
+    acc = zero
+    for k in range(offsets[row], offsets[row + 1]):
+        acc += values[k] * x[columns[k] * batch + f]
+    return acc
+
+
 @wp.kernel
 def csr_matvec(
     offsets: wp.array(dtype=wp.int32),
@@ -31,11 +49,7 @@ def csr_matvec(
     """y = M x."""
     tid = wp.tid()
     row = tid / batch
-    f = tid - row * batch
-    acc = type(y[tid])()
-    for k in range(offsets[row], offsets[row + 1]):
-        acc += values[k] * x[columns[k] * batch + f]
-    y[tid] = acc
+    y[tid] = row_product(offsets, columns, values, x, row, tid - row * batch, batch, type(y[tid])())
 
 
 @wp.kernel
@@ -51,11 +65,7 @@ def residual(
     """r = b - M x."""
     tid = wp.tid()
     row = tid / batch
-    f = tid - row * batch
-    acc = type(r[tid])()
-    for k in range(offsets[row], offsets[row + 1]):
-        acc += values[k] * x[columns[k] * batch + f]
-    r[tid] = b[tid] - acc
+    r[tid] = b[tid] - row_product(offsets, columns, values, x, row, tid - row * batch, batch, type(r[tid])())
 
 
 @wp.kernel
@@ -70,11 +80,7 @@ def csr_matvec_add(
     """y += M x (the prolongation step of a V-cycle)."""
     tid = wp.tid()
     row = tid / batch
-    f = tid - row * batch
-    acc = type(y[tid])()
-    for k in range(offsets[row], offsets[row + 1]):
-        acc += values[k] * x[columns[k] * batch + f]
-    y[tid] = y[tid] + acc
+    y[tid] = y[tid] + row_product(offsets, columns, values, x, row, tid - row * batch, batch, type(y[tid])())
 
 
 @wp.kernel
@@ -91,10 +97,7 @@ def jacobi_sweep(
     """x_out = x_in + omega D^-1 (b - A x_in)."""
     tid = wp.tid()
     row = tid / batch
-    f = tid - row * batch
-    acc = type(x_out[tid])()
-    for k in range(offsets[row], offsets[row + 1]):
-        acc += values[k] * x_in[columns[k] * batch + f]
+    acc = row_product(offsets, columns, values, x_in, row, tid - row * batch, batch, type(x_out[tid])())
     x_out[tid] = x_in[tid] + omega_inv_diag[row] * (b[tid] - acc)
 
 
