@@ -31,7 +31,8 @@ def timed(fn, device):
 
 def measure(pair, device, solver, times, reference=None, solver_options=None, batch=None):
     """batch None: frames one at a time, each timed alone (median); batch k: the whole
-    sequence through Morph.frames_device(times, k), timed together (mean per frame)."""
+    sequence through Morph.frame_sequence(times, batch=k) (aligned blocks of k frames from a
+    zero start, what exports use), timed together (mean per frame)."""
     morph, setup = timed(lambda: Morph(pair, device=device, solver=solver, solver_options=solver_options), device)
     morph.vertices(times[0])  # first call compiles/captures; not part of the per-frame cost
     rhs_s, frame_s, iterations, frames = [], [], [], []
@@ -44,18 +45,18 @@ def measure(pair, device, solver, times, reference=None, solver_options=None, ba
             iterations.append(getattr(morph.solver, "iterations", 0))
             frames.append(V.numpy().copy())
     else:
-        for _ in morph.frames_device(times[: 2 * batch], batch):  # compile and capture this batch size
+        for _ in morph.frame_sequence(times[: 2 * batch], batch=batch):  # compile and capture this size
             pass
         for t in times:
             _, dt_rhs = timed(lambda: morph.rhs_device(t), device)
             rhs_s.append(dt_rhs)
         wp.synchronize_device(device)
         start = time.perf_counter()
-        for _, V in morph.frames_device(times, batch):
+        for _, V in morph.frame_sequence(times, batch=batch):
             iterations.append(morph._batch(min(batch, len(times))).solver.iterations)
         wp.synchronize_device(device)
         frame_s = [(time.perf_counter() - start) / len(times)] * len(times)
-        frames = [V.numpy().copy() for _, V in morph.frames_device(times, batch)]
+        frames = [V.numpy().copy() for _, V in morph.frame_sequence(times, batch=batch)]
     frames = np.stack(frames)
     X = np.concatenate([pair.source, pair.target])
     diameter = float(np.linalg.norm(X.max(0) - X.min(0)))

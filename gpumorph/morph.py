@@ -310,24 +310,6 @@ class Morph:
             return wp.array(V, dtype=wp.vec2d, device=self.device)
         return self._solve_batch([t])[0]
 
-    def frames_device(self, times, batch: int | None = None):
-        """Yield (t, V) for each t, V a wp.array (n,) vec2d on this device, valid until the next
-        item. Iterative solvers solve `batch` frames together (default 8 on CUDA, 1 on the
-        CPU): one pass over each matrix serves them all."""
-        times = [float(t) for t in np.asarray(times, dtype=np.float64).ravel()]
-        if self.solver.name == "direct":
-            for t in times:
-                yield t, self.vertices_device(t)
-            return
-        size = batch or (8 if wp.get_device(self.device).is_cuda else 1)
-        size = max(1, min(size, len(times)))
-        for start in range(0, len(times), size):
-            chunk = times[start : start + size]
-            # a short last chunk is padded with its last t, so one batched solver serves all
-            padded = chunk + [chunk[-1]] * (size - len(chunk))
-            for t, V in zip(chunk, self._solve_batch(padded)):
-                yield t, V
-
     def _translate_host(self, t: float, X: np.ndarray) -> np.ndarray:
         labels = self.system.labels
         means = np.stack([np.bincount(labels, X[:, c], len(self._counts)) for c in range(2)], 1)
@@ -344,8 +326,9 @@ class Morph:
         return self.vertices_device(t).numpy().copy()
 
     def frames(self, times, batch: int | None = None) -> np.ndarray:
-        """V at each t: (k, n, 2) float64 (iterative solvers solve `batch` frames together)."""
-        return np.stack([V.numpy().copy() for _, V in self.frames_device(times, batch)])
+        """V at each t: (k, n, 2) float64 (iterative solvers solve aligned blocks of `batch`
+        frames together, as in `frame_sequence`)."""
+        return np.stack([V.numpy().copy() for _, V in self.frame_sequence(times, batch=batch)])
 
     def signed_areas(self, V) -> np.ndarray:
         """Signed area of each triangle for vertex positions V ((n, 2) numpy or wp.array): (m,)."""
