@@ -8,6 +8,7 @@ import argparse
 import json
 import os
 import sys
+import time
 
 import numpy as np
 
@@ -85,11 +86,20 @@ def build_morph(args, pair: MeshPair):
 
     if not 0 <= args.root < pair.n_triangles:
         raise UsageError(f"--root {args.root} is out of range: the pair has {pair.n_triangles} triangles")
+    device = resolve_device(args.device)
+    start = time.perf_counter()
+    # big meshes take seconds to set up (factorization or multigrid hierarchy): say so on a terminal
+    if sys.stderr.isatty() and pair.n_triangles >= 100_000:
+        print(f"gpumorph: setting up the morph of {pair.n_triangles:,} triangles on {device} ...",
+              file=sys.stderr, end="", flush=True)
     try:
-        return Morph(pair, angles=args.angles, weights=args.weights, anchor=args.anchor,
-                     device=resolve_device(args.device), solver=args.solver, root=args.root)
+        morph = Morph(pair, angles=args.angles, weights=args.weights, anchor=args.anchor,
+                      device=device, solver=args.solver, root=args.root)
     except ValueError as error:
         raise UsageError(str(error)) from None
+    if sys.stderr.isatty() and pair.n_triangles >= 100_000:
+        print(f" {time.perf_counter() - start:.1f} s ({morph.solver.name} solver)", file=sys.stderr)
+    return morph
 
 
 def parse_times(text: str) -> np.ndarray:
@@ -152,6 +162,33 @@ def cmd_interpolate(args) -> int:
     return 0
 
 
+def cmd_example(args) -> int:
+    from gpumorph import gallery
+
+    if args.list:
+        for name, make in sorted(gallery.EXAMPLES.items()):
+            doc = (make.__doc__ or "").strip().splitlines()[0] if make.__doc__ else ""
+            print(f"{name:8} {doc}")
+        return 0
+    if not args.name:
+        raise UsageError("name an example (spiral, ring, curl, vortex, rigid), or give --list")
+    if not args.output:
+        raise UsageError("-o is required: a .npz pair, or two mesh files SRC DST (.obj, .off, .ply)")
+    try:
+        pair = gallery.example(args.name, args.triangles)
+    except (KeyError, ValueError) as error:
+        raise UsageError(str(error.args[0]) if error.args else str(error)) from None
+    outputs = args.output
+    if len(outputs) == 1 and not outputs[0].endswith(".npz"):
+        raise UsageError(f"-o {outputs[0]!r}: one output is a .npz pair; give two mesh files for SRC DST")
+    if len(outputs) > 2:
+        raise UsageError(f"-o takes one .npz or two mesh files, got {len(outputs)} paths")
+    pair.save(*outputs)
+    print(f"wrote {' and '.join(outputs)}: {pair.n_vertices} vertices, {pair.n_triangles} triangles",
+          file=sys.stderr)
+    return 0
+
+
 def cmd_render(args) -> int:
     from gpumorph import export, farm
 
@@ -186,6 +223,13 @@ def build_parser() -> argparse.ArgumentParser:
     interp.add_argument("--times", default="0,0.5,1", help="comma-separated t values (default 0,0.5,1)")
     interp.add_argument("-o", "--output", required=True, help="output .npz: t (k,), V (k,n,2), angles (m,)")
     interp.set_defaults(run=cmd_interpolate)
+
+    example = sub.add_parser("example", help="write a built-in pair to a .npz or two mesh files")
+    example.add_argument("name", nargs="?", help="spiral, ring, curl, vortex or rigid")
+    example.add_argument("--triangles", type=int, default=None, help="approximate triangle count")
+    example.add_argument("-o", "--output", nargs="+", metavar="PATH", help="out.npz, or SRC DST mesh files")
+    example.add_argument("--list", action="store_true", help="list the examples")
+    example.set_defaults(run=cmd_example)
 
     try:
         from gpumorph import export

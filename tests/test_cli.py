@@ -101,3 +101,18 @@ def test_invalid_mesh_exit_2(tmp_path):
     result = run_cli("check", tmp_path / "p.npz")
     assert result.returncode == 2
     assert "triangle 1" in result.stderr
+
+
+def test_example_writes_a_pair_that_loads(tmp_path, capsys):
+    out = tmp_path / "ring.npz"
+    assert main(["example", "ring", "--triangles", "800", "-o", str(out)]) == 0
+    from gpumorph import MeshPair
+
+    pair = MeshPair.load(out)
+    np.testing.assert_array_equal(pair.triangles, gallery.example("ring", 800).triangles)
+    assert main(["example", "spiral", "--triangles", "500", "-o", str(tmp_path / "a.off"), str(tmp_path / "b.off")]) == 0
+    assert MeshPair.load(tmp_path / "a.off", tmp_path / "b.off").n_triangles == gallery.example("spiral", 500).n_triangles
+    assert main(["example", "--list"]) == 0
+    assert "vortex" in capsys.readouterr().out
+    assert main(["example", "ring", "-o", str(tmp_path / "x.obj")]) == 2
+    assert main(["example", "nope", "-o", str(out)]) == 2
