@@ -69,6 +69,8 @@ EASES = ("linear", "smoothstep")
 LOG_FORMATS = ("human", "json")
 OUTPUT_KINDS = {".png": "png", ".mp4": "mp4", ".gif": "gif"}
 DEFAULT_QUALITY = 8
+PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow")
+DEFAULT_PRESET = "medium"  # x264's own default
 # Frames of all N vertex sets are kept between the bounds pass and the render pass up to this
 # many bytes; beyond it they are computed a second time.
 FRAME_CACHE_BYTES = 256 * 2**20
@@ -358,7 +360,8 @@ class _PngSequence:
 class _Video:
     """MP4 (H.264, yuv420p, through imageio-ffmpeg) or looping GIF, fed from one thread."""
 
-    def __init__(self, path: str, kind: str, fps: float, quality: int | None, transparent: bool):
+    def __init__(self, path: str, kind: str, fps: float, quality: int | None, transparent: bool,
+                 preset: str = "medium"):
         import imageio.v2 as imageio
 
         self.kind = kind
@@ -374,6 +377,8 @@ class _Video:
                 # Sizes are made even here (yuv420p needs it); imageio would rescale instead.
                 macro_block_size=1,
                 ffmpeg_log_level="error",
+                # x264's speed/size trade: ultrafast encodes a 4K frame several times faster
+                output_params=["-preset", preset],
             )
         else:
             # GIF keeps time in 1/100 s; disposal 2 clears each frame so that a transparent
@@ -536,7 +541,7 @@ def fit_frames(box, size) -> tuple[float, float, float, float]:
 def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fps: float = 30,
                     quality: int | None = None, colormap: str = "cyclic", wireframe: bool = False,
                     highlight_degenerate: bool = True, background=DEFAULT_BACKGROUND,
-                    gl_backend: str = "auto") -> dict:
+                    gl_backend: str = "auto", preset: str = DEFAULT_PRESET) -> dict:
     """The checked drawing options of an animation (UsageError for a bad one), as a dict.
 
     Both the one-process export and the farm's workers draw with exactly these.
@@ -551,6 +556,8 @@ def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fp
         raise UsageError(f"fps {fps:g} must be > 0")
     if quality is not None and not (0 <= quality <= 10):
         raise UsageError(f"quality {quality} must be between 0 and 10")
+    if preset not in PRESETS:
+        raise UsageError(f"preset {preset!r} is not one of {', '.join(PRESETS)}")
     if int(samples) < 0:
         raise UsageError(f"samples {samples} must be >= 0")
     if gl_backend not in BACKENDS:
@@ -570,6 +577,7 @@ def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fp
         "highlight_degenerate": bool(highlight_degenerate),
         "background": background,
         "gl_backend": gl_backend,
+        "preset": preset,
     }
 
 
@@ -659,6 +667,7 @@ def render_animation(
     overwrite: bool = False,
     on_frame=None,
     ctx=None,
+    preset: str = None,
 ) -> dict:
     """Render ``count`` frames of ``morph`` to ``output`` and return a summary dict.
 
@@ -666,7 +675,8 @@ def render_animation(
     CUDA ``vertices_device(t) -> wp.array(vec2d)`` (then frames go to OpenGL without a host copy);
     or a function of no arguments that returns one, called only if some frame needs rendering.
     output: ``frames/frame_####.png`` (a PNG per frame; without ``#``, ``_####`` is appended),
-    ``out.mp4`` (H.264; ``quality`` 0-10, default 8) or ``out.gif`` (looping).
+    ``out.mp4`` (H.264; ``quality`` 0-10, default 8; x264 ``preset``, default medium) or
+    ``out.gif`` (looping).
     view: (x0, x1, y0, y1) with the image's aspect, or None to fit the union of all frames' boxes.
     background: (r, g, b) in [0, 1], or None for transparent RGBA (PNG and GIF only).
     frames: a spec (``"0-59"``, ``"0..99:10,120"``, see :func:`parse_frames`) or indices of the
@@ -685,7 +695,7 @@ def render_animation(
     start = time.perf_counter()
     settings = render_settings(output, size=size, samples=samples, view=view, fps=fps, quality=quality,
                                colormap=colormap, wireframe=wireframe, highlight_degenerate=highlight_degenerate,
-                               background=background, gl_backend=gl_backend)
+                               background=background, gl_backend=gl_backend, preset=preset or DEFAULT_PRESET)
     kind = output_kind(output)
     output = os.fspath(output)
     size, view = settings["size"], settings["view"]
@@ -760,7 +770,8 @@ def _render_todo(morph, kind, output, template, todo, settings, view, cache, ctx
 def _render_video(morph, renderer, kind, output, todo, settings, cache, finished, times=None):
     # A video cannot leave out a frame: any failure ends the run (exit 1).
     on_device = renders_on_device(morph)
-    writer = _Video(output, kind, settings["fps"], settings["quality"], transparent=settings["background"] is None)
+    writer = _Video(output, kind, settings["fps"], settings["quality"], transparent=settings["background"] is None,
+                    preset=settings.get("preset", DEFAULT_PRESET))
     try:
         started = time.perf_counter()
         for item, V in _items_with_vertices(morph, todo, times, cache, on_device):
@@ -909,6 +920,9 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
                             "when x0 is negative); default: fit all frames")
     group.add_argument("--fps", type=float, default=30.0, help="frames per second of MP4/GIF (default 30)")
     group.add_argument("--quality", type=int, default=None, help=f"MP4 quality 0-10 (default {DEFAULT_QUALITY})")
+    group.add_argument("--preset", choices=PRESETS, default=DEFAULT_PRESET,
+                       help=f"MP4 x264 preset: faster presets encode 4K several times faster, in bigger files "
+                            f"(default {DEFAULT_PRESET})")
     group.add_argument("--ease", choices=EASES, default="linear", help="time easing (default linear)")
     group.add_argument("--colormap", choices=tuple(COLORMAPS), default="cyclic",
                        help="cyclic: angle t*a, one turn per cycle (default); sequential: over the morph's "
@@ -941,6 +955,7 @@ def _render_settings_from(args) -> dict:
         highlight_degenerate=args.highlight_degenerate,
         background=args.background,
         gl_backend=args.gl_backend,
+        preset=args.preset,
     )
 
 
@@ -1026,7 +1041,8 @@ def run_render(args: argparse.Namespace, morph) -> int:
                 progress=False if log_format == "json" else None,
                 on_frame=on_frame,
                 **{key: settings[key] for key in ("size", "samples", "view", "fps", "quality", "colormap",
-                                                  "wireframe", "highlight_degenerate", "background", "gl_backend")},
+                                                  "wireframe", "highlight_degenerate", "background", "gl_backend",
+                                                  "preset")},
             )
     except Interrupted as error:
         return report_interrupted(args, error, sum(record["status"] != "failed" for record in finished))

@@ -319,3 +319,14 @@ def test_a_real_morph_renders_without_flipped_triangles(tmp_path, ctx):
         assert image.shape == (120, 160, 3)
         assert not np.any(np.all(image == 0, axis=-1)), "coherent angles: no triangle flips"
         assert np.any(image != 255)
+
+
+def test_mp4_preset(tmp_path, morph, ctx):
+    from gpumorph.export import render_settings
+
+    out = tmp_path / "fast.mp4"
+    render_animation(morph, out, count=4, size=(64, 48), samples=0, ctx=ctx, preset="ultrafast", progress=False)
+    frames = iio.imread(out, index=None)
+    assert frames.shape[:3] == (4, 48, 64)
+    with pytest.raises(UsageError, match="preset"):
+        render_settings(out, preset="slowest")
