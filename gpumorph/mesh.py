@@ -302,11 +302,6 @@ def _doubled_signed_areas(X: np.ndarray, F: np.ndarray) -> np.ndarray:
     return _cross(X[F[:, 1]] - a, X[F[:, 2]] - a)
 
 
-def _signed_areas(X: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """(m,) float64 signed areas of triangles F (m, 3) over vertices X (n, 2); > 0 is CCW."""
-    return 0.5 * _doubled_signed_areas(X, F)
-
-
 def _norm2(d: np.ndarray) -> np.ndarray:
     return d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
 
