@@ -150,7 +150,14 @@ class AMGPreconditioner:
         state = np.random.get_state()
         np.random.seed(20031)
         try:
-            hierarchy = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=max_coarse, keep=False)
+            # Graded meshes (tiny triangles beside big ones: a wide spread of the diagonal) need
+            # the evolution strength measure: 5-8 iterations instead of 22-52 on the gallery's
+            # ring and polar vortex; on even meshes it costs setup time and buys nothing.
+            diagonal = A.diagonal()
+            spread = np.percentile(diagonal, 99) / max(np.percentile(diagonal, 1), 1e-300)
+            self.strength = "evolution" if spread > 10.0 else "symmetric"
+            hierarchy = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", strength=self.strength,
+                                                          max_coarse=max_coarse, keep=False)
             self.levels = len(hierarchy.levels)
             self._A, self._P, self._R, self._omega_inv_diag = [], [], [], []
             for level in hierarchy.levels[:-1]:
