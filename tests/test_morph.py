@@ -243,3 +243,16 @@ def test_frame_sequence_bits_do_not_depend_on_which_frames_are_asked(device, sol
             assert np.array_equal(V.numpy(), whole[k]), k
     reference = Morph(pair, device=device, solver="direct").frames(times)
     assert np.abs(np.stack([whole[k] for k in range(13)]) - reference).max() <= 1e-6 * diameter(pair)
+
+
+def test_multigrid_iterations_stay_low_on_a_graded_mesh():
+    """The ring's cells shrink 16x towards the inner rim (uniform weights make its matrix
+    graded): the evolution strength measure keeps the multigrid CG at a handful of iterations."""
+    pair = gallery.example("ring", 20000)
+    morph = Morph(pair, device="cpu", solver="amg")
+    assert morph.solver.preconditioner.strength == "evolution"
+    direct = Morph(pair, device="cpu", solver="direct")
+    for t in [0.3, 0.6]:
+        V = morph.vertices(t)
+        assert morph.solver.iterations <= 16
+        assert np.abs(V - direct.vertices(t)).max() <= 1e-5 * diameter(pair)
