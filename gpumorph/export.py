@@ -735,6 +735,11 @@ def _render_todo(morph, kind, output, template, todo, settings, view, cache, ctx
 
     own_context = ctx is None
     if own_context:
+        device = str(getattr(morph, "device", "cpu"))
+        if gl_device is None and device.startswith("cuda:") and gl_backend != "osmesa":
+            # draw on the GPU that solves (EGL device N for cuda:N, the farm's convention), so
+            # the vertex buffer is filled from Warp without leaving the card
+            gl_device = int(device.split(":")[1])
         ctx = create_context(gl_backend, gl_device)
     with ctx:
         gl_renderer = ctx.info.get("GL_RENDERER", "?")
