@@ -14,6 +14,7 @@ from gpumorph.solve import SOLVERS, DeviceDot, NormalSystem, make_solver
 ANGLE_MODES = ("coherent", "naive")
 WEIGHT_MODES = ("uniform", "area")
 MAX_LOOPS = 10
+MASKED_COMPONENTS = 16  # up to this many components, their means are summed without atomics
 
 
 def parse_anchor(anchor: str, n_vertices: int) -> int | None:
@@ -106,8 +107,8 @@ class _Batch:
         self.rhs = wp.zeros(n * size, dtype=wp.vec2d, device=d)
         self.guess = wp.zeros(n * size, dtype=wp.vec2d, device=d)
         self.outputs = [wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(size)]
-        self.ones = wp.array(np.ones((n * size, 2)), dtype=wp.vec2d, device=d)
         self.sums = wp.zeros(size * morph.system.n_components, dtype=wp.vec2d, device=d)
+        self.component_sums = [wp.zeros(size, dtype=wp.vec2d, device=d) for _ in morph._component_masks]
         self.dot = DeviceDot(n, d, size)
 
     def solve(self, times: list[float], cold: bool = False) -> list[wp.array]:
@@ -132,12 +133,15 @@ class _Batch:
             for f in range(max(0, k - 3), k):
                 m._remember(times[f], X, f, k)
         n_comp = m.system.n_components
-        if n_comp == 1:
-            self.dot(X, self.ones, self.sums)  # deterministic
-        else:  # several components: atomics, so the last bits may vary between runs on CUDA
+        if m._component_masks:  # deterministic: one ordered weighted sum per component
+            for mask, sums in zip(m._component_masks, self.component_sums):
+                self.dot.weighted_sum(X, mask, sums)
+            totals = np.stack([sums.numpy() for sums in self.component_sums], axis=1)  # (k, n_comp, 2)
+        else:  # many components: atomics, so the last bits may vary between runs on CUDA
             self.sums.zero_()
             wp.launch(SK.component_sums, dim=n * k, inputs=[X, m._labels, n_comp, k, self.sums], device=d)
-        means = self.sums.numpy().reshape(k, n_comp, 2) / m._counts[None, :, None]
+            totals = self.sums.numpy().reshape(k, n_comp, 2)
+        means = totals / m._counts[None, :, None]
         anchor = None
         if m._anchor_vertex is not None:
             a = m._anchor_vertex
@@ -214,6 +218,11 @@ class Morph:
             self._spare = [wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(3)]
             self._batches: dict[int, _Batch] = {}
             self._zero_shifts = wp.zeros(len(counts), dtype=wp.vec2d, device=d)
+            # 0/1 vertex weights of each component, for deterministic component means
+            self._component_masks = (
+                [wp.array((labels == c).astype(np.float64), dtype=wp.float64, device=d) for c in range(len(counts))]
+                if len(counts) <= MASKED_COMPONENTS else []
+            )
         self.report = make_report(pair, self.graph, self.angles, self._bfs_pred, polar.det, angles, weights)
 
     # --- per frame ----------------------------------------------------------------------

@@ -245,6 +245,17 @@ class DeviceDot:
                   block_dim=block, device=d)
         wp.launch(K.sum_partials, dim=[k, block], inputs=[self._partial, out], block_dim=block, device=d)
 
+    def weighted_sum(self, a: wp.array, weights: wp.array, out: wp.array) -> None:
+        """out[f] = sum_i weights[i] a[i] over frame f (weights: (rows,) float64), deterministically."""
+        d, k = self.device, self.batch
+        if not d.is_cuda:
+            wp.launch(K.serial_weighted_sum, dim=k, inputs=[a, weights, self.rows, k, out], device=d)
+            return
+        block = int(K.DOT_BLOCK)
+        wp.launch(K.block_weighted_sum, dim=[k, self._blocks, block], inputs=[a, weights, self.rows, k, self._partial],
+                  block_dim=block, device=d)
+        wp.launch(K.sum_partials, dim=[k, block], inputs=[self._partial, out], block_dim=block, device=d)
+
 
 class WarpPCG:
     """Preconditioned CG on the pinned matrix, in Warp, both coordinates at once and `batch`

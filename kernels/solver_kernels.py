@@ -167,6 +167,34 @@ def sum_partials(partial: wp.array(dtype=wp.vec2d, ndim=2), out: wp.array(dtype=
 
 
 @wp.kernel
+def block_weighted_sum(
+    a: wp.array(dtype=wp.vec2d), weights: wp.array(dtype=wp.float64), rows: int, batch: int,
+    partial: wp.array(dtype=wp.vec2d, ndim=2),
+):
+    """CUDA, launched as (batch, blocks, DOT_BLOCK): partial[f, block] = this block's share of
+    sum_i weights[i] a[i] over frame f (with 0/1 weights: a component's sum)."""
+    f, block, lane = wp.tid()
+    stride = partial.shape[1] * DOT_BLOCK
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    i = block * DOT_BLOCK + lane
+    while i < rows:
+        acc += weights[i] * a[i * batch + f]
+        i += stride
+    wp.tile_store(partial[f], wp.tile_sum(wp.tile(acc, preserve_type=True)), offset=block)
+
+
+@wp.kernel
+def serial_weighted_sum(a: wp.array(dtype=wp.vec2d), weights: wp.array(dtype=wp.float64), rows: int, batch: int,
+                        out: wp.array(dtype=wp.vec2d)):
+    """CPU: out[f] = sum_i weights[i] a[i] over frame f, in order."""
+    f = wp.tid()
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    for i in range(rows):
+        acc += weights[i] * a[i * batch + f]
+    out[f] = acc
+
+
+@wp.kernel
 def serial_dot(a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), rows: int, batch: int,
                out: wp.array(dtype=wp.vec2d)):
     """CPU (Warp runs CPU kernels on one thread anyway), one thread per frame, in order."""
@@ -213,8 +241,8 @@ def component_sums(
     x: wp.array(dtype=wp.vec2d), labels: wp.array(dtype=wp.int32), n_components: int, batch: int,
     sums: wp.array(dtype=wp.vec2d),
 ):
-    """sums[f * n_components + c] += x over component c of frame f (atomics: meshes of several
-    components only; one component uses the deterministic dot)."""
+    """sums[f * n_components + c] += x over component c of frame f (atomics: meshes of many
+    components only; up to MASKED_COMPONENTS use deterministic weighted sums)."""
     i = wp.tid()
     row = i / batch
     wp.atomic_add(sums, (i - row * batch) * n_components + labels[row], x[i])

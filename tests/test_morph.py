@@ -229,11 +229,17 @@ def test_batched_frames_match_direct(device, solver):
             assert np.abs(V - direct).max() <= 1e-6 * d
 
 
+@pytest.mark.parametrize("components", [1, 2])
 @pytest.mark.parametrize("solver", ["amg", "cg"])
-def test_frame_sequence_bits_do_not_depend_on_which_frames_are_asked(device, solver):
+def test_frame_sequence_bits_do_not_depend_on_which_frames_are_asked(device, solver, components):
     """Aligned blocks from a zero start: a chunk of frames (as a farm worker renders it) gives
     the same bits as the whole sequence in one process, whatever was solved before."""
     pair = gallery.vortex(1500, layout="grid", twist=np.pi)
+    if components == 2:
+        b = gallery.rigid(300)
+        n = pair.n_vertices
+        pair = MeshPair(np.concatenate([pair.source, b.source + 4.0]), np.concatenate([pair.target, b.target + 4.0]),
+                        np.concatenate([pair.triangles, b.triangles + n]))
     times = np.linspace(0.0, 1.0, 13)
     whole = {k: V.numpy().copy() for k, V in Morph(pair, device=device, solver=solver).frame_sequence(times, batch=4)}
     other = Morph(pair, device=device, solver=solver)
