@@ -361,11 +361,24 @@ class _Video:
     """MP4 (H.264, yuv420p, through imageio-ffmpeg) or looping GIF, fed from one thread."""
 
     def __init__(self, path: str, kind: str, fps: float, quality: int | None, transparent: bool,
-                 preset: str = "medium"):
+                 preset: str = "medium", yuv420_size=None):
         import imageio.v2 as imageio
 
         self.kind = kind
-        if kind == "mp4":
+        self._raw = None
+        if kind == "mp4" and yuv420_size is not None:
+            # Frames arrive as planar YUV 4:2:0 bytes converted on the GPU: half the bytes of
+            # RGB through the pipe, and no colour conversion in ffmpeg.
+            import imageio_ffmpeg
+
+            self._raw = imageio_ffmpeg.write_frames(
+                path, tuple(yuv420_size), pix_fmt_in="yuv420p", pix_fmt_out="yuv420p", fps=fps, codec="libx264",
+                quality=quality if quality is not None else DEFAULT_QUALITY, macro_block_size=1,
+                ffmpeg_log_level="error", output_params=["-preset", preset],
+            )
+            self._raw.send(None)  # starts ffmpeg, from the main thread (see write)
+            self._writer = None
+        elif kind == "mp4":
             self._writer = imageio.get_writer(
                 path,
                 format="FFMPEG",
@@ -390,9 +403,13 @@ class _Video:
         self._started = False
 
     def write(self, index: int, image: np.ndarray):
-        if self.kind == "mp4":
-            image = _pad_to_even(image)
-        if not self._started:
+        if self._raw is not None:
+            append = self._raw.send
+        else:
+            append = self._writer.append_data
+            if self.kind == "mp4":
+                image = _pad_to_even(image)
+        if not self._started and self._raw is None:
             # The first frame starts ffmpeg: fork from the main thread (a fork from a worker
             # thread with preexec_fn breaks the child's threading state).
             self._writer.append_data(image)
@@ -400,7 +417,7 @@ class _Video:
             return
         while len(self._pending) >= 2:
             self._pending.popleft().result()
-        self._pending.append(self._pool.submit(self._writer.append_data, image))
+        self._pending.append(self._pool.submit(append, image))
 
     def close(self):
         try:
@@ -408,7 +425,10 @@ class _Video:
                 self._pending.popleft().result()
         finally:
             self._pool.shutdown(wait=True)
-            self._writer.close()
+            if self._raw is not None:
+                self._raw.close()
+            else:
+                self._writer.close()
 
 
 def _pad_to_even(image: np.ndarray) -> np.ndarray:
@@ -775,15 +795,16 @@ def _render_todo(morph, kind, output, template, todo, settings, view, cache, ctx
 def _render_video(morph, renderer, kind, output, todo, settings, cache, finished, times=None):
     # A video cannot leave out a frame: any failure ends the run (exit 1).
     on_device = renders_on_device(morph)
+    yuv420 = kind == "mp4" and getattr(renderer, "supports_yuv420", False)
     writer = _Video(output, kind, settings["fps"], settings["quality"], transparent=settings["background"] is None,
-                    preset=settings.get("preset", DEFAULT_PRESET))
+                    preset=settings.get("preset", DEFAULT_PRESET), yuv420_size=renderer.size if yuv420 else None)
     try:
         started = time.perf_counter()
         for item, V in _items_with_vertices(morph, todo, times, cache, on_device):
             if isinstance(V, Exception):
                 raise V
             k, t = item["frame"], float(item["t"])
-            image = renderer.render_device(V, t) if on_device else renderer.render(V, t)
+            image = renderer.render_device(V, t, yuv420) if on_device else renderer.render(V, t, yuv420)
             writer.write(k, image)
             finished(frame_record(item, "rendered", time.perf_counter() - started))
             started = time.perf_counter()

@@ -53,6 +53,7 @@ DEFAULT_WIREFRAME_COLOR = (0.1, 0.1, 0.1, 0.6)
 PROGRAMS = {
     "fill": {"vertex_shader": "mesh_vertex.glsl", "fragment_shader": "fill_fragment.glsl"},
     "wire": {"vertex_shader": "mesh_vertex.glsl", "fragment_shader": "wire_fragment.glsl"},
+    "yuv420": {"vertex_shader": "fullscreen_vertex.glsl", "fragment_shader": "yuv420_fragment.glsl"},
 }
 # SSBOs and gl_PrimitiveID in the fragment stage.
 REQUIRED_GL_VERSION = 430
@@ -615,6 +616,7 @@ class Renderer:
         self.wireframe_color = color
 
         self._vbo = None
+        self._yuv_fbo = None  # the YUV 4:2:0 pass, made on first use
         self._fill_vao = None
         self._wire_vao = None
         self._n_vertices = 0
@@ -704,8 +706,9 @@ class Renderer:
         """3 (RGB) with a background colour, 4 (RGBA) with a transparent one."""
         return 3 if self.background is not None else 4
 
-    def render(self, V, t: float) -> np.ndarray:
-        """Frame t of vertices V: (n, 2) float -> (height, width, 3 or 4) uint8, row 0 the top."""
+    def render(self, V, t: float, yuv420: bool = False) -> np.ndarray:
+        """Frame t of vertices V: (n, 2) float -> (height, width, 3 or 4) uint8, row 0 the top;
+        with yuv420, the frame as planar YUV 4:2:0 bytes instead (see :meth:`supports_yuv420`)."""
         V = np.asarray(V, dtype=np.float64)
         if V.ndim != 2 or V.shape[1] != 2:
             raise UsageError(f"V must be an (n, 2) array, got shape {V.shape}")
@@ -716,9 +719,9 @@ class Renderer:
             self._ensure_vertex_buffer(len(V))
             if len(V):
                 self._vbo.write(data.tobytes())
-            return self._draw_and_read(t, view)
+            return self._draw_and_read(t, view, yuv420)
 
-    def render_device(self, V_wp, t: float) -> np.ndarray:
+    def render_device(self, V_wp, t: float, yuv420: bool = False) -> np.ndarray:
         """Frame t from a Warp array ``wp.array(dtype=wp.vec2d)`` (n,), without a host round trip.
 
         On CUDA the vertex buffer is mapped into Warp (``wp.RegisteredGLBuffer``) and filled by a
@@ -731,7 +734,7 @@ class Renderer:
         if V_wp.dtype != wp.vec2d or V_wp.ndim != 1:
             raise UsageError(f"V must be a 1-d Warp array of vec2d, got {V_wp.dtype.__name__} with {V_wp.ndim} dims")
         if not V_wp.device.is_cuda or self._interop_failed:
-            return self.render(V_wp.numpy(), t)
+            return self.render(V_wp.numpy(), t, yuv420)
         from gpumorph.kernels import interop
 
         n = V_wp.shape[0]
@@ -760,13 +763,39 @@ class Renderer:
                         RuntimeWarning,
                         stacklevel=2,
                     )
-                    return self.render(V_wp.numpy(), t)
+                    return self.render(V_wp.numpy(), t, yuv420)
                 wp.launch(interop.shift_to_float32, dim=n, inputs=[V_wp, center], outputs=[mapped], device=V_wp.device)
                 # Unmapping orders the kernel's writes before the GL draw that reads them.
                 self._registered.unmap()
-            return self._draw_and_read(t, view)
+            return self._draw_and_read(t, view, yuv420)
 
-    def _draw_and_read(self, t: float, view) -> np.ndarray:
+    @property
+    def supports_yuv420(self) -> bool:
+        """Frames can be read back as YUV 4:2:0 (opaque background, even width and height)."""
+        width, height = self.size
+        return self.background is not None and width % 2 == 0 and height % 2 == 0
+
+    def _read_yuv420(self) -> bytes:
+        """The resolved frame converted on the GPU to planar YUV 4:2:0 bytes."""
+        ctx = self.ctx
+        width, height = self.size
+        if self._yuv_fbo is None:
+            self._yuv_program = self._keep(_compile_program(ctx, "yuv420"))
+            self._frame_texture = self._keep(ctx.texture((width, height), 4))
+            self._frame_fbo = self._keep(ctx.framebuffer(color_attachments=[self._frame_texture]))
+            rows = (3 * height) // 2
+            self._yuv_fbo = self._keep(ctx.framebuffer(color_attachments=[self._keep(ctx.renderbuffer((width, rows), 1))]))
+            self._yuv_vao = self._keep(ctx.vertex_array(self._yuv_program, []))
+        ctx.copy_framebuffer(self._frame_fbo, self._draw_fbo)
+        self._yuv_fbo.use()
+        ctx.viewport = (0, 0, width, (3 * height) // 2)
+        self._frame_texture.use(location=0)
+        self._yuv_program["frame"].value = 0
+        self._yuv_program["size"].value = (width, height)
+        self._yuv_vao.render(moderngl.TRIANGLES, vertices=3)
+        return self._yuv_fbo.read(components=1, alignment=1)
+
+    def _draw_and_read(self, t: float, view, yuv420: bool = False) -> np.ndarray:
         ctx = self.ctx
         width, height = self.size
         x0, x1, y0, y1 = view
@@ -806,6 +835,13 @@ class Renderer:
                     ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
                     self._wire_vao.render(moderngl.LINES)
                     ctx.disable(moderngl.BLEND)
+            if yuv420:
+                if not self.supports_yuv420:
+                    raise UsageError("YUV 4:2:0 frames need an opaque background and an even width and height")
+                raw = self._read_yuv420()
+                previous_fbo.use()
+                self._check_gl("converting a frame to YUV")
+                return np.frombuffer(raw, dtype=np.uint8)[: (3 * width * height) // 2]
             if self._draw_fbo is not self._resolve_fbo:
                 ctx.copy_framebuffer(self._resolve_fbo, self._draw_fbo)
             raw = self._resolve_fbo.read(components=self.channels, alignment=1)

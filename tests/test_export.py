@@ -330,3 +330,20 @@ def test_mp4_preset(tmp_path, morph, ctx):
     assert frames.shape[:3] == (4, 48, 64)
     with pytest.raises(UsageError, match="preset"):
         render_settings(out, preset="slowest")
+
+
+def test_mp4_frames_converted_to_yuv_on_the_gpu_match_the_rgb_frames(tmp_path, morph, ctx):
+    """Even-sized opaque MP4s take the GPU YUV 4:2:0 route; the decoded video matches the RGB
+    frames as closely as the RGB route (the odd-size test) does."""
+    from gpumorph.render import Renderer
+
+    out = tmp_path / "yuv.mp4"
+    summary = render_animation(morph, out, count=3, size=(96, 64), samples=0, ctx=ctx, quality=10, progress=False)
+    decoded = iio.imread(out, index=None).astype(float)
+    assert decoded.shape == (3, 64, 96, 3)
+    renderer = Renderer(ctx, morph.triangles, morph.angles, size=(96, 64), samples=0, view=summary["view"])
+    assert renderer.supports_yuv420
+    for k, t in enumerate([0.0, 0.5, 1.0]):
+        expected = renderer.render(morph.vertices(t), t).astype(float)
+        assert np.abs(decoded[k] - expected).mean() < 4.0
+    renderer.release()
