@@ -32,17 +32,20 @@ def _sync(device):
 
 
 def stage_times(morph, ctx, size, samples, frames, view):
-    """Median milliseconds per frame of: vertex update, draw + readback, PNG encode, H.264 encode."""
-    import imageio.v2 as iio2
+    """Median milliseconds per frame of: vertex update, draw + RGB readback, PNG encode, draw +
+    GPU YUV 4:2:0 conversion + readback, and handing those YUV bytes to ffmpeg's H.264 encoder
+    (the MP4 route; ffmpeg encodes in its own threads, so this shows when the pipe is full)."""
+    import imageio_ffmpeg
 
     device = morph.device
     on_device = wp.get_device(device).is_cuda
     renderer = Renderer(ctx, morph.triangles, morph.angles, size=size, samples=samples, view=view)
     times = np.linspace(0.0, 1.0, frames)
-    solve, draw, png, mp4 = [], [], [], []
+    solve, draw, png, draw_yuv, mp4 = [], [], [], [], []
     folder = tempfile.mkdtemp()
-    writer = iio2.get_writer(os.path.join(folder, "x.mp4"), fps=30, codec="libx264", quality=8,
-                             pixelformat="yuv420p", macro_block_size=2, ffmpeg_log_level="error")
+    writer = imageio_ffmpeg.write_frames(os.path.join(folder, "x.mp4"), size, pix_fmt_in="yuv420p", fps=30,
+                                         codec="libx264", quality=8, macro_block_size=1, ffmpeg_log_level="error")
+    writer.send(None)
     try:
         for i, t in enumerate(times):
             _sync(device)
@@ -54,19 +57,23 @@ def stage_times(morph, ctx, size, samples, frames, view):
             end = time.perf_counter()
             write_png(os.path.join(folder, f"f{i}.png"), image)
             png_end = time.perf_counter()
-            writer.append_data(image[..., :3])
+            yuv = renderer.render_device(V, t, yuv420=True) if on_device else renderer.render(V, t, yuv420=True)
+            yuv_end = time.perf_counter()
+            writer.send(yuv)
             mp4_end = time.perf_counter()
             if i:  # the first frame compiles kernels and starts ffmpeg
                 solve.append(mid - start)
                 draw.append(end - mid)
                 png.append(png_end - end)
-                mp4.append(mp4_end - png_end)
+                draw_yuv.append(yuv_end - png_end)
+                mp4.append(mp4_end - yuv_end)
     finally:
         writer.close()
         renderer.release()
         shutil.rmtree(folder, ignore_errors=True)
     return {k: 1e3 * float(np.median(v)) for k, v in
-            {"solve_ms": solve, "render_readback_ms": draw, "png_ms": png, "mp4_ms": mp4}.items()}
+            {"solve_ms": solve, "render_readback_ms": draw, "png_ms": png, "render_yuv_ms": draw_yuv,
+             "mp4_ms": mp4}.items()}
 
 
 def export_rate(morph, output, frames, size, samples, view):
@@ -111,12 +118,13 @@ def main(argv=None):
         rows[label] = {"device": dev, "solver": morph.solver.name, "setup_s": setup, **stages,
                        "png_fps": png_fps, "mp4_fps": mp4_fps}
     print(f"{'path':>10} {'device':>7} {'solver':>7} {'setup s':>8} {'solve ms':>9} {'draw+read ms':>13} "
-          f"{'png ms':>8} {'h264 ms':>8} {'PNG seq fps':>12} {'MP4 fps':>8} {'x ref':>6}")
+          f"{'png ms':>8} {'draw+yuv ms':>12} {'h264 ms':>8} {'PNG seq fps':>12} {'MP4 fps':>8} {'x ref':>6}")
     ref = rows.get("reference")
     for label, r in rows.items():
         ratio = r["mp4_fps"] / ref["mp4_fps"] if ref else float("nan")
         print(f"{label:>10} {r['device']:>7} {r['solver']:>7} {r['setup_s']:>8.2f} {r['solve_ms']:>9.2f} "
-              f"{r['render_readback_ms']:>13.2f} {r['png_ms']:>8.2f} {r['mp4_ms']:>8.2f} {r['png_fps']:>12.2f} "
+              f"{r['render_readback_ms']:>13.2f} {r['png_ms']:>8.2f} {r['render_yuv_ms']:>12.2f} {r['mp4_ms']:>8.2f} "
+              f"{r['png_fps']:>12.2f} "
               f"{r['mp4_fps']:>8.2f} {ratio:>6.2f}")
 
 
