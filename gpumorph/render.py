@@ -617,6 +617,7 @@ class Renderer:
 
         self._vbo = None
         self._yuv_fbo = None  # the YUV 4:2:0 pass, made on first use
+        self._yuv_ok = None
         self._fill_vao = None
         self._wire_vao = None
         self._n_vertices = 0
@@ -771,21 +772,40 @@ class Renderer:
 
     @property
     def supports_yuv420(self) -> bool:
-        """Frames can be read back as YUV 4:2:0 (opaque background, even width and height)."""
+        """Frames can be read back as YUV 4:2:0: an opaque background, an even width and height,
+        and a context that builds the conversion pass (tried once; RGB is the fallback)."""
         width, height = self.size
-        return self.background is not None and width % 2 == 0 and height % 2 == 0
+        if self.background is None or width % 2 or height % 2:
+            return False
+        if self._yuv_ok is None:
+            try:
+                with self.ctx:
+                    self._setup_yuv420()
+                    self._check_gl("setting up the YUV pass")
+                self._yuv_ok = True
+            except (RenderError, moderngl.Error) as error:
+                warnings.warn(f"no GPU YUV conversion ({error}); MP4 frames go through ffmpeg as RGB",
+                              RuntimeWarning, stacklevel=2)
+                self._yuv_ok = False
+        return self._yuv_ok
+
+    def _setup_yuv420(self) -> None:
+        if self._yuv_fbo is not None:
+            return
+        ctx = self.ctx
+        width, height = self.size
+        self._yuv_program = self._keep(_compile_program(ctx, "yuv420"))
+        self._frame_texture = self._keep(ctx.texture((width, height), 4))
+        self._frame_fbo = self._keep(ctx.framebuffer(color_attachments=[self._frame_texture]))
+        rows = (3 * height) // 2
+        self._yuv_fbo = self._keep(ctx.framebuffer(color_attachments=[self._keep(ctx.renderbuffer((width, rows), 1))]))
+        self._yuv_vao = self._keep(ctx.vertex_array(self._yuv_program, []))
 
     def _read_yuv420(self) -> bytes:
         """The resolved frame converted on the GPU to planar YUV 4:2:0 bytes."""
         ctx = self.ctx
         width, height = self.size
-        if self._yuv_fbo is None:
-            self._yuv_program = self._keep(_compile_program(ctx, "yuv420"))
-            self._frame_texture = self._keep(ctx.texture((width, height), 4))
-            self._frame_fbo = self._keep(ctx.framebuffer(color_attachments=[self._frame_texture]))
-            rows = (3 * height) // 2
-            self._yuv_fbo = self._keep(ctx.framebuffer(color_attachments=[self._keep(ctx.renderbuffer((width, rows), 1))]))
-            self._yuv_vao = self._keep(ctx.vertex_array(self._yuv_program, []))
+        self._setup_yuv420()
         ctx.copy_framebuffer(self._frame_fbo, self._draw_fbo)
         self._yuv_fbo.use()
         ctx.viewport = (0, 0, width, (3 * height) // 2)

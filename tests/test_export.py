@@ -347,3 +347,20 @@ def test_mp4_frames_converted_to_yuv_on_the_gpu_match_the_rgb_frames(tmp_path, m
         expected = renderer.render(morph.vertices(t), t).astype(float)
         assert np.abs(decoded[k] - expected).mean() < 4.0
     renderer.release()
+
+
+def test_mp4_falls_back_to_rgb_when_the_yuv_pass_cannot_be_built(tmp_path, morph, ctx, monkeypatch):
+    from gpumorph import render
+
+    compile_program = render._compile_program
+
+    def no_yuv(context, name):
+        if name == "yuv420":
+            raise RenderError("shaders/yuv420_fragment.glsl failed to compile (simulated)")
+        return compile_program(context, name)
+
+    monkeypatch.setattr(render, "_compile_program", no_yuv)
+    out = tmp_path / "rgb.mp4"
+    with pytest.warns(RuntimeWarning, match="no GPU YUV conversion"):
+        render_animation(morph, out, count=3, size=(96, 64), samples=0, ctx=ctx, progress=False)
+    assert iio.imread(out, index=None).shape == (3, 64, 96, 3)
