@@ -198,8 +198,19 @@ def cmd_render(args) -> int:
         return export.run_dry_run(args, farm.dry_run_chunks(args) if on_farm else None)
     if on_farm:
         return farm.run_farm(args, pair)
+    def make_morph():
+        morph = build_morph(args, pair)
+        report = morph.report
+        if not report["coherent"] and getattr(args, "log_format", "human") == "human":
+            loop = report["loops"][0] if report["loops"] else None
+            winding = (f" (a dual loop winds {abs(loop['winding_source']):g} times in the source and "
+                       f"{abs(loop['winding_target']):g} in the target)") if loop else ""
+            print(f"gpumorph: warning: {report['violations']} dual edge(s) are not coherent{winding}: "
+                  f"some triangles will degenerate; `gpumorph check` shows where", file=sys.stderr)
+        return morph
+
     # The Morph is built only if some frame is not there yet: a re-run of a finished job is quick.
-    return export.run_render(args, lambda: build_morph(args, pair))
+    return export.run_render(args, make_morph)
 
 
 def build_parser() -> argparse.ArgumentParser:
