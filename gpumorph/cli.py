@@ -203,7 +203,7 @@ def cmd_render(args) -> int:
         report = morph.report
         if not report["coherent"] and getattr(args, "log_format", "human") == "human":
             loop = report["loops"][0] if report["loops"] else None
-            winding = (f" (a dual loop winds {abs(loop['winding_source']):g} times in the source and "
+            winding = (f" (a dual loop has winding number {abs(loop['winding_source']):g} in the source and "
                        f"{abs(loop['winding_target']):g} in the target)") if loop else ""
             print(f"gpumorph: warning: {report['violations']} dual edge(s) are not coherent{winding}: "
                   f"some triangles will degenerate; `gpumorph check` shows where", file=sys.stderr)

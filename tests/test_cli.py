@@ -122,7 +122,7 @@ def test_render_warns_when_no_morph_without_degenerate_triangles_exists(tmp_path
     assert main(["render", "--example", "curl", "--example-size", "800", "-o", str(tmp_path / "c.gif"),
                  "--count", "3", "--size", "64x48", "--device", "cpu"]) == 0
     err = capsys.readouterr().err
-    assert "not coherent" in err and "1 times in the source and 2 in the target" in err
+    assert "not coherent" in err and "winding number 1 in the source and 2 in the target" in err
     assert main(["render", "--example", "spiral", "--example-size", "600", "-o", str(tmp_path / "s.gif"),
                  "--count", "3", "--size", "64x48", "--device", "cpu"]) == 0
     assert "not coherent" not in capsys.readouterr().err
