@@ -198,6 +198,7 @@ def cmd_render(args) -> int:
         return export.run_dry_run(args, farm.dry_run_chunks(args) if on_farm else None)
     if on_farm:
         return farm.run_farm(args, pair)
+
     def make_morph():
         morph = build_morph(args, pair)
         report = morph.report
