@@ -30,3 +30,29 @@ def cuda_device():
     if not wp.is_cuda_available():
         pytest.skip("no CUDA device")
     return "cuda:0"
+
+
+_gl_contexts = {}
+
+
+def _shared_gl_context(backend: str = "egl"):
+    """The one place the tests make OpenGL contexts: one per backend for the whole run, or a
+    clean skip naming what is missing where that backend cannot be had."""
+    from gpumorph.errors import RenderError
+    from gpumorph.render import create_context
+
+    if backend not in _gl_contexts:
+        try:
+            _gl_contexts[backend] = create_context(backend)
+        except RenderError as error:
+            _gl_contexts[backend] = error
+    context = _gl_contexts[backend]
+    if isinstance(context, RenderError):
+        pytest.skip(f"{backend} unavailable: {context}")
+    return context
+
+
+@pytest.fixture(scope="session")
+def gl_context():
+    """gl_context(backend) -> a shared moderngl context (skips where the backend is missing)."""
+    return _shared_gl_context

@@ -20,25 +20,10 @@ from gpumorph.export import (
     summary_line,
     write_png,
 )
-from gpumorph.render import create_context
-
-_contexts = {}
-
-
-def _context(backend):
-    if backend not in _contexts:
-        try:
-            _contexts[backend] = create_context(backend)
-        except RenderError as error:
-            _contexts[backend] = error
-    if isinstance(_contexts[backend], RenderError):
-        pytest.skip(f"{backend} unavailable: {_contexts[backend]}")
-    return _contexts[backend]
-
 
 @pytest.fixture
-def ctx():
-    context = _context("egl")
+def ctx(gl_context):
+    context = gl_context("egl")
     yield context
     with context:
         assert context.error == "GL_NO_ERROR"
@@ -127,8 +112,8 @@ def test_png_writes_are_atomic(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("backend", ["egl", "osmesa"])
-def test_png_sequence(tmp_path, morph, backend):
-    _context(backend)
+def test_png_sequence(tmp_path, morph, backend, gl_context):
+    gl_context(backend)  # skips where the backend is missing
     summary = render_animation(morph, tmp_path / "frames" / "frame_####.png", count=4, size=(64, 48), gl_backend=backend)
     names = sorted(os.listdir(tmp_path / "frames"))
     assert names == [f"frame_{k:04d}.png" for k in range(4)]
@@ -287,8 +272,8 @@ def test_render_arguments_defaults_and_forms():
         _parser().parse_args([])  # -o is required
 
 
-def test_run_render(tmp_path, morph, capsys):
-    _context("egl")
+def test_run_render(tmp_path, morph, capsys, gl_context):
+    gl_context("egl")
     args = _parser().parse_args(["-o", str(tmp_path / "f_##.png"), "--count", "2", "--size", "48x32", "--gl-backend", "egl"])
     assert run_render(args, morph) == 0
     assert sorted(os.listdir(tmp_path)) == ["f_00.png", "f_01.png"]

@@ -22,25 +22,10 @@ from gpumorph.render import (
     parse_view,
 )
 
-_contexts = {}
-
-
-def _context(backend):
-    if backend not in _contexts:
-        try:
-            _contexts[backend] = create_context(backend)
-        except RenderError as error:
-            _contexts[backend] = error
-    ctx = _contexts[backend]
-    if isinstance(ctx, RenderError):
-        pytest.skip(f"{backend} unavailable: {ctx}")
-    return ctx
-
-
 @pytest.fixture(params=["egl", "osmesa"])
-def ctx(request):
-    """One context per backend for the whole module; each test must leave it error-free."""
-    context = _context(request.param)
+def ctx(request, gl_context):
+    """One context per backend for the whole run; each test must leave it error-free."""
+    context = gl_context(request.param)
     yield context
     with context:
         assert context.error == "GL_NO_ERROR"
@@ -273,8 +258,8 @@ def test_bad_arrays_are_named(ctx):
             r.render(V[:4], 0.0)
 
 
-def test_two_contexts_take_turns():
-    egl, osmesa = _context("egl"), _context("osmesa")
+def test_two_contexts_take_turns(gl_context):
+    egl, osmesa = gl_context("egl"), gl_context("osmesa")
     V, F = grid(5)
     renderers = [Renderer(c, F, np.linspace(0, 3, len(F)), size=(64, 48)) for c in (egl, osmesa)]
     images = [[r.render(rotate(V, k * 0.2), 0.5) for r in renderers] for k in range(3)]
