@@ -234,27 +234,23 @@ class DeviceDot:
         self._blocks = int(min(1024, max(1, -(-rows // K.DOT_BLOCK))))
         self._partial = wp.zeros((batch, self._blocks), dtype=wp.vec2d, device=self.device)
 
-    def __call__(self, a: wp.array, b: wp.array, out: wp.array) -> None:
-        """out[f] = (sum a.x b.x, sum a.y b.y) over frame f, for each frame of the batch."""
+    def _reduce(self, a: wp.array, b: wp.array, out: wp.array) -> None:
         d, k = self.device, self.batch
         if not d.is_cuda:
-            wp.launch(K.serial_dot, dim=k, inputs=[a, b, self.rows, k, out], device=d)
+            wp.launch(K.serial_reduce, dim=k, inputs=[a, b, self.rows, k, out], device=d)
             return
         block = int(K.DOT_BLOCK)
-        wp.launch(K.block_dot, dim=[k, self._blocks, block], inputs=[a, b, self.rows, k, self._partial],
+        wp.launch(K.block_reduce, dim=[k, self._blocks, block], inputs=[a, b, self.rows, k, self._partial],
                   block_dim=block, device=d)
         wp.launch(K.sum_partials, dim=[k, block], inputs=[self._partial, out], block_dim=block, device=d)
 
+    def __call__(self, a: wp.array, b: wp.array, out: wp.array) -> None:
+        """out[f] = (sum a.x b.x, sum a.y b.y) over frame f, for each frame of the batch."""
+        self._reduce(a, b, out)
+
     def weighted_sum(self, a: wp.array, weights: wp.array, out: wp.array) -> None:
         """out[f] = sum_i weights[i] a[i] over frame f (weights: (rows,) float64), deterministically."""
-        d, k = self.device, self.batch
-        if not d.is_cuda:
-            wp.launch(K.serial_weighted_sum, dim=k, inputs=[a, weights, self.rows, k, out], device=d)
-            return
-        block = int(K.DOT_BLOCK)
-        wp.launch(K.block_weighted_sum, dim=[k, self._blocks, block], inputs=[a, weights, self.rows, k, self._partial],
-                  block_dim=block, device=d)
-        wp.launch(K.sum_partials, dim=[k, block], inputs=[self._partial, out], block_dim=block, device=d)
+        self._reduce(a, weights, out)
 
 
 class WarpPCG:

@@ -137,19 +137,31 @@ def cw_div(a: wp.vec2d, b: wp.vec2d) -> wp.vec2d:
     return wp.vec2d(x, y)
 
 
+@wp.func
+def product(a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), i: int, f: int, batch: int):
+    """Term i of frame f's per-channel dot(a, b) (b interleaved like a)."""
+    return cw_mul(a[i * batch + f], b[i * batch + f])
+
+
+@wp.func
+def product(a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.float64), i: int, f: int, batch: int):
+    """Term i of frame f's weighted sum of a (b: one weight per row, e.g. a component's 0/1 mask)."""
+    return b[i] * a[i * batch + f]
+
+
 @wp.kernel
-def block_dot(
-    a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), rows: int, batch: int,
+def block_reduce(
+    a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=Any), rows: int, batch: int,
     partial: wp.array(dtype=wp.vec2d, ndim=2),
 ):
     """CUDA, launched as (batch, blocks, DOT_BLOCK): partial[f, block] = this block's share of
-    frame f's per-channel dot(a, b)."""
+    frame f's sum of product(a, b)."""
     f, block, lane = wp.tid()
     stride = partial.shape[1] * DOT_BLOCK
     acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
     i = block * DOT_BLOCK + lane
     while i < rows:
-        acc += cw_mul(a[i * batch + f], b[i * batch + f])
+        acc += product(a, b, i, f, batch)
         i += stride
     wp.tile_store(partial[f], wp.tile_sum(wp.tile(acc, preserve_type=True)), offset=block)
 
@@ -167,41 +179,13 @@ def sum_partials(partial: wp.array(dtype=wp.vec2d, ndim=2), out: wp.array(dtype=
 
 
 @wp.kernel
-def block_weighted_sum(
-    a: wp.array(dtype=wp.vec2d), weights: wp.array(dtype=wp.float64), rows: int, batch: int,
-    partial: wp.array(dtype=wp.vec2d, ndim=2),
-):
-    """CUDA, launched as (batch, blocks, DOT_BLOCK): partial[f, block] = this block's share of
-    sum_i weights[i] a[i] over frame f (with 0/1 weights: a component's sum)."""
-    f, block, lane = wp.tid()
-    stride = partial.shape[1] * DOT_BLOCK
-    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
-    i = block * DOT_BLOCK + lane
-    while i < rows:
-        acc += weights[i] * a[i * batch + f]
-        i += stride
-    wp.tile_store(partial[f], wp.tile_sum(wp.tile(acc, preserve_type=True)), offset=block)
-
-
-@wp.kernel
-def serial_weighted_sum(a: wp.array(dtype=wp.vec2d), weights: wp.array(dtype=wp.float64), rows: int, batch: int,
-                        out: wp.array(dtype=wp.vec2d)):
-    """CPU: out[f] = sum_i weights[i] a[i] over frame f, in order."""
-    f = wp.tid()
-    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
-    for i in range(rows):
-        acc += weights[i] * a[i * batch + f]
-    out[f] = acc
-
-
-@wp.kernel
-def serial_dot(a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=wp.vec2d), rows: int, batch: int,
-               out: wp.array(dtype=wp.vec2d)):
+def serial_reduce(a: wp.array(dtype=wp.vec2d), b: wp.array(dtype=Any), rows: int, batch: int,
+                  out: wp.array(dtype=wp.vec2d)):
     """CPU (Warp runs CPU kernels on one thread anyway), one thread per frame, in order."""
     f = wp.tid()
     acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
     for i in range(rows):
-        acc += cw_mul(a[i * batch + f], b[i * batch + f])
+        acc += product(a, b, i, f, batch)
     out[f] = acc
 
 
@@ -280,3 +264,19 @@ def to_float32(x: wp.array(dtype=wp.vec2d), y: wp.array(dtype=wp.vec2f)):
 def to_float64(x: wp.array(dtype=wp.vec2f), y: wp.array(dtype=wp.vec2d)):
     i = wp.tid()
     y[i] = wp.vec2d(wp.float64(x[i][0]), wp.float64(x[i][1]))
+
+
+# The overloads in use: float64 for CG, float32 for the multigrid cycle. Declared, so that each
+# compiles with its module (and ahead of time, e.g. for CUDA on a machine without a GPU).
+for _scalar, _vector in ((wp.float64, wp.vec2d), (wp.float32, wp.vec2f)):
+    _s, _v = wp.array(dtype=_scalar), wp.array(dtype=_vector)
+    for _kernel, _names in (
+        (csr_matvec, ("x", "y")), (residual, ("x", "b", "r")), (csr_matvec_add, ("x", "y")),
+        (jacobi_sweep, ("x_in", "b", "x_out")), (scale_rows, ("x", "y")),
+    ):
+        _scalars = ("scale",) if _kernel is scale_rows else ("values",) + (("omega_inv_diag",) if _kernel is jacobi_sweep else ())
+        wp.overload(_kernel, {**{name: _s for name in _scalars}, **{name: _v for name in _names}})
+    wp.overload(dense_matvec, {"matrix": wp.array(dtype=_scalar, ndim=2), "x": _v, "y": _v})
+for _b in (wp.array(dtype=wp.vec2d), wp.array(dtype=wp.float64)):
+    wp.overload(block_reduce, {"b": _b})
+    wp.overload(serial_reduce, {"b": _b})

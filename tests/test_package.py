@@ -71,3 +71,21 @@ def test_render_with_explicit_view_matches_independent_rasterization(tmp_path, s
     expected = rasterize(V, pair.triangles, view, size)
     iou = (rendered & expected).sum() / (rendered | expected).sum()
     assert iou >= 0.97, iou
+
+
+@pytest.mark.parametrize("name", ["morph_kernels", "solver_kernels", "interop"])
+def test_kernels_compile_for_hopper_without_a_gpu(tmp_path, name):
+    """Every kernel module (all declared overloads) compiles to sm_90 code with Warp's bundled
+    NVRTC, so a CUDA-only compile error shows on CPU machines too, not first on the GPU."""
+    import importlib
+
+    import warp as wp
+
+    module = importlib.import_module(f"gpumorph.kernels.{name}")
+    try:
+        files = wp.compile_aot_module(module, arch=90, module_dir=str(tmp_path))
+    except RuntimeError as error:
+        if "NVRTC" in str(error) or "nvrtc" in str(error):
+            pytest.skip(f"this Warp build cannot compile CUDA code offline: {error}")
+        raise
+    assert files and all(f.stat().st_size > 0 for f in files)
