@@ -665,6 +665,25 @@ def render_items(morph, renderer, items, *, on_record, cache=None, workers: int 
         writer.close(cancel=not finished)
 
 
+def start_run(output, count: int, frames=None, *, ease: str = "linear", overwrite: bool = False, on_frame=None):
+    """The start of a run, one process or a farm: (times, plan, todo, records, report), where
+    ``report(record)`` collects a finished frame's record (and passes it to ``on_frame``), the
+    frames to skip are reported already, and ``todo`` holds the plan entries to render."""
+    times = frame_times(count, ease)
+    plan = plan_frames(output, len(times), frames, ease=ease, overwrite=overwrite)
+    records = []
+
+    def report(record):
+        records.append(record)
+        if on_frame is not None:
+            on_frame(record)
+
+    for item in plan:
+        if item["action"] == "skip":
+            report(frame_record(item, "skipped"))
+    return times, plan, [item for item in plan if item["action"] == "render"], records, report
+
+
 def render_animation(
     morph,
     output,
@@ -719,21 +738,10 @@ def render_animation(
     kind = output_kind(output)
     output = os.fspath(output)
     size, view = settings["size"], settings["view"]
-    times = frame_times(count, ease)
+    times, plan, todo, records, report = start_run(output, count, frames, ease=ease, overwrite=overwrite,
+                                                   on_frame=on_frame)
     count = len(times)
-    plan = plan_frames(output, count, frames, ease=ease, overwrite=overwrite)
     template = _frame_template(output, count) if kind == "png" else output
-    records = []
-
-    def report(record):
-        records.append(record)
-        if on_frame is not None:
-            on_frame(record)
-
-    for item in plan:
-        if item["action"] == "skip":
-            report(frame_record(item, "skipped"))
-    todo = [item for item in plan if item["action"] == "render"]
     gl_renderer, used_samples = None, 0
     if todo:
         if callable(morph) and not hasattr(morph, "vertices"):

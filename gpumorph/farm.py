@@ -325,24 +325,14 @@ def render_farm(
     if workers is not None and int(workers) < 1:
         raise UsageError(f"workers {workers} must be at least 1")
     output = os.path.abspath(os.fspath(output))
-    times = export.frame_times(count, ease)
+    times, plan, todo, records, report = export.start_run(output, count, frames, ease=ease, overwrite=overwrite,
+                                                          on_frame=on_frame)
     count = len(times)
-    plan = export.plan_frames(output, count, frames, ease=ease, overwrite=overwrite)
     template = export._frame_template(output, count)
     source = None if hasattr(pair, "triangles") else dict(pair)
     if source is not None and "paths" in source:
         source["paths"] = [os.path.abspath(os.fspath(path)) for path in source["paths"]]
-    records = []
-
-    def report(record):
-        records.append(record)
-        if on_frame is not None:
-            on_frame(record)
-
-    for item in plan:
-        if item["action"] == "skip":
-            report(export.frame_record(item, "skipped"))
-    todo = [item["frame"] for item in plan if item["action"] == "render"]
+    todo = [item["frame"] for item in todo]
     chunks = chunk_frames(todo, chunk_size)
     view = settings["view"]
     n_workers = 0
