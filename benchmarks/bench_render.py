@@ -108,14 +108,14 @@ def gl_stages(morph, ctx, size, samples, frames, view):
     return rows
 
 
-def export_rate(morph, output, frames, size, samples, view):
+def export_rate(morph, output, frames, size, samples, view, preset=None):
     """(frames/s of the whole export, steady frames/s, summary): the whole export counts the
     context, renderer and encoder start-up and the view-fitting pass; the steady rate is that
     of the frames finished after the first quarter (at least two frames later)."""
     finished = []
     start = time.perf_counter()
     summary = render_animation(morph, output, count=frames, size=size, samples=samples, view=view, progress=False,
-                               on_frame=lambda record: finished.append(time.perf_counter()))
+                               on_frame=lambda record: finished.append(time.perf_counter()), preset=preset)
     whole = frames / (time.perf_counter() - start)
     first = max(2, len(finished) // 4)
     steady = (len(finished) - 1 - first) / (finished[-1] - finished[first]) if len(finished) > first + 1 else float("nan")
@@ -130,6 +130,8 @@ def main(argv=None):
     parser.add_argument("--frames", type=int, default=24)
     parser.add_argument("--device", default=None, help="default: cuda:0 when present, else cpu")
     parser.add_argument("--no-reference", action="store_true", help="skip the CPU reference rows")
+    parser.add_argument("--presets", default="", help="also time the MP4 export of the device path with these "
+                        "x264 presets, e.g. veryfast,ultrafast (the table's MP4 columns use the default)")
     args = parser.parse_args(argv)
     init_quiet()
     device = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
@@ -163,6 +165,17 @@ def main(argv=None):
                                                  args.samples, view)
         finally:
             shutil.rmtree(folder, ignore_errors=True)
+        if label == "this" and args.presets:
+            folder = tempfile.mkdtemp()
+            try:
+                for preset in args.presets.split(","):
+                    fps, steady, _ = export_rate(morph, os.path.join(folder, f"{preset}.mp4"), args.frames, size,
+                                                 args.samples, view, preset=preset)
+                    mb = os.path.getsize(os.path.join(folder, f"{preset}.mp4")) / 1e6
+                    print(f"# MP4, x264 preset {preset}: {fps:.2f} frames/s whole export, {steady:.2f} steady, "
+                          f"{mb:.1f} MB")
+            finally:
+                shutil.rmtree(folder, ignore_errors=True)
         rows[label] = {"device": dev, "solver": morph.solver.name, "setup_s": setup, **stages,
                        "png_fps": png_fps, "mp4_fps": mp4_fps, "png_steady": png_steady, "mp4_steady": mp4_steady}
     print(f"{'path':>10} {'device':>7} {'solver':>7} {'setup s':>8} {'solve ms':>9} {'draw+read ms':>13} "
