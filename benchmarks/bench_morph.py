@@ -5,6 +5,9 @@ reference (scipy's prefactored direct solve on the CPU) measured in the same run
     python benchmarks/bench_morph.py --sizes 1000000 --devices cuda:0 --solvers amg,cg --frames 60
 
 Prints one row per (size, device, solver): the reference row first, ratios relative to it.
+Solver labels: "amg" one frame at a time, warm-started; "amg cold" one frame alone from zero;
+"amg b8" whole sequences in aligned blocks of 8 from zero; "amg b8k" the same blocks started
+from the key frames (the export path for long sequences; the key solves are in "setup s").
 """
 from __future__ import annotations
 
@@ -29,12 +32,14 @@ def timed(fn, device):
     return out, time.perf_counter() - start
 
 
-def measure(pair, device, solver, times, reference=None, solver_options=None, batch=None):
+def measure(pair, device, solver, times, reference=None, solver_options=None, batch=None, keys=False):
     """batch None: frames one at a time, warm-started from the frames before, each timed
     (median); "cold": each frame alone from a zero start (median); batch k: the whole
-    sequence through Morph.frame_sequence(times, batch=k) (aligned blocks of k frames from a
-    zero start, what exports use), timed together (mean per frame)."""
+    sequence through Morph.frame_sequence(times, batch=k) (aligned blocks of k frames, what
+    exports use), timed together (mean per frame), from a zero start, or with keys from the
+    key frames (solved before the timing starts and counted in the setup column)."""
     morph, setup = timed(lambda: Morph(pair, device=device, solver=solver, solver_options=solver_options), device)
+    morph.key_frames = keys
     morph.vertices(times[0])  # first call compiles/captures; not part of the per-frame cost
     rhs_s, frame_s, iterations, frames = [], [], [], []
     if batch == "cold":  # each frame alone from a zero start: the cost of one frame on its own
@@ -56,6 +61,10 @@ def measure(pair, device, solver, times, reference=None, solver_options=None, ba
     else:
         for _ in morph.frame_sequence(times[: 2 * batch], batch=batch):  # compile and capture this size
             pass
+        if keys:
+            if morph._key_frames_for(len(times), batch) is None:
+                return None, None
+            setup += morph.key_seconds
         for t in times:
             _, dt_rhs = timed(lambda: morph.rhs_device(t), device)
             rhs_s.append(dt_rhs)
@@ -74,7 +83,8 @@ def measure(pair, device, solver, times, reference=None, solver_options=None, ba
         "triangles": pair.n_triangles,
         "vertices": pair.n_vertices,
         "device": device,
-        "solver": morph.solver.name + ("" if batch is None else " cold" if batch == "cold" else f" b{batch}"),
+        "solver": morph.solver.name + ("" if batch is None else " cold" if batch == "cold" else f" b{batch}")
+                  + ("k" if keys else ""),
         "setup_s": setup,
         "rhs_ms": 1e3 * float(np.median(rhs_s)),
         "frame_ms": 1e3 * float(np.median(frame_s)),
@@ -181,10 +191,14 @@ def main(argv=None):
                     rows.append(row)
                     print(_row(row))
                 for b in (int(x) for x in args.batches.split(",") if x) if solver != "direct" else ():
-                    row, _ = measure(pair, device, solver, times, ref_frames, options, batch=b)
-                    row["speedup"] = ref["frame_ms"] / row["frame_ms"] if ref else float("nan")
-                    rows.append(row)
-                    print(_row(row))
+                    for keys in (False, True):
+                        row, _ = measure(pair, device, solver, times, ref_frames, options, batch=b, keys=keys)
+                        if row is None:
+                            print(f"# b{b}k: no key frames for {len(times)} frames (too few)")
+                            continue
+                        row["speedup"] = ref["frame_ms"] / row["frame_ms"] if ref else float("nan")
+                        rows.append(row)
+                        print(_row(row))
                 if args.kernel_timing and wp.get_device(device).is_cuda and solver != "direct":
                     _kernel_timing(pair, device, solver, options)
                     for b in (int(x) for x in args.batches.split(",") if x):

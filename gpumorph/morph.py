@@ -2,6 +2,8 @@
 `vertices(t)` costs one right-hand-side kernel and one solve."""
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import warp as wp
 
@@ -15,6 +17,33 @@ ANGLE_MODES = ("coherent", "naive")
 WEIGHT_MODES = ("uniform", "area")
 MAX_LOOPS = 10
 MASKED_COMPONENTS = 16  # up to this many components, their means are summed without atomics
+# Key frames (multigrid sequences): at most this rotation (radians, the largest |a_T|) between
+# neighbouring keys; cubic interpolation of the keys then starts each frame's solve with a
+# residual ~2e-4 of a zero start's (3 pi vortex, 16 keys), 4-5 CG iterations instead of 11.
+KEY_ROTATION = 0.6
+MIN_KEY_INTERVALS, MAX_KEY_INTERVALS = 4, 64
+KEY_FIRST_CHECK = 2  # iterations before the first convergence check of a solve from the keys
+
+
+class _KeyFrames:
+    """Solutions (gauge space, untranslated) at the evenly spaced times ts = j / K, j = 0..K,
+    and the cubic Lagrange interpolation of the four nearest as an initial guess."""
+
+    def __init__(self, ts: np.ndarray, arrays: list):
+        self.ts, self.arrays = ts, arrays
+
+    def weights(self, t: float):
+        """(coefficients, the four arrays) of the guess at t; coefficients zero (a zero start)
+        more than one key interval outside [0, 1]."""
+        K = len(self.ts) - 1
+        h = 1.0 / K
+        lo = int(np.clip(np.floor(t / h) - 1, 0, K - 3))
+        idx = range(lo, lo + 4)
+        arrays = tuple(self.arrays[i] for i in idx)
+        if not -h <= t <= 1.0 + h:
+            return (0.0, 0.0, 0.0, 0.0), arrays
+        ts = self.ts[lo : lo + 4]
+        return tuple(float(np.prod([(t - tj) / (ti - tj) for tj in ts if tj != ti])) for ti in ts), arrays
 
 
 def parse_anchor(anchor: str, n_vertices: int) -> int | None:
@@ -111,27 +140,37 @@ class _Batch:
         self.component_sums = [wp.zeros(size, dtype=wp.vec2d, device=d) for _ in morph._component_masks]
         self.dot = DeviceDot(n, d, size)
 
-    def solve(self, times: list[float], cold: bool = False) -> list[wp.array]:
-        """cold: start from zero, ignore and keep no history, fixed convergence checks: the
-        result is a function of `times` alone."""
+    def solve_gauge(self, times: list[float], cold: bool = False, keys: "_KeyFrames | None" = None) -> wp.array:
+        """The interleaved untranslated solutions at `times`. cold: ignore and keep no history,
+        fixed convergence checks, start from zero or from `keys`: the result is a function of
+        `times` (and the keys) alone."""
         m, k, d = self.morph, self.size, self.morph.device
         n = m.pair.n_vertices
         for f, t in enumerate(times):
             m.rhs_device(t, self.rhs, f, k)
-        guesses = [None] if cold else [m._extrapolation(t) for t in times]
-        guess = None
-        if cold:
+        guess, first_check = None, None
+        if cold and keys is None:
             self.guess.zero_()
             guess = self.guess
-        elif all(g is not None for g in guesses):
-            for f, (coeffs, arrays) in enumerate(guesses):
-                wp.launch(SK.combine3, dim=n, inputs=[*(wp.float64(c) for c in coeffs), *arrays, f, k, self.guess],
-                          device=d)
-            guess = self.guess
-        X = self.solver.solve(self.rhs, guess=guess, adaptive=not cold)
+        else:
+            guesses = [keys.weights(t) for t in times] if cold else [m._extrapolation(t) for t in times]
+            if all(g is not None for g in guesses):
+                for f, (coeffs, arrays) in enumerate(guesses):
+                    wp.launch(SK.combine4, dim=n, inputs=[wp.vec4d(*coeffs), *arrays, f, k, self.guess], device=d)
+                guess = self.guess
+            if cold:
+                first_check = KEY_FIRST_CHECK
+        X = self.solver.solve(self.rhs, guess=guess, adaptive=not cold, first_check=first_check)
         if not cold:
             for f in range(max(0, k - 3), k):
                 m._remember(times[f], X, f, k)
+        return X
+
+    def solve(self, times: list[float], cold: bool = False, keys: "_KeyFrames | None" = None) -> list[wp.array]:
+        """V at `times` (see solve_gauge): the batch's own output buffers."""
+        m, k, d = self.morph, self.size, self.morph.device
+        n = m.pair.n_vertices
+        X = self.solve_gauge(times, cold, keys)
         n_comp = m.system.n_components
         if m._component_masks:  # deterministic: one ordered weighted sum per component
             for mask, sums in zip(m._component_masks, self.component_sums):
@@ -217,12 +256,16 @@ class Morph:
             self._history: list[tuple[float, wp.array]] = []
             self._spare = [wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(3)]
             self._batches: dict[int, _Batch] = {}
+            self._keys: dict[int, _KeyFrames] = {}  # by the batch size that solved them
+            self.key_seconds = 0.0  # time spent solving key frames (part of the setup)
             self._zero_shifts = wp.zeros(len(counts), dtype=wp.vec2d, device=d)
             # 0/1 vertex weights of each component, for deterministic component means
             self._component_masks = (
                 [wp.array((labels == c).astype(np.float64), dtype=wp.float64, device=d) for c in range(len(counts))]
                 if len(counts) <= MASKED_COMPONENTS else []
             )
+        # long multigrid sequences start each frame from key frames (see frame_sequence)
+        self.key_frames = self.solver.name == "amg"
         self.report = make_report(pair, self.graph, self.angles, self._bfs_pred, polar.det, angles, weights)
 
     # --- per frame ----------------------------------------------------------------------
@@ -259,14 +302,14 @@ class Morph:
         ts = [h[0] for h in hist]
         if t in ts:
             x = hist[ts.index(t)][1]
-            return (1.0, 0.0, 0.0), (x, x, x)
+            return (1.0, 0.0, 0.0, 0.0), (x,) * 4
         gaps = np.abs(np.diff(ts)) if len(ts) > 1 else np.array([np.inf])
         if len(hist) == 1 or abs(t - ts[-1]) > 4.0 * gaps.max():
             x = hist[-1][1]
-            return (1.0, 0.0, 0.0), (x, x, x)
-        coeffs = [np.prod([(t - tj) / (ti - tj) for tj in ts if tj != ti]) for ti in ts]
-        arrays = [h[1] for h in hist] + [hist[-1][1]] * (3 - len(hist))
-        return tuple(coeffs + [0.0] * (3 - len(coeffs))), tuple(arrays)
+            return (1.0, 0.0, 0.0, 0.0), (x,) * 4
+        coeffs = [float(np.prod([(t - tj) / (ti - tj) for tj in ts if tj != ti])) for ti in ts]
+        arrays = [h[1] for h in hist] + [hist[-1][1]] * (4 - len(hist))
+        return tuple(coeffs + [0.0] * (4 - len(coeffs))), tuple(arrays)
 
     def _remember(self, t: float, X: wp.array, frame: int, batch: int) -> None:
         if any(h[0] == t for h in self._history):
@@ -281,18 +324,68 @@ class Morph:
             self._batches[size] = _Batch(self, size)
         return self._batches[size]
 
-    def _solve_batch(self, times, cold: bool = False) -> list[wp.array]:
+    def _solve_batch(self, times, cold: bool = False, keys: _KeyFrames | None = None) -> list[wp.array]:
         """V at each of `times` (one batch), solved together: the Morph's own output buffers."""
         batch = self._batch(len(times))
-        return batch.solve([float(t) for t in times], cold)
+        return batch.solve([float(t) for t in times], cold, keys)
+
+    def key_intervals(self) -> int:
+        """K, the number of intervals between key frames: the largest rotation |a_T| in steps
+        of at most KEY_ROTATION radians, within [MIN_KEY_INTERVALS, MAX_KEY_INTERVALS]."""
+        turn = float(np.max(np.abs(self.angles))) if len(self.angles) else 0.0
+        return int(np.clip(np.ceil(turn / KEY_ROTATION), MIN_KEY_INTERVALS, MAX_KEY_INTERVALS))
+
+    def _key_frames_for(self, count: int, size: int) -> _KeyFrames | None:
+        """The key frames that a sequence of `count` frames solved `size` at a time starts from,
+        or None: key frames off, a direct solver, or a sequence too short to repay their K - 1
+        solves (fewer than 2 (K - 1) frames) or whose keys would take more than an eighth of
+        the GPU's free memory."""
+        if self.solver.name == "direct" or not self.key_frames:
+            return None
+        K = self.key_intervals()
+        if count < 2 * (K - 1):
+            return None
+        if size not in self._keys:
+            device = wp.get_device(self.device)
+            if device.is_cuda and (K + 1) * self.pair.n_vertices * 16 > device.free_memory / 8:
+                return None
+            self._keys[size] = self._solve_keys(K, size)
+        return self._keys[size]
+
+    def _solve_keys(self, K: int, size: int) -> _KeyFrames:
+        """Key frames at t = j / K: t = 0 and 1 exactly (the source and the target, each
+        component's gauge vertex at 0), the others solved `size` at a time from zero."""
+        start = time.perf_counter()
+        d, n = self.device, self.pair.n_vertices
+        ts = np.linspace(0.0, 1.0, K + 1)
+        gauge = self.system.gauge[self.system.labels]
+        arrays = [None] * (K + 1)
+        for j, X in ((0, self.pair.source), (K, self.pair.target)):
+            arrays[j] = wp.array(X - X[gauge], dtype=wp.vec2d, device=d)
+        batch = self._batch(size)
+        interior = list(range(1, K))
+        for first in range(0, len(interior), size):
+            js = interior[first : first + size]
+            times = [float(ts[j]) for j in js]
+            X = batch.solve_gauge(times + [times[-1]] * (size - len(js)), cold=True)
+            for f, j in enumerate(js):
+                arrays[j] = wp.zeros(n, dtype=wp.vec2d, device=d)
+                wp.launch(SK.extract_frame, dim=n, inputs=[X, f, size, self._labels, self._zero_shifts, arrays[j]],
+                          device=d)
+        wp.synchronize_device(d)
+        self.key_seconds += time.perf_counter() - start
+        return _KeyFrames(ts, arrays)
 
     def frame_sequence(self, times, indices=None, batch: int | None = None):
         """Yield (k, V) for each frame index k in `indices` (default: all, in order) of the
         sequence `times`; V is a wp.array (n,) vec2d on this device, valid until the next item.
 
         Iterative solvers solve aligned blocks of `batch` consecutive frames (block k // batch;
-        default 8 on CUDA, 1 on the CPU) together from a zero start, so every bit of a frame
-        depends only on its block: a farm chunk and a one-process run give identical frames.
+        default 8 on CUDA, 1 on the CPU) together, so every bit of a frame depends only on its
+        block and on len(times): a farm chunk and a one-process run give identical frames.
+        A block starts from zero, or, with multigrid in a sequence of at least 2 (K - 1)
+        frames (K = key_intervals()), from the cubic interpolation of K + 1 key frames at
+        t = j / K, solved once (`key_frames = False` turns them off).
         """
         times = [float(t) for t in np.asarray(times, dtype=np.float64).ravel()]
         indices = range(len(times)) if indices is None else sorted(int(k) for k in indices)
@@ -301,13 +394,14 @@ class Morph:
                 yield k, self.vertices_device(times[k])
             return
         size = batch or (8 if wp.get_device(self.device).is_cuda else 1)
+        keys = self._key_frames_for(len(times), size)
         block, solved = None, None
         for k in indices:
             if k // size != block:
                 block = k // size
                 chunk = times[block * size : (block + 1) * size]
                 # a short last block is padded with its last t: one batched solver serves all
-                solved = self._solve_batch(chunk + [chunk[-1]] * (size - len(chunk)), cold=True)
+                solved = self._solve_batch(chunk + [chunk[-1]] * (size - len(chunk)), cold=True, keys=keys)
             yield k, solved[k - block * size]
 
     def vertices_device(self, t: float) -> wp.array:

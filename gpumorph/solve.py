@@ -357,12 +357,14 @@ class WarpPCG:
             self._graphs[count] = capture.graph
         wp.capture_launch(self._graphs[count])
 
-    def solve(self, rhs: wp.array, guess: wp.array | None = None, adaptive: bool = True) -> wp.array:
+    def solve(self, rhs: wp.array, guess: wp.array | None = None, adaptive: bool = True,
+              first_check: int | None = None) -> wp.array:
         """rhs: wp.array(dtype=wp.vec2d) of n * batch entries on this device (interleaved;
         gauge entries ignored). Returns the solver's own solution array (overwritten by the
         next call). adaptive=False: check convergence in fixed blocks from the start, so the
         iteration count (and every bit of the result) depends on rhs and guess alone, not on
-        earlier solves."""
+        earlier solves; first_check: with adaptive=False, the multigrid iterations run before the
+        first check (default 8, for a zero start; fewer suit a good guess)."""
         if rhs.device != self.device:
             raise ValueError(f"Incompatible rhs.device: expected {self.device}, got {rhs.device}")
         d, size, k = self.device, self.n * self.batch, self.batch
@@ -391,7 +393,8 @@ class WarpPCG:
             # needs 8-20 iterations from zero on the gallery's meshes, so check after 8, then
             # after each one (a check is one small read back; an iteration at 1M triangles and
             # 8 frames ~1 ms on an H200)
-            ahead, step = (8, 1) if self.kind == "amg" else (0, self.check_every)
+            first = 8 if first_check is None else first_check
+            ahead, step = (first, 1) if self.kind == "amg" else (0, self.check_every)
         ahead = min(ahead, self.max_iter)
         if ahead:
             self._run_block(ahead)

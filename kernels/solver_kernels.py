@@ -340,15 +340,15 @@ def extract_frame(
 
 
 @wp.kernel
-def combine3(
-    c0: wp.float64, c1: wp.float64, c2: wp.float64,
+def combine4(
+    c: wp.vec4d,
     x0: wp.array(dtype=wp.vec2d), x1: wp.array(dtype=wp.vec2d), x2: wp.array(dtype=wp.vec2d),
-    f: int, batch: int, out: wp.array(dtype=wp.vec2d),
+    x3: wp.array(dtype=wp.vec2d), f: int, batch: int, out: wp.array(dtype=wp.vec2d),
 ):
-    """out[row * batch + f] = c0 x0 + c1 x1 + c2 x2 (an initial guess extrapolated from
-    earlier frames)."""
+    """out[row * batch + f] = c0 x0 + c1 x1 + c2 x2 + c3 x3: an initial guess interpolated from
+    key frames or extrapolated from earlier frames."""
     i = wp.tid()
-    out[i * batch + f] = c0 * x0[i] + c1 * x1[i] + c2 * x2[i]
+    out[i * batch + f] = c[0] * x0[i] + c[1] * x1[i] + c[2] * x2[i] + c[3] * x3[i]
 
 
 @wp.kernel

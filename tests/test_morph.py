@@ -289,3 +289,52 @@ def test_multigrid_iterations_stay_low_on_a_graded_mesh():
         V = morph.vertices(t)
         assert morph.solver.iterations <= 16
         assert np.abs(V - direct.vertices(t)).max() <= 1e-5 * diameter(pair)
+
+
+def test_key_frames_cut_iterations_and_keep_accuracy():
+    """A long multigrid sequence starts each block from the cubic interpolation of key frames:
+    fewer iterations than from zero, the same accuracy, t = 0 and 1 keys exact."""
+    pair = gallery.vortex(3000, layout="grid")  # 3 pi: K = 16 key intervals
+    times = np.linspace(0.0, 1.0, 40)
+    direct = Morph(pair, device="cpu", solver="direct").frames(times)
+    iterations = {}
+    for keys in (False, True):
+        morph = Morph(pair, device="cpu", solver="amg")
+        morph.key_frames = keys
+        V, counts = [], []
+        for k, v in morph.frame_sequence(times, batch=4):
+            V.append(v.numpy().copy())
+            if k % 4 == 3:
+                counts.append(morph._batch(4).solver.iterations)
+        assert np.abs(np.stack(V) - direct).max() <= 1e-6 * diameter(pair)
+        iterations[keys] = np.mean(counts)
+        assert (morph.key_seconds > 0) == keys
+    assert morph.key_intervals() == 16
+    assert iterations[True] <= 0.7 * iterations[False], iterations
+    ends = morph._keys[4]
+    gauge = morph.system.gauge[morph.system.labels]
+    for j, X in ((0, pair.source), (16, pair.target)):
+        assert np.array_equal(ends.arrays[j].numpy(), X - X[gauge])
+
+
+def test_short_sequences_and_direct_solves_use_no_key_frames():
+    pair = gallery.vortex(1200, layout="grid")  # K = 16: key frames pay off from 30 frames
+    morph = Morph(pair, device="cpu", solver="amg")
+    morph.frames(np.linspace(0.0, 1.0, 29), batch=4)
+    assert morph.key_seconds == 0 and not morph._keys
+    morph.frames(np.linspace(0.0, 1.0, 30), batch=4)
+    assert morph.key_seconds > 0 and 4 in morph._keys
+    assert Morph(pair, device="cpu", solver="direct")._key_frames_for(1000, 4) is None
+
+
+def test_key_frame_sequences_give_the_same_bits_in_every_process():
+    """Farm workers each solve the key frames again: a fresh Morph per chunk gives the bits of
+    the whole sequence in one process."""
+    pair = gallery.vortex(1500, layout="grid")
+    times = np.linspace(0.0, 1.0, 36)
+    whole = {k: V.numpy().copy() for k, V in Morph(pair, device="cpu", solver="amg").frame_sequence(times, batch=4)}
+    for chunk in [[0, 1], [17, 18, 19, 20], [35]]:
+        worker = Morph(pair, device="cpu", solver="amg")
+        for k, V in worker.frame_sequence(times, chunk, batch=4):
+            assert np.array_equal(V.numpy(), whole[k]), k
+        assert worker.key_seconds > 0
