@@ -229,6 +229,32 @@ def check_view(view, size) -> tuple[float, float, float, float]:
     return (x0, x1, y0, y1)
 
 
+# How far the rasterizer may move a vertex, in pixels: snapping to its subpixel grid (1/256
+# pixel or finer) and float32 rounding together stay within this.
+SNAP_PIXELS = 1.0 / 256.0
+
+
+def back_face_margin(view, size) -> tuple[float, float]:
+    """(linear, constant): a triangle with edges e1, e2 from its first corner (world units)
+    and e1 x e2 > linear (|e1| + |e2|) + constant cannot be drawn as a back face, whatever
+    the rasterizer's rounding (each corner moved by at most SNAP_PIXELS changes the cross
+    product by less than 2 d (|e1| + |e2|) + 4 d^2, d the move in world units)."""
+    d = SNAP_PIXELS * (view[1] - view[0]) / size[0]
+    return 2.0 * d, 4.0 * d * d
+
+
+def maybe_back_facing(V: np.ndarray, triangles: np.ndarray, view, size) -> bool:
+    """Whether some triangle may be drawn as a back face (flipped, or too thin to tell)."""
+    if not len(triangles):
+        return False
+    linear, constant = back_face_margin(view, size)
+    a = V[triangles[:, 0]]
+    e1, e2 = V[triangles[:, 1]] - a, V[triangles[:, 2]] - a
+    cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    margin = linear * (np.hypot(e1[:, 0], e1[:, 1]) + np.hypot(e2[:, 0], e2[:, 1])) + constant
+    return bool(np.any(cross <= margin))
+
+
 def _bounds(V: np.ndarray) -> tuple[float, float, float, float]:
     if len(V) == 0:
         return (-1.0, 1.0, -1.0, 1.0)
@@ -624,6 +650,8 @@ class Renderer:
         self._wire_vao = None
         self._n_vertices = 0
         self._registered = None  # wp.RegisteredGLBuffer over the vertex buffer, made on first use
+        self._triangles_wp = None  # the triangles on the CUDA device, for the back-face test
+        self._back_faces = True  # whether this frame may have back faces (then the highlight pass runs)
         self._interop_failed = False
         self._objects = []
         # profile=True: each frame waits for the GPU after every stage and records the stage
@@ -799,6 +827,8 @@ class Renderer:
         center = np.array([(view[0] + view[1]) / 2.0, (view[2] + view[3]) / 2.0])
         data = np.ascontiguousarray(V - center, dtype=np.float32)
         self._ensure_vertex_buffer(len(V))
+        if self.highlight_degenerate:
+            self._back_faces = maybe_back_facing(V, self.triangles, view, self.size)
         if len(V):
             self._vbo.write(data.tobytes())
         return view
@@ -843,6 +873,18 @@ class Renderer:
             wp.launch(interop.shift_to_float32, dim=n, inputs=[V_wp, center], outputs=[mapped], device=V_wp.device)
             # Unmapping orders the kernel's writes before the GL draw that reads them.
             self._registered.unmap()
+            if self.highlight_degenerate and len(self.triangles):
+                # one small read back a frame: the highlight pass (3 of 9 ms of drawing 1M
+                # triangles at 4K on an H100) runs only where some triangle may be flipped
+                if self._triangles_wp is None or self._triangles_wp.device != V_wp.device:
+                    self._triangles_wp = wp.array(self.triangles.astype(np.int32), dtype=wp.vec3i, device=V_wp.device)
+                    self._flag = wp.zeros(1, dtype=wp.int32, device=V_wp.device)
+                linear, constant = back_face_margin(view, self.size)
+                self._flag.zero_()
+                wp.launch(interop.flag_maybe_back_facing, dim=len(self.triangles),
+                          inputs=[V_wp, self._triangles_wp, wp.float64(linear), wp.float64(constant)],
+                          outputs=[self._flag], device=V_wp.device)
+                self._back_faces = bool(self._flag.numpy()[0])
             if self.profile:
                 wp.synchronize_device(V_wp.device)
         return view
@@ -926,9 +968,10 @@ class Renderer:
             self._table_buffer.bind_to_storage_buffer(1)
             if len(self.triangles):
                 self._fill_vao.render(moderngl.TRIANGLES)
-                if self.highlight_degenerate:
+                if self.highlight_degenerate and self._back_faces:
                     # Redraw only the back faces (flipped triangles) so that they show on top of
-                    # whatever overlaps them; the rasterizer culls the rest. (A single pass with
+                    # whatever overlaps them; the rasterizer culls the rest. Skipped in frames
+                    # where no triangle can be a back face (maybe_back_facing). (A single pass with
                     # the flipped ones nearer in a depth test drew slower on an H100: 10.7 vs 9.1
                     # ms at 4K, 4x MSAA, 1M triangles.)
                     ctx.enable(moderngl.CULL_FACE)

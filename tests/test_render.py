@@ -187,6 +187,59 @@ def test_a_flipped_triangle_shows_the_highlight_colour(ctx):
     assert tuple(image[corner[0][0], corner[1][0]]) != (0, 0, 0)
 
 
+def test_back_face_test_is_conservative_and_matches_on_the_device():
+    """maybe_back_facing: true for flipped triangles and for slivers thinner than the
+    rasterizer's rounding, false for a clean mesh; the Warp kernel (the CUDA route) agrees."""
+    import warp as wp
+
+    from gpumorph.kernels import interop
+
+    V, F = grid(8)
+    size, view = (256, 256), (-1.0, 1.0, -1.0, 1.0)
+    def thin(height):  # triangle 60's last corner moved to `height` above its opposite edge
+        a, b, c = F[60]
+        W = V.copy()
+        edge = V[b] - V[a]
+        normal = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)
+        W[c] = 0.5 * (V[a] + V[b]) + height * normal
+        assert (signed_areas(W, F) > 0).all()
+        return W
+
+    sliver = thin(1e-5)
+    flipped = V.copy()
+    flipped[40] += [0.45, 0.4]
+    for W, expected in ((V, False), (sliver, True), (flipped, True), (V * [1, -1], True)):
+        assert render.maybe_back_facing(W, F, view, size) is expected
+        flag = wp.zeros(1, dtype=wp.int32, device="cpu")
+        linear, constant = render.back_face_margin(view, size)
+        wp.launch(interop.flag_maybe_back_facing, dim=len(F),
+                  inputs=[wp.array(W, dtype=wp.vec2d, device="cpu"), wp.array(F.astype(np.int32), dtype=wp.vec3i,
+                          device="cpu"), wp.float64(linear), wp.float64(constant)], outputs=[flag], device="cpu")
+        assert bool(flag.numpy()[0]) is expected
+    # the margin is the rasterizer's rounding: a slightly thicker sliver is clear at 256 px
+    # across the view, and not at a view 1000 times as wide
+    sliver = thin(1e-2)
+    assert not render.maybe_back_facing(sliver, F, view, size)
+    assert render.maybe_back_facing(sliver, F, (-1e3, 1e3, -1e3, 1e3), size)
+
+
+def test_frames_without_back_faces_skip_the_highlight_pass(ctx):
+    """A frame in which no triangle can be flipped is drawn in one pass, with the pixels of
+    the two-pass drawing; a frame with a flipped triangle still gets the pass."""
+    V, F = grid(8)
+    size, view = (128, 128), (-1.0, 1.0, -1.0, 1.0)
+    with Renderer(ctx, F, np.linspace(0.0, 3.0, len(F)), size=size, samples=4, view=view) as r:
+        image = r.render(V, 0.5)
+        assert not r._back_faces
+        r._back_faces = True  # what the drawing did before: the pass that draws no back face
+        r._draw_and_start_read(0.5, view)
+        assert np.array_equal(r.collect(), image)
+        folded = V.copy()
+        folded[40] += [0.45, 0.4]
+        r.render(folded, 0.5)
+        assert r._back_faces
+
+
 def test_row_zero_is_the_top_of_the_image(ctx):
     F = np.array([[0, 1, 2]])
     V = np.array([[-0.5, 0.2], [0.5, 0.2], [0.0, 0.9]])  # in the upper half of the view
