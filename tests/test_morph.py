@@ -291,7 +291,7 @@ def test_multigrid_iterations_stay_low_on_a_graded_mesh():
         assert np.abs(V - direct.vertices(t)).max() <= 1e-5 * diameter(pair)
 
 
-def test_key_frames_cut_iterations_and_keep_accuracy():
+def test_key_frames_cut_iterations_and_keep_accuracy(device):
     """A long multigrid sequence starts each block from the cubic interpolation of key frames:
     fewer iterations than from zero, the same accuracy, t = 0 and 1 keys exact."""
     pair = gallery.vortex(3000, layout="grid")  # 3 pi: K = 16 key intervals
@@ -299,7 +299,7 @@ def test_key_frames_cut_iterations_and_keep_accuracy():
     direct = Morph(pair, device="cpu", solver="direct").frames(times)
     iterations = {}
     for keys in (False, True):
-        morph = Morph(pair, device="cpu", solver="amg")
+        morph = Morph(pair, device=device, solver="amg")
         morph.key_frames = keys
         V, counts = [], []
         for k, v in morph.frame_sequence(times, batch=4):
@@ -327,14 +327,14 @@ def test_short_sequences_and_direct_solves_use_no_key_frames():
     assert Morph(pair, device="cpu", solver="direct")._key_frames_for(1000, 4) is None
 
 
-def test_key_frame_sequences_give_the_same_bits_in_every_process():
+def test_key_frame_sequences_give_the_same_bits_in_every_process(device):
     """Farm workers each solve the key frames again: a fresh Morph per chunk gives the bits of
     the whole sequence in one process."""
     pair = gallery.vortex(1500, layout="grid")
     times = np.linspace(0.0, 1.0, 36)
-    whole = {k: V.numpy().copy() for k, V in Morph(pair, device="cpu", solver="amg").frame_sequence(times, batch=4)}
+    whole = {k: V.numpy().copy() for k, V in Morph(pair, device=device, solver="amg").frame_sequence(times, batch=8)}
     for chunk in [[0, 1], [17, 18, 19, 20], [35]]:
-        worker = Morph(pair, device="cpu", solver="amg")
-        for k, V in worker.frame_sequence(times, chunk, batch=4):
+        worker = Morph(pair, device=device, solver="amg")
+        for k, V in worker.frame_sequence(times, chunk, batch=8):
             assert np.array_equal(V.numpy(), whole[k]), k
         assert worker.key_seconds > 0
