@@ -244,7 +244,8 @@ def back_face_margin(view, size) -> tuple[float, float]:
 
 
 def maybe_back_facing(V: np.ndarray, triangles: np.ndarray, view, size) -> bool:
-    """Whether some triangle may be drawn as a back face (flipped, or too thin to tell)."""
+    """Whether some triangle may be drawn as a back face (flipped, or too thin to tell): the
+    host twin of kernels/interop.py's flag_maybe_back_facing, which the CUDA route runs."""
     if not len(triangles):
         return False
     linear, constant = back_face_margin(view, size)
@@ -827,8 +828,9 @@ class Renderer:
         center = np.array([(view[0] + view[1]) / 2.0, (view[2] + view[3]) / 2.0])
         data = np.ascontiguousarray(V - center, dtype=np.float32)
         self._ensure_vertex_buffer(len(V))
-        if self.highlight_degenerate:
-            self._back_faces = maybe_back_facing(V, self.triangles, view, self.size)
+        # the back-face test costs about what it saves on the host (5 ms at 100k triangles on
+        # two cores, as much as llvmpipe's highlight pass): host frames always get the pass
+        self._back_faces = True
         if len(V):
             self._vbo.write(data.tobytes())
         return view

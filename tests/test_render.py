@@ -223,21 +223,19 @@ def test_back_face_test_is_conservative_and_matches_on_the_device():
     assert render.maybe_back_facing(sliver, F, (-1e3, 1e3, -1e3, 1e3), size)
 
 
-def test_frames_without_back_faces_skip_the_highlight_pass(ctx):
-    """A frame in which no triangle can be flipped is drawn in one pass, with the pixels of
-    the two-pass drawing; a frame with a flipped triangle still gets the pass."""
+def test_skipping_the_highlight_pass_keeps_the_pixels(ctx):
+    """A frame in which no triangle can be a back face, drawn without the highlight pass (what
+    the CUDA route does), has the pixels of the two-pass drawing."""
     V, F = grid(8)
     size, view = (128, 128), (-1.0, 1.0, -1.0, 1.0)
+    assert not render.maybe_back_facing(V, F, view, size)
     with Renderer(ctx, F, np.linspace(0.0, 3.0, len(F)), size=size, samples=4, view=view) as r:
         image = r.render(V, 0.5)
-        assert not r._back_faces
-        r._back_faces = True  # what the drawing did before: the pass that draws no back face
-        r._draw_and_start_read(0.5, view)
+        assert r._back_faces  # host frames always get the pass
+        r._back_faces = False
+        with ctx:
+            r._draw_and_start_read(0.5, view)
         assert np.array_equal(r.collect(), image)
-        folded = V.copy()
-        folded[40] += [0.45, 0.4]
-        r.render(folded, 0.5)
-        assert r._back_faces
 
 
 def test_row_zero_is_the_top_of_the_image(ctx):
@@ -337,14 +335,19 @@ def test_render_device_takes_warp_arrays(ctx, device):
         ctx_renderer = ctx.info["GL_RENDERER"]
     if device.startswith("cuda") and "llvmpipe" in ctx_renderer:
         pytest.skip("CUDA-GL interop needs the GL context on the GPU")
+    folded = V.copy()
+    folded[24] += [0.4, 0.35]  # flips triangles: on CUDA the highlight pass runs for this frame only
     with Renderer(ctx, F, np.linspace(-2, 2, len(F)), size=(96, 64), view=fit_view((-1.5, 1.5, -1.5, 1.5), (96, 64))) as r:
-        host = r.render(V, 0.3)
-        V_wp = wp.array(V, dtype=wp.vec2d, device=device)
-        on_device = r.render_device(V_wp, 0.3)
-        again = r.render_device(V_wp, 0.3)
-        assert not r._interop_failed
-    np.testing.assert_array_equal(on_device, host)
-    np.testing.assert_array_equal(again, host)
+        for W, back_faces in ((V, False), (folded, True), (V, False)):
+            host = r.render(W, 0.3)
+            W_wp = wp.array(W, dtype=wp.vec2d, device=device)
+            on_device = r.render_device(W_wp, 0.3)
+            if device.startswith("cuda"):
+                assert r._back_faces is back_faces
+            again = r.render_device(W_wp, 0.3)
+            assert not r._interop_failed
+            np.testing.assert_array_equal(on_device, host)
+            np.testing.assert_array_equal(again, host)
 
 
 def test_submitted_frames_come_back_in_order_and_match_render(ctx):
