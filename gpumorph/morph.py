@@ -197,7 +197,11 @@ class Morph:
     angles: 'coherent' (Choi & Szymczak's BFS) or 'naive' (a0 in (-pi, pi]);
     weights: 'uniform' (w_T = 1, Alexa 2000) or 'area'; anchor: 'centroid' or 'vertex:K';
     device: a Warp device ('cpu', 'cuda:0'; None picks cuda:0 when present);
-    solver: 'auto' (direct on CPU, cg on CUDA), 'direct' or 'cg'; root: the BFS root triangle.
+    solver: 'auto' (direct on the CPU, amg on CUDA), 'direct', 'cg' or 'amg'; root: the BFS
+    root triangle; solver_options: keyword arguments of the iterative solvers (tol, max_iter,
+    check_every, graph).
+    key_frames (attribute, multigrid only, default True): long sequences start from key frames
+    (see frame_sequence).
     """
 
     def __init__(
