@@ -134,6 +134,7 @@ def main(argv=None):
     parser.add_argument("--solvers", default="direct,cg,amg", help="solvers to run on each device")
     parser.add_argument("--twist", type=float, default=3 * np.pi)
     parser.add_argument("--tol", type=float, default=None, help="iterative solvers' relative tolerance")
+    parser.add_argument("--sweeps", type=int, default=None, help="multigrid smoothing sweeps each way (default 1)")
     parser.add_argument("--batches", default="", help="also time whole sequences solved this many frames "
                         "at a time, e.g. 4,8 (iterative solvers)")
     parser.add_argument("--json", help="also write the rows to this JSON file")
@@ -149,7 +150,9 @@ def main(argv=None):
     init_quiet()
     devices = args.devices.split(",") if args.devices else ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
     solvers = args.solvers.split(",")
-    options = {"tol": args.tol} if args.tol else None
+    options = {k: v for k, v in (("tol", args.tol), ("sweeps", args.sweeps)) if v} or None
+    if args.sweeps and "cg" in solvers:
+        parser.error("--sweeps is for the amg solver only")
     times = np.linspace(0.0, 1.0, args.frames)
     rows = []
     print(f"# gpumorph bench_morph  {datetime.date.today()}  {platform.node()}  "

@@ -4,8 +4,9 @@
 # In order: the per-frame benchmark at 1M triangles (one frame warm-started, one frame from
 # zero, blocks of 8 from zero and from key frames, per-kernel times, the CPU reference
 # when Warp's CPU compiler is there), the end-to-end benchmark at 1M triangles and 4K (120
-# frames, three x264 presets), the CUDA and EGL tests of the morph and the renderer, and the
-# scaling run from 10k to 4M triangles. Each writes OUTDIR/<name>.txt.
+# frames, three x264 presets), the 1M rows again with two multigrid smoothing sweeps, the
+# CUDA and EGL tests of the morph and the renderer, and the scaling run from 10k to 4M
+# triangles. Each writes OUTDIR/<name>.txt.
 set -uo pipefail
 out=${1:?usage: gpu_perf.sh OUTDIR [SECONDS]}
 deadline=${2:-560}
@@ -22,6 +23,9 @@ echo "bench_morph 1M: exit $?" | tee -a "$out/perf.txt"
 timeout "$(clip 200)" python3 "$here/bench_render.py" --triangles 1000000 --size 4k --samples 4 --frames 120 \
     --no-reference --presets veryfast,superfast,ultrafast 2>&1 | grep -v WARNING > "$out/bench_render.txt"
 echo "bench_render: exit $?" | tee -a "$out/perf.txt"
+timeout "$(clip 60)" python3 "$here/bench_morph.py" --sizes 1000000 --frames 40 --devices cuda:0 --solvers amg \
+    --batches 8 --sweeps 2 --reference-max 0 > "$out/bench_morph_1m_sweeps2.txt" 2>&1
+echo "bench_morph 1M, two smoothing sweeps: exit $?" | tee -a "$out/perf.txt"
 tests=$(cd "$here/../tests" && pwd)
 (cd /tmp && timeout "$(clip 70)" python3 -m pytest "$tests/test_morph.py" "$tests/test_render.py" -q -p no:cacheprovider \
     -k "cuda or egl" -rf 2>&1 | tail -6) > "$out/pytest_gpu.txt"

@@ -131,16 +131,21 @@ class AMGPreconditioner:
     precision: 'float32' (default: the cycle moves half the bytes; CG itself stays float64,
     so the solution's accuracy is unchanged, only the preconditioner is rounded) or 'float64'.
     batch: frames per application (interleaved vectors, see kernels/solver_kernels.py).
+    sweeps: damped Jacobi sweeps before and after each coarse correction (default 1; 2 cut
+    the iterations by about a quarter on the vortex, for two more passes per level).
     """
 
     def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400, precision: str = "float32",
-                 batch: int = 1):
+                 batch: int = 1, sweeps: int = 1):
         try:
             import pyamg
         except ImportError as error:  # pragma: no cover - pyamg is a dependency
             raise ImportError("the 'amg' solver needs pyamg: pip install pyamg") from error
         if precision not in ("float32", "float64"):
             raise ValueError(f"precision must be 'float32' or 'float64', got {precision!r}")
+        if int(sweeps) < 1:
+            raise ValueError(f"sweeps must be at least 1, got {sweeps!r}")
+        self.sweeps = int(sweeps)
         self.device = device
         self.precision = precision
         self._scalar, self._vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
@@ -213,6 +218,12 @@ class AMGPreconditioner:
             else:
                 wp.launch(K.presmooth_residual, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], b, x, tmp, k],
                           device=d)
+            for _ in range(self.sweeps - 1):
+                # the further sweeps land in tmp, which then names the free buffer for the residual
+                wp.launch(K.jacobi_sweep, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], x, b, tmp, k], device=d)
+                x, tmp = tmp, x
+                self._x[lvl], self._tmp[lvl] = x, tmp
+                wp.launch(K.residual, dim=n, inputs=[*A.args, x, b, tmp, k], device=d)
             wp.launch(K.csr_matvec, dim=self.sizes[lvl + 1] * k,
                       inputs=[*self._R[lvl].args, tmp, self._b[lvl + 1], k], device=d)
         if last > 0:
@@ -222,12 +233,15 @@ class AMGPreconditioner:
             n = self.sizes[lvl] * k
             A, b, x, tmp = self._A[lvl], self._b[lvl], self._x[lvl], self._tmp[lvl]
             wp.launch(K.csr_matvec_add, dim=n, inputs=[*self._P[lvl].args, self._x[lvl + 1], x, k], device=d)
-            if fused and lvl == 0:
-                wp.launch(K.jacobi_sweep_to64, dim=n, inputs=[*A.args, self._omega_inv_diag[0], x, b, z, k], device=d)
-                return
-            # the smoothed result lands in tmp; swap so that x names it for the level above
-            wp.launch(K.jacobi_sweep, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], x, b, tmp, k], device=d)
-            self._x[lvl], self._tmp[lvl] = tmp, x
+            for sweep in range(self.sweeps):
+                if fused and lvl == 0 and sweep == self.sweeps - 1:
+                    wp.launch(K.jacobi_sweep_to64, dim=n, inputs=[*A.args, self._omega_inv_diag[0], x, b, z, k],
+                              device=d)
+                    return
+                # the smoothed result lands in tmp; swap so that x names it for the level above
+                wp.launch(K.jacobi_sweep, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], x, b, tmp, k], device=d)
+                x, tmp = tmp, x
+                self._x[lvl], self._tmp[lvl] = x, tmp
         if self._convert:
             wp.launch(K.to_float64, dim=n0, inputs=[self._x[0], z], device=d)
         else:
@@ -288,11 +302,13 @@ class WarpPCG:
     tol: stop when ||r|| <= tol * ||b|| in each coordinate of every frame (default 1e-5 for
     amg, 1e-6 for jacobi); check_every: iterations between residual readbacks (host
     synchronisations) until an iteration count is known; on CUDA each block of iterations is
-    captured once as a CUDA graph and replayed.
+    captured once as a CUDA graph and replayed; sweeps: the multigrid smoother's sweeps (see
+    AMGPreconditioner).
     """
 
     def __init__(self, system: NormalSystem, device, preconditioner="jacobi", tol: float | None = None,
-                 max_iter: int | None = None, check_every: int | None = None, graph: bool = True, batch: int = 1):
+                 max_iter: int | None = None, check_every: int | None = None, graph: bool = True, batch: int = 1,
+                 sweeps: int = 1):
         self.system = system
         self.device = wp.get_device(device)
         d = self.device
@@ -303,7 +319,8 @@ class WarpPCG:
         if isinstance(preconditioner, str):
             kind = preconditioner
             self.preconditioner = (
-                JacobiPreconditioner(A, d, batch) if kind == "jacobi" else AMGPreconditioner(A, d, batch=batch)
+                JacobiPreconditioner(A, d, batch) if kind == "jacobi" else AMGPreconditioner(A, d, batch=batch,
+                                                                                             sweeps=sweeps)
             )
         else:
             kind = "jacobi" if isinstance(preconditioner, JacobiPreconditioner) else "amg"

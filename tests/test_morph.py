@@ -338,3 +338,27 @@ def test_key_frame_sequences_give_the_same_bits_in_every_process(device):
         for k, V in worker.frame_sequence(times, chunk, batch=8):
             assert np.array_equal(V.numpy(), whole[k]), k
         assert worker.key_seconds > 0
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_two_smoothing_sweeps_match_direct_in_fewer_iterations(device, precision):
+    """The V-cycle with two Jacobi sweeps each way (the float32 cycle's fused finest level too)
+    stays a symmetric preconditioner: CG converges to the direct solution, in fewer iterations."""
+    from gpumorph.solve import AMGPreconditioner, WarpPCG
+
+    pair = gallery.vortex(6000, layout="grid")
+    direct = Morph(pair, device=device, solver="direct")
+    system = direct.system
+    A = system.pinned_matrix()
+    rhs = direct.rhs_device(0.4).numpy().copy()
+    counts = {}
+    for sweeps in (1, 2):
+        pre = AMGPreconditioner(A, device, precision=precision, sweeps=sweeps)
+        assert pre.levels > 2
+        pcg = WarpPCG(system, device, preconditioner=pre)
+        X = pcg.solve(wp.array(rhs, dtype=wp.vec2d, device=device), adaptive=False, first_check=1)
+        counts[sweeps] = pcg.iterations
+        np.testing.assert_allclose(X.numpy(), direct.solver.solve(rhs), atol=1e-6 * diameter(pair))
+    assert counts[2] < counts[1], counts
+    with pytest.raises(ValueError, match="sweeps"):
+        AMGPreconditioner(A, device, sweeps=0)
