@@ -26,6 +26,11 @@ from scipy.sparse import csgraph
 from gpumorph.kernels import solver_kernels as K
 
 SOLVERS = ("auto", "direct", "cg", "amg")
+# Levels from COARSE_LEVEL down (under 2% of the finest level's rows on the gallery's meshes)
+# get COARSE_SWEEPS smoothing sweeps each way: a weak coarse correction is what made the
+# iterations grow with the mesh (pyamg's own CG, 1M triangles: 19 with one sweep everywhere,
+# 11 with four from the third level on), and those levels cost little.
+COARSE_LEVEL, COARSE_SWEEPS = 2, 4
 
 
 class NormalSystem:
@@ -125,14 +130,15 @@ class JacobiPreconditioner:
 
 class AMGPreconditioner:
     """One V-cycle of a smoothed-aggregation hierarchy (built once by pyamg on the CPU),
-    applied with Warp kernels: one damped Jacobi sweep before and after each coarse
-    correction (symmetric, so CG stays valid), a dense inverse on the coarsest level.
+    applied with Warp kernels: damped Jacobi sweeps before and after each coarse correction
+    (one on the two finest levels, COARSE_SWEEPS below; symmetric, so CG stays valid), a dense
+    inverse on the coarsest level.
 
     precision: 'float32' (default: the cycle moves half the bytes; CG itself stays float64,
     so the solution's accuracy is unchanged, only the preconditioner is rounded) or 'float64'.
     batch: frames per application (interleaved vectors, see kernels/solver_kernels.py).
-    sweeps: damped Jacobi sweeps before and after each coarse correction (default 1; 2 cut
-    the iterations by about a quarter on the vortex, for two more passes per level).
+    sweeps: damped Jacobi sweeps before and after each coarse correction on the two finest
+    levels (default 1); the coarser levels take COARSE_SWEEPS (or `sweeps` if more).
     """
 
     def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400, precision: str = "float32",
@@ -146,6 +152,7 @@ class AMGPreconditioner:
         if int(sweeps) < 1:
             raise ValueError(f"sweeps must be at least 1, got {sweeps!r}")
         self.sweeps = int(sweeps)
+        self.coarse_sweeps = max(self.sweeps, COARSE_SWEEPS)
         self.device = device
         self.precision = precision
         self._scalar, self._vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
@@ -194,6 +201,9 @@ class AMGPreconditioner:
         other._allocate(batch)
         return other
 
+    def _sweeps(self, level: int) -> int:
+        return self.sweeps if level < COARSE_LEVEL else self.coarse_sweeps
+
     def apply(self, r: wp.array, z: wp.array) -> None:
         """z = M^-1 r for float64 r, z."""
         d, k = self.device, self.batch
@@ -218,7 +228,7 @@ class AMGPreconditioner:
             else:
                 wp.launch(K.presmooth_residual, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], b, x, tmp, k],
                           device=d)
-            for _ in range(self.sweeps - 1):
+            for _ in range(self._sweeps(lvl) - 1):
                 # the further sweeps land in tmp, which then names the free buffer for the residual
                 wp.launch(K.jacobi_sweep, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], x, b, tmp, k], device=d)
                 x, tmp = tmp, x
@@ -233,8 +243,8 @@ class AMGPreconditioner:
             n = self.sizes[lvl] * k
             A, b, x, tmp = self._A[lvl], self._b[lvl], self._x[lvl], self._tmp[lvl]
             wp.launch(K.csr_matvec_add, dim=n, inputs=[*self._P[lvl].args, self._x[lvl + 1], x, k], device=d)
-            for sweep in range(self.sweeps):
-                if fused and lvl == 0 and sweep == self.sweeps - 1:
+            for sweep in range(self._sweeps(lvl)):
+                if fused and lvl == 0 and sweep == self._sweeps(lvl) - 1:
                     wp.launch(K.jacobi_sweep_to64, dim=n, inputs=[*A.args, self._omega_inv_diag[0], x, b, z, k],
                               device=d)
                     return

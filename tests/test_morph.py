@@ -362,3 +362,24 @@ def test_two_smoothing_sweeps_match_direct_in_fewer_iterations(device, precision
     assert counts[2] < counts[1], counts
     with pytest.raises(ValueError, match="sweeps"):
         AMGPreconditioner(A, device, sweeps=0)
+
+
+def test_coarse_levels_extra_sweeps_cut_iterations():
+    """Four smoothing sweeps from the third level on (a stronger coarse correction for little
+    work) take fewer CG iterations than one sweep everywhere, to the same solution."""
+    from gpumorph.solve import COARSE_LEVEL, AMGPreconditioner, WarpPCG
+
+    pair = gallery.vortex(60000, layout="grid")
+    direct = Morph(pair, device="cpu", solver="direct")
+    A = direct.system.pinned_matrix()
+    rhs = direct.rhs_device(0.6).numpy().copy()
+    counts = {}
+    for coarse_sweeps in (1, 4):
+        pre = AMGPreconditioner(A, "cpu")
+        assert pre.levels > COARSE_LEVEL + 1 and pre.coarse_sweeps == 4
+        pre.coarse_sweeps = coarse_sweeps
+        pcg = WarpPCG(direct.system, "cpu", preconditioner=pre)
+        X = pcg.solve(wp.array(rhs, dtype=wp.vec2d, device="cpu"), adaptive=False, first_check=1)
+        counts[coarse_sweeps] = pcg.iterations
+        np.testing.assert_allclose(X.numpy(), direct.solver.solve(rhs), atol=1e-6 * diameter(pair))
+    assert counts[4] < counts[1], counts
