@@ -1,12 +1,10 @@
 #!/usr/bin/env bash
-# The GPU checks of issues 3, 4 and 5 in one go, on a machine with a CUDA GPU and gpumorph
+# The GPU checks of issues 3 and 5 in one go, on a machine with a CUDA GPU and gpumorph
 # installed:  bash benchmarks/gpu_smoke.sh OUTDIR [SECONDS]
-# In the order of what matters most when device time is short (SECONDS, default 590, bounds
-# the whole run): the CLI with --device cuda:0 (PNG at 4K, MP4 at 1080p, GIF), a farm job with
-# one worker per GPU compared byte for byte with a one-process run, the end-to-end benchmark at
-# 1M triangles and 4K, the per-frame benchmark from 10k to 4M triangles, and the tests that
-# run on CUDA or on the GPU's EGL. The CPU reference rows need Warp's CPU compiler
-# (warp/bin/warp-clang.so) on the GPU host.
+# In order (SECONDS, default 590, bounds the whole run): the CLI with --device cuda:0 (PNG at
+# 4K, MP4 at 1080p, GIF), a farm job with one worker per GPU compared byte for byte with a
+# one-process run, and the tests that run on CUDA or on the GPU's EGL. The performance
+# measurements of issue 4 are benchmarks/gpu_perf.sh.
 set -uo pipefail
 out=${1:?usage: gpu_smoke.sh OUTDIR [SECONDS]}
 deadline=${2:-590}
@@ -41,10 +39,6 @@ names = sorted(os.listdir("serial"))
 same = sum(filecmp.cmp(f"serial/{n}", f"farm/{n}", shallow=False) for n in names)
 print(f"farm vs one process: {same} of {len(names)} PNGs byte-identical")
 PY
-timeout 150 python3 "$here/bench_render.py" --triangles 1000000 --size 4k --samples 4 --frames 120 --no-reference 2>&1 \
-    | grep -v WARNING | tee "$out/bench_render.txt"
-timeout "$(left)" python3 "$here/bench_morph.py" --sizes 10000,100000,1000000,4000000 --frames 16 --devices cuda:0 \
-    --solvers amg --batches 8 --cold --reference-max 1100000 2>&1 | tee "$out/bench_morph.txt"
 timeout "$(left)" python3 -m pytest "$tests" -q -p no:cacheprovider -k "cuda and not cpu" -rf 2>&1 | tail -8 | tee -a "$log"
 timeout "$(left)" python3 -m pytest "$tests/test_render.py" -q -p no:cacheprovider -k "not cpu" -rf 2>&1 | tail -8 | tee -a "$log"
 rm -rf "$work"
