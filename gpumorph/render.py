@@ -243,17 +243,20 @@ def back_face_margin(view, size) -> tuple[float, float]:
     return 2.0 * d, 4.0 * d * d
 
 
-def maybe_back_facing(V: np.ndarray, triangles: np.ndarray, view, size) -> bool:
-    """Whether some triangle may be drawn as a back face (flipped, or too thin to tell): the
-    host twin of kernels/interop.py's flag_maybe_back_facing, which the CUDA route runs."""
-    if not len(triangles):
-        return False
+def may_have_back_faces(V_wp, triangles_wp, view, size, flag) -> bool:
+    """Whether some triangle may be drawn as a back face (flipped, or too thin to tell), by
+    kernels/interop.py's flag_maybe_back_facing on V_wp's Warp device: V_wp vec2d (n,),
+    triangles_wp vec3i (m,), flag an int32 (1,) scratch array there; one 4-byte read back."""
+    import warp as wp
+
+    from gpumorph.kernels import interop
+
     linear, constant = back_face_margin(view, size)
-    a = V[triangles[:, 0]]
-    e1, e2 = V[triangles[:, 1]] - a, V[triangles[:, 2]] - a
-    cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    margin = linear * (np.hypot(e1[:, 0], e1[:, 1]) + np.hypot(e2[:, 0], e2[:, 1])) + constant
-    return bool(np.any(cross <= margin))
+    flag.zero_()
+    wp.launch(interop.flag_maybe_back_facing, dim=len(triangles_wp),
+              inputs=[V_wp, triangles_wp, wp.float64(linear), wp.float64(constant)], outputs=[flag],
+              device=V_wp.device)
+    return bool(flag.numpy()[0])
 
 
 def _bounds(V: np.ndarray) -> tuple[float, float, float, float]:
@@ -828,8 +831,9 @@ class Renderer:
         center = np.array([(view[0] + view[1]) / 2.0, (view[2] + view[3]) / 2.0])
         data = np.ascontiguousarray(V - center, dtype=np.float32)
         self._ensure_vertex_buffer(len(V))
-        # the back-face test costs about what it saves on the host (5 ms at 100k triangles on
-        # two cores, as much as llvmpipe's highlight pass): host frames always get the pass
+        # on the host a back-face test costs about what it saves (in numpy, 5 ms at 100k
+        # triangles on two cores, as much as llvmpipe's highlight pass): host frames always
+        # get the pass
         self._back_faces = True
         if len(V):
             self._vbo.write(data.tobytes())
@@ -881,12 +885,7 @@ class Renderer:
                 if self._triangles_wp is None or self._triangles_wp.device != V_wp.device:
                     self._triangles_wp = wp.array(self.triangles.astype(np.int32), dtype=wp.vec3i, device=V_wp.device)
                     self._flag = wp.zeros(1, dtype=wp.int32, device=V_wp.device)
-                linear, constant = back_face_margin(view, self.size)
-                self._flag.zero_()
-                wp.launch(interop.flag_maybe_back_facing, dim=len(self.triangles),
-                          inputs=[V_wp, self._triangles_wp, wp.float64(linear), wp.float64(constant)],
-                          outputs=[self._flag], device=V_wp.device)
-                self._back_faces = bool(self._flag.numpy()[0])
+                self._back_faces = may_have_back_faces(V_wp, self._triangles_wp, view, self.size, self._flag)
             if self.profile:
                 wp.synchronize_device(V_wp.device)
         return view
@@ -973,7 +972,7 @@ class Renderer:
                 if self.highlight_degenerate and self._back_faces:
                     # Redraw only the back faces (flipped triangles) so that they show on top of
                     # whatever overlaps them; the rasterizer culls the rest. Skipped in frames
-                    # where no triangle can be a back face (maybe_back_facing). (A single pass with
+                    # where no triangle can be a back face (may_have_back_faces). (A single pass with
                     # the flipped ones nearer in a depth test drew slower on an H100: 10.7 vs 9.1
                     # ms at 4K, 4x MSAA, 1M triangles.)
                     ctx.enable(moderngl.CULL_FACE)

@@ -131,6 +131,11 @@ def to_vec2f(v: wp.vec2d):
     return wp.vec2f(wp.float32(v[0]), wp.float32(v[1]))
 
 
+@wp.func
+def to_vec2d(v: wp.vec2f):
+    return wp.vec2d(wp.float64(v[0]), wp.float64(v[1]))
+
+
 @wp.kernel
 def presmooth_residual_from64(
     offsets: wp.array(dtype=wp.int32),
@@ -174,8 +179,7 @@ def jacobi_sweep_to64(
     tid = wp.tid()
     row = tid / batch
     acc = row_product(offsets, columns, values, x_in, row, tid - row * batch, batch, wp.vec2f())
-    v = x_in[tid] + omega_inv_diag[row] * (b[tid] - acc)
-    z[tid] = wp.vec2d(wp.float64(v[0]), wp.float64(v[1]))
+    z[tid] = to_vec2d(x_in[tid] + omega_inv_diag[row] * (b[tid] - acc))
 
 
 @wp.kernel
@@ -360,7 +364,7 @@ def to_float32(x: wp.array(dtype=wp.vec2d), y: wp.array(dtype=wp.vec2f)):
 @wp.kernel
 def to_float64(x: wp.array(dtype=wp.vec2f), y: wp.array(dtype=wp.vec2d)):
     i = wp.tid()
-    y[i] = wp.vec2d(wp.float64(x[i][0]), wp.float64(x[i][1]))
+    y[i] = to_vec2d(x[i])
 
 
 # The overloads in use: float64 for CG, float32 for the multigrid cycle. Declared, so that each

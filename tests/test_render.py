@@ -187,15 +187,21 @@ def test_a_flipped_triangle_shows_the_highlight_colour(ctx):
     assert tuple(image[corner[0][0], corner[1][0]]) != (0, 0, 0)
 
 
-def test_back_face_test_is_conservative_and_matches_on_the_device():
-    """maybe_back_facing: true for flipped triangles and for slivers thinner than the
-    rasterizer's rounding, false for a clean mesh; the Warp kernel (the CUDA route) agrees."""
+def back_faces(W, F, view, size):
+    """render.may_have_back_faces (what the CUDA route runs) on Warp's CPU device."""
     import warp as wp
 
-    from gpumorph.kernels import interop
+    return render.may_have_back_faces(wp.array(W, dtype=wp.vec2d, device="cpu"),
+                                      wp.array(F.astype(np.int32), dtype=wp.vec3i, device="cpu"), view, size,
+                                      wp.zeros(1, dtype=wp.int32, device="cpu"))
 
+
+def test_back_face_test_is_conservative():
+    """True for flipped triangles and for slivers thinner than the rasterizer's rounding,
+    false for a clean mesh."""
     V, F = grid(8)
     size, view = (256, 256), (-1.0, 1.0, -1.0, 1.0)
+
     def thin(height):  # triangle 60's last corner moved to `height` above its opposite edge
         a, b, c = F[60]
         W = V.copy()
@@ -205,22 +211,14 @@ def test_back_face_test_is_conservative_and_matches_on_the_device():
         assert (signed_areas(W, F) > 0).all()
         return W
 
-    sliver = thin(1e-5)
     flipped = V.copy()
     flipped[40] += [0.45, 0.4]
-    for W, expected in ((V, False), (sliver, True), (flipped, True), (V * [1, -1], True)):
-        assert render.maybe_back_facing(W, F, view, size) is expected
-        flag = wp.zeros(1, dtype=wp.int32, device="cpu")
-        linear, constant = render.back_face_margin(view, size)
-        wp.launch(interop.flag_maybe_back_facing, dim=len(F),
-                  inputs=[wp.array(W, dtype=wp.vec2d, device="cpu"), wp.array(F.astype(np.int32), dtype=wp.vec3i,
-                          device="cpu"), wp.float64(linear), wp.float64(constant)], outputs=[flag], device="cpu")
-        assert bool(flag.numpy()[0]) is expected
+    for W, expected in ((V, False), (thin(1e-5), True), (flipped, True), (V * [1, -1], True)):
+        assert back_faces(W, F, view, size) is expected
     # the margin is the rasterizer's rounding: a slightly thicker sliver is clear at 256 px
     # across the view, and not at a view 1000 times as wide
-    sliver = thin(1e-2)
-    assert not render.maybe_back_facing(sliver, F, view, size)
-    assert render.maybe_back_facing(sliver, F, (-1e3, 1e3, -1e3, 1e3), size)
+    assert not back_faces(thin(1e-2), F, view, size)
+    assert back_faces(thin(1e-2), F, (-1e3, 1e3, -1e3, 1e3), size)
 
 
 def test_skipping_the_highlight_pass_keeps_the_pixels(ctx):
@@ -228,7 +226,7 @@ def test_skipping_the_highlight_pass_keeps_the_pixels(ctx):
     the CUDA route does), has the pixels of the two-pass drawing."""
     V, F = grid(8)
     size, view = (128, 128), (-1.0, 1.0, -1.0, 1.0)
-    assert not render.maybe_back_facing(V, F, view, size)
+    assert not back_faces(V, F, view, size)
     with Renderer(ctx, F, np.linspace(0.0, 3.0, len(F)), size=size, samples=4, view=view) as r:
         image = r.render(V, 0.5)
         assert r._back_faces  # host frames always get the pass
