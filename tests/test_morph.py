@@ -340,25 +340,31 @@ def test_key_frame_sequences_give_the_same_bits_in_every_process(device):
         assert worker.key_seconds > 0
 
 
+def cg_iterations_to_direct(direct, preconditioner, rhs, device):
+    """CG iterations with this preconditioner from zero (checked after each), asserting that the
+    solution is the direct solver's."""
+    from gpumorph.solve import WarpPCG
+
+    pcg = WarpPCG(direct.system, device, preconditioner=preconditioner)
+    X = pcg.solve(wp.array(rhs, dtype=wp.vec2d, device=device), adaptive=False, first_check=1)
+    np.testing.assert_allclose(X.numpy(), direct.solver.solve(rhs), atol=1e-6 * diameter(direct.pair))
+    return pcg.iterations
+
+
 @pytest.mark.parametrize("precision", ["float32", "float64"])
 def test_two_smoothing_sweeps_match_direct_in_fewer_iterations(device, precision):
     """The V-cycle with two Jacobi sweeps each way (the float32 cycle's fused finest level too)
     stays a symmetric preconditioner: CG converges to the direct solution, in fewer iterations."""
-    from gpumorph.solve import AMGPreconditioner, WarpPCG
+    from gpumorph.solve import AMGPreconditioner
 
-    pair = gallery.vortex(6000, layout="grid")
-    direct = Morph(pair, device=device, solver="direct")
-    system = direct.system
-    A = system.pinned_matrix()
+    direct = Morph(gallery.vortex(6000, layout="grid"), device=device, solver="direct")
+    A = direct.system.pinned_matrix()
     rhs = direct.rhs_device(0.4).numpy().copy()
     counts = {}
     for sweeps in (1, 2):
         pre = AMGPreconditioner(A, device, precision=precision, sweeps=sweeps)
         assert pre.levels > 2
-        pcg = WarpPCG(system, device, preconditioner=pre)
-        X = pcg.solve(wp.array(rhs, dtype=wp.vec2d, device=device), adaptive=False, first_check=1)
-        counts[sweeps] = pcg.iterations
-        np.testing.assert_allclose(X.numpy(), direct.solver.solve(rhs), atol=1e-6 * diameter(pair))
+        counts[sweeps] = cg_iterations_to_direct(direct, pre, rhs, device)
     assert counts[2] < counts[1], counts
     with pytest.raises(ValueError, match="sweeps"):
         AMGPreconditioner(A, device, sweeps=0)
@@ -367,10 +373,9 @@ def test_two_smoothing_sweeps_match_direct_in_fewer_iterations(device, precision
 def test_coarse_levels_extra_sweeps_cut_iterations():
     """Four smoothing sweeps from the third level on (a stronger coarse correction for little
     work) take fewer CG iterations than one sweep everywhere, to the same solution."""
-    from gpumorph.solve import COARSE_LEVEL, AMGPreconditioner, WarpPCG
+    from gpumorph.solve import COARSE_LEVEL, AMGPreconditioner
 
-    pair = gallery.vortex(60000, layout="grid")
-    direct = Morph(pair, device="cpu", solver="direct")
+    direct = Morph(gallery.vortex(60000, layout="grid"), device="cpu", solver="direct")
     A = direct.system.pinned_matrix()
     rhs = direct.rhs_device(0.6).numpy().copy()
     counts = {}
@@ -378,8 +383,5 @@ def test_coarse_levels_extra_sweeps_cut_iterations():
         pre = AMGPreconditioner(A, "cpu")
         assert pre.levels > COARSE_LEVEL + 1 and pre.coarse_sweeps == 4
         pre.coarse_sweeps = coarse_sweeps
-        pcg = WarpPCG(direct.system, "cpu", preconditioner=pre)
-        X = pcg.solve(wp.array(rhs, dtype=wp.vec2d, device="cpu"), adaptive=False, first_check=1)
-        counts[coarse_sweeps] = pcg.iterations
-        np.testing.assert_allclose(X.numpy(), direct.solver.solve(rhs), atol=1e-6 * diameter(pair))
+        counts[coarse_sweeps] = cg_iterations_to_direct(direct, pre, rhs, "cpu")
     assert counts[4] < counts[1], counts
