@@ -33,6 +33,7 @@ class DualGraph:
     labels: np.ndarray
     roots: np.ndarray
     _matrix: sp.csr_matrix = field(repr=False, default=None)
+    _keys: np.ndarray = field(repr=False, default=None)
 
     @property
     def n_components(self) -> int:
@@ -40,11 +41,23 @@ class DualGraph:
 
     def shared_edge(self, a: int, b: int) -> np.ndarray:
         """The two vertices of the edge that triangles a and b share."""
-        lo, hi = min(a, b), max(a, b)
-        keys = self.pairs[:, 0] * self.n_triangles + self.pairs[:, 1]
-        k = np.searchsorted(keys, lo * self.n_triangles + hi)
-        if k >= len(keys) or keys[k] != lo * self.n_triangles + hi:
-            raise KeyError(f"triangles {a} and {b} share no edge")
+        return self.shared_edges([a], [b])[0]
+
+    def shared_edges(self, a, b) -> np.ndarray:
+        """(k, 2) the vertices of the edges that triangles a[i] and b[i] share (KeyError if
+        some pair shares none)."""
+        a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+        if self._keys is None:  # pairs are sorted, so their keys are too
+            self._keys = self.pairs[:, 0] * self.n_triangles + self.pairs[:, 1]
+        want = np.minimum(a, b) * self.n_triangles + np.maximum(a, b)
+        if len(self._keys) == 0:
+            k, missing = np.zeros(len(want), dtype=np.int64), np.ones(len(want), dtype=bool)
+        else:
+            k = np.minimum(np.searchsorted(self._keys, want), len(self._keys) - 1)
+            missing = self._keys[k] != want
+        if np.any(missing):
+            i = int(np.flatnonzero(missing)[0])
+            raise KeyError(f"triangles {int(a[i])} and {int(b[i])} share no edge")
         return self.shared[k]
 
 
@@ -155,11 +168,9 @@ def tree_loop(pred: np.ndarray, a: int, b: int) -> list[int]:
 def winding_number(X: np.ndarray, graph: DualGraph, loop: list[int]) -> float:
     """Turning number of the closed polyline through the midpoints of the edges shared by
     consecutive triangles of `loop` (the last triangle shares an edge with the first)."""
-    k = len(loop)
-    mids = np.empty((k, 2))
-    for i in range(k):
-        e = graph.shared_edge(loop[i], loop[(i + 1) % k])
-        mids[i] = 0.5 * (X[e[0]] + X[e[1]])
+    loop = np.asarray(loop, dtype=np.int64)
+    e = graph.shared_edges(loop, np.roll(loop, -1))
+    mids = 0.5 * (X[e[:, 0]] + X[e[:, 1]])
     seg = np.roll(mids, -1, axis=0) - mids
     nxt = np.roll(seg, -1, axis=0)
     cross = seg[:, 0] * nxt[:, 1] - seg[:, 1] * nxt[:, 0]

@@ -125,6 +125,25 @@ def test_extra_curl_reports_violation_with_differing_winding(device):
         assert len(set(a) & set(b)) == 2
 
 
+def test_shared_edges_of_many_pairs_at_once():
+    """The dual graph's edge lookup (what the winding numbers of long loops use) names, for
+    every pair of neighbouring triangles, the two vertices they share, and refuses pairs that
+    share no edge."""
+    from gpumorph.topology import dual_graph
+
+    pair = gallery.example("curl", 1200)
+    graph = dual_graph(pair.triangles)
+    a, b = graph.pairs[::-1, 1], graph.pairs[::-1, 0]  # both orders, shuffled
+    edges = graph.shared_edges(a, b)
+    F = pair.triangles
+    for i in range(0, len(a), 97):
+        assert set(edges[i]) == set(F[a[i]]) & set(F[b[i]])
+    assert set(graph.shared_edge(int(a[5]), int(b[5]))) == set(edges[5])
+    far = int(np.flatnonzero(~np.isin(np.arange(len(F)), graph.pairs[graph.pairs[:, 0] == 0, 1]))[-1])
+    with pytest.raises(KeyError, match=f"triangles 0 and {far} share no edge"):
+        graph.shared_edges([0, int(a[0])], [far, int(b[0])])
+
+
 @pytest.mark.parametrize("solver", ["cg", "amg"])
 @pytest.mark.parametrize("triangles", [300, 3000])  # one multigrid level, and several
 def test_iterative_solvers_match_direct(device, solver, triangles):
