@@ -133,6 +133,9 @@ def main(argv=None):
     parser.add_argument("--devices", default=None, help="default: cpu and cuda:0 when present")
     parser.add_argument("--solvers", default="direct,cg,amg", help="solvers to run on each device")
     parser.add_argument("--twist", type=float, default=3 * np.pi)
+    parser.add_argument("--layout", choices=("grid", "polar"), default="grid",
+                        help="the vortex's mesh: the even grid (default) or the graded polar mesh of the "
+                        "built-in example")
     parser.add_argument("--tol", type=float, default=None, help="iterative solvers' relative tolerance")
     parser.add_argument("--sweeps", type=int, default=None, help="multigrid smoothing sweeps each way (default 1)")
     parser.add_argument("--batches", default="", help="also time whole sequences solved this many frames "
@@ -156,12 +159,12 @@ def main(argv=None):
     times = np.linspace(0.0, 1.0, args.frames)
     rows = []
     print(f"# gpumorph bench_morph  {datetime.date.today()}  {platform.node()}  "
-          f"{', '.join(wp.get_device(d).name for d in devices)}")
+          f"{', '.join(wp.get_device(d).name for d in devices)}  vortex layout: {args.layout}")
     header = (f"{'triangles':>10} {'device':>7} {'solver':>7} {'setup s':>8} {'rhs ms':>8} {'solve ms':>9} "
               f"{'frame ms':>9} {'iters':>6} {'err/diam':>9} {'x ref':>7}")
     print(header)
     for size in (int(s) for s in args.sizes.split(",")):
-        pair = gallery.vortex(size, twist=args.twist, layout="grid")
+        pair = gallery.vortex(size, twist=args.twist, layout=args.layout)
         if args.reference_max is not None and pair.n_triangles > args.reference_max:
             ref, ref_frames = None, None
         else:

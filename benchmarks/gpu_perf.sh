@@ -9,12 +9,15 @@
 #   sweeps   the 1M rows again with two multigrid smoothing sweeps
 #   tests    the CUDA and EGL tests of the morph and the renderer
 #   scaling  per-frame from 10k to 4M triangles
+#   polar    the morph part's rows on the built-in example's graded (polar) vortex mesh
+#   cli      `gpumorph render` of the built-in vortex at 1M triangles, 120 frames at 4K, timed
+#            from the command line (mesh, setup and export: what a user waits for)
 # Each part writes OUTDIR/<name>.txt and a line in OUTDIR/perf.txt. A machine taken back
 # mid-run returns nothing: where that happens, run the parts in separate calls.
 set -uo pipefail
 out=${1:?usage: gpu_perf.sh OUTDIR [SECONDS] [PARTS]}
 deadline=${2:-560}
-parts=",${3:-morph,render,sweeps,tests,scaling},"
+parts=",${3:-morph,render,sweeps,tests,scaling,polar,cli},"
 here=$(cd "$(dirname "$0")" && pwd)
 tests=$(cd "$here/../tests" && pwd)
 mkdir -p "$out"
@@ -51,4 +54,21 @@ if want scaling; then
       --devices cuda:0 --solvers amg --batches 8 --reference-max "$((reference ? 110000 : 0))" \
       > "$out/bench_morph_scaling.txt" 2>&1
   echo "bench_morph scaling: exit $?" | tee -a "$out/perf.txt"
+fi
+if want polar; then
+  timeout "$(clip 150)" python3 "$here/bench_morph.py" --sizes 1000000 --frames 40 --devices cuda:0 --solvers amg \
+      --batches 8 --layout polar --reference-max "$reference" > "$out/bench_morph_1m_polar.txt" 2>&1
+  echo "bench_morph 1M polar: exit $?" | tee -a "$out/perf.txt"
+fi
+if want cli; then
+  work=$(mktemp -d)
+  for output in "f_####.png" "v.mp4" "vf.mp4 --preset veryfast"; do
+    start=$EPOCHREALTIME
+    (cd "$work" && timeout "$(clip 60)" python3 -m gpumorph render --example vortex --example-size 1000000 \
+        --size 4k --count 120 --device cuda:0 -o $output 2>&1 | tail -1) >> "$out/cli.txt"
+    echo "  $output: $(python3 -c "print(round($EPOCHREALTIME - $start, 2))") s from the command line" >> "$out/cli.txt"
+  done
+  cp "$work/f_0060.png" "$out/vortex_1m_4k_0060.png" 2>/dev/null
+  rm -rf "$work"
+  echo "cli: $(grep -c rendered "$out/cli.txt") of 3 exports" | tee -a "$out/perf.txt"
 fi

@@ -16,6 +16,7 @@ gauge vertex per component at 0; the caller then translates each component to it
 from __future__ import annotations
 
 import copy
+import importlib.util
 
 import numpy as np
 import scipy.sparse as sp
@@ -31,6 +32,12 @@ SOLVERS = ("auto", "direct", "cg", "amg")
 # iterations grow with the mesh (pyamg's own CG, 1M triangles: 19 with one sweep everywhere,
 # 11 with four from the third level on), and those levels cost little.
 COARSE_LEVEL, COARSE_SWEEPS = 2, 4
+# The multigrid's strength of connection: pyamg's symmetric measure, with couplings under 0.1
+# sqrt(|a_ii a_jj|) dropped. Thin or graded triangles (the ring, the polar vortex) couple weakly
+# across: aggregating along those couplings (theta = 0) took 37 and 125 iterations a block at
+# 100k triangles, 8 and 16 now; even meshes lose nothing (fewer iterations on the spiral, curl
+# and grid). pyamg's evolution measure does about as well (8 and 14) for twice the setup.
+STRENGTH = ("symmetric", {"theta": 0.1})
 
 
 class NormalSystem:
@@ -128,25 +135,110 @@ class JacobiPreconditioner:
         wp.launch(K.scale_rows, dim=len(r), inputs=[self.inv_diag, r, z, self.batch], device=self.device)
 
 
+def jacobi_spectral_radius(A: sp.csr_matrix, steps: int = 20) -> float:
+    """The largest eigenvalue of D^-1 A (A symmetric positive definite, D its diagonal): the
+    largest Ritz value after `steps` of Lanczos on the similar D^-1/2 A D^-1/2, from a fixed
+    start (so the same in every process). No reorthogonalisation: lost orthogonality only
+    repeats converged Ritz values, and the largest converges first. A slight underestimate
+    (0.1% after 20 steps on the gallery's matrices)."""
+    n = A.shape[0]
+    scale = 1.0 / np.sqrt(A.diagonal())
+    steps = max(1, min(steps, n))
+    q = np.random.default_rng(20031).standard_normal(n)
+    q /= np.linalg.norm(q)
+    previous = np.zeros(n)
+    alpha, beta = [], []
+    for _ in range(steps):
+        w = scale * (A @ (scale * q))
+        alpha.append(float(q @ w))
+        w -= alpha[-1] * q
+        if beta:
+            w -= beta[-1] * previous
+        norm = float(np.linalg.norm(w))
+        if norm <= 1e-12 * abs(alpha[-1]):
+            break
+        beta.append(norm)
+        previous, q = q, w / norm
+    k = len(alpha)
+    T = np.diag(alpha) + np.diag(beta[: k - 1], 1) + np.diag(beta[: k - 1], -1)
+    return float(np.linalg.eigvalsh(T)[-1])
+
+
+def _strength(A: sp.csr_matrix, B: np.ndarray, strength):
+    """pyamg's strength-of-connection matrix for `strength`: a name or (name, options)."""
+    from pyamg import strength as measures
+
+    name, options = (strength, {}) if isinstance(strength, str) else strength
+    if name == "symmetric":
+        return measures.symmetric_strength_of_connection(A, **options)
+    if name == "classical":
+        return measures.classical_strength_of_connection(A, **options)
+    if name == "evolution":
+        # its spectral-radius estimate starts from np.random: a fixed seed keeps the
+        # hierarchy (and so every frame's bits) the same in every process
+        state = np.random.get_state()
+        np.random.seed(20031)
+        try:
+            A.symmetry = "hermitian"
+            return measures.evolution_strength_of_connection(A, B, **options)
+        finally:
+            np.random.set_state(state)
+    raise ValueError(f"unknown strength measure {name!r}: expected symmetric, classical or evolution")
+
+
+def aggregation_hierarchy(A: sp.csr_matrix, strength=STRENGTH, max_coarse: int = 400, max_levels: int = 10):
+    """Smoothed aggregation as pyamg's `smoothed_aggregation_solver` builds it by default
+    (standard aggregation of a strength-of-connection graph; the constant candidate improved by
+    four symmetric Gauss-Seidel sweeps on the finest level; prolongators
+    P = (I - 4/(3 rho) D^-1 A) T from the tentative T), assembled here from pyamg's parts so
+    that each level's rho(D^-1 A) is estimated once, for both the prolongation smoother and the
+    V-cycle's Jacobi sweeps, and everything stays CSR. About half of pyamg's setup time at 1M
+    triangles, with no random numbers on the default path.
+
+    Returns ([(A_l, P_l, rho_l) for every level but the coarsest], A_coarsest)."""
+    from pyamg.aggregation import fit_candidates, standard_aggregation
+    from pyamg.relaxation.utils import relaxation_as_linear_operator
+
+    A = sp.csr_matrix(A, dtype=np.float64)
+    B = np.ones((A.shape[0], 1))
+    levels = []
+    while A.shape[0] > max_coarse and len(levels) < max_levels - 1:
+        aggregates, _ = standard_aggregation(sp.csr_matrix(_strength(A, B, strength)))
+        if not 0 < aggregates.shape[1] < A.shape[0]:
+            break  # nothing left to coarsen
+        if not levels:
+            improve = ("block_gauss_seidel", {"sweep": "symmetric", "iterations": 4})
+            B = relaxation_as_linear_operator(improve, A, np.zeros((A.shape[0], 1))) @ B
+        T, B = fit_candidates(aggregates, B)
+        T = sp.csr_matrix(T)
+        rho = jacobi_spectral_radius(A)
+        P = (T - sp.diags((4.0 / (3.0 * rho)) / A.diagonal()) @ (A @ T)).tocsr()
+        levels.append((A, P, rho))
+        A = (P.T @ (A @ P)).tocsr()
+        A.sort_indices()
+    return levels, A
+
+
 class AMGPreconditioner:
-    """One V-cycle of a smoothed-aggregation hierarchy (built once by pyamg on the CPU),
-    applied with Warp kernels: damped Jacobi sweeps before and after each coarse correction
-    (one on the two finest levels, COARSE_SWEEPS below; symmetric, so CG stays valid), a dense
-    inverse on the coarsest level.
+    """One V-cycle of a smoothed-aggregation hierarchy (built once on the CPU from pyamg's
+    parts, see `aggregation_hierarchy`), applied with Warp kernels: damped Jacobi sweeps
+    (weight 4/(3 rho(D^-1 A)) before and after each coarse correction (one on the two finest
+    levels, COARSE_SWEEPS below; symmetric, so CG stays valid), a dense inverse on the
+    coarsest level.
 
     precision: 'float32' (default: the cycle moves half the bytes; CG itself stays float64,
     so the solution's accuracy is unchanged, only the preconditioner is rounded) or 'float64'.
     batch: frames per application (interleaved vectors, see kernels/solver_kernels.py).
     sweeps: damped Jacobi sweeps before and after each coarse correction on the two finest
     levels (default 1); the coarser levels take COARSE_SWEEPS (or `sweeps` if more).
+    strength: pyamg's strength-of-connection measure, a name ('symmetric', 'classical',
+    'evolution') or (name, options); default STRENGTH.
     """
 
     def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400, precision: str = "float32",
-                 batch: int = 1, sweeps: int = 1):
-        try:
-            import pyamg
-        except ImportError as error:  # pragma: no cover - pyamg is a dependency
-            raise ImportError("the 'amg' solver needs pyamg: pip install pyamg") from error
+                 batch: int = 1, sweeps: int = 1, strength=STRENGTH):
+        if importlib.util.find_spec("pyamg") is None:  # pragma: no cover - pyamg is a dependency
+            raise ImportError("the 'amg' solver needs pyamg: pip install pyamg")
         if precision not in ("float32", "float64"):
             raise ValueError(f"precision must be 'float32' or 'float64', got {precision!r}")
         if int(sweeps) < 1:
@@ -155,36 +247,20 @@ class AMGPreconditioner:
         self.coarse_sweeps = max(self.sweeps, COARSE_SWEEPS)
         self.device = device
         self.precision = precision
+        self.strength = strength
         self._scalar, self._vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
         scalar = self._scalar
-        # pyamg's spectral-radius estimates start from np.random vectors: a fixed seed makes
-        # the hierarchy (and so every frame's bits) the same in every process, e.g. farm workers.
-        state = np.random.get_state()
-        np.random.seed(20031)
-        try:
-            # Graded meshes (tiny triangles beside big ones: a wide spread of the diagonal) need
-            # the evolution strength measure: 5-8 iterations instead of 22-52 on the gallery's
-            # ring and polar vortex; on even meshes it costs setup time and buys nothing.
-            diagonal = A.diagonal()
-            spread = np.percentile(diagonal, 99) / max(np.percentile(diagonal, 1), 1e-300)
-            self.strength = "evolution" if spread > 10.0 else "symmetric"
-            hierarchy = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", strength=self.strength,
-                                                          max_coarse=max_coarse, keep=False)
-            self.levels = len(hierarchy.levels)
-            self._A, self._P, self._R, self._omega_inv_diag = [], [], [], []
-            for level in hierarchy.levels[:-1]:
-                Al = level.A.tocsr()
-                rho = pyamg.util.linalg.approximate_spectral_radius(sp.diags(1.0 / Al.diagonal()) @ Al)
-                # damping 4/(3 rho) keeps Jacobi a smoother for the high frequencies
-                self._omega_inv_diag.append(wp.array((4.0 / (3.0 * rho)) / Al.diagonal(), dtype=scalar, device=device))
-                self._A.append(_DeviceCSR(Al, device, scalar))
-                self._P.append(_DeviceCSR(level.P, device, scalar))
-                self._R.append(_DeviceCSR(level.P.T.tocsr(), device, scalar))
-        finally:
-            np.random.set_state(state)
-        coarse = hierarchy.levels[-1].A.toarray()
-        self._coarse_inverse = wp.array(np.linalg.pinv(coarse), dtype=scalar, device=device)
-        self.sizes = [lvl.A.shape[0] for lvl in hierarchy.levels]
+        levels, coarse = aggregation_hierarchy(A, strength, max_coarse)
+        self.levels = len(levels) + 1
+        self.sizes = [Al.shape[0] for Al, _, _ in levels] + [coarse.shape[0]]
+        self._A, self._P, self._R, self._omega_inv_diag = [], [], [], []
+        for Al, Pl, rho in levels:
+            # damping 4/(3 rho) keeps Jacobi a smoother for the high frequencies
+            self._omega_inv_diag.append(wp.array((4.0 / (3.0 * rho)) / Al.diagonal(), dtype=scalar, device=device))
+            self._A.append(_DeviceCSR(Al, device, scalar))
+            self._P.append(_DeviceCSR(Pl, device, scalar))
+            self._R.append(_DeviceCSR(Pl.T.tocsr(), device, scalar))
+        self._coarse_inverse = wp.array(np.linalg.pinv(coarse.toarray()), dtype=scalar, device=device)
         self._convert = precision == "float32"
         self._allocate(batch)
 
@@ -312,13 +388,13 @@ class WarpPCG:
     tol: stop when ||r|| <= tol * ||b|| in each coordinate of every frame (default 1e-5 for
     amg, 1e-6 for jacobi); check_every: iterations between residual readbacks (host
     synchronisations) until an iteration count is known; on CUDA each block of iterations is
-    captured once as a CUDA graph and replayed; sweeps: the multigrid smoother's sweeps (see
-    AMGPreconditioner).
+    captured once as a CUDA graph and replayed; sweeps, strength: the multigrid's smoothing
+    sweeps and strength measure (see AMGPreconditioner).
     """
 
     def __init__(self, system: NormalSystem, device, preconditioner="jacobi", tol: float | None = None,
                  max_iter: int | None = None, check_every: int | None = None, graph: bool = True, batch: int = 1,
-                 sweeps: int = 1):
+                 sweeps: int = 1, strength=STRENGTH):
         self.system = system
         self.device = wp.get_device(device)
         d = self.device
@@ -328,10 +404,10 @@ class WarpPCG:
         self.matrix = _DeviceCSR(A, d)
         if isinstance(preconditioner, str):
             kind = preconditioner
-            self.preconditioner = (
-                JacobiPreconditioner(A, d, batch) if kind == "jacobi" else AMGPreconditioner(A, d, batch=batch,
-                                                                                             sweeps=sweeps)
-            )
+            if kind == "jacobi":
+                self.preconditioner = JacobiPreconditioner(A, d, batch)
+            else:
+                self.preconditioner = AMGPreconditioner(A, d, batch=batch, sweeps=sweeps, strength=strength)
         else:
             kind = "jacobi" if isinstance(preconditioner, JacobiPreconditioner) else "amg"
             self.preconditioner = preconditioner.with_batch(batch)

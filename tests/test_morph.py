@@ -299,15 +299,26 @@ def test_frame_sequence_bits_do_not_depend_on_which_frames_are_asked(device, sol
 
 def test_multigrid_iterations_stay_low_on_a_graded_mesh():
     """The ring's cells shrink 16x towards the inner rim (uniform weights make its matrix
-    graded): the evolution strength measure keeps the multigrid CG at a handful of iterations."""
+    graded): dropping the weak couplings from the aggregation (the default strength, symmetric
+    with theta 0.1) keeps the multigrid CG at a handful of iterations; aggregating along all of
+    them (theta 0) needs several times more."""
+    from gpumorph.solve import STRENGTH
+
     pair = gallery.example("ring", 20000)
-    morph = Morph(pair, device="cpu", solver="amg")
-    assert morph.solver.preconditioner.strength == "evolution"
     direct = Morph(pair, device="cpu", solver="direct")
-    for t in [0.3, 0.6]:
-        V = morph.vertices(t)
-        assert morph.solver.iterations <= 16
-        assert np.abs(V - direct.vertices(t)).max() <= 1e-5 * diameter(pair)
+    iterations = {}
+    for name, strength in (("default", STRENGTH), ("theta 0", "symmetric")):
+        morph = Morph(pair, device="cpu", solver="amg", solver_options={"strength": strength})
+        assert morph.solver.preconditioner.strength == strength
+        iterations[name] = []
+        for t in [0.3, 0.6]:
+            V = morph.vertices(t)
+            iterations[name].append(morph.solver.iterations)
+            assert np.abs(V - direct.vertices(t)).max() <= 1e-5 * diameter(pair)
+    assert max(iterations["default"]) <= 12
+    assert sum(iterations["theta 0"]) >= 2 * sum(iterations["default"]), iterations
+    with pytest.raises(ValueError, match="unknown strength measure 'energy'"):
+        Morph(pair, device="cpu", solver="amg", solver_options={"strength": "energy"})
 
 
 def test_key_frames_cut_iterations_and_keep_accuracy(device):
