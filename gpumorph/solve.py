@@ -195,7 +195,7 @@ def aggregation_hierarchy(A: sp.csr_matrix, strength=STRENGTH, max_coarse: int =
     V-cycle's Jacobi sweeps, and everything stays CSR. About half of pyamg's setup time at 1M
     triangles, with no random numbers on the default path.
 
-    Returns ([(A_l, P_l, rho_l) for every level but the coarsest], A_coarsest)."""
+    Returns ([(A_l, P_l, R_l = P_l^T, rho_l) for every level but the coarsest], A_coarsest)."""
     from pyamg.aggregation import fit_candidates, standard_aggregation
     from pyamg.relaxation.utils import relaxation_as_linear_operator
 
@@ -213,8 +213,9 @@ def aggregation_hierarchy(A: sp.csr_matrix, strength=STRENGTH, max_coarse: int =
         T = sp.csr_matrix(T)
         rho = jacobi_spectral_radius(A)
         P = (T - sp.diags((4.0 / (3.0 * rho)) / A.diagonal()) @ (A @ T)).tocsr()
-        levels.append((A, P, rho))
-        A = (P.T @ (A @ P)).tocsr()
+        R = P.T.tocsr()
+        levels.append((A, P, R, rho))
+        A = R @ (A @ P)
         A.sort_indices()
     return levels, A
 
@@ -252,14 +253,14 @@ class AMGPreconditioner:
         scalar = self._scalar
         levels, coarse = aggregation_hierarchy(A, strength, max_coarse)
         self.levels = len(levels) + 1
-        self.sizes = [Al.shape[0] for Al, _, _ in levels] + [coarse.shape[0]]
+        self.sizes = [level[0].shape[0] for level in levels] + [coarse.shape[0]]
         self._A, self._P, self._R, self._omega_inv_diag = [], [], [], []
-        for Al, Pl, rho in levels:
+        for Al, Pl, Rl, rho in levels:
             # damping 4/(3 rho) keeps Jacobi a smoother for the high frequencies
             self._omega_inv_diag.append(wp.array((4.0 / (3.0 * rho)) / Al.diagonal(), dtype=scalar, device=device))
             self._A.append(_DeviceCSR(Al, device, scalar))
             self._P.append(_DeviceCSR(Pl, device, scalar))
-            self._R.append(_DeviceCSR(Pl.T.tocsr(), device, scalar))
+            self._R.append(_DeviceCSR(Rl, device, scalar))
         self._coarse_inverse = wp.array(np.linalg.pinv(coarse.toarray()), dtype=scalar, device=device)
         self._convert = precision == "float32"
         self._allocate(batch)
