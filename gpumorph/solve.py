@@ -38,6 +38,11 @@ COARSE_LEVEL, COARSE_SWEEPS = 2, 4
 # 100k triangles, 8 and 16 now; even meshes lose nothing (fewer iterations on the spiral, curl
 # and grid). pyamg's evolution measure does about as well (8 and 14) for twice the setup.
 STRENGTH = ("symmetric", {"theta": 0.1})
+# Matrices with at least this many entries a row on average are multiplied by blocks of
+# WIDE_BLOCK threads a row (kernels wide_rows) instead of one thread a row. The polar vortex's
+# coarse levels at 1M triangles have 68-480 entries a row (the grid's at most 20), and one
+# thread walking them made a CG iteration 4.8 ms instead of 1 ms on an H100.
+WIDE_ROWS, WIDE_BLOCK = 32, 32
 
 
 class NormalSystem:
@@ -111,6 +116,8 @@ class _DeviceCSR:
         self.offsets = wp.array(matrix.indptr.astype(np.int32), dtype=wp.int32, device=device)
         self.columns = wp.array(matrix.indices.astype(np.int32), dtype=wp.int32, device=device)
         self.values = wp.array(matrix.data, dtype=dtype, device=device)
+        # long rows (coarse multigrid levels of anisotropic meshes) go to the block-per-row kernel
+        self.wide = matrix.nnz >= WIDE_ROWS * max(matrix.shape[0], 1)
 
     @property
     def args(self):
@@ -262,6 +269,7 @@ class AMGPreconditioner:
             self._P.append(_DeviceCSR(Pl, device, scalar))
             self._R.append(_DeviceCSR(Rl, device, scalar))
         self._coarse_inverse = wp.array(np.linalg.pinv(coarse.toarray()), dtype=scalar, device=device)
+        self._unused = wp.zeros(1, dtype=scalar, device=device)  # for the weights wide_rows does not read
         self._convert = precision == "float32"
         self._allocate(batch)
 
@@ -280,6 +288,26 @@ class AMGPreconditioner:
 
     def _sweeps(self, level: int) -> int:
         return self.sweeps if level < COARSE_LEVEL else self.coarse_sweeps
+
+    def _launch(self, mode: int, M: "_DeviceCSR", n: int, weights, x, b, out, out2=None) -> None:
+        """One CSR kernel of the V-cycle on n entries: `mode` a K.WIDE_* name of what it does,
+        through wide_rows for matrices with long rows, else the one-thread-a-row kernel."""
+        d, k = self.device, self.batch
+        if M.wide:
+            unused = self._unused
+            wp.launch_tiled(K.wide_rows, dim=[n], inputs=[*M.args, unused if weights is None else weights, x,
+                                                             x if b is None else b, out, out if out2 is None else out2,
+                                                             k, mode], block_dim=WIDE_BLOCK, device=d)
+        elif mode == K.WIDE_MATVEC:
+            wp.launch(K.csr_matvec, dim=n, inputs=[*M.args, x, out, k], device=d)
+        elif mode == K.WIDE_ADD:
+            wp.launch(K.csr_matvec_add, dim=n, inputs=[*M.args, x, out, k], device=d)
+        elif mode == K.WIDE_RESIDUAL:
+            wp.launch(K.residual, dim=n, inputs=[*M.args, x, b, out, k], device=d)
+        elif mode == K.WIDE_JACOBI:
+            wp.launch(K.jacobi_sweep, dim=n, inputs=[*M.args, weights, x, b, out, k], device=d)
+        else:
+            wp.launch(K.presmooth_residual, dim=n, inputs=[*M.args, weights, x, out, out2, k], device=d)
 
     def apply(self, r: wp.array, z: wp.array) -> None:
         """z = M^-1 r for float64 r, z."""
@@ -303,30 +331,28 @@ class AMGPreconditioner:
                 wp.launch(K.presmooth_residual_from64, dim=n, inputs=[*A.args, self._omega_inv_diag[0], r, b, x, tmp, k],
                           device=d)
             else:
-                wp.launch(K.presmooth_residual, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], b, x, tmp, k],
-                          device=d)
+                self._launch(K.WIDE_PRESMOOTH, A, n, self._omega_inv_diag[lvl], b, None, x, tmp)
             for _ in range(self._sweeps(lvl) - 1):
                 # the further sweeps land in tmp, which then names the free buffer for the residual
-                wp.launch(K.jacobi_sweep, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], x, b, tmp, k], device=d)
+                self._launch(K.WIDE_JACOBI, A, n, self._omega_inv_diag[lvl], x, b, tmp)
                 x, tmp = tmp, x
                 self._x[lvl], self._tmp[lvl] = x, tmp
-                wp.launch(K.residual, dim=n, inputs=[*A.args, x, b, tmp, k], device=d)
-            wp.launch(K.csr_matvec, dim=self.sizes[lvl + 1] * k,
-                      inputs=[*self._R[lvl].args, tmp, self._b[lvl + 1], k], device=d)
+                self._launch(K.WIDE_RESIDUAL, A, n, None, x, b, tmp)
+            self._launch(K.WIDE_MATVEC, self._R[lvl], self.sizes[lvl + 1] * k, None, tmp, None, self._b[lvl + 1])
         if last > 0:
             wp.launch(K.dense_matvec, dim=self.sizes[last] * k,
                       inputs=[self._coarse_inverse, self._b[last], self._x[last], k], device=d)
         for lvl in range(last - 1, -1, -1):
             n = self.sizes[lvl] * k
             A, b, x, tmp = self._A[lvl], self._b[lvl], self._x[lvl], self._tmp[lvl]
-            wp.launch(K.csr_matvec_add, dim=n, inputs=[*self._P[lvl].args, self._x[lvl + 1], x, k], device=d)
+            self._launch(K.WIDE_ADD, self._P[lvl], n, None, self._x[lvl + 1], None, x)
             for sweep in range(self._sweeps(lvl)):
                 if fused and lvl == 0 and sweep == self._sweeps(lvl) - 1:
                     wp.launch(K.jacobi_sweep_to64, dim=n, inputs=[*A.args, self._omega_inv_diag[0], x, b, z, k],
                               device=d)
                     return
                 # the smoothed result lands in tmp; swap so that x names it for the level above
-                wp.launch(K.jacobi_sweep, dim=n, inputs=[*A.args, self._omega_inv_diag[lvl], x, b, tmp, k], device=d)
+                self._launch(K.WIDE_JACOBI, A, n, self._omega_inv_diag[lvl], x, b, tmp)
                 x, tmp = tmp, x
                 self._x[lvl], self._tmp[lvl] = x, tmp
         if self._convert:

@@ -126,6 +126,63 @@ def presmooth_residual(
     r[tid] = b[tid] - acc
 
 
+# Modes of wide_rows, the block-per-row form of the CSR kernels above for matrices whose rows
+# are long (the coarse levels of multigrid on anisotropic meshes: hundreds of entries a row,
+# where one thread per row would walk them one after another).
+WIDE_MATVEC = wp.constant(0)  # out = M x
+WIDE_ADD = wp.constant(1)  # out = out + M x
+WIDE_RESIDUAL = wp.constant(2)  # out = b - M x
+WIDE_JACOBI = wp.constant(3)  # out = x + w[row] (b - M x)
+WIDE_PRESMOOTH = wp.constant(4)  # out = w[row] x, out2 = x - M (w x): presmooth_residual with b = x
+
+
+@wp.kernel
+def wide_rows(
+    offsets: wp.array(dtype=wp.int32),
+    columns: wp.array(dtype=wp.int32),
+    values: wp.array(dtype=Any),
+    weights: wp.array(dtype=Any),
+    x: wp.array(dtype=Any),
+    b: wp.array(dtype=Any),
+    out: wp.array(dtype=Any),
+    out2: wp.array(dtype=Any),
+    batch: int,
+    mode: int,
+):
+    """csr_matvec, csr_matvec_add, residual, jacobi_sweep or presmooth_residual (`mode`, see
+    WIDE_*) with one block of threads per (row, frame), launched tiled: the lanes stride over
+    the row's entries, then a tile sum (a fixed order for a given block size and device, so
+    still deterministic). Arguments a mode does not read may be any array of their type."""
+    i, lane = wp.tid()
+    row = i / batch
+    f = i - row * batch
+    acc = type(out[i])()
+    k = offsets[row] + lane
+    end = offsets[row + 1]
+    while k < end:
+        j = columns[k]
+        xj = x[j * batch + f]
+        if mode == WIDE_PRESMOOTH:
+            xj = weights[j] * xj
+        acc += values[k] * xj
+        k += wp.block_dim()
+    s0 = wp.tile_sum(wp.tile(acc[0]))
+    s1 = wp.tile_sum(wp.tile(acc[1]))
+    if lane == 0:
+        total = type(acc)(s0[0], s1[0])
+        if mode == WIDE_MATVEC:
+            out[i] = total
+        elif mode == WIDE_ADD:
+            out[i] = out[i] + total
+        elif mode == WIDE_RESIDUAL:
+            out[i] = b[i] - total
+        elif mode == WIDE_JACOBI:
+            out[i] = x[i] + weights[row] * (b[i] - total)
+        else:
+            out[i] = weights[row] * x[i]
+            out2[i] = x[i] - total
+
+
 @wp.func
 def to_vec2f(v: wp.vec2d):
     return wp.vec2f(wp.float32(v[0]), wp.float32(v[1]))

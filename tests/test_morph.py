@@ -415,3 +415,81 @@ def test_coarse_levels_extra_sweeps_cut_iterations():
         pre.coarse_sweeps = coarse_sweeps
         counts[coarse_sweeps] = cg_iterations_to_direct(direct, pre, rhs, "cpu")
     assert counts[4] < counts[1], counts
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_wide_row_kernel_matches_the_thread_per_row_kernels(device, precision):
+    """wide_rows (a block of threads per row, for the long rows of coarse multigrid levels)
+    computes what csr_matvec, csr_matvec_add, residual, jacobi_sweep and presmooth_residual
+    compute, for every frame of a batch, rows from empty to longer than the block."""
+    import scipy.sparse as sp
+
+    from gpumorph.kernels import solver_kernels as K
+    from gpumorph.solve import WIDE_BLOCK, _DeviceCSR
+
+    scalar, vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
+    rng = np.random.default_rng(7)
+    n, batch = 120, 3
+    lengths = np.concatenate([[0, 1, WIDE_BLOCK - 1, WIDE_BLOCK, WIDE_BLOCK + 1, 3 * WIDE_BLOCK + 5],
+                              rng.integers(0, n, n - 6)])
+    rows = np.repeat(np.arange(n), lengths)
+    cols = np.concatenate([rng.choice(n, k, replace=False) for k in lengths])
+    M = sp.csr_matrix((rng.standard_normal(len(rows)), (rows, cols)), shape=(n, n))
+    D = _DeviceCSR(M, device, scalar)
+    w = wp.array(rng.uniform(0.1, 1.0, n), dtype=scalar, device=device)
+    x = wp.array(rng.standard_normal((n * batch, 2)), dtype=vector, device=device)
+    b = wp.array(rng.standard_normal((n * batch, 2)), dtype=vector, device=device)
+    start = rng.standard_normal((n * batch, 2))
+
+    def narrow(mode):
+        out = wp.array(start, dtype=vector, device=device)
+        out2 = wp.zeros(n * batch, dtype=vector, device=device)
+        kernel, inputs = {
+            K.WIDE_MATVEC: (K.csr_matvec, [x, out]),
+            K.WIDE_ADD: (K.csr_matvec_add, [x, out]),
+            K.WIDE_RESIDUAL: (K.residual, [x, b, out]),
+            K.WIDE_JACOBI: (K.jacobi_sweep, [w, x, b, out]),
+            K.WIDE_PRESMOOTH: (K.presmooth_residual, [w, x, out, out2]),
+        }[mode]
+        wp.launch(kernel, dim=n * batch, inputs=[*D.args, *inputs, batch], device=device)
+        return out.numpy(), out2.numpy()
+
+    def wide(mode):
+        out = wp.array(start, dtype=vector, device=device)
+        out2 = wp.zeros(n * batch, dtype=vector, device=device)
+        wp.launch_tiled(K.wide_rows, dim=[n * batch], inputs=[*D.args, w, x, b, out, out2, batch, mode],
+                        block_dim=WIDE_BLOCK, device=device)
+        return out.numpy(), out2.numpy()
+
+    tol = 1e-4 if precision == "float32" else 1e-11
+    for mode in (K.WIDE_MATVEC, K.WIDE_ADD, K.WIDE_RESIDUAL, K.WIDE_JACOBI, K.WIDE_PRESMOOTH):
+        (a, a2), (c, c2) = narrow(mode), wide(mode)
+        np.testing.assert_allclose(c, a, atol=tol, err_msg=f"mode {mode}")
+        if mode == K.WIDE_PRESMOOTH:
+            np.testing.assert_allclose(c2, a2, atol=tol)
+
+
+def test_vcycle_with_wide_levels_is_the_same_preconditioner(device):
+    """The polar vortex's coarse levels have long rows and go through wide_rows: the V-cycle
+    applied with them equals the one-thread-a-row cycle (float64, so to rounding), and CG with
+    it reaches the direct solution."""
+    from gpumorph.solve import AMGPreconditioner
+
+    direct = Morph(gallery.vortex(20000), device=device, solver="direct")
+    A = direct.system.pinned_matrix()
+    pre = AMGPreconditioner(A, device, precision="float64")
+    wide = [M.wide for M in pre._A + pre._R + pre._P]
+    assert any(wide) and not all(wide), wide
+    rhs = direct.rhs_device(0.4).numpy().copy()
+    r = wp.array(rhs, dtype=wp.vec2d, device=device)
+    z_wide = wp.zeros_like(r)
+    pre.apply(r, z_wide)
+    for M in pre._A + pre._R + pre._P:
+        M.wide = False
+    z_narrow = wp.zeros_like(r)
+    pre.apply(r, z_narrow)
+    scale = np.abs(z_narrow.numpy()).max()
+    np.testing.assert_allclose(z_wide.numpy(), z_narrow.numpy(), atol=1e-10 * scale)
+    for M in pre._A + pre._R + pre._P:
+        M.wide = M in pre._A  # some of each kind
+    assert cg_iterations_to_direct(direct, pre, rhs, device) <= 30
