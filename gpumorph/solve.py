@@ -38,10 +38,10 @@ COARSE_LEVEL, COARSE_SWEEPS = 2, 4
 # 100k triangles, 8 and 16 now; even meshes lose nothing (fewer iterations on the spiral, curl
 # and grid). pyamg's evolution measure does about as well (8 and 14) for twice the setup.
 STRENGTH = ("symmetric", {"theta": 0.1})
-# Matrices with at least this many entries a row on average are multiplied by blocks of
-# WIDE_BLOCK threads a row (kernels wide_rows) instead of one thread a row. The polar vortex's
-# coarse levels at 1M triangles have 68-480 entries a row (the grid's at most 20), and one
-# thread walking them made a CG iteration 4.8 ms instead of 1 ms on an H100.
+# Matrices with at least this many entries a row on average are multiplied, in single-frame
+# cycles, by blocks of WIDE_BLOCK threads a row (kernel wide_rows) instead of one thread a row.
+# The polar vortex's coarse levels at 1M triangles have 68-480 entries a row (the grid's at most
+# 20); one thread walking them made its CG iterations 4.8 ms instead of 1 ms on an H100.
 WIDE_ROWS, WIDE_BLOCK = 32, 32
 
 
@@ -291,9 +291,13 @@ class AMGPreconditioner:
 
     def _launch(self, mode: int, M: "_DeviceCSR", n: int, weights, x, b, out, out2=None) -> None:
         """One CSR kernel of the V-cycle on n entries: `mode` a K.WIDE_* name of what it does,
-        through wide_rows for matrices with long rows, else the one-thread-a-row kernel."""
+        through wide_rows for matrices with long rows when the cycle serves one frame, else the
+        one-thread-a-row kernel. (H100, polar vortex, 1M triangles: one frame at a time 60.9 ->
+        21.6 ms with wide_rows, but blocks of 8 frames 12.8 -> 20.0 ms: a block per row and
+        frame rereads each row 8 times, where 8 neighbouring threads of the thread-per-row
+        kernel share its reads.)"""
         d, k = self.device, self.batch
-        if M.wide:
+        if M.wide and k == 1:
             unused = self._unused
             wp.launch_tiled(K.wide_rows, dim=[n], inputs=[*M.args, unused if weights is None else weights, x,
                                                              x if b is None else b, out, out if out2 is None else out2,

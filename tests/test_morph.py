@@ -470,9 +470,9 @@ def test_wide_row_kernel_matches_the_thread_per_row_kernels(device, precision):
 
 
 def test_vcycle_with_wide_levels_is_the_same_preconditioner(device):
-    """The polar vortex's coarse levels have long rows and go through wide_rows: the V-cycle
-    applied with them equals the one-thread-a-row cycle (float64, so to rounding), and CG with
-    it reaches the direct solution."""
+    """The polar vortex's coarse levels have long rows and go through wide_rows in single-frame
+    cycles: the V-cycle applied with them equals the one-thread-a-row cycle (float64, so to
+    rounding), and CG with it reaches the direct solution."""
     from gpumorph.solve import AMGPreconditioner
 
     direct = Morph(gallery.vortex(20000), device=device, solver="direct")
