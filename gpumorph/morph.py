@@ -16,7 +16,7 @@ from gpumorph.solve import SOLVERS, DeviceDot, NormalSystem, make_solver
 ANGLE_MODES = ("coherent", "naive")
 WEIGHT_MODES = ("uniform", "area")
 MAX_LOOPS = 10
-MASKED_COMPONENTS = 16  # up to this many components, their means are summed without atomics
+MASKED_COMPONENTS = 16  # up to this many components, a weighted sum each; beyond, pieces (component_pieces)
 # Key frames (multigrid sequences): at most this rotation (radians, the largest |a_T|) between
 # neighbouring keys; cubic interpolation of the keys then starts each frame's solve with a
 # residual ~2e-4 of a zero start's (3 pi vortex, 16 keys), 4-5 CG iterations instead of 11.
@@ -124,6 +124,24 @@ def check(pair: MeshPair, angles: str = "coherent", device: wp.DeviceLike = None
     return make_report(pair, graph, a, pred, polar.det, angles)
 
 
+def component_pieces(labels: np.ndarray, n_components: int):
+    """The vertices sorted by component (stable), cut into pieces of at most ~sqrt(n) that
+    never straddle two components: (order, piece_offsets into order, each component's first
+    piece and, last, the piece count) as int32 arrays, for the ordered two-stage sums of
+    kernels piece_sums and component_totals."""
+    labels = np.asarray(labels, dtype=np.int64)
+    n = len(labels)
+    order = np.argsort(labels, kind="stable")
+    sizes = np.bincount(labels, minlength=n_components)
+    piece = max(64, int(np.sqrt(n)))
+    per_component = np.maximum(1, -(-sizes // piece))
+    first = np.concatenate([[0], np.cumsum(per_component)])
+    owner = np.repeat(np.arange(n_components), per_component)
+    starts = np.concatenate([[0], np.cumsum(sizes)])[:-1][owner] + (np.arange(first[-1]) - first[owner]) * piece
+    offsets = np.concatenate([starts, [n]])
+    return order.astype(np.int32), offsets.astype(np.int32), first.astype(np.int32)
+
+
 class _Batch:
     """The per-batch-size state of an iterative Morph: a solver for `size` frames at once
     (sharing the matrices and multigrid hierarchy), its right-hand side, guess and output
@@ -137,6 +155,8 @@ class _Batch:
         self.guess = wp.zeros(n * size, dtype=wp.vec2d, device=d)
         self.outputs = [wp.zeros(n, dtype=wp.vec2d, device=d) for _ in range(size)]
         self.sums = wp.zeros(size * morph.system.n_components, dtype=wp.vec2d, device=d)
+        if not morph._component_masks:
+            self.pieces = wp.zeros((len(morph._piece_offsets) - 1) * size, dtype=wp.vec2d, device=d)
         self.component_sums = [wp.zeros(size, dtype=wp.vec2d, device=d) for _ in morph._component_masks]
         self.dot = DeviceDot(n, d, size)
 
@@ -176,9 +196,11 @@ class _Batch:
             for mask, sums in zip(m._component_masks, self.component_sums):
                 self.dot.weighted_sum(X, mask, sums)
             totals = np.stack([sums.numpy() for sums in self.component_sums], axis=1)  # (k, n_comp, 2)
-        else:  # many components: atomics, so the last bits may vary between runs on CUDA
-            self.sums.zero_()
-            wp.launch(SK.component_sums, dim=n * k, inputs=[X, m._labels, n_comp, k, self.sums], device=d)
+        else:  # many components: ordered sums over pieces, then over each component's pieces
+            wp.launch(SK.piece_sums, dim=len(self.pieces), inputs=[X, m._order, m._piece_offsets, k, self.pieces],
+                      device=d)
+            wp.launch(SK.component_totals, dim=n_comp * k,
+                      inputs=[self.pieces, m._component_pieces, n_comp, k, self.sums], device=d)
             totals = self.sums.numpy().reshape(k, n_comp, 2)
         means = totals / m._counts[None, :, None]
         anchor = None
@@ -264,11 +286,16 @@ class Morph:
             self._keys: dict[int, _KeyFrames] = {}  # by the batch size that solved them
             self.key_seconds = 0.0  # time spent solving key frames (part of the setup)
             self._zero_shifts = wp.zeros(len(counts), dtype=wp.vec2d, device=d)
-            # 0/1 vertex weights of each component, for deterministic component means
+            # component means without atomics: up to MASKED_COMPONENTS, one ordered weighted sum
+            # per component over 0/1 vertex weights; beyond, sums over pieces of the vertices
+            # sorted by component, then over each component's pieces, in order
             self._component_masks = (
                 [wp.array((labels == c).astype(np.float64), dtype=wp.float64, device=d) for c in range(len(counts))]
                 if len(counts) <= MASKED_COMPONENTS else []
             )
+            if not self._component_masks:
+                self._order, self._piece_offsets, self._component_pieces = (
+                    wp.array(a, dtype=wp.int32, device=d) for a in component_pieces(labels, len(counts)))
         # long multigrid sequences start each frame from key frames (see frame_sequence)
         self.key_frames = self.solver.name == "amg"
         self.report = make_report(pair, self.graph, self.angles, self._bfs_pred, polar.det, angles, weights)

@@ -379,15 +379,35 @@ def cg_step_p(
 
 
 @wp.kernel
-def component_sums(
-    x: wp.array(dtype=wp.vec2d), labels: wp.array(dtype=wp.int32), n_components: int, batch: int,
-    sums: wp.array(dtype=wp.vec2d),
+def piece_sums(
+    x: wp.array(dtype=wp.vec2d), order: wp.array(dtype=wp.int32), piece_offsets: wp.array(dtype=wp.int32),
+    batch: int, out: wp.array(dtype=wp.vec2d),
 ):
-    """sums[f * n_components + c] += x over component c of frame f (atomics: meshes of many
-    components only; up to MASKED_COMPONENTS use deterministic weighted sums)."""
-    i = wp.tid()
-    row = i / batch
-    wp.atomic_add(sums, (i - row * batch) * n_components + labels[row], x[i])
+    """out[p * batch + f] = sum of x[order[j] * batch + f] over piece p of the vertices sorted
+    by component (pieces never straddle two components): the first, ordered half of
+    component sums without atomics."""
+    tid = wp.tid()
+    p = tid / batch
+    f = tid - p * batch
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    for j in range(piece_offsets[p], piece_offsets[p + 1]):
+        acc += x[order[j] * batch + f]
+    out[tid] = acc
+
+
+@wp.kernel
+def component_totals(
+    pieces: wp.array(dtype=wp.vec2d), component_pieces: wp.array(dtype=wp.int32), n_components: int,
+    batch: int, sums: wp.array(dtype=wp.vec2d),
+):
+    """sums[f * n_components + c] = the ordered sum of component c's piece sums for frame f."""
+    tid = wp.tid()
+    c = tid / batch
+    f = tid - c * batch
+    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+    for p in range(component_pieces[c], component_pieces[c + 1]):
+        acc += pieces[p * batch + f]
+    sums[f * n_components + c] = acc
 
 
 @wp.kernel

@@ -275,17 +275,25 @@ def test_batched_frames_match_direct(device, solver):
             assert np.abs(V - direct).max() <= 1e-6 * d
 
 
-@pytest.mark.parametrize("components", [1, 2])
+def _with_rigid_pieces(pair, count):
+    """pair and `count` small rigid pairs beside it: a mesh of 1 + count components."""
+    sources, targets, triangles, n = [pair.source], [pair.target], [pair.triangles], pair.n_vertices
+    for i in range(count):
+        b = gallery.rigid(300 if count == 1 else 40)
+        shift = np.array([4.0 + 3.0 * (i % 5), 3.0 * (i // 5)])
+        sources.append(b.source + shift)
+        targets.append(b.target + shift)
+        triangles.append(b.triangles + n)
+        n += b.n_vertices
+    return MeshPair(np.concatenate(sources), np.concatenate(targets), np.concatenate(triangles))
+
+
+@pytest.mark.parametrize("components", [1, 2, 20])  # 20: more than MASKED_COMPONENTS
 @pytest.mark.parametrize("solver", ["amg", "cg"])
 def test_frame_sequence_bits_do_not_depend_on_which_frames_are_asked(device, solver, components):
     """Aligned blocks from a zero start: a chunk of frames (as a farm worker renders it) gives
     the same bits as the whole sequence in one process, whatever was solved before."""
-    pair = gallery.vortex(1500, layout="grid", twist=np.pi)
-    if components == 2:
-        b = gallery.rigid(300)
-        n = pair.n_vertices
-        pair = MeshPair(np.concatenate([pair.source, b.source + 4.0]), np.concatenate([pair.target, b.target + 4.0]),
-                        np.concatenate([pair.triangles, b.triangles + n]))
+    pair = _with_rigid_pieces(gallery.vortex(1500, layout="grid", twist=np.pi), components - 1)
     times = np.linspace(0.0, 1.0, 13)
     whole = {k: V.numpy().copy() for k, V in Morph(pair, device=device, solver=solver).frame_sequence(times, batch=4)}
     other = Morph(pair, device=device, solver=solver)
@@ -295,6 +303,24 @@ def test_frame_sequence_bits_do_not_depend_on_which_frames_are_asked(device, sol
             assert np.array_equal(V.numpy(), whole[k]), k
     reference = Morph(pair, device=device, solver="direct").frames(times)
     assert np.abs(np.stack([whole[k] for k in range(13)]) - reference).max() <= 1e-6 * diameter(pair)
+
+
+def test_component_pieces_cover_each_component_in_order():
+    """The pieces of the ordered many-component sums: every vertex once, grouped by component
+    in index order, no piece straddling two components or longer than the piece size."""
+    from gpumorph.morph import component_pieces
+
+    labels = np.random.default_rng(3).integers(0, 30, 10000)
+    labels[labels == 7] = 8  # an empty component
+    order, offsets, first = component_pieces(labels, 31)
+    assert np.array_equal(np.sort(order), np.arange(len(labels)))
+    assert np.array_equal(order, np.argsort(labels, kind="stable"))
+    assert offsets[0] == 0 and offsets[-1] == len(labels) and np.all(np.diff(offsets) >= 0)
+    assert np.all(np.diff(offsets) <= max(64, int(np.sqrt(len(labels)))))
+    assert first[0] == 0 and first[-1] == len(offsets) - 1
+    for c in range(31):
+        members = order[offsets[first[c]]:offsets[first[c + 1]]]
+        assert np.array_equal(members, np.flatnonzero(labels == c))
 
 
 def test_multigrid_iterations_stay_low_on_a_graded_mesh():
