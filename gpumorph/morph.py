@@ -221,7 +221,7 @@ class Morph:
     device: a Warp device ('cpu', 'cuda:0'; None picks cuda:0 when present);
     solver: 'auto' (direct on the CPU, amg on CUDA), 'direct', 'cg' or 'amg'; root: the BFS
     root triangle; solver_options: keyword arguments of the iterative solvers (tol, max_iter,
-    check_every, graph; sweeps and strength for amg, see
+    check_every, graph; sweeps, strength and drop for amg, see
     gpumorph.solve.AMGPreconditioner).
     key_frames (attribute, multigrid only, default True): long sequences start from key frames
     (see frame_sequence).

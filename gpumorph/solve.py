@@ -38,10 +38,17 @@ COARSE_LEVEL, COARSE_SWEEPS = 2, 4
 # 100k triangles, 8 and 16 now; even meshes lose nothing (fewer iterations on the spiral, curl
 # and grid). pyamg's evolution measure does about as well (8 and 14) for twice the setup.
 STRENGTH = ("symmetric", {"theta": 0.1})
+# Galerkin products R A P fill the coarse levels of anisotropic meshes with tiny entries (the
+# polar vortex at 1M triangles: 210-480 entries a row, 90% of them under 1e-3 of
+# sqrt(a_ii a_jj)). Entries under DROP of that are moved onto the diagonal (lump_weak_entries):
+# 29-55 entries a row there, the same CG iterations on every gallery pair (+-1), a third less
+# setup.
+DROP = 1e-4
 # Matrices with at least this many entries a row on average are multiplied, in single-frame
 # cycles, by blocks of WIDE_BLOCK threads a row (kernel wide_rows) instead of one thread a row.
-# The polar vortex's coarse levels at 1M triangles have 68-480 entries a row (the grid's at most
-# 20); one thread walking them made its CG iterations 4.8 ms instead of 1 ms on an H100.
+# The polar vortex's coarse levels at 1M triangles had 68-480 entries a row before DROP (the
+# grid's at most 20); one thread walking them made its CG iterations 4.8 ms instead of 1 ms on
+# an H100. With DROP its restrictions still have 33-77.
 WIDE_ROWS, WIDE_BLOCK = 32, 32
 
 
@@ -193,14 +200,40 @@ def _strength(A: sp.csr_matrix, B: np.ndarray, strength):
     raise ValueError(f"unknown strength measure {name!r}: expected symmetric, classical or evolution")
 
 
-def aggregation_hierarchy(A: sp.csr_matrix, strength=STRENGTH, max_coarse: int = 400, max_levels: int = 10):
+def lump_weak_entries(A: sp.csr_matrix, drop: float) -> sp.csr_matrix:
+    """A with its off-diagonal entries |a_ij| < drop sqrt(a_ii a_jj) moved onto the diagonal
+    (a symmetric criterion, so A stays symmetric; row sums, and so the constants A maps to
+    zero, are kept: the change a_ij (e_i - e_j)(e_i - e_j)^T of each entry vanishes on
+    constants). A unchanged where that would take a tenth of some row's diagonal."""
+    if drop <= 0:
+        return A
+    M = A.tocoo()
+    diagonal = A.diagonal()
+    off = M.row != M.col
+    weak = off & (np.abs(M.data) < drop * np.sqrt(np.abs(diagonal[M.row] * diagonal[M.col])))
+    if not weak.any():
+        return A
+    lumped = diagonal + np.bincount(M.row[weak], M.data[weak], minlength=A.shape[0])
+    if np.any(lumped < 0.9 * diagonal):
+        return A  # some row would lose a tenth of its diagonal: keep this level exact
+    keep = off & ~weak
+    rows = np.concatenate([M.row[keep], np.arange(A.shape[0])])
+    cols = np.concatenate([M.col[keep], np.arange(A.shape[0])])
+    out = sp.csr_matrix((np.concatenate([M.data[keep], lumped]), (rows, cols)), shape=A.shape)
+    out.sort_indices()
+    return out
+
+
+def aggregation_hierarchy(A: sp.csr_matrix, strength=STRENGTH, max_coarse: int = 400, max_levels: int = 10,
+                          drop: float = DROP):
     """Smoothed aggregation as pyamg's `smoothed_aggregation_solver` builds it by default
     (standard aggregation of a strength-of-connection graph; the constant candidate improved by
     four symmetric Gauss-Seidel sweeps on the finest level; prolongators
     P = (I - 4/(3 rho) D^-1 A) T from the tentative T), assembled here from pyamg's parts so
     that each level's rho(D^-1 A) is estimated once, for both the prolongation smoother and the
-    V-cycle's Jacobi sweeps, and everything stays CSR. About half of pyamg's setup time at 1M
-    triangles, with no random numbers on the default path.
+    V-cycle's Jacobi sweeps, and everything stays CSR; each coarse operator R A P then has its
+    entries under `drop` lumped onto the diagonal (lump_weak_entries). A third of pyamg's setup
+    time at 1M triangles, with no random numbers on the default path.
 
     Returns ([(A_l, P_l, R_l = P_l^T, rho_l) for every level but the coarsest], A_coarsest)."""
     from pyamg.aggregation import fit_candidates, standard_aggregation
@@ -222,7 +255,7 @@ def aggregation_hierarchy(A: sp.csr_matrix, strength=STRENGTH, max_coarse: int =
         P = (T - sp.diags((4.0 / (3.0 * rho)) / A.diagonal()) @ (A @ T)).tocsr()
         R = P.T.tocsr()
         levels.append((A, P, R, rho))
-        A = R @ (A @ P)
+        A = lump_weak_entries(R @ (A @ P), drop)
         A.sort_indices()
     return levels, A
 
@@ -240,11 +273,12 @@ class AMGPreconditioner:
     sweeps: damped Jacobi sweeps before and after each coarse correction on the two finest
     levels (default 1); the coarser levels take COARSE_SWEEPS (or `sweeps` if more).
     strength: pyamg's strength-of-connection measure, a name ('symmetric', 'classical',
-    'evolution') or (name, options); default STRENGTH.
+    'evolution') or (name, options); default STRENGTH. drop: the coarse operators' entries under
+    drop sqrt(a_ii a_jj) are lumped onto the diagonal (default DROP; 0 keeps them exact).
     """
 
     def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400, precision: str = "float32",
-                 batch: int = 1, sweeps: int = 1, strength=STRENGTH):
+                 batch: int = 1, sweeps: int = 1, strength=STRENGTH, drop: float = DROP):
         if importlib.util.find_spec("pyamg") is None:  # pragma: no cover - pyamg is a dependency
             raise ImportError("the 'amg' solver needs pyamg: pip install pyamg")
         if precision not in ("float32", "float64"):
@@ -258,7 +292,7 @@ class AMGPreconditioner:
         self.strength = strength
         self._scalar, self._vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
         scalar = self._scalar
-        levels, coarse = aggregation_hierarchy(A, strength, max_coarse)
+        levels, coarse = aggregation_hierarchy(A, strength, max_coarse, drop=drop)
         self.levels = len(levels) + 1
         self.sizes = [level[0].shape[0] for level in levels] + [coarse.shape[0]]
         self._A, self._P, self._R, self._omega_inv_diag = [], [], [], []
@@ -419,13 +453,13 @@ class WarpPCG:
     tol: stop when ||r|| <= tol * ||b|| in each coordinate of every frame (default 1e-5 for
     amg, 1e-6 for jacobi); check_every: iterations between residual readbacks (host
     synchronisations) until an iteration count is known; on CUDA each block of iterations is
-    captured once as a CUDA graph and replayed; sweeps, strength: the multigrid's smoothing
-    sweeps and strength measure (see AMGPreconditioner).
+    captured once as a CUDA graph and replayed; sweeps, strength, drop: the multigrid's
+    smoothing sweeps, strength measure and coarse-level lumping (see AMGPreconditioner).
     """
 
     def __init__(self, system: NormalSystem, device, preconditioner="jacobi", tol: float | None = None,
                  max_iter: int | None = None, check_every: int | None = None, graph: bool = True, batch: int = 1,
-                 sweeps: int = 1, strength=STRENGTH):
+                 sweeps: int = 1, strength=STRENGTH, drop: float = DROP):
         self.system = system
         self.device = wp.get_device(device)
         d = self.device
@@ -438,7 +472,8 @@ class WarpPCG:
             if kind == "jacobi":
                 self.preconditioner = JacobiPreconditioner(A, d, batch)
             else:
-                self.preconditioner = AMGPreconditioner(A, d, batch=batch, sweeps=sweeps, strength=strength)
+                self.preconditioner = AMGPreconditioner(A, d, batch=batch, sweeps=sweeps, strength=strength,
+                                                        drop=drop)
         else:
             kind = "jacobi" if isinstance(preconditioner, JacobiPreconditioner) else "amg"
             self.preconditioner = preconditioner.with_batch(batch)

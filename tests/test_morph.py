@@ -519,3 +519,32 @@ def test_vcycle_with_wide_levels_is_the_same_preconditioner(device):
     for M in pre._A + pre._R + pre._P:
         M.wide = M in pre._A  # some of each kind
     assert cg_iterations_to_direct(direct, pre, rhs, device) <= 30
+
+
+def test_lumping_weak_coarse_entries_keeps_symmetry_and_row_sums():
+    """lump_weak_entries moves the off-diagonal entries under drop sqrt(a_ii a_jj) onto the
+    diagonal: the matrix stays symmetric, maps constants as before, keeps its strong entries,
+    and is left alone where a row would lose a tenth of its diagonal."""
+    import scipy.sparse as sp
+
+    from gpumorph.solve import lump_weak_entries
+
+    rng = np.random.default_rng(5)
+    n = 200
+    M = sp.random(n, n, density=0.1, random_state=6, data_rvs=lambda k: -10.0 ** rng.uniform(-7, 0, k))
+    M = sp.triu(M, 1)
+    M = (M + M.T).tocsr()
+    A = (M - sp.diags(np.asarray(M.sum(axis=1)).ravel() - 1.0)).tocsr()  # row sums 1, diagonal > 0
+    L = lump_weak_entries(A, 1e-4)
+    d = A.diagonal()
+    rel = abs(A).multiply(1.0 / np.sqrt(np.outer(d, d)))
+    weak = sp.triu(rel, 1).toarray() < 1e-4
+    weak &= sp.triu(A, 1).toarray() != 0
+    assert weak.sum() > 0 and L.nnz < A.nnz
+    assert abs(L - L.T).max() == 0
+    np.testing.assert_allclose(L @ np.ones(n), A @ np.ones(n), rtol=1e-12)
+    strong = (sp.triu(A, 1).toarray() != 0) & ~weak
+    assert np.array_equal(L.toarray()[strong], A.toarray()[strong])
+    assert np.all(L.toarray()[weak] == 0)
+    assert lump_weak_entries(A, 0.0) is A
+    assert lump_weak_entries(A, 10.0) is A  # would empty whole rows onto their diagonals
