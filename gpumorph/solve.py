@@ -62,11 +62,17 @@ class NormalSystem:
         F = np.asarray(triangles, dtype=np.int64)
         G = np.asarray(gradients, dtype=np.float64)
         w = np.asarray(weights, dtype=np.float64)
-        # 9 entries per triangle: w_T g_a . g_b for a, b in the triangle's corners
-        block = w[:, None, None] * np.einsum("mad,mbd->mab", G, G)
-        rows = np.repeat(F, 3, axis=1).ravel()
-        cols = np.tile(F, (1, 3)).ravel()
-        L = sp.coo_matrix((block.ravel(), (rows, cols)), shape=(n_vertices, n_vertices)).tocsr()
+        # w_T g_a . g_b for the corners a, b of each triangle: the three off-diagonal pairs (each
+        # entered both ways) and the diagonal, summed per vertex first (no 3x3 blocks, and 6.5
+        # entries a triangle for the sparse assembly instead of 9: 2.4-4.9 s -> 1.6-1.9 s at 4M
+        # triangles on the CPU machine)
+        a, b = [0, 1, 2], [1, 2, 0]
+        off = (w[:, None] * np.einsum("mkd,mkd->mk", G[:, a], G[:, b])).ravel()
+        diagonal = np.bincount(F.ravel(), (w[:, None] * np.einsum("mad,mad->ma", G, G)).ravel(), n_vertices)
+        every = np.arange(n_vertices)
+        rows = np.concatenate([F[:, a].ravel(), F[:, b].ravel(), every])
+        cols = np.concatenate([F[:, b].ravel(), F[:, a].ravel(), every])
+        L = sp.csr_matrix((np.concatenate([off, off, diagonal]), (rows, cols)), shape=(n_vertices, n_vertices))
         L.sum_duplicates()
         L.sort_indices()
         self.L = L
