@@ -456,6 +456,7 @@ for _scalar, _vector in ((wp.float64, wp.vec2d), (wp.float32, wp.vec2f)):
         _scalars = ("scale",) if _kernel is scale_rows else ("values",) + (("omega_inv_diag",) if _kernel in _smoothers else ())
         wp.overload(_kernel, {**{name: _s for name in _scalars}, **{name: _v for name in _names}})
     wp.overload(dense_matvec, {"matrix": wp.array(dtype=_scalar, ndim=2), "x": _v, "y": _v})
+    wp.overload(wide_rows, {"values": _s, "weights": _s, "x": _v, "b": _v, "out": _v, "out2": _v})
 for _b in (wp.array(dtype=wp.vec2d), wp.array(dtype=wp.float64)):
     wp.overload(block_reduce, {"b": _b})
     wp.overload(chunk_reduce, {"b": _b})
