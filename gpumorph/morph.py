@@ -25,6 +25,11 @@ MIN_KEY_INTERVALS, MAX_KEY_INTERVALS = 4, 64
 KEY_FIRST_CHECK = 2  # iterations before the first convergence check of a solve from the keys
 
 
+def lagrange_weights(t: float, ts) -> list[float]:
+    """The weights at t of the Lagrange polynomial through the distinct times ts."""
+    return [float(np.prod([(t - tj) / (ti - tj) for tj in ts if tj != ti])) for ti in ts]
+
+
 class _KeyFrames:
     """Solutions (gauge space, untranslated) at the evenly spaced times ts = j / K, j = 0..K,
     and the cubic Lagrange interpolation of the four nearest as an initial guess."""
@@ -43,7 +48,7 @@ class _KeyFrames:
         if not -h <= t <= 1.0 + h:
             return (0.0, 0.0, 0.0, 0.0), arrays
         ts = self.ts[lo : lo + 4]
-        return tuple(float(np.prod([(t - tj) / (ti - tj) for tj in ts if tj != ti])) for ti in ts), arrays
+        return tuple(lagrange_weights(t, ts)), arrays
 
 
 def parse_anchor(anchor: str, n_vertices: int) -> int | None:
@@ -339,7 +344,7 @@ class Morph:
         if len(hist) == 1 or abs(t - ts[-1]) > 4.0 * gaps.max():
             x = hist[-1][1]
             return (1.0, 0.0, 0.0, 0.0), (x,) * 4
-        coeffs = [float(np.prod([(t - tj) / (ti - tj) for tj in ts if tj != ti])) for ti in ts]
+        coeffs = lagrange_weights(t, ts)
         arrays = [h[1] for h in hist] + [hist[-1][1]] * (4 - len(hist))
         return tuple(coeffs + [0.0] * (4 - len(coeffs))), tuple(arrays)
 
