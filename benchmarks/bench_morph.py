@@ -21,7 +21,7 @@ import numpy as np
 import warp as wp
 
 from gpumorph import Morph, gallery
-from gpumorph._warp import init_quiet
+from gpumorph.devices import init_quiet
 
 
 def timed(fn, device):

@@ -25,9 +25,10 @@ import numpy as np
 import warp as wp
 
 from gpumorph import Morph, gallery
-from gpumorph._warp import init_quiet
+from gpumorph.devices import init_quiet
 from gpumorph.export import render_animation, write_png
-from gpumorph.render import Renderer, create_context, fit_view, parse_size
+from gpumorph.cli.values import parse_size
+from gpumorph.render import Renderer, create_context, fit_view
 
 
 def _sync(device):

@@ -35,7 +35,8 @@ GAP_COLOR = (215, 215, 215)
 
 def parse_args(argv):
     from gpumorph.errors import UsageError
-    from gpumorph.render import BACKENDS, parse_size
+    from gpumorph.cli.values import parse_size
+    from gpumorph.render import BACKENDS
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", default="coherent_vs_naive.png", help="the PNG to write")

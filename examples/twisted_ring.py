@@ -25,7 +25,8 @@ import numpy as np
 
 def parse_args(argv):
     from gpumorph.errors import UsageError
-    from gpumorph.render import BACKENDS, parse_size
+    from gpumorph.cli.values import parse_size
+    from gpumorph.render import BACKENDS
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", default="twisted_ring.gif",

@@ -26,7 +26,8 @@ import numpy as np
 
 def parse_args(argv):
     from gpumorph.errors import UsageError
-    from gpumorph.render import BACKENDS, parse_size
+    from gpumorph.cli.values import parse_size
+    from gpumorph.render import BACKENDS
     from gpumorph.solve import SOLVERS
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])

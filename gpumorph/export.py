@@ -40,9 +40,8 @@ from gpumorph.render import (
     check_view,
     create_context,
     fit_view,
-    parse_color,
-    parse_size,
-    parse_view,
+    as_color,
+    as_size,
 )
 
 __all__ = [
@@ -661,10 +660,10 @@ def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fp
     Both the one-process export and the farm's workers draw with exactly these.
     """
     kind = output_kind(output)
-    size = parse_size(size)
+    size = as_size(size)
     if colormap not in COLORMAPS:
         raise UsageError(f"colormap {colormap!r} is not one of {', '.join(COLORMAPS)}")
-    background = parse_color(background)
+    background = as_color(background)
     fps = float(fps)
     if not fps > 0:
         raise UsageError(f"fps {fps:g} must be > 0")
@@ -1055,22 +1054,14 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
 # Command-line glue (cli.py builds the parser and maps errors to exit codes)
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be at least 1")
-    return value
-
-
 def add_render_arguments(parser: argparse.ArgumentParser) -> None:
+    from gpumorph.cli.values import positive_int
+
     """Add the options of ``gpumorph render`` (output, frames, image, GL, logs) to ``parser``."""
     group = parser.add_argument_group("rendering")
     group.add_argument("-o", "--output", required=True,
                        help="frames/frame_####.png (# runs become the frame number), out.mp4 or out.gif")
-    group.add_argument("--count", type=_positive_int, default=60,
+    group.add_argument("--count", type=positive_int, default=60,
                        help="number of frames; frame k of N has t = k/(N-1) (default 60)")
     group.add_argument("--frames", default=None, metavar="SPEC",
                        help="write only these frames of a PNG sequence: comma-separated frames and inclusive "
@@ -1108,9 +1099,11 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _render_settings_from(args) -> dict:
+    from gpumorph.cli.values import parse_color, parse_size, parse_view
+
     return render_settings(
         args.output,
-        size=args.size,
+        size=parse_size(args.size),
         samples=args.samples,
         view=parse_view(args.view) if args.view is not None else None,
         fps=args.fps,
@@ -1118,7 +1111,7 @@ def _render_settings_from(args) -> dict:
         colormap=args.colormap,
         wireframe=args.wireframe,
         highlight_degenerate=args.highlight_degenerate,
-        background=args.background,
+        background=parse_color(args.background),
         gl_backend=args.gl_backend,
         preset=args.preset,
     )

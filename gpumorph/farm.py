@@ -99,7 +99,7 @@ def _worker_devices(job: dict) -> tuple[str, int | None]:
     if device == "auto":
         import warp as wp
 
-        from gpumorph._warp import init_quiet
+        from gpumorph.devices import init_quiet
 
         init_quiet()
         gpus = wp.get_cuda_device_count()
@@ -140,7 +140,7 @@ def _worker_morph(job: dict, pair):
     # A new job: what the last one kept goes first (GPU memory, the GL context).
     _release_renderer()
     _WORKER.update(morph_key=None, morph=None)
-    from gpumorph._warp import init_quiet
+    from gpumorph.devices import init_quiet
     from gpumorph.morph import Morph
 
     init_quiet()  # Warp's greeting would go to every worker's log
@@ -421,14 +421,16 @@ def _run_job(client, job, pair, chunks, chunk_size, retries, report, progress):
 
 def add_farm_arguments(parser: argparse.ArgumentParser) -> None:
     """The render-farm options of ``gpumorph render``: --workers, --scheduler, --chunk-size, --retries."""
+    from gpumorph.cli.values import positive_int
+
     group = parser.add_argument_group("render farm (Dask; pip install gpumorph[farm])")
     where = group.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=export._positive_int, default=None, metavar="N",
+    where.add_argument("--workers", type=positive_int, default=None, metavar="N",
                        help="render on N local worker processes (a Dask LocalCluster on 127.0.0.1); "
                             "worker i uses GPU i %% G")
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="render on the workers of a running Dask scheduler, e.g. tcp://host:8786")
-    group.add_argument("--chunk-size", type=export._positive_int, default=DEFAULT_CHUNK_SIZE, metavar="N",
+    group.add_argument("--chunk-size", type=positive_int, default=DEFAULT_CHUNK_SIZE, metavar="N",
                        help=f"frames per task (default {DEFAULT_CHUNK_SIZE})")
     group.add_argument("--retries", type=int, default=DEFAULT_RETRIES, metavar="K",
                        help=f"extra tries of a chunk that raised an error (default {DEFAULT_RETRIES}); chunks "

@@ -8,6 +8,7 @@ import numpy as np
 import warp as wp
 
 from gpumorph import topology
+from gpumorph.devices import default_device
 from gpumorph.kernels import morph_kernels as MK
 from gpumorph.kernels import solver_kernels as SK
 from gpumorph.mesh import MeshPair
@@ -64,11 +65,6 @@ def parse_anchor(anchor: str, n_vertices: int) -> int | None:
             raise ValueError(f"anchor {anchor!r}: vertex index must be in 0..{n_vertices - 1}")
         return k
     raise ValueError(f"unknown anchor {anchor!r}: expected 'centroid' or 'vertex:K'")
-
-
-def default_device() -> str:
-    wp.init()
-    return "cuda:0" if wp.is_cuda_available() else "cpu"
 
 
 class _Polar:

@@ -14,7 +14,6 @@ import ctypes
 import ctypes.util
 import importlib.resources
 import math
-import re
 import time
 import warnings
 from collections import deque
@@ -41,9 +40,9 @@ __all__ = [
     "fit_view",
     "get_colormap",
     "load_shader",
-    "parse_color",
-    "parse_size",
-    "parse_view",
+    "as_color",
+    "as_size",
+    "as_view",
 ]
 
 BACKENDS = ("auto", "egl", "osmesa")
@@ -68,120 +67,50 @@ _MISSING_PACKAGES_HINT = (
 
 
 # ---------------------------------------------------------------------------------------------
-# Parsing of command-line values
+# Checked values (the command line's text forms are parsed in gpumorph.cli.values)
 
 
-_NAMED_SIZES = {
-    "480p": (854, 480),
-    "720p": (1280, 720),
-    "1080p": (1920, 1080),
-    "1440p": (2560, 1440),
-    "2160p": (3840, 2160),
-    "4k": (3840, 2160),
-    "4320p": (7680, 4320),
-    "8k": (7680, 4320),
-}
-
-
-def parse_size(text) -> tuple[int, int]:
-    """``"3840x2160"``, ``"1080p"``, ``"4k"``, ``"8k"`` (or a (w, h) pair) -> (width, height)."""
-    if isinstance(text, (tuple, list)):
-        if len(text) != 2:
-            raise UsageError(f"size {text!r} must be (width, height)")
-        width, height = text
-    else:
-        key = str(text).strip().lower()
-        if key in _NAMED_SIZES:
-            return _NAMED_SIZES[key]
-        match = re.fullmatch(r"(\d+)\s*[x×]\s*(\d+)", key)
-        if not match:
-            names = ", ".join(_NAMED_SIZES)
-            raise UsageError(f"size {text!r} is not WIDTHxHEIGHT (e.g. 1280x720) or one of {names}")
-        width, height = match.groups()
+def as_size(size) -> tuple[int, int]:
+    """A (width, height) pair of whole numbers, each at least 1 -> (width, height)."""
+    if isinstance(size, str) or not hasattr(size, "__len__") or len(size) != 2:
+        raise UsageError(f"size {size!r} must be (width, height)")
+    width, height = size
     try:
         width, height = int(width), int(height)
     except (TypeError, ValueError):
-        raise UsageError(f"size {text!r} must be two whole numbers") from None
+        raise UsageError(f"size {size!r} must be two whole numbers") from None
     if width < 1 or height < 1:
         raise UsageError(f"size {width}x{height} must be at least 1x1 pixels")
     return width, height
 
 
-def parse_view(text) -> tuple[float, float, float, float]:
-    """``"x0,x1,y0,y1"`` (or a 4-sequence) -> the world rectangle, with x0 < x1 and y0 < y1."""
-    if isinstance(text, str):
-        parts = [part for part in re.split(r"[,\s]+", text.strip()) if part]
-    else:
-        parts = list(text)
+def as_view(view) -> tuple[float, float, float, float]:
+    """A world rectangle (x0, x1, y0, y1) of finite numbers with x0 < x1 and y0 < y1."""
     try:
-        values = tuple(float(part) for part in parts)
+        values = tuple(float(part) for part in view)
     except (TypeError, ValueError):
-        raise UsageError(f"view {text!r} must be four numbers x0,x1,y0,y1") from None
+        raise UsageError(f"view {view!r} must be four numbers x0,x1,y0,y1") from None
     if len(values) != 4:
-        raise UsageError(f"view {text!r} must be four numbers x0,x1,y0,y1 (got {len(values)})")
+        raise UsageError(f"view {view!r} must be four numbers x0,x1,y0,y1 (got {len(values)})")
     x0, x1, y0, y1 = values
     if not all(math.isfinite(value) for value in values):
-        raise UsageError(f"view {text!r} must be finite numbers")
+        raise UsageError(f"view {view!r} must be finite numbers")
     if not (x0 < x1 and y0 < y1):
-        raise UsageError(f"view {text!r} needs x0 < x1 and y0 < y1 (a mirrored view is not supported)")
+        raise UsageError(f"view {view!r} needs x0 < x1 and y0 < y1 (a mirrored view is not supported)")
     return values
 
 
-_NAMED_COLORS = {
-    "white": (1.0, 1.0, 1.0),
-    "black": (0.0, 0.0, 0.0),
-    "gray": (0.5, 0.5, 0.5),
-    "grey": (0.5, 0.5, 0.5),
-    "lightgray": (0.83, 0.83, 0.83),
-    "lightgrey": (0.83, 0.83, 0.83),
-    "darkgray": (0.25, 0.25, 0.25),
-    "darkgrey": (0.25, 0.25, 0.25),
-    "red": (1.0, 0.0, 0.0),
-    "green": (0.0, 0.5, 0.0),
-    "lime": (0.0, 1.0, 0.0),
-    "blue": (0.0, 0.0, 1.0),
-    "yellow": (1.0, 1.0, 0.0),
-    "cyan": (0.0, 1.0, 1.0),
-    "magenta": (1.0, 0.0, 1.0),
-    "orange": (1.0, 0.647, 0.0),
-}
-
-
-def parse_color(text):
-    """A colour -> (r, g, b) floats in [0, 1], or None for ``"none"`` / ``"transparent"``.
-
-    Accepts a name (white, black, gray, red, ...), ``#rgb``, ``#rrggbb``, ``r,g,b`` floats in
-    [0, 1], or an (r, g, b) sequence.
-    """
-    if text is None:
+def as_color(color):
+    """An (r, g, b) sequence of numbers in [0, 1] -> a tuple of floats; None stays None (transparent)."""
+    if color is None:
         return None
-    if not isinstance(text, str):
-        values = tuple(float(v) for v in text)
-        if len(values) != 3 or not all(0.0 <= v <= 1.0 for v in values):
-            raise UsageError(f"colour {text!r} must be three numbers in [0, 1]")
-        return values
-    key = text.strip().lower()
-    if key in ("none", "transparent"):
-        return None
-    if key in _NAMED_COLORS:
-        return _NAMED_COLORS[key]
-    # A bare rrggbb is accepted too: an unquoted "#" starts a comment in the shell.
-    match = re.fullmatch(r"#([0-9a-f]{3}|[0-9a-f]{6})|([0-9a-f]{6})", key)
-    if match:
-        digits = match.group(1) or match.group(2)
-        if len(digits) == 3:
-            digits = "".join(c * 2 for c in digits)
-        return tuple(int(digits[i : i + 2], 16) / 255.0 for i in (0, 2, 4))
-    parts = [part for part in re.split(r"[,\s]+", key) if part]
-    if len(parts) == 3:
-        try:
-            values = tuple(float(part) for part in parts)
-        except ValueError:
-            values = ()
-        if values and all(0.0 <= v <= 1.0 for v in values):
-            return values
-    names = ", ".join(sorted(_NAMED_COLORS))
-    raise UsageError(f"colour {text!r} is not a name ({names}), #rrggbb, r,g,b in [0, 1], or none")
+    try:
+        values = tuple(float(v) for v in color)
+    except (TypeError, ValueError):
+        raise UsageError(f"colour {color!r} must be three numbers in [0, 1]") from None
+    if len(values) != 3 or not all(0.0 <= v <= 1.0 for v in values):
+        raise UsageError(f"colour {color!r} must be three numbers in [0, 1]")
+    return values
 
 
 # ---------------------------------------------------------------------------------------------
@@ -194,7 +123,7 @@ def fit_view(bounds, size, margin: float = 0.05) -> tuple[float, float, float, f
     The bounds grow by ``margin`` times their larger extent on every side, then the shorter
     side grows symmetrically until width / height equals the image's.
     """
-    width, height = parse_size(size)
+    width, height = as_size(size)
     x0, x1, y0, y1 = (float(v) for v in bounds)
     if not all(math.isfinite(v) for v in (x0, x1, y0, y1)) or x1 < x0 or y1 < y0:
         raise UsageError(f"bounds {bounds!r} must be finite with x0 <= x1 and y0 <= y1")
@@ -216,8 +145,8 @@ def fit_view(bounds, size, margin: float = 0.05) -> tuple[float, float, float, f
 
 def check_view(view, size) -> tuple[float, float, float, float]:
     """An explicit view must have the image's aspect ratio (within 1e-3 relative): it maps exactly."""
-    x0, x1, y0, y1 = parse_view(view)
-    width, height = parse_size(size)
+    x0, x1, y0, y1 = as_view(view)
+    width, height = as_size(size)
     view_aspect = (x1 - x0) / (y1 - y0)
     image_aspect = width / height
     if abs(view_aspect - image_aspect) > VIEW_ASPECT_TOLERANCE * image_aspect:
@@ -620,7 +549,7 @@ class Renderer:
         self.triangles = triangles.astype(np.int64)
         self.angles = angles
         self.min_vertices = int(triangles.max()) + 1 if len(triangles) else 0
-        self.size = parse_size(size)
+        self.size = as_size(size)
         limit = _context_limit(ctx)
         if max(self.size) > limit:
             renderer = ctx.info.get("GL_RENDERER", "this OpenGL device")
@@ -636,8 +565,8 @@ class Renderer:
         self.colormap = get_colormap(colormap)
         self.wireframe = bool(wireframe)
         self.highlight_degenerate = bool(highlight_degenerate)
-        self.background = parse_color(background)
-        self.highlight_color = parse_color(highlight_color)
+        self.background = as_color(background)
+        self.highlight_color = as_color(highlight_color)
         if self.highlight_color is None:
             raise UsageError("the highlight colour must be a colour, not none")
         color = tuple(float(v) for v in wireframe_color)

@@ -7,7 +7,7 @@ os.environ.setdefault("WARP_CACHE_PATH", str(pathlib.Path(__file__).resolve().pa
 import pytest  # noqa: E402
 import warp as wp  # noqa: E402
 
-from gpumorph._warp import init_quiet  # noqa: E402
+from gpumorph.devices import init_quiet  # noqa: E402
 
 init_quiet()
 

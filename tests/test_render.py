@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from gpumorph import render
+from gpumorph.cli.values import parse_color, parse_size, parse_view
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.render import (
     PROGRAMS,
@@ -17,9 +18,6 @@ from gpumorph.render import (
     create_context,
     fit_view,
     get_colormap,
-    parse_color,
-    parse_size,
-    parse_view,
 )
 
 @pytest.fixture(params=["egl", "osmesa"])

@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from gpumorph.errors import RenderError, UsageError
+from gpumorph.cli.values import parse_times
 from gpumorph.mesh import MeshError, MeshPair
 
 
@@ -69,11 +70,11 @@ def load_pair(args) -> MeshPair:
 def resolve_device(name: str) -> str:
     import warp as wp
 
-    from gpumorph._warp import init_quiet
+    from gpumorph.devices import default_device, init_quiet
 
     init_quiet()
     if name == "auto":
-        return "cuda:0" if wp.is_cuda_available() else "cpu"
+        return default_device()
     try:
         return str(wp.get_device(name))
     except (RuntimeError, ValueError):
@@ -100,16 +101,6 @@ def build_morph(args, pair: MeshPair):
     if sys.stderr.isatty() and pair.n_triangles >= 100_000:
         print(f" {time.perf_counter() - start:.1f} s ({morph.solver.name} solver)", file=sys.stderr)
     return morph
-
-
-def parse_times(text: str) -> np.ndarray:
-    try:
-        times = np.array([float(x) for x in text.split(",") if x.strip()], dtype=np.float64)
-    except ValueError:
-        raise UsageError(f"--times {text!r}: expected comma-separated numbers like 0,0.5,1") from None
-    if times.size == 0 or not np.all(np.isfinite(times)):
-        raise UsageError(f"--times {text!r}: expected comma-separated finite numbers like 0,0.5,1")
-    return times
 
 
 def _format_check(report: dict) -> str:
