@@ -8,3 +8,8 @@ class UsageError(ValueError):
 
 class RenderError(RuntimeError):
     """Work that was well asked for but failed (exit 1), e.g. no OpenGL context could be made."""
+
+
+class SolverWarning(UserWarning):
+    """A solve missed its tolerance: the frame's vertices are not the morph's to that accuracy.
+    The message contains "did not converge"; `morph.info` has the numbers."""
