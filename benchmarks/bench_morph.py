@@ -45,10 +45,10 @@ def measure(pair, device, solver, times, reference=None, solver_options=None, ba
     if batch == "cold":  # each frame alone from a zero start: the cost of one frame on its own
         for t in times:
             _, dt_rhs = timed(lambda: morph.rhs_device(t), device)
-            Vs, dt = timed(lambda: morph._solve_batch([t], cold=True), device)
+            Vs, dt = timed(lambda: morph.solve_block([t], cold=True), device)
             rhs_s.append(dt_rhs)
             frame_s.append(dt)
-            iterations.append(morph.solver.iterations)
+            iterations.append(morph.info["iterations"])
             frames.append(Vs[0].numpy().copy())
     elif batch is None:
         for t in times:
@@ -56,13 +56,13 @@ def measure(pair, device, solver, times, reference=None, solver_options=None, ba
             V, dt = timed(lambda: morph.vertices_device(t), device)
             rhs_s.append(dt_rhs)
             frame_s.append(dt)
-            iterations.append(getattr(morph.solver, "iterations", 0))
+            iterations.append(morph.info["iterations"])
             frames.append(V.numpy().copy())
     else:
         for _ in morph.frame_sequence(times[: 2 * batch], batch=batch):  # compile and capture this size
             pass
         if keys:
-            if morph._key_frames_for(len(times), batch) is None:
+            if morph.key_frames_for(len(times), batch) is None:
                 return None, None
             setup += morph.key_seconds
         for t in times:
@@ -71,7 +71,7 @@ def measure(pair, device, solver, times, reference=None, solver_options=None, ba
         wp.synchronize_device(device)
         start = time.perf_counter()
         for _, V in morph.frame_sequence(times, batch=batch):
-            iterations.append(morph._batch(batch).solver.iterations)
+            iterations.append(morph.info["iterations"])
         wp.synchronize_device(device)
         frame_s = [(time.perf_counter() - start) / len(times)] * len(times)
         frames = [V.numpy().copy() for _, V in morph.frame_sequence(times, batch=batch)]
@@ -94,36 +94,18 @@ def measure(pair, device, solver, times, reference=None, solver_options=None, ba
     }, frames
 
 
-def plain_scipy(pair, morph_reference, times):
-    """The textbook implementation, for comparison: numpy right-hand side (np.bincount scatter)
-    and scipy's `factorized` (SuperLU, default COLAMD ordering) of the reduced matrix, with the
-    same angles, stretches and gradients as the Morph."""
-    import scipy.sparse.linalg as spla
+def plain_scipy(pair, angles, times, symmetric=False):
+    """benchmarks/baseline.py's numpy + scipy implementation (flat arrays, `factorized`, or
+    SuperLU in symmetric mode; assembly counted in its setup), timed frame by frame."""
+    from baseline import PlainScipyMorph
 
-    m = morph_reference
-    F = pair.triangles
-    S = m._S.numpy().copy()
-    G = m._G.numpy().copy()
-    a = m.angles
-    free = m.system.free
-    start = time.perf_counter()
-    solve = spla.factorized(m.system.L[free][:, free].tocsc())
-    setup = time.perf_counter() - start
+    plain = PlainScipyMorph(pair.source, pair.target, pair.triangles, angles, symmetric=symmetric)
     frame_s, frames = [], []
-    n = pair.n_vertices
     for t in times:
         start = time.perf_counter()
-        c, s_ = np.cos(t * a), np.sin(t * a)
-        R = np.stack([np.stack([c, -s_], -1), np.stack([s_, c], -1)], -2)
-        A = R @ ((1 - t) * np.eye(2) + t * S)
-        contrib = np.einsum("mij,mlj->mli", A, G)  # A g_l for each corner
-        b = np.stack([np.bincount(F.ravel(), contrib[..., k].ravel(), n) for k in range(2)], 1)
-        X = np.zeros((n, 2))
-        X[free] = np.stack([solve(b[free, k]) for k in range(2)], 1)
-        V = m._translate_host(t, X)
+        frames.append(plain.vertices(t))
         frame_s.append(time.perf_counter() - start)
-        frames.append(V)
-    return setup, 1e3 * float(np.median(frame_s)), np.stack(frames)
+    return plain.setup_s, 1e3 * float(np.median(frame_s)), np.stack(frames)
 
 
 def main(argv=None):
@@ -144,7 +126,8 @@ def main(argv=None):
     parser.add_argument("--reference-max", type=int, default=None, metavar="TRIANGLES",
                         help="skip the CPU reference above this size (no ratio or error column there)")
     parser.add_argument("--plain-scipy", action="store_true",
-                        help="also time a plain numpy + scipy.sparse.linalg.factorized implementation on the CPU")
+                        help="also time benchmarks/baseline.py, numpy + scipy (factorized, and splu in symmetric "
+                             "mode), on the CPU")
     parser.add_argument("--cold", action="store_true",
                         help="also time each frame solved alone from a zero start (iterative solvers)")
     parser.add_argument("--kernel-timing", action="store_true",
@@ -174,13 +157,17 @@ def main(argv=None):
             rows.append(ref)
             print(_row(ref, " (reference)"))
         if args.plain_scipy and ref is not None:
-            setup, frame_ms, frames = plain_scipy(pair, Morph(pair, device="cpu", solver="direct"), times)
+            angles = Morph(pair, device="cpu", solver="direct").angles
             X = np.concatenate([pair.source, pair.target])
-            plain = {**ref, "solver": "scipy", "setup_s": setup, "rhs_ms": float("nan"), "solve_ms": float("nan"),
-                     "frame_ms": frame_ms, "speedup": ref["frame_ms"] / frame_ms,
-                     "error_rel_diameter": float(np.abs(frames - ref_frames).max() / np.linalg.norm(X.max(0) - X.min(0)))}
-            rows.append(plain)
-            print(_row(plain, " (plain numpy + scipy factorized)"))
+            for symmetric, label in ((False, "scipy"), (True, "scipysym")):
+                setup, frame_ms, frames = plain_scipy(pair, angles, times, symmetric)
+                plain = {**ref, "solver": label, "setup_s": setup, "rhs_ms": float("nan"), "solve_ms": float("nan"),
+                         "frame_ms": frame_ms, "speedup": ref["frame_ms"] / frame_ms,
+                         "error_rel_diameter": float(np.abs(frames - ref_frames).max()
+                                                     / np.linalg.norm(X.max(0) - X.min(0)))}
+                rows.append(plain)
+                print(_row(plain, " (benchmarks/baseline.py: numpy, scipy "
+                                  + ("splu symmetric mode)" if symmetric else "factorized)")))
         for device in devices:
             for solver in solvers:
                 if device == "cpu" and solver == "direct":
@@ -229,11 +216,11 @@ def _kernel_timing(pair, device, solver, options, batch=None):
     if batch:
         for _ in morph.frame_sequence(times[batch:], batch=batch):
             pass
-        iterations = morph._batch(batch).solver.iterations
+        iterations = morph.info["iterations"]
         what = f"one block of {batch} frames from zero"
     else:
         morph.vertices(0.04)
-        iterations = morph.solver.iterations
+        iterations = morph.info["iterations"]
         what = "one frame"
     wp.synchronize_device(device)
     print(f"# per-kernel GPU time of {what} ({iterations} iterations, no graph):")

@@ -1,7 +1,7 @@
 """Warp kernels of the morph: per-triangle polar decomposition, per-frame right-hand side and
 per-frame signed areas. Leaves only: no I/O, no policy; gpumorph.morph launches them.
 
-Conventions (DESIGN.md): E_P = [p_j - p_i, p_k - p_i] (columns), A = E_Q E_P^-1 = R(a0) S,
+Conventions (README.md, "Conventions"): E_P = [p_j - p_i, p_k - p_i] (columns), A = E_Q E_P^-1 = R(a0) S,
 a0 = atan2(A10 - A01, A00 + A11), S = R(a0)^T A. g_{T,l} are the rows of
 D = [[-1, -1], [1, 0], [0, 1]] E_P^-1, so that B_T(V) = sum_l v_l g_l^T.
 """

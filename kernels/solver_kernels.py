@@ -312,8 +312,7 @@ def chunk_reduce(
     """Batches of several frames, launched as (chunks * batch): thread (c, f) sums frame f over
     rows [c * chunk_rows, (c + 1) * chunk_rows) in order into partial[f, c]. Neighbouring
     threads take neighbouring frames of the same row, so a warp reads contiguous memory; in
-    block_reduce each lane follows one frame, its reads `batch` entries apart (measured on an
-    H200, 1M triangles, 8 frames: 134 us a call, 28% of a batched solve)."""
+    block_reduce each lane follows one frame, its reads `batch` entries apart."""
     tid = wp.tid()
     c = tid / batch
     f = tid - c * batch

@@ -1,0 +1,83 @@
+"""Initial guesses of the iterative solves: key frames (long sequences) and the extrapolation
+of the last solutions (frame after frame)."""
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from gpumorph.kernels import solver_kernels as SK
+
+# Key frames: at most this rotation (radians, the largest |a_T|) between neighbouring keys, so
+# that the cubic interpolation of the keys starts each solve close to its solution.
+KEY_ROTATION = 0.6
+MIN_KEY_INTERVALS, MAX_KEY_INTERVALS = 4, 64
+KEY_FIRST_CHECK = 2  # iterations before the first convergence check of a solve from the keys
+
+
+def lagrange_weights(t: float, ts) -> list[float]:
+    """The weights at t of the Lagrange polynomial through the distinct times ts."""
+    return [float(np.prod([(t - tj) / (ti - tj) for tj in ts if tj != ti])) for ti in ts]
+
+
+def key_intervals(angles: np.ndarray) -> int:
+    """K, the number of intervals between key frames: the largest rotation |a_T| in steps of at
+    most KEY_ROTATION radians, within [MIN_KEY_INTERVALS, MAX_KEY_INTERVALS]."""
+    turn = float(np.max(np.abs(angles))) if len(angles) else 0.0
+    return int(np.clip(np.ceil(turn / KEY_ROTATION), MIN_KEY_INTERVALS, MAX_KEY_INTERVALS))
+
+
+class KeyFrames:
+    """Solutions (gauge space, untranslated) at the evenly spaced times ts = j / K, j = 0..K,
+    and the cubic Lagrange interpolation of the four nearest as an initial guess."""
+
+    def __init__(self, ts: np.ndarray, arrays: list):
+        self.ts, self.arrays = ts, arrays
+
+    def weights(self, t: float):
+        """(coefficients, the four arrays) of the guess at t; coefficients zero (a zero start)
+        more than one key interval outside [0, 1]."""
+        K = len(self.ts) - 1
+        h = 1.0 / K
+        lo = int(np.clip(np.floor(t / h) - 1, 0, K - 3))
+        arrays = tuple(self.arrays[i] for i in range(lo, lo + 4))
+        if not -h <= t <= 1.0 + h:
+            return (0.0, 0.0, 0.0, 0.0), arrays
+        return tuple(lagrange_weights(t, self.ts[lo : lo + 4])), arrays
+
+
+class History:
+    """The last (up to three) solutions of frame-by-frame solves (gauge space, untranslated),
+    for the extrapolated guess of the next frame."""
+
+    def __init__(self, n: int, labels: wp.array, zero_shifts: wp.array, device):
+        self.n, self.labels, self.zero_shifts, self.device = n, labels, zero_shifts, device
+        self._entries: list[tuple[float, wp.array]] = []
+        self._spare = [wp.zeros(n, dtype=wp.vec2d, device=device) for _ in range(3)]
+
+    def extrapolation(self, t: float):
+        """The Lagrange polynomial through the remembered solutions, evaluated at t, as
+        (coefficients, arrays); the last solution alone where t is far from them; None before
+        the first solve."""
+        hist = self._entries
+        if not hist:
+            return None
+        ts = [h[0] for h in hist]
+        if t in ts:
+            x = hist[ts.index(t)][1]
+            return (1.0, 0.0, 0.0, 0.0), (x,) * 4
+        gaps = np.abs(np.diff(ts)) if len(ts) > 1 else np.array([np.inf])
+        if len(hist) == 1 or abs(t - ts[-1]) > 4.0 * gaps.max():
+            x = hist[-1][1]
+            return (1.0, 0.0, 0.0, 0.0), (x,) * 4
+        coeffs = lagrange_weights(t, ts)
+        arrays = [h[1] for h in hist] + [hist[-1][1]] * (4 - len(hist))
+        return tuple(coeffs + [0.0] * (4 - len(coeffs))), tuple(arrays)
+
+    def remember(self, t: float, X: wp.array, frame: int, batch: int) -> None:
+        """Keep frame `frame` of the interleaved batch solution X as the solution at t."""
+        if any(h[0] == t for h in self._entries):
+            return
+        buffer = self._spare.pop() if len(self._entries) < 3 else self._entries.pop(0)[1]
+        wp.launch(SK.extract_frame, dim=self.n, inputs=[X, frame, batch, self.labels, self.zero_shifts, buffer],
+                  device=self.device)
+        self._entries.append((t, buffer))

@@ -1,0 +1,138 @@
+"""The smoothed-aggregation multigrid hierarchy, built once on the host from pyamg's parts."""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+
+# The strength of connection: pyamg's symmetric measure, with couplings under 0.1
+# sqrt(|a_ii a_jj|) dropped. Thin or graded triangles couple weakly across; aggregating along
+# those weak couplings (theta = 0) multiplies the iterations on such meshes, while even meshes
+# lose nothing. pyamg's evolution measure does about as well for twice the setup.
+STRENGTH = ("symmetric", {"theta": 0.1})
+# Galerkin products R A P fill the coarse levels of anisotropic meshes with tiny entries;
+# entries under DROP sqrt(a_ii a_jj) are moved onto the diagonal (lump_weak_entries): far
+# shorter rows, the same CG iterations on every gallery pair (+-1), less setup.
+DROP = 1e-4
+
+
+class Level(NamedTuple):
+    """One level of the hierarchy but the coarsest: its matrix, the prolongation from the next
+    coarser level, the restriction R = P^T, and rho(D^-1 A)."""
+
+    A: sp.csr_matrix
+    P: sp.csr_matrix
+    R: sp.csr_matrix
+    rho: float
+
+
+def jacobi_spectral_radius(A: sp.csr_matrix, steps: int = 20) -> float:
+    """The largest eigenvalue of D^-1 A (A symmetric positive definite, D its diagonal): the
+    largest Ritz value after `steps` of Lanczos on the similar D^-1/2 A D^-1/2, from a fixed
+    start (so the same in every process). No reorthogonalisation: lost orthogonality only
+    repeats converged Ritz values, and the largest converges first. A slight underestimate
+    (BENCHMARKS.md has how slight, on the matrix it was measured on)."""
+    n = A.shape[0]
+    scale = 1.0 / np.sqrt(A.diagonal())
+    steps = max(1, min(steps, n))
+    q = np.random.default_rng(20031).standard_normal(n)
+    q /= np.linalg.norm(q)
+    previous = np.zeros(n)
+    alpha, beta = [], []
+    for _ in range(steps):
+        w = scale * (A @ (scale * q))
+        alpha.append(float(q @ w))
+        w -= alpha[-1] * q
+        if beta:
+            w -= beta[-1] * previous
+        norm = float(np.linalg.norm(w))
+        if norm <= 1e-12 * abs(alpha[-1]):
+            break
+        beta.append(norm)
+        previous, q = q, w / norm
+    k = len(alpha)
+    T = np.diag(alpha) + np.diag(beta[: k - 1], 1) + np.diag(beta[: k - 1], -1)
+    return float(np.linalg.eigvalsh(T)[-1])
+
+
+def strength_matrix(A: sp.csr_matrix, B: np.ndarray, strength):
+    """pyamg's strength-of-connection matrix for `strength`: a name or (name, options)."""
+    from pyamg import strength as measures
+
+    name, options = (strength, {}) if isinstance(strength, str) else strength
+    if name == "symmetric":
+        return measures.symmetric_strength_of_connection(A, **options)
+    if name == "classical":
+        return measures.classical_strength_of_connection(A, **options)
+    if name == "evolution":
+        # its spectral-radius estimate starts from np.random: a fixed seed keeps the
+        # hierarchy (and so every frame's bits) the same in every process
+        state = np.random.get_state()
+        np.random.seed(20031)
+        try:
+            A.symmetry = "hermitian"
+            return measures.evolution_strength_of_connection(A, B, **options)
+        finally:
+            np.random.set_state(state)
+    raise ValueError(f"unknown strength measure {name!r}: expected symmetric, classical or evolution")
+
+
+def lump_weak_entries(A: sp.csr_matrix, drop: float) -> sp.csr_matrix:
+    """A with its off-diagonal entries |a_ij| < drop sqrt(a_ii a_jj) moved onto the diagonal
+    (a symmetric criterion, so A stays symmetric; row sums, and so the constants A maps to
+    zero, are kept: the change a_ij (e_i - e_j)(e_i - e_j)^T of each entry vanishes on
+    constants). A unchanged where that would take a tenth of some row's diagonal."""
+    if drop <= 0:
+        return A
+    M = A.tocoo()
+    diagonal = A.diagonal()
+    off = M.row != M.col
+    weak = off & (np.abs(M.data) < drop * np.sqrt(np.abs(diagonal[M.row] * diagonal[M.col])))
+    if not weak.any():
+        return A
+    lumped = diagonal + np.bincount(M.row[weak], M.data[weak], minlength=A.shape[0])
+    if np.any(lumped < 0.9 * diagonal):
+        return A  # some row would lose a tenth of its diagonal: keep this level exact
+    keep = off & ~weak
+    rows = np.concatenate([M.row[keep], np.arange(A.shape[0])])
+    cols = np.concatenate([M.col[keep], np.arange(A.shape[0])])
+    out = sp.csr_matrix((np.concatenate([M.data[keep], lumped]), (rows, cols)), shape=A.shape)
+    out.sort_indices()
+    return out
+
+
+def aggregation_hierarchy(A: sp.csr_matrix, strength=STRENGTH, max_coarse: int = 400, max_levels: int = 10,
+                          drop: float = DROP):
+    """Smoothed aggregation as pyamg's `smoothed_aggregation_solver` builds it by default
+    (standard aggregation of a strength-of-connection graph; the constant candidate improved by
+    four symmetric Gauss-Seidel sweeps on the finest level; prolongators
+    P = (I - 4/(3 rho) D^-1 A) T from the tentative T), assembled here from pyamg's parts so
+    that each level's rho(D^-1 A) is estimated once, for both the prolongation smoother and the
+    V-cycle's Jacobi sweeps, and everything stays CSR; each coarse operator R A P then has its
+    entries under `drop` lumped onto the diagonal (lump_weak_entries). Several times faster
+    than pyamg's own `smoothed_aggregation_solver`, and no random numbers on the default path.
+
+    Returns ([Level(A, P, R = P^T, rho) for every level but the coarsest], A_coarsest)."""
+    from pyamg.aggregation import fit_candidates, standard_aggregation
+    from pyamg.relaxation.utils import relaxation_as_linear_operator
+
+    A = sp.csr_matrix(A, dtype=np.float64)
+    B = np.ones((A.shape[0], 1))
+    levels = []
+    while A.shape[0] > max_coarse and len(levels) < max_levels - 1:
+        aggregates, _ = standard_aggregation(sp.csr_matrix(strength_matrix(A, B, strength)))
+        if not 0 < aggregates.shape[1] < A.shape[0]:
+            break  # nothing left to coarsen
+        if not levels:
+            improve = ("block_gauss_seidel", {"sweep": "symmetric", "iterations": 4})
+            B = relaxation_as_linear_operator(improve, A, np.zeros((A.shape[0], 1))) @ B
+        T, B = fit_candidates(aggregates, B)
+        T = sp.csr_matrix(T)
+        rho = jacobi_spectral_radius(A)
+        P = (T - sp.diags((4.0 / (3.0 * rho)) / A.diagonal()) @ (A @ T)).tocsr()
+        R = P.T.tocsr()
+        levels.append(Level(A, P, R, rho))
+        A = lump_weak_entries(R @ (A @ P), drop)
+        A.sort_indices()
+    return levels, A

@@ -1,0 +1,167 @@
+"""One V-cycle of a smoothed-aggregation hierarchy, applied with Warp kernels: the multigrid
+preconditioner of CG."""
+from __future__ import annotations
+
+import copy
+import importlib.util
+
+import numpy as np
+import scipy.sparse as sp
+import warp as wp
+
+from gpumorph.kernels import solver_kernels as K
+from gpumorph.solve.hierarchy import DROP, STRENGTH, Level, aggregation_hierarchy
+from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR
+
+# Levels from COARSE_LEVEL down (a small share of the rows) get COARSE_SWEEPS smoothing sweeps
+# each way: a weak coarse correction is what made the iterations grow with the mesh, and those
+# levels cost little.
+COARSE_LEVEL, COARSE_SWEEPS = 2, 4
+
+
+class DeviceLevel:
+    """Level l of the cycle on the device: its matrix A, prolongation P and restriction R, the
+    damped Jacobi weights 4 / (3 rho(D^-1 A)) / a_ii, its size; shared by every batch size."""
+
+    def __init__(self, level: Level, device, scalar):
+        self.size = level.A.shape[0]
+        # damping 4/(3 rho) keeps Jacobi a smoother for the high frequencies
+        self.omega_inv_diag = wp.array((4.0 / (3.0 * level.rho)) / level.A.diagonal(), dtype=scalar, device=device)
+        self.A = DeviceCSR(level.A, device, scalar)
+        self.P = DeviceCSR(level.P, device, scalar)
+        self.R = DeviceCSR(level.R, device, scalar)
+
+
+class _Work:
+    """A level's work vectors for one batch size: right-hand side b, iterate x, spare tmp."""
+
+    def __init__(self, size: int, batch: int, vector, device):
+        self.b, self.x, self.tmp = (wp.zeros(size * batch, dtype=vector, device=device) for _ in range(3))
+
+
+class AMGPreconditioner:
+    """One V-cycle of a smoothed-aggregation hierarchy (built once on the host, see
+    `aggregation_hierarchy`), applied with Warp kernels: damped Jacobi sweeps before and after
+    each coarse correction (symmetric, so CG stays valid), a dense inverse on the coarsest level.
+
+    precision: 'float32' (default: the cycle moves half the bytes; CG itself stays float64,
+    so the solution's accuracy is unchanged, only the preconditioner is rounded) or 'float64'.
+    batch: frames per application (interleaved vectors, see kernels/solver_kernels.py).
+    sweeps: damped Jacobi sweeps before and after each coarse correction on the two finest
+    levels (default 1); the coarser levels take COARSE_SWEEPS (or `sweeps` if more).
+    strength: pyamg's strength-of-connection measure, a name ('symmetric', 'classical',
+    'evolution') or (name, options); default STRENGTH. drop: the coarse operators' entries under
+    drop sqrt(a_ii a_jj) are lumped onto the diagonal (default DROP; 0 keeps them exact).
+    """
+
+    def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400, precision: str = "float32",
+                 batch: int = 1, sweeps: int = 1, strength=STRENGTH, drop: float = DROP):
+        if importlib.util.find_spec("pyamg") is None:  # pragma: no cover - pyamg is a dependency
+            raise ImportError("the 'amg' solver needs pyamg: pip install pyamg")
+        if precision not in ("float32", "float64"):
+            raise ValueError(f"precision must be 'float32' or 'float64', got {precision!r}")
+        if int(sweeps) < 1:
+            raise ValueError(f"sweeps must be at least 1, got {sweeps!r}")
+        self.sweeps = int(sweeps)
+        self.coarse_sweeps = max(self.sweeps, COARSE_SWEEPS)
+        self.device = device
+        self.precision = precision
+        self.strength = strength
+        self._scalar, self._vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
+        levels, coarse = aggregation_hierarchy(A, strength, max_coarse, drop=drop)
+        self.device_levels = [DeviceLevel(level, device, self._scalar) for level in levels]
+        self.levels = len(levels) + 1
+        self.sizes = [level.size for level in self.device_levels] + [coarse.shape[0]]
+        self._coarse_inverse = wp.array(np.linalg.pinv(coarse.toarray()), dtype=self._scalar, device=device)
+        self._unused = wp.zeros(1, dtype=self._scalar, device=device)  # for the weights wide_rows does not read
+        self._convert = precision == "float32"
+        self._allocate(batch)
+
+    def matrices(self) -> list[DeviceCSR]:
+        """Every device matrix of the cycle (A, R and P of each level but the coarsest)."""
+        return [M for level in self.device_levels for M in (level.A, level.R, level.P)]
+
+    def _allocate(self, batch: int) -> None:
+        self.batch = batch
+        self._work = [_Work(n, batch, self._vector, self.device) for n in self.sizes]
+
+    def with_batch(self, batch: int) -> "AMGPreconditioner":
+        """The same hierarchy (shared device matrices) with work vectors for `batch` frames."""
+        other = copy.copy(self)
+        other._allocate(batch)
+        return other
+
+    def _sweeps(self, level: int) -> int:
+        return self.sweeps if level < COARSE_LEVEL else self.coarse_sweeps
+
+    def _launch(self, mode: int, M: DeviceCSR, n: int, weights, x, b, out, out2=None) -> None:
+        """One CSR kernel of the V-cycle on n entries: `mode` a K.WIDE_* name of what it does,
+        through wide_rows for matrices with long rows when the cycle serves one frame (with
+        several frames, neighbouring threads of the thread-per-row kernel share a row's reads),
+        else the one-thread-a-row kernel."""
+        d, k = self.device, self.batch
+        if M.wide and k == 1:
+            unused = self._unused
+            wp.launch_tiled(K.wide_rows, dim=[n], inputs=[*M.args, unused if weights is None else weights, x,
+                                                             x if b is None else b, out, out if out2 is None else out2,
+                                                             k, mode], block_dim=WIDE_BLOCK, device=d)
+        elif mode == K.WIDE_MATVEC:
+            wp.launch(K.csr_matvec, dim=n, inputs=[*M.args, x, out, k], device=d)
+        elif mode == K.WIDE_ADD:
+            wp.launch(K.csr_matvec_add, dim=n, inputs=[*M.args, x, out, k], device=d)
+        elif mode == K.WIDE_RESIDUAL:
+            wp.launch(K.residual, dim=n, inputs=[*M.args, x, b, out, k], device=d)
+        elif mode == K.WIDE_JACOBI:
+            wp.launch(K.jacobi_sweep, dim=n, inputs=[*M.args, weights, x, b, out, k], device=d)
+        else:
+            wp.launch(K.presmooth_residual, dim=n, inputs=[*M.args, weights, x, out, out2, k], device=d)
+
+    def apply(self, r: wp.array, z: wp.array) -> None:
+        """z = M^-1 r for float64 r, z."""
+        d, k = self.device, self.batch
+        last = len(self.sizes) - 1
+        work, levels = self._work, self.device_levels
+        n0 = self.sizes[0] * k
+        # float32 cycles of several levels read r and write z at the finest level's first and
+        # last sweeps; otherwise r is converted (or copied) first and z last
+        fused = self._convert and last > 0
+        if not fused:
+            if self._convert:
+                wp.launch(K.to_float32, dim=n0, inputs=[r, work[0].b], device=d)
+            else:
+                wp.copy(work[0].b, r)
+        if last == 0:  # a mesh small enough for one level: the dense inverse is the preconditioner
+            wp.launch(K.dense_matvec, dim=n0, inputs=[self._coarse_inverse, work[0].b, work[0].x, k], device=d)
+        for lvl in range(last):
+            n = self.sizes[lvl] * k
+            level, w = levels[lvl], work[lvl]
+            if fused and lvl == 0:
+                wp.launch(K.presmooth_residual_from64, dim=n,
+                          inputs=[*level.A.args, level.omega_inv_diag, r, w.b, w.x, w.tmp, k], device=d)
+            else:
+                self._launch(K.WIDE_PRESMOOTH, level.A, n, level.omega_inv_diag, w.b, None, w.x, w.tmp)
+            for _ in range(self._sweeps(lvl) - 1):
+                # the further sweeps land in tmp, which then names the free buffer for the residual
+                self._launch(K.WIDE_JACOBI, level.A, n, level.omega_inv_diag, w.x, w.b, w.tmp)
+                w.x, w.tmp = w.tmp, w.x
+                self._launch(K.WIDE_RESIDUAL, level.A, n, None, w.x, w.b, w.tmp)
+            self._launch(K.WIDE_MATVEC, level.R, self.sizes[lvl + 1] * k, None, w.tmp, None, work[lvl + 1].b)
+        if last > 0:
+            wp.launch(K.dense_matvec, dim=self.sizes[last] * k,
+                      inputs=[self._coarse_inverse, work[last].b, work[last].x, k], device=d)
+        for lvl in range(last - 1, -1, -1):
+            n = self.sizes[lvl] * k
+            level, w = levels[lvl], work[lvl]
+            self._launch(K.WIDE_ADD, level.P, n, None, work[lvl + 1].x, None, w.x)
+            for sweep in range(self._sweeps(lvl)):
+                if fused and lvl == 0 and sweep == self._sweeps(lvl) - 1:
+                    wp.launch(K.jacobi_sweep_to64, dim=n,
+                              inputs=[*level.A.args, level.omega_inv_diag, w.x, w.b, z, k], device=d)
+                    return
+                # the smoothed result lands in tmp; swap so that x names it for the level above
+                self._launch(K.WIDE_JACOBI, level.A, n, level.omega_inv_diag, w.x, w.b, w.tmp)
+                w.x, w.tmp = w.tmp, w.x
+        if self._convert:
+            wp.launch(K.to_float64, dim=n0, inputs=[work[0].x, z], device=d)
+        else:
+            wp.copy(z, work[0].x)

@@ -1,0 +1,30 @@
+"""Sparse matrices on a Warp device, in the CSR layout the solver kernels read."""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import warp as wp
+
+# Matrices with at least this many entries a row on average are multiplied, in single-frame
+# multigrid cycles, by blocks of WIDE_BLOCK threads a row (kernel wide_rows): one thread
+# walking a long row (coarse levels of anisotropic meshes) leaves the GPU idle.
+WIDE_ROWS, WIDE_BLOCK = 32, 32
+
+
+class DeviceCSR:
+    """A scipy CSR matrix on a Warp device: int32 offsets/columns, float64 (or float32) values.
+    `wide`: rows long enough for the block-per-row kernel."""
+
+    def __init__(self, matrix: sp.csr_matrix, device, dtype=wp.float64):
+        matrix = matrix.tocsr()
+        matrix.sort_indices()
+        self.shape = matrix.shape
+        self.offsets = wp.array(matrix.indptr.astype(np.int32), dtype=wp.int32, device=device)
+        self.columns = wp.array(matrix.indices.astype(np.int32), dtype=wp.int32, device=device)
+        self.values = wp.array(matrix.data, dtype=dtype, device=device)
+        self.wide = matrix.nnz >= WIDE_ROWS * max(matrix.shape[0], 1)
+
+    @property
+    def args(self):
+        """The kernels' first three arguments: offsets, columns, values."""
+        return [self.offsets, self.columns, self.values]

@@ -1,0 +1,64 @@
+"""The normal matrix of the ARAP energy, built once.
+
+The energy sum_T w_T ||B_T(V) - A_T(t)||_F^2 is quadratic in V with the same n x n matrix
+L_ab = sum_T w_T g_{T,a} . g_{T,b} for x and y; only the right-hand side depends on t.
+L is singular: each connected component of the mesh can translate freely. The solvers fix one
+gauge vertex per component at 0; the caller then translates each component to its anchor.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+
+
+class NormalSystem:
+    """L (n x n CSR float64, no explicit zeros) and the vertex components with their gauge
+    vertices.
+
+    triangles: (m, 3) int; gradients: (m, 3, 2) float64, the rows g_{T,l}; weights: (m,) float64.
+    """
+
+    def __init__(self, triangles: np.ndarray, gradients: np.ndarray, weights: np.ndarray, n_vertices: int):
+        F = np.asarray(triangles, dtype=np.int64)
+        G = np.asarray(gradients, dtype=np.float64)
+        w = np.asarray(weights, dtype=np.float64)
+        # w_T g_a . g_b for the corners a, b of each triangle: the three off-diagonal pairs (each
+        # entered both ways) and the diagonal, summed per vertex first (no 3x3 blocks: fewer
+        # entries for the sparse assembly to sort)
+        a, b = [0, 1, 2], [1, 2, 0]
+        off = (w[:, None] * np.einsum("mkd,mkd->mk", G[:, a], G[:, b])).ravel()
+        diagonal = np.bincount(F.ravel(), (w[:, None] * np.einsum("mad,mad->ma", G, G)).ravel(), n_vertices)
+        every = np.arange(n_vertices)
+        rows = np.concatenate([F[:, a].ravel(), F[:, b].ravel(), every])
+        cols = np.concatenate([F[:, b].ravel(), F[:, a].ravel(), every])
+        L = sp.csr_matrix((np.concatenate([off, off, diagonal]), (rows, cols)), shape=(n_vertices, n_vertices))
+        L.sum_duplicates()
+        # Where an edge's cotangent weights cancel (the diagonals of a regular grid) the sum is
+        # an explicit 0.0; SuperLU and the CSR kernels would carry it as fill and work.
+        L.eliminate_zeros()
+        L.sort_indices()
+        self.L = L
+        self.n = n_vertices
+        n_comp, labels = csgraph.connected_components(L, directed=False)
+        self.labels = labels.astype(np.int64)
+        self.n_components = int(n_comp)
+        # connected_components labels by first appearance: the gauge is each component's lowest vertex
+        gauge = np.full(n_comp, -1, dtype=np.int64)
+        gauge[self.labels[::-1]] = np.arange(n_vertices - 1, -1, -1)
+        self.gauge = gauge
+        self.free = np.ones(n_vertices, dtype=bool)
+        self.free[gauge] = False
+
+    def pinned_matrix(self) -> sp.csr_matrix:
+        """L with gauge rows and columns replaced by the identity: SPD, same solution."""
+        D = sp.diags(self.free.astype(np.float64))
+        A = (D @ self.L @ D + sp.diags((~self.free).astype(np.float64))).tocsr()
+        A.eliminate_zeros()
+        A.sort_indices()
+        return A
+
+    def reduced_matrix(self) -> sp.csc_matrix:
+        """L without the gauge rows and columns: SPD, (n - components) square, CSC."""
+        free = np.flatnonzero(self.free)
+        return self.L[free][:, free].tocsc()

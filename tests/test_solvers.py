@@ -1,0 +1,149 @@
+"""The solver seam: every solver returns its verdict, a missed tolerance is never silent, and
+the default tolerances keep the promised accuracy."""
+import warnings
+
+import numpy as np
+import pytest
+import warp as wp
+
+import gpumorph
+from gpumorph import Morph, gallery
+from gpumorph.solve import DirectSolver, NormalSystem, SolveInfo, make_solver
+
+
+def diameter(pair):
+    X = np.vstack([pair.source, pair.target])
+    return float(np.linalg.norm(X.max(axis=0) - X.min(axis=0)))
+
+
+@pytest.mark.parametrize("solver", ["direct", "cg", "amg"])
+def test_every_solver_returns_a_solution_on_the_device_and_its_info(device, solver):
+    morph = Morph(gallery.example("spiral", 600), device=device, solver=solver)
+    rhs = morph.rhs_device(0.4)
+    X, info = morph.solver.solve(rhs)
+    assert isinstance(info, SolveInfo) and info.converged
+    assert X.device == rhs.device and X.shape == rhs.shape
+    assert 0 <= info.residual <= info.tolerance and info.iterations >= 1
+    assert morph.info is None  # no Morph solve yet
+    morph.vertices(0.4)
+    assert set(morph.info) == {"iterations", "residual", "tolerance", "converged"}
+    assert morph.info["converged"] and morph.info["residual"] <= morph.info["tolerance"] == info.tolerance
+
+
+@pytest.mark.parametrize("solver", ["cg", "amg"])
+def test_a_missed_tolerance_warns_once_and_says_so_in_info(device, solver):
+    with pytest.warns(gpumorph.SolverWarning, match="did not converge"):  # already in the endpoint check
+        morph = Morph(gallery.example("spiral", 600), device=device, solver=solver, solver_options={"max_iter": 1})
+    assert morph.info is None and morph.endpoint_error > 1e-4
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # once per Morph: no second warning
+        morph.vertices(0.5)
+    assert morph.info["converged"] is False and morph.info["iterations"] == 1
+    assert morph.info["residual"] > morph.info["tolerance"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # once per Morph: no second warning
+        morph.frames([0.2, 0.7])
+    assert morph.info["converged"] is False
+    assert issubclass(gpumorph.SolverWarning, UserWarning)
+
+
+def test_the_direct_solver_checks_its_residual():
+    pair = gallery.example("spiral", 600)
+    morph = Morph(pair, device="cpu", solver="direct")
+    morph.vertices(0.3)
+    assert morph.info["converged"] and morph.info["residual"] < 1e-12
+    # a wrong factorization (of twice the matrix) is caught by the residual, not returned silently
+    wrong = DirectSolver(morph.system, "cpu", factor=_scaled_factor(morph.system, 2.0))
+    _, info = wrong.solve(morph.rhs_device(0.3))
+    assert not info.converged and info.residual > 0.1
+
+
+def _scaled_factor(system, scale):
+    import scipy.sparse.linalg as spla
+
+    return spla.splu((system.reduced_matrix() * scale).tocsc())
+
+
+def test_no_explicit_zeros_reach_a_factorization():
+    """On a regular grid the cotangent weights of the diagonals cancel: those entries are
+    dropped, not carried as 0.0 into SuperLU and the CSR kernels."""
+    morph = Morph(gallery.vortex(2000, layout="grid"), device="cpu", solver="direct")
+    L = morph.system.L
+    assert L.nnz > 0 and np.count_nonzero(L.data == 0.0) == 0
+    assert np.count_nonzero(morph.system.reduced_matrix().data == 0.0) == 0
+
+
+def test_direct_solver_takes_no_iterative_options():
+    pair = gallery.example("spiral", 300)
+    with pytest.raises(ValueError, match="takes no solver options"):
+        Morph(pair, device="cpu", solver="direct", solver_options={"tol": 1e-3})
+
+
+@pytest.mark.parametrize("name", sorted(gallery.EXAMPLES))
+def test_default_iterative_solves_are_within_1e_6_of_the_diameter(device, name):
+    """The promise of the defaults: every frame of every gallery pair, in a sequence and one at
+    a time, within 1e-6 of the diameter of the direct solution (measured margins in
+    BENCHMARKS.md)."""
+    pair = gallery.example(name, 1500)
+    times = np.linspace(-0.1, 1.1, 7)
+    reference = Morph(pair, device="cpu", solver="direct").frames(times)
+    limit = 1e-6 * diameter(pair)
+    for solver in ("amg", "cg"):
+        morph = Morph(pair, device=device, solver=solver)
+        assert np.abs(morph.frames(times) - reference).max() <= limit, solver
+        for k in (1, 4):
+            assert np.abs(morph.vertices(times[k]) - reference[k]).max() <= limit, solver
+
+
+def test_make_solver_auto_follows_the_device():
+    pair = gallery.example("spiral", 300)
+    morph = Morph(pair, device="cpu")
+    assert morph.solver.name == "direct"
+    system = NormalSystem(pair.triangles, _gradients(morph), np.ones(pair.n_triangles), pair.n_vertices)
+    assert make_solver("auto", system, "cpu").name == "direct"
+    if wp.is_cuda_available():
+        assert make_solver("auto", system, "cuda:0").name == "amg"
+
+
+def _gradients(morph):
+    from gpumorph.morph import Polar
+
+    return Polar(morph.pair, "cpu").G.numpy()
+
+
+def _with_boundary_sliver(pair, height):
+    """The pair with one more triangle on a boundary edge, its apex `height` (relative to the
+    edge) outside it, in the source and the target alike."""
+    P, Q, F = pair.source, pair.target, pair.triangles
+    directed = {(int(a), int(b)) for t in F for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))}
+    a, b = next((a, b) for a, b in sorted(directed) if (b, a) not in directed)
+
+    def apex(X):
+        e = X[b] - X[a]
+        return (X[a] + X[b]) / 2 + height * np.array([e[1], -e[0]])  # right of a -> b: outside
+
+    return gpumorph.MeshPair(np.vstack([P, apex(P)]), np.vstack([Q, apex(Q)]),
+                             np.vstack([F, [b, a, len(P)]]))
+
+
+@pytest.mark.parametrize("solver", ["direct", "amg"])
+def test_a_sliver_the_solve_cannot_bear_is_named_not_silently_wrong(solver):
+    pair = _with_boundary_sliver(gallery.example("spiral", 600), 1e-9)
+    with pytest.warns(gpumorph.SolverWarning, match=rf"triangle {pair.n_triangles - 1} is a sliver"):
+        morph = Morph(pair, device="cpu", solver=solver)
+    assert morph.endpoint_error > 1e-4
+
+
+@pytest.mark.parametrize("solver", ["direct", "amg"])
+def test_a_thin_but_bearable_sliver_morphs_accurately_without_a_word(solver):
+    pair = _with_boundary_sliver(gallery.example("spiral", 600), 1e-5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", gpumorph.SolverWarning)
+        morph = Morph(pair, device="cpu", solver=solver)
+        morph.frames(np.linspace(0, 1, 5))
+    assert morph.endpoint_error <= 1e-6
+
+
+def test_gallery_endpoints_are_the_source_and_target():
+    for name in sorted(gallery.EXAMPLES):
+        assert Morph(gallery.example(name, 800), device="cpu").endpoint_error < 1e-9, name
