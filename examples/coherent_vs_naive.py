@@ -61,15 +61,6 @@ def parse_args(argv):
     return args
 
 
-def quiet_warp():
-    import warp as wp
-
-    # Warp greets on stdout at init; keep stdout for this script's results.
-    if hasattr(wp, "LOG_WARNING"):
-        wp.config.log_level = wp.LOG_WARNING
-    wp.init()
-
-
 def world_to_pixel(points, view, size):
     """(k, 2) world points -> (k, 2) pixel (column, row) in an image of size (w, h), row 0 the top."""
     x0, x1, y0, y1 = view
@@ -95,7 +86,10 @@ def draw_rings(image, centers, radius, thickness, color):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    quiet_warp()
+    from gpumorph.devices import init_quiet
+
+    # Warp greets on stdout at init; keep stdout for this script's results.
+    init_quiet()
     from gpumorph import Morph, gallery
     from gpumorph.export import write_png
     from gpumorph.render import DEFAULT_HIGHLIGHT_COLOR, Renderer, create_context, fit_view

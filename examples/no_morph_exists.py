@@ -53,15 +53,6 @@ def parse_args(argv):
     return args
 
 
-def quiet_warp():
-    import warp as wp
-
-    # Warp greets on stdout at init; keep stdout for this script's results.
-    if hasattr(wp, "LOG_WARNING"):
-        wp.config.log_level = wp.LOG_WARNING
-    wp.init()
-
-
 def over(base, layer):
     """Straight-alpha ``layer`` (h, w, 4) uint8 over opaque ``base`` (h, w, 3) float32."""
     alpha = layer[..., 3:4].astype(np.float32) / 255.0
@@ -105,7 +96,10 @@ def panel(ctx, pair, V, loop, violating_edge, size, samples):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    quiet_warp()
+    from gpumorph.devices import init_quiet
+
+    # Warp greets on stdout at init; keep stdout for this script's results.
+    init_quiet()
     from gpumorph import gallery
     from gpumorph.export import write_png
     from gpumorph.morph import check

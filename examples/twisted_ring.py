@@ -49,27 +49,21 @@ def parse_args(argv):
     return args
 
 
-def quiet_warp():
-    import warp as wp
-
-    # Warp greets on stdout at init; keep stdout for this script's results.
-    if hasattr(wp, "LOG_WARNING"):
-        wp.config.log_level = wp.LOG_WARNING
-    wp.init()
-
-
 def main(argv=None) -> int:
     args = parse_args(argv)
-    quiet_warp()
+    from gpumorph.devices import init_quiet
+
+    # Warp greets on stdout at init; keep stdout for this script's results.
+    init_quiet()
     from gpumorph import Morph, gallery
     from gpumorph.export import frame_times, render_animation, summary_line
 
     pair = gallery.ring(triangles=args.triangles, turns=args.turns)
-    # The BFS takes its root's angle in (-pi, pi] and builds the rest from it. Triangle 0 sits on
-    # the inner rim, which turns 1.5 times: rooted there, the outer rim would spin a full turn
-    # backwards. Root on the outer rim, which stays put, so its angles are near 0.
-    radius = np.linalg.norm(pair.source[pair.triangles].mean(axis=1), axis=1)
-    morph = Morph(pair, angles="coherent", device=args.device, root=int(np.argmax(radius)))
+    # The BFS takes its root's angle in (-pi, pi] and builds the rest from it: rooted on the inner
+    # rim, which turns 1.5 times, the outer rim would spin a full turn backwards. gallery.ring
+    # lists the outer rim's triangles first, so the default root, triangle 0, is on the rim that
+    # stays put and its angles are near 0.
+    morph = Morph(pair, angles="coherent", device=args.device)
     turns = morph.angles / (2.0 * np.pi)
     folded = sum(int((morph.signed_areas(morph.vertices(t)) <= 0.0).sum()) for t in frame_times(args.count))
     print(f"ring: {pair.n_triangles} triangles; rotation angles {turns.min():.2f} .. {turns.max():.2f} turns "

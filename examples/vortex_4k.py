@@ -53,28 +53,22 @@ def parse_args(argv):
     return args
 
 
-def quiet_warp():
-    import warp as wp
-
-    # Warp greets on stdout at init; keep stdout for this script's results.
-    if hasattr(wp, "LOG_WARNING"):
-        wp.config.log_level = wp.LOG_WARNING
-    wp.init()
-
-
 def main(argv=None) -> int:
     args = parse_args(argv)
-    quiet_warp()
+    from gpumorph.devices import init_quiet
+
+    # Warp greets on stdout at init; keep stdout for this script's results.
+    init_quiet()
     from gpumorph import Morph, gallery
     from gpumorph.export import render_animation, summary_line
 
     start = time.perf_counter()
     pair = gallery.vortex(triangles=args.triangles, twist=2.0 * np.pi * args.twist)
-    # The BFS takes its root's angle in (-pi, pi] and builds the rest from it. Triangle 0 is at
-    # the centre, turned by 3*pi: rooted there, the fixed boundary would spin a full turn
-    # backwards. Root at a corner, which stays put.
-    radius = np.linalg.norm(pair.source[pair.triangles].mean(axis=1), axis=1)
-    morph = Morph(pair, device=args.device, solver=args.solver, root=int(np.argmax(radius)))
+    # The BFS takes its root's angle in (-pi, pi] and builds the rest from it: rooted at the
+    # centre, turned by 3*pi, the fixed boundary would spin a full turn backwards. gallery.vortex
+    # lists the outer rim's triangles first, so the default root, triangle 0, is on the boundary,
+    # which stays put.
+    morph = Morph(pair, device=args.device, solver=args.solver)
     setup = time.perf_counter() - start
     print(f"vortex: {pair.n_triangles} triangles, {pair.n_vertices} vertices, twist {args.twist:g} turns; "
           f"setup {setup:.2f} s on {morph.device} (solver {morph.solver.name}); "

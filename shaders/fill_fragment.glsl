@@ -8,14 +8,15 @@ layout(std430, binding = 1) readonly buffer Table { vec4 table[]; };    // color
 uniform float t;
 uniform int cyclic;          // 1: the table spans one period of 2*pi; 0: it spans value_range
 uniform vec2 value_range;    // (lo, hi) for a sequential table
-uniform int highlight;       // 1: back-facing (signed area <= 0) triangles get highlight_color
+uniform int highlight;       // 1: back-facing (flipped) triangles get highlight_color
 uniform vec4 highlight_color;
 
 out vec4 color;
 
 const float TWO_PI = 6.28318530717958647692;
 
-// Piecewise-linear lookup between table entries; render.py's colormap_colors() is its twin.
+// Piecewise-linear lookup between table entries; gpumorph/render/colormaps.py's
+// colormap_colors() is its twin.
 vec3 lookup(float value) {
     int n = table.length();
     if (cyclic != 0) {
@@ -34,7 +35,8 @@ vec3 lookup(float value) {
 }
 
 void main() {
-    // Source triangles are counter-clockwise and the view is not mirrored: a back face is a
+    // The renderer draws the frame mirrored (world y down the rows) with clockwise as the front
+    // face, so the source's counter-clockwise triangles are front faces: a back face is a
     // triangle whose signed area is negative in this frame.
     if (highlight != 0 && !gl_FrontFacing) {
         color = highlight_color;

@@ -400,16 +400,16 @@ def test_mp4_frames_converted_to_yuv_on_the_gpu_match_the_rgb_frames(tmp_path, m
 
 
 def test_mp4_falls_back_to_rgb_when_the_yuv_pass_cannot_be_built(tmp_path, morph, ctx, monkeypatch):
-    from gpumorph import render
+    from gpumorph.render import programs
 
-    compile_program = render._compile_program
+    compile_program = programs.compile_program
 
     def no_yuv(context, name):
         if name == "yuv420":
             raise RenderError("shaders/yuv420_fragment.glsl failed to compile (simulated)")
         return compile_program(context, name)
 
-    monkeypatch.setattr(render, "_compile_program", no_yuv)
+    monkeypatch.setattr(programs, "compile_program", no_yuv)
     out = tmp_path / "rgb.mp4"
     with pytest.warns(RuntimeWarning, match="no GPU YUV conversion"):
         render_animation(morph, out, count=3, size=(96, 64), samples=0, ctx=ctx, progress=False)

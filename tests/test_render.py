@@ -6,7 +6,7 @@ import moderngl
 import numpy as np
 import pytest
 
-from gpumorph import render
+from gpumorph import render, shaders
 from gpumorph.cli.values import parse_color, parse_size, parse_view
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.render import (
@@ -72,18 +72,18 @@ def test_every_shader_compiles_from_the_installed_package(ctx):
     assert used == shipped, "every shipped .glsl file belongs to a program, and every program's file ships"
     with ctx:
         for name in PROGRAMS:
-            program = render._compile_program(ctx, name)
+            program = render.compile_program(ctx, name)
             program.release()
 
 
 def test_a_compile_error_names_the_file(ctx, monkeypatch):
-    original = render.load_shader
+    original = shaders.load_shader
 
     def broken(name):
         source = original(name)
         return source.replace("void main() {", "void main() { this is not glsl;") if name == "fill_fragment.glsl" else source
 
-    monkeypatch.setattr(render, "load_shader", broken)
+    monkeypatch.setattr(shaders, "load_shader", broken)
     with pytest.raises(RenderError, match=r"shaders/fill_fragment\.glsl"):
         Renderer(ctx, *grid(2)[1:], np.zeros(8), size=(32, 32))
 
@@ -227,11 +227,10 @@ def test_skipping_the_highlight_pass_keeps_the_pixels(ctx):
     assert not back_faces(V, F, view, size)
     with Renderer(ctx, F, np.linspace(0.0, 3.0, len(F)), size=size, samples=4, view=view) as r:
         image = r.render(V, 0.5)
-        assert r._back_faces  # host frames always get the pass
-        r._back_faces = False
-        with ctx:
-            r._draw_and_start_read(0.5, view)
-        assert np.array_equal(r.collect(), image)
+        assert r.back_face_pass  # host frames always get the pass
+        without = r.render(V, 0.5, back_faces=False)
+        assert not r.back_face_pass
+        assert np.array_equal(without, image)
 
 
 def test_row_zero_is_the_top_of_the_image(ctx):
@@ -288,9 +287,49 @@ def test_samples_are_clamped_and_gl_stays_error_free(ctx):
         assert r.samples == 0
 
 
+def test_samples_round_down_to_a_power_of_two(ctx):
+    """Multisampled targets take power-of-two counts: 3 samples draw with 2, not a GL failure."""
+    most = render.msaa_samples(ctx, 1 << 20)
+    assert most >= 2 and most & (most - 1) == 0 and most <= ctx.max_samples
+    assert [render.msaa_samples(ctx, k) for k in (0, 1, 2, 3)] == [0, 0, 2, 2]
+    assert render.msaa_samples(ctx, most + 1) == most
+    V, F = grid(4)
+    with Renderer(ctx, F, np.ones(len(F)), size=(64, 64), samples=3, view=(-1, 1, -1, 1)) as r:
+        assert r.samples == 2
+        image = r.render(V, 0.5)
+    with Renderer(ctx, F, np.ones(len(F)), size=(64, 64), samples=2, view=(-1, 1, -1, 1)) as r:
+        np.testing.assert_array_equal(r.render(V, 0.5), image)
+    with pytest.raises(UsageError, match="samples -1 must be >= 0"):
+        Renderer(ctx, F, np.ones(len(F)), size=(64, 64), samples=-1)
+
+
+def test_cli_render_with_three_samples_draws_with_two(tmp_path, capsys):
+    from gpumorph.cli import main
+
+    code = main(["render", "--example", "spiral", "-o", str(tmp_path / "f_####.png"), "--count", "2",
+                 "--samples", "3", "--size", "64x64", "--device", "cpu"])
+    assert code == 0, capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f_0000.png", "f_0001.png"]
+
+
+def test_an_image_the_driver_cannot_allocate_is_a_usage_error(ctx):
+    """Within every GL limit and yet too much memory (llvmpipe: 16384 x 16384 with 4 samples):
+    UsageError naming size and samples, and the context stays error-free."""
+    limit, samples = render.max_image_size(ctx), render.msaa_samples(ctx, 64)
+    try:
+        renderer = Renderer(ctx, *grid(1)[1:], np.zeros(2), size=(limit, limit), samples=samples)
+    except UsageError as error:
+        assert f"size {limit}x{limit} with {samples} samples" in str(error)
+        assert "can allocate" in str(error) and "fewer samples or a smaller size" in str(error)
+    else:
+        renderer.release()
+        pytest.skip(f"this device allocates {limit}x{limit} with {samples} samples")
+
+
 def test_size_beyond_the_context_limit_is_a_clear_error(ctx):
-    limit = render._context_limit(ctx)
-    with pytest.raises(UsageError, match=f"exceeds the largest image .* \\({limit} px per side\\)"):
+    limit = render.max_image_size(ctx)
+    assert limit == min(render.image_size_limits(ctx).values())
+    with pytest.raises(UsageError, match=f"exceeds the largest image .* \\({limit} px per side: .*GL_MAX_"):
         Renderer(ctx, *grid(1)[1:], np.zeros(2), size=(limit + 1, 16))
 
 
@@ -339,9 +378,9 @@ def test_render_device_takes_warp_arrays(ctx, device):
             W_wp = wp.array(W, dtype=wp.vec2d, device=device)
             on_device = r.render_device(W_wp, 0.3)
             if device.startswith("cuda"):
-                assert r._back_faces is back_faces
+                assert r.back_face_pass is back_faces
             again = r.render_device(W_wp, 0.3)
-            assert not r._interop_failed
+            assert not r.interop_failed
             np.testing.assert_array_equal(on_device, host)
             np.testing.assert_array_equal(again, host)
 
@@ -398,15 +437,15 @@ def test_no_context_names_the_debian_packages(monkeypatch):
     def fail(*args):
         raise RenderError("nothing here")
 
-    monkeypatch.setattr(render, "_create_egl", fail)
-    monkeypatch.setattr(render, "_create_osmesa", fail)
+    monkeypatch.setattr(render.context, "create_egl_context", fail)
+    monkeypatch.setattr(render.context, "create_osmesa_context", fail)
     with pytest.raises(RenderError, match="libegl1 libgl1.*libosmesa6"):
         create_context("auto")
 
 
 def test_osmesa_loader_reports_a_missing_library():
     with pytest.raises(RenderError, match="OSMesa library not found"):
-        render._OSMesaLoader(library="libOSMesa-does-not-exist.so")
+        render.OSMesaLoader(library="libOSMesa-does-not-exist.so")
 
 
 def test_contexts_are_gl_4_3_or_newer(ctx):
