@@ -333,6 +333,15 @@ def test_size_beyond_the_context_limit_is_a_clear_error(ctx):
         Renderer(ctx, *grid(1)[1:], np.zeros(2), size=(limit + 1, 16))
 
 
+def test_a_yuv_target_beyond_the_limit_falls_back_to_rgb(ctx):
+    # The YUV target has 1.5 times the frame's rows: a frame of the largest height has no YUV pass.
+    limit = render.max_image_size(ctx)
+    height = limit - limit % 2
+    with Renderer(ctx, *grid(1)[1:], np.zeros(2), size=(16, height), samples=0) as r:
+        with pytest.warns(RuntimeWarning, match=f"no GPU YUV conversion .*16x{3 * height // 2} target exceeds"):
+            assert not r.supports_yuv420
+
+
 def test_bad_arrays_are_named(ctx):
     V, F = grid(2)
     with pytest.raises(UsageError, match="angles must have shape \\(8,\\)"):

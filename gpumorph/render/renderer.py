@@ -40,7 +40,8 @@ class Renderer:
     background: (r, g, b) in [0, 1], or None for a transparent background (RGBA images).
 
     Precompute once (programs, index and angle buffers, framebuffers), then ``render(V, t)`` per
-    frame. Every GL call runs with the context made current, so several contexts can coexist.
+    frame. Every GL call runs with the context made current, so several contexts can coexist;
+    moderngl contexts do not nest, so call its methods outside ``with ctx:``.
     """
 
     def __init__(
