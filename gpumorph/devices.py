@@ -1,16 +1,56 @@
 """Warp start-up and the default device, in one place: quiet (no greeting on stdout, which
-`check --json` owns)."""
+`check --json` owns, and no driver notes on stderr, which JSON logs own)."""
 from __future__ import annotations
+
+import os
+import sys
+import tempfile
 
 import warp as wp
 
+VERBOSE_VARIABLE = "GPUMORPH_VERBOSE"
+_startup: list[str] = []  # what Warp printed while starting, for `startup_messages`
+_started = False
+
 
 def init_quiet() -> None:
+    """wp.init() without its output: the greeting is off, and what the native library writes to
+    stderr while it loads (e.g. "could not find the CUDA driver" on CPU machines) is kept for
+    `startup_messages()`, or passed through when GPUMORPH_VERBOSE=1."""
     if hasattr(wp, "LOG_WARNING"):
         wp.config.log_level = wp.LOG_WARNING
     else:  # Warp releases before log levels
         wp.config.quiet = True
-    wp.init()
+    global _started
+    if _started:
+        return
+    _started = True
+    if os.environ.get(VERBOSE_VARIABLE) == "1":
+        wp.init()
+        return
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr to redirect (a closed descriptor): nothing to keep quiet
+        wp.init()
+        return
+    with tempfile.TemporaryFile() as captured:
+        sys.stderr.flush()
+        os.dup2(captured.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+        captured.seek(0)
+        text = captured.read().decode(errors="replace").strip()
+    if text:
+        _startup.append(text)
+
+
+def startup_messages() -> list[str]:
+    """What Warp wrote to stderr while init_quiet started it (empty when nothing, or verbose)."""
+    return list(_startup)
 
 
 def default_device() -> str:
