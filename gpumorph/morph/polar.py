@@ -6,7 +6,6 @@ import numpy as np
 import warp as wp
 
 from gpumorph import topology
-from gpumorph.devices import default_device, init_quiet
 from gpumorph.kernels import morph_kernels as MK
 from gpumorph.mesh import MeshPair
 
@@ -58,9 +57,12 @@ def make_report(pair, graph, angles, bfs_pred, det, angle_mode, weight_mode=None
     """What `gpumorph check` prints: components, violations with their dual loops and
     winding numbers, inverted target triangles, notes."""
     violations = topology.find_violations(angles, graph)
-    loops = [
+    # naive angles jump by 2 pi wherever a0 wraps: a loop through such an edge says nothing
+    loops = [] if angle_mode == "naive" else [
         topology.loop_report(pair.source, pair.target, graph, bfs_pred, int(e)) for e in violations[:MAX_LOOPS]
     ]
+    for loop in loops:
+        loop["winding_differs"] = bool(abs(loop["winding_source"] - loop["winding_target"]) > 0.5)
     sizes = np.bincount(graph.labels, minlength=graph.n_components)
     report = {
         "vertices": int(pair.n_vertices),
@@ -72,20 +74,11 @@ def make_report(pair, graph, angles, bfs_pred, det, angle_mode, weight_mode=None
         "violations": int(len(violations)),
         "violating_edges": graph.pairs[violations[:1000]].tolist(),
         "loops": loops,
+        # a loop that winds differently in source and target: no morph keeps every triangle
+        "winding_differs": any(loop["winding_differs"] for loop in loops),
         "inverted": np.flatnonzero(det <= 0).tolist(),
         "notes": list(getattr(pair, "notes", [])),
     }
     if weight_mode is not None:
         report["weights"] = weight_mode
     return report
-
-
-def check(pair: MeshPair, angles: str = "coherent", device: wp.DeviceLike = None, root: int = 0) -> dict:
-    """The report of a Morph without building or factoring its system (cheap at any size)."""
-    check_mode("angles", angles, ANGLE_MODES)
-    init_quiet()
-    device = str(wp.get_device(device if device is not None else default_device()))
-    polar = Polar(pair, device)
-    graph = topology.dual_graph(pair.triangles)
-    a, pred = topology.assign_angles(polar.angle0, graph, angles, root)
-    return make_report(pair, graph, a, pred, polar.det, angles)
