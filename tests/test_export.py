@@ -8,18 +8,18 @@ import numpy as np
 import pytest
 
 from gpumorph import export
+from gpumorph.cli import add_render_arguments, run_render
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import (
-    add_render_arguments,
     frame_path,
     frame_times,
     output_kind,
     parse_frames,
     render_animation,
-    run_render,
     summary_line,
     write_png,
 )
+from gpumorph.morph import sequence
 
 @pytest.fixture
 def ctx(gl_context):
@@ -102,7 +102,7 @@ def test_png_writes_are_atomic(tmp_path, monkeypatch):
     def fail(src, dst):
         raise OSError("disk full")
 
-    monkeypatch.setattr(export.os, "replace", fail)
+    monkeypatch.setattr(os, "replace", fail)
     with pytest.raises(OSError, match="disk full"):
         write_png(tmp_path / "b.png", image)
     assert os.listdir(tmp_path) == ["a.png"]  # neither b.png nor a temporary file
@@ -134,13 +134,15 @@ def test_encode_png_compresses_flat_frames_and_rejects_bad_input():
 def test_frame_bounds_keeps_the_earliest_frames_that_fit(morph):
     times = export.frame_times(6)
     frame_bytes = len(morph.vertices(0.0)) * 16
-    box, cache = export.frame_bounds(morph, times, keep=[1, 2, 4, 5], keep_bytes=int(2.5 * frame_bytes))
+    box, cache = sequence.frame_bounds(morph, times, keep=[1, 2, 4, 5], keep_bytes=int(2.5 * frame_bytes))
     assert sorted(cache) == [1, 2]
-    np.testing.assert_array_equal(cache[2], morph.vertices(times[2]))
+    V, info = cache[2]
+    np.testing.assert_array_equal(V, morph.vertices(times[2]))
+    assert info is None  # a morph-like object without solver info
     everything = np.concatenate([morph.vertices(t) for t in times])
     assert box == (everything[:, 0].min(), everything[:, 0].max(), everything[:, 1].min(), everything[:, 1].max())
-    assert export.frame_bounds(morph, times, keep=[1], keep_bytes=0)[1] == {}
-    assert export.frame_cache_bytes(morph) == export.FRAME_CACHE_BYTES  # host frames
+    assert sequence.frame_bounds(morph, times, keep=[1], keep_bytes=0)[1] == {}
+    assert export.frame_cache_bytes(morph) == sequence.FRAME_CACHE_BYTES  # host frames
 
 
 # --- outputs -----------------------------------------------------------------------------------
@@ -203,7 +205,7 @@ def test_videos_are_written_atomically(tmp_path, morph, ctx, name):
 
 
 def test_a_dead_runs_video_temporary_is_removed_by_the_next_run(tmp_path, morph, ctx):
-    stale = tmp_path / f".out.mp4.{export._host_tag()}.999999999.abcd1234.tmp.mp4"
+    stale = tmp_path / f".out.mp4.{export.host_tag()}.999999999.abcd1234.tmp.mp4"
     stale.write_bytes(b"partial")
     render_animation(morph, tmp_path / "out.mp4", count=3, size=(64, 48), ctx=ctx)
     assert os.listdir(tmp_path) == ["out.mp4"]

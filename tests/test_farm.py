@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from gpumorph import export, farm, gallery
 from gpumorph.cli import main
 from gpumorph.errors import UsageError
-from gpumorph.export import format_frames, parse_frames, remove_stale_temporaries, write_png
+from gpumorph.export import animation, format_frames, parse_frames, remove_stale_temporaries, write_png
 
 COUNT = 12
 SIZE = "64x48"
@@ -151,7 +151,7 @@ def _dead_pid() -> int:
 
 
 def test_stale_temporaries_of_dead_processes_go(tmp_path):
-    host = export._host_tag()
+    host = export.host_tag()
     dead = _dead_pid()
     names = {
         "dead": f".f_0001.png.{host}.{dead}.abc123.tmp",
@@ -208,7 +208,7 @@ def test_dry_run_prints_the_plan_and_renders_nothing(pair_npz, tmp_path, capsys,
     def no_context(*args, **kwargs):
         raise AssertionError("a dry run makes no OpenGL context")
 
-    monkeypatch.setattr(export, "create_context", no_context)
+    monkeypatch.setattr(animation, "create_context", no_context)
     assert main(render_args(pair_npz, out, "--frames", "0-4:2,7", "--dry-run")) == 0
     plan = json.loads(capsys.readouterr().out)
     assert plan["requested"] == 4 and plan["render"] == 3 and plan["skip"] == 1 and plan["count"] == COUNT
@@ -287,15 +287,14 @@ def slow_replace(src, dst, **kwargs):
         time.sleep(float(os.environ["DELAY"]))
     return replace(src, dst, **kwargs)
 os.replace = slow_replace
-import gpumorph.export
-gpumorph.export._png_workers = lambda: 1  # one frame in flight at a time, however many cores
 from gpumorph.cli import main
 sys.exit(main(sys.argv[1:]))
 """
 
 
 def start_slow_cli(args, delay=0.4):
-    env = dict(os.environ, DELAY=str(delay))
+    # one frame in flight at a time, however many cores
+    env = dict(os.environ, DELAY=str(delay), GPUMORPH_PNG_WORKERS="1")
     return subprocess.Popen([sys.executable, "-c", SLOW_CLI, *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
@@ -369,17 +368,16 @@ def test_one_gpu_per_worker(monkeypatch):
     monkeypatch.delenv(farm.GL_DEVICE_VARIABLE, raising=False)
     monkeypatch.setattr(wp, "get_cuda_device_count", lambda: 3)
     for slot, expected in [(0, ("cuda:0", 0)), (1, ("cuda:1", 1)), (4, ("cuda:1", 1)), (5, ("cuda:2", 2))]:
-        monkeypatch.setattr(farm, "_worker_slot", lambda slot=slot: slot)
-        assert farm._worker_devices(job) == expected
-    assert farm._worker_devices(dict(job, pin_by_slot=False)) == ("cuda:0", None)
-    assert farm._worker_devices(dict(job, device="cuda:2", gl_device=2)) == ("cuda:2", 2)
+        assert farm.worker_devices(job, slot=slot) == expected
+    assert farm.worker_devices(dict(job, pin_by_slot=False), slot=5) == ("cuda:0", None)
+    assert farm.worker_devices(dict(job, device="cuda:2", gl_device=2), slot=5) == ("cuda:2", 2)
     monkeypatch.setenv(farm.DEVICE_VARIABLE, "cuda:1")
     monkeypatch.setenv(farm.GL_DEVICE_VARIABLE, "1")
-    assert farm._worker_devices(job) == ("cuda:1", 1)
+    assert farm.worker_devices(job, slot=5) == ("cuda:1", 1)
     monkeypatch.delenv(farm.DEVICE_VARIABLE)
     monkeypatch.delenv(farm.GL_DEVICE_VARIABLE)
     monkeypatch.setattr(wp, "get_cuda_device_count", lambda: 0)
-    assert farm._worker_devices(job) == ("cpu", None)  # CPU machines: cpu and llvmpipe everywhere
+    assert farm.worker_devices(job, slot=5) == ("cpu", None)  # CPU machines: cpu and llvmpipe everywhere
 
 
 def test_cli_workers_render_the_same_files(pair_npz, tmp_path, reference):
@@ -408,7 +406,7 @@ def client():
 
 
 def _builds(dask_worker=None):
-    return farm._WORKER["builds"]
+    return farm.worker_state().builds
 
 
 def _slow_renames(delay, dask_worker=None):

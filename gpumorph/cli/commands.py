@@ -1,0 +1,236 @@
+"""The commands: check, interpolate, example, and render (one process, a dry run, or a farm)."""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from gpumorph import farm, gallery
+from gpumorph.cli.arguments import (
+    check_root,
+    example_names,
+    load_pair,
+    morph_options_from,
+    pair_source,
+    render_settings_from,
+    resolve_device,
+    solver_options_from,
+)
+from gpumorph.cli.output import (
+    emit_json,
+    format_check,
+    incoherence_warning,
+    print_plan,
+    report_interrupted,
+    report_outcome,
+)
+from gpumorph.cli.values import parse_times
+from gpumorph.errors import UsageError
+from gpumorph.export import Interrupted, plan_frames, render_animation, stop_on_signals
+from gpumorph.mesh import MeshPair
+
+__all__ = [
+    "build_morph",
+    "cmd_check",
+    "cmd_example",
+    "cmd_interpolate",
+    "cmd_render",
+    "run_dry_run",
+    "run_farm",
+    "run_render",
+]
+
+# Setting up a Morph this big takes seconds (factorization or multigrid hierarchy): say so.
+_ANNOUNCE_TRIANGLES = 100_000
+
+
+def build_morph(args, pair: MeshPair):
+    """The Morph of the parsed options, on the device they name (checked here)."""
+    from gpumorph.morph import Morph
+
+    options = morph_options_from(args, pair)
+    device = resolve_device(args.device)
+    options["solver_options"] = solver_options_from(args, device)
+    start = time.perf_counter()
+    announce = sys.stderr.isatty() and pair.n_triangles >= _ANNOUNCE_TRIANGLES
+    if announce:
+        print(f"gpumorph: setting up the morph of {pair.n_triangles:,} triangles on {device} ...",
+              file=sys.stderr, end="", flush=True)
+    try:
+        morph = Morph(pair, device=device, **options)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    if announce:
+        print(f" {time.perf_counter() - start:.1f} s ({morph.solver.name} solver)", file=sys.stderr)
+    return morph
+
+
+def cmd_check(args) -> int:
+    from gpumorph.morph import check
+
+    pair = load_pair(args)
+    check_root(args.root, pair)
+    report = check(pair, angles=args.angles, device=resolve_device(args.device), root=args.root)
+    print(json.dumps(report, indent=1) if args.json else format_check(report))
+    return 1 if (args.strict and not report["coherent"]) else 0
+
+
+def cmd_interpolate(args) -> int:
+    times = parse_times(args.times)
+    if not args.output.endswith(".npz"):
+        raise UsageError(f"-o {args.output!r}: interpolate writes a .npz file")
+    pair = load_pair(args)
+    morph = build_morph(args, pair)
+    V = morph.frames(times)
+    folder = os.path.dirname(os.path.abspath(args.output))
+    if not os.path.isdir(folder):
+        raise UsageError(f"-o {args.output!r}: folder {folder} does not exist")
+    np.savez(args.output, t=times, V=V, angles=morph.angles)
+    print(f"wrote {args.output}: {len(times)} frame(s) of {pair.n_vertices} vertices", file=sys.stderr)
+    return 0
+
+
+def cmd_example(args) -> int:
+    if args.list:
+        for name, make in sorted(gallery.EXAMPLES.items()):
+            doc = (make.__doc__ or "").strip().splitlines()[0] if make.__doc__ else ""
+            print(f"{name:8} {doc}")
+        return 0
+    if not args.name:
+        raise UsageError(f"name an example ({example_names()}), or give --list")
+    if not args.output:
+        raise UsageError("-o is required: a .npz pair, or two mesh files SRC DST (.obj, .off, .ply)")
+    try:
+        pair = gallery.example(args.name, args.triangles)
+    except (KeyError, ValueError) as error:
+        raise UsageError(str(error.args[0]) if error.args else str(error)) from None
+    outputs = args.output
+    if len(outputs) == 1 and not outputs[0].endswith(".npz"):
+        raise UsageError(f"-o {outputs[0]!r}: one output is a .npz pair; give two mesh files for SRC DST")
+    if len(outputs) > 2:
+        raise UsageError(f"-o takes one .npz or two mesh files, got {len(outputs)} paths")
+    pair.save(*outputs)
+    print(f"wrote {' and '.join(outputs)}: {pair.n_vertices} vertices, {pair.n_triangles} triangles",
+          file=sys.stderr)
+    return 0
+
+
+def cmd_render(args) -> int:
+    pair = load_pair(args)  # a bad input is exit 2 before any work, in a dry run too
+    on_farm = bool(args.workers or args.scheduler)
+    if args.dry_run:
+        return run_dry_run(args, _farm_chunks(args) if on_farm else None)
+    if on_farm:
+        return run_farm(args, pair)
+
+    def make_morph():
+        morph = build_morph(args, pair)
+        warning = incoherence_warning(morph.report)
+        if warning and getattr(args, "log_format", "human") == "human":
+            print(f"gpumorph: warning: {warning}", file=sys.stderr)
+        return morph
+
+    # The Morph is built only if some frame is not there yet: a re-run of a finished job is quick.
+    return run_render(args, make_morph)
+
+
+def run_dry_run(args, extra: dict | None = None) -> int:
+    """``gpumorph render ... --dry-run``: check the options, print the plan as JSON; return 0."""
+    render_settings_from(args)  # bad options are usage errors in a dry run too
+    return print_plan(args, extra)
+
+
+def _farm_chunks(args) -> dict:
+    """What a dry run adds to the plan on a farm: {"chunks": the frames of each task}."""
+    farm.check_output(args.output)
+    plan = plan_frames(args.output, args.count, args.frames, ease=args.ease, overwrite=args.overwrite)
+    return {"chunks": farm.chunk_frames([item["frame"] for item in plan if item["action"] == "render"],
+                                        args.chunk_size)}
+
+
+def _render_and_report(args, render, *summary_keys) -> int:
+    """Run ``render(on_frame, progress)`` -> summary until done or stopped by a signal, log each
+    finished frame (JSON), report the outcome (with ``summary_keys`` of the summary); the exit code."""
+    log_format = getattr(args, "log_format", "human")
+    finished = []
+
+    def on_frame(record):
+        finished.append(record)
+        if log_format == "json":
+            emit_json({"event": "frame", **record})
+
+    try:
+        with stop_on_signals():
+            summary = render(on_frame, False if log_format == "json" else None)
+    except Interrupted as error:
+        return report_interrupted(args, error, sum(record["status"] != "failed" for record in finished))
+    return report_outcome(args, summary, **{key: summary[key] for key in summary_keys})
+
+
+def run_render(args, morph) -> int:
+    """Render in this process as the parsed ``args`` ask and report; return the exit code.
+
+    morph: a Morph, or a function of no arguments that builds it (only if some frame needs it).
+    0: every requested frame exists; 1: some failed (listed); 128 + signal when interrupted.
+    """
+    if getattr(args, "dry_run", False):
+        return run_dry_run(args)
+    settings = render_settings_from(args)
+
+    def render(on_frame, progress):
+        return render_animation(
+            morph,
+            args.output,
+            count=args.count,
+            ease=args.ease,
+            gl_device=args.gl_device,
+            frames=getattr(args, "frames", None),
+            overwrite=getattr(args, "overwrite", False),
+            allow_unconverged=getattr(args, "allow_unconverged", False),
+            progress=progress,
+            on_frame=on_frame,
+            **{key: settings[key] for key in ("size", "samples", "view", "fps", "quality", "colormap",
+                                              "wireframe", "highlight_degenerate", "background", "gl_backend",
+                                              "preset")},
+        )
+
+    return _render_and_report(args, render)
+
+
+def run_farm(args, pair: MeshPair) -> int:
+    """``gpumorph render ... --workers N | --scheduler ADDRESS``: render, report, the exit code."""
+    farm.check_output(args.output)
+    options = morph_options_from(args, pair)
+    device = args.device
+    if device == "auto" and (args.tol is not None or args.max_iter is not None):
+        # a local cluster's auto device is this host's; a scheduler's workers pick their own
+        device = None if args.scheduler else resolve_device("auto")
+    options["solver_options"] = solver_options_from(args, device)
+    farm.require_distributed()
+    settings = render_settings_from(args)
+
+    def render(on_frame, progress):
+        return farm.render_farm(
+            pair_source(args),
+            args.output,
+            count=args.count,
+            frames=args.frames,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            chunk_size=args.chunk_size,
+            retries=args.retries,
+            morph_options=options,
+            device=args.device,
+            gl_device=args.gl_device,
+            ease=args.ease,
+            overwrite=args.overwrite,
+            allow_unconverged=args.allow_unconverged,
+            on_frame=on_frame,
+            progress=progress,
+            **{key: settings[key] for key in farm.RENDER_OPTIONS},
+        )
+
+    return _render_and_report(args, render, "workers", "chunks")

@@ -1,0 +1,100 @@
+"""Animation export: frame times, output paths with ``####``, atomic PNG frames, MP4 and GIF.
+
+``render_animation(morph, "frames/frame_####.png", count=120)`` renders frame k of N at
+``t = ease(k / (N - 1))`` and writes it; the view fits the union of every frame's bounding box,
+so the animation does not jitter. Encoding, not drawing, bounds the speed of export: PNG frames
+are encoded in a few threads while the next frame renders, and video frames go to ffmpeg from a
+background thread.
+
+PNG sequences are safe to interrupt and re-run, which is what render farms do: a frame is
+written to a temporary file in its folder and renamed into place, so a frame file that exists is
+complete; frames that exist are skipped unless ``overwrite``; temporary files of processes that
+died (SIGKILL) are removed by the next run that renders those frames.
+
+The modules, one job each: ``frames`` (times, frame specs, paths, plans, frame records),
+``files`` (atomic files, stale temporaries), ``png`` and ``video`` (the writers), ``run`` (a
+run's plan, records and summary; signals), ``animation`` (the render loop). Solving frames in
+sequence and their bounds live beside Morph, in :mod:`gpumorph.morph.sequence`.
+"""
+from gpumorph.export.animation import fit_frames, make_renderer, render_animation, render_items, render_settings
+from gpumorph.export.files import (
+    TEMPORARY_SUFFIX,
+    host_tag,
+    open_temporary,
+    remove_quietly,
+    remove_stale_temporaries,
+    temporary_prefix,
+    write_atomically,
+)
+from gpumorph.export.frames import (
+    EASES,
+    OUTPUT_KINDS,
+    describe_error,
+    format_frames,
+    frame_path,
+    frame_record,
+    frame_template,
+    frame_times,
+    is_complete,
+    output_kind,
+    parse_frames,
+    plan_frames,
+    unconverged_error,
+)
+from gpumorph.export.png import PNG_WORKERS_VARIABLE, PngSequence, encode_png, png_workers, write_png
+from gpumorph.export.run import (
+    LOG_FORMATS,
+    Interrupted,
+    Run,
+    start_run,
+    stop_on_signals,
+    summary_line,
+    summary_record,
+)
+from gpumorph.export.video import DEFAULT_PRESET, DEFAULT_QUALITY, PRESETS, VideoWriter
+from gpumorph.morph.sequence import frame_cache_bytes
+
+__all__ = [
+    "DEFAULT_PRESET",
+    "DEFAULT_QUALITY",
+    "EASES",
+    "LOG_FORMATS",
+    "OUTPUT_KINDS",
+    "PNG_WORKERS_VARIABLE",
+    "PRESETS",
+    "TEMPORARY_SUFFIX",
+    "Interrupted",
+    "PngSequence",
+    "Run",
+    "VideoWriter",
+    "describe_error",
+    "encode_png",
+    "fit_frames",
+    "format_frames",
+    "frame_cache_bytes",
+    "frame_path",
+    "frame_record",
+    "frame_template",
+    "frame_times",
+    "host_tag",
+    "is_complete",
+    "make_renderer",
+    "open_temporary",
+    "output_kind",
+    "parse_frames",
+    "plan_frames",
+    "png_workers",
+    "remove_quietly",
+    "remove_stale_temporaries",
+    "render_animation",
+    "render_items",
+    "render_settings",
+    "start_run",
+    "stop_on_signals",
+    "summary_line",
+    "summary_record",
+    "temporary_prefix",
+    "unconverged_error",
+    "write_atomically",
+    "write_png",
+]

@@ -1,0 +1,126 @@
+"""Atomic output files: a file is written under a temporary name in its own folder and renamed
+into place, so a file under its final name is complete. Temporary names say which host and
+process wrote them, so that a later run can remove those of processes that died."""
+from __future__ import annotations
+
+import os
+import re
+import socket
+import tempfile
+
+__all__ = [
+    "TEMPORARY_SUFFIX",
+    "host_tag",
+    "open_temporary",
+    "remove_quietly",
+    "remove_stale_temporaries",
+    "temporary_prefix",
+    "write_atomically",
+]
+
+# A temporary file ends in .tmp, or .tmp.<kind> for videos (ffmpeg picks the format by it).
+TEMPORARY_SUFFIX = ".tmp"
+_VIDEO_KINDS = ("mp4", "gif")
+# mkstemp makes 0600 files; outputs get the mode that open() would give them.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+def host_tag() -> str:
+    """This host's name as temporary file names carry it (letters, digits and dashes)."""
+    return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname()) or "host"
+
+
+def temporary_prefix(path) -> str:
+    """``.<file name>.<host>.<pid>.``: the start of this process's temporary names for ``path``.
+
+    A later run can tell whose a temporary file was, and whether that process still lives.
+    """
+    return f".{os.path.basename(os.fspath(path))}.{host_tag()}.{os.getpid()}."
+
+
+def open_temporary(path, kind: str | None = None):
+    """(handle, temporary path): a new temporary file for ``path`` beside it, open for binary
+    writing (``<prefix><random>.tmp``, or ``.tmp.<kind>`` for a video kind), with the mode
+    open() would give a new file."""
+    path = os.fspath(path)
+    suffix = TEMPORARY_SUFFIX if kind is None else f"{TEMPORARY_SUFFIX}.{kind}"
+    descriptor, temporary = tempfile.mkstemp(prefix=temporary_prefix(path), suffix=suffix,
+                                             dir=os.path.dirname(path) or ".")
+    try:
+        os.fchmod(descriptor, 0o666 & ~_UMASK)
+        return os.fdopen(descriptor, "wb"), temporary
+    except BaseException:
+        os.close(descriptor)
+        remove_quietly(temporary)
+        raise
+
+
+def remove_quietly(path) -> None:
+    """Remove ``path`` if it is there (cleanup after a failure: its own error is the one to report)."""
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def write_atomically(path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``:
+    a crash or a kill mid-write never leaves a truncated file under the final name."""
+    path = os.fspath(path)
+    handle, temporary = open_temporary(path)
+    try:
+        with handle:
+            handle.write(data)
+        os.replace(temporary, path)
+    except BaseException:
+        remove_quietly(temporary)
+        raise
+
+
+def _process_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(paths) -> list[str]:
+    """Remove the temporary files that dead processes of this host left for these paths.
+
+    A run killed with SIGKILL cannot clean up; the next run that renders the same frames does.
+    Temporary files of live processes (another farm task writing the same frame) and of other
+    hosts are left alone. Returns the removed paths.
+    """
+    wanted: dict[str, set[str]] = {}
+    for path in paths:
+        path = os.fspath(path)
+        wanted.setdefault(os.path.dirname(path) or ".", set()).add(os.path.basename(path))
+    host = host_tag()
+    suffixes = (TEMPORARY_SUFFIX, *(f"{TEMPORARY_SUFFIX}.{kind}" for kind in _VIDEO_KINDS))
+    removed = []
+    for folder, names in wanted.items():
+        try:
+            entries = os.listdir(folder)
+        except OSError:
+            continue
+        for entry in entries:
+            suffix = next((end for end in suffixes if entry.endswith(end)), None)
+            if not entry.startswith(".") or suffix is None:
+                continue
+            parts = entry[1 : -len(suffix)].rsplit(".", 3)
+            if len(parts) != 4 or parts[0] not in names or parts[1] != host or not parts[2].isdigit():
+                continue
+            if _process_alive(int(parts[2])):
+                continue
+            try:
+                os.unlink(os.path.join(folder, entry))
+            except OSError:
+                continue
+            removed.append(os.path.join(folder, entry))
+    return removed

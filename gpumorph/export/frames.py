@@ -1,0 +1,196 @@
+"""Frames of an animation: their times, the frame-spec grammar, output paths with ``####``,
+the plan of a run and the log record of a finished frame."""
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+
+from gpumorph.errors import RenderError, UsageError
+
+__all__ = [
+    "EASES",
+    "OUTPUT_KINDS",
+    "describe_error",
+    "format_frames",
+    "frame_path",
+    "frame_record",
+    "frame_template",
+    "frame_times",
+    "is_complete",
+    "output_kind",
+    "parse_frames",
+    "plan_frames",
+    "unconverged_error",
+]
+
+EASES = ("linear", "smoothstep")
+OUTPUT_KINDS = {".png": "png", ".mp4": "mp4", ".gif": "gif"}
+_HASH_RUN = re.compile(r"#+")
+_FRAME_PART = re.compile(r"([0-9]+)(?:\s*(?:-|\.\.)\s*([0-9]+)(?:\s*:\s*([0-9]+))?)?")
+_FRAMES_FORMS = "a frame (7), a range (0-59 or 0..59, inclusive) or a range with a step (0-59:10)"
+
+
+def frame_times(count: int, ease: str = "linear") -> np.ndarray:
+    """(count,) float64: frame k of N at s = k / (N - 1) (0 for a single frame), eased.
+
+    ``smoothstep`` is 3 s^2 - 2 s^3: the morph starts and ends at rest.
+    """
+    count = int(count)
+    if count < 1:
+        raise UsageError(f"count {count} must be at least 1")
+    if ease not in EASES:
+        raise UsageError(f"ease {ease!r} is not one of {', '.join(EASES)}")
+    s = np.linspace(0.0, 1.0, count) if count > 1 else np.zeros(1)
+    if ease == "smoothstep":
+        s = s * s * (3.0 - 2.0 * s)
+    return s
+
+
+def output_kind(output) -> str:
+    """``"png"`` (a frame sequence), ``"mp4"`` or ``"gif"``, from the output's extension."""
+    extension = os.path.splitext(os.fspath(output))[1].lower()
+    if extension not in OUTPUT_KINDS:
+        raise UsageError(f"output {os.fspath(output)!r} must end in .png (frames), .mp4 or .gif")
+    return OUTPUT_KINDS[extension]
+
+
+def frame_template(output, count: int) -> str:
+    """The frame path template of a PNG output: ``output`` itself where it has a run of ``#``,
+    else ``_####`` (wider where ``count`` frames need it) inserted before its extension."""
+    output = os.fspath(output)
+    if _HASH_RUN.search(output):
+        return output
+    stem, extension = os.path.splitext(output)
+    return f"{stem}_{'#' * max(4, len(str(count - 1)))}{extension}"
+
+
+def frame_path(template, index: int, count: int | None = None) -> str:
+    """The path of frame ``index``: each run of ``#`` becomes the zero-padded number.
+
+    ``frame_path("frames/frame_####.png", 7) == "frames/frame_0007.png"``; a ``.png`` path
+    without ``#`` gets ``_####`` (wider where ``count`` needs it) before its extension.
+    """
+    template = frame_template(template, count if count is not None else 1)
+    return _HASH_RUN.sub(lambda match: f"{index:0{len(match.group(0))}d}", template)
+
+
+def parse_frames(text, count: int) -> list[int]:
+    """A frame spec -> the sorted, distinct frame indices it names, each in [0, count).
+
+    text: comma-separated parts, each a frame ``7``, an inclusive range ``0-59`` or ``0..59``,
+    or an inclusive range with a step ``0-59:10`` (0, 10, ..., 50); e.g. ``"0-9,20..29:3,40"``.
+    An iterable of indices is checked against ``count``; None means every frame.
+    """
+    count = int(count)
+    if text is None:
+        return list(range(count))
+    if not isinstance(text, str):
+        indices = sorted({int(index) for index in text})
+        if indices and (indices[0] < 0 or indices[-1] >= count):
+            raise UsageError(f"frame indices must be in 0-{count - 1} (count {count})")
+        return indices
+    if not text.strip():
+        raise UsageError(f"frames {text!r} is empty: give {_FRAMES_FORMS}, comma-separated")
+    indices = set()
+    for part in text.split(","):
+        part = part.strip()
+        match = _FRAME_PART.fullmatch(part)
+        if not match:
+            raise UsageError(f"frames {text!r}: {part!r} is not {_FRAMES_FORMS}")
+        first = int(match.group(1))
+        last = int(match.group(2)) if match.group(2) is not None else first
+        step = int(match.group(3)) if match.group(3) is not None else 1
+        if step < 1:
+            raise UsageError(f"frame range {part!r}: the step must be at least 1")
+        if last < first:
+            raise UsageError(f"frame range {part!r} runs backwards")
+        if last >= count:
+            raise UsageError(f"frame {last} in {part!r} is past the last frame, {count - 1} (count {count})")
+        indices.update(range(first, last + 1, step))
+    return sorted(indices)
+
+
+def format_frames(indices) -> str:
+    """Frame indices -> the shortest spec of single frames and ranges: [0, 1, 2, 5] -> "0-2,5"."""
+    indices = sorted({int(index) for index in indices})
+    parts = []
+    start = 0
+    for position in range(1, len(indices) + 1):
+        if position == len(indices) or indices[position] != indices[position - 1] + 1:
+            first, last = indices[start], indices[position - 1]
+            parts.append(str(first) if first == last else f"{first}-{last}")
+            start = position
+    return ",".join(parts)
+
+
+def is_complete(path) -> bool:
+    """A frame file that exists is complete (frames are renamed into place when written)."""
+    try:
+        return os.path.isfile(path) and os.path.getsize(path) > 0
+    except OSError:
+        return False
+
+
+def plan_frames(output, count: int, frames=None, *, ease: str = "linear", overwrite: bool = False) -> list[dict]:
+    """What a run writes: one ``{"frame", "t", "path", "action"}`` per requested frame, in order.
+
+    action is ``"skip"`` for a PNG frame that is already there (unless ``overwrite``), else
+    ``"render"``. Video outputs (MP4, GIF) hold every frame: ``frames`` must be None, and each
+    entry's path is the video. Nothing is rendered or written.
+    """
+    kind = output_kind(output)
+    times = frame_times(count, ease)
+    count = len(times)
+    if kind != "png" and frames is not None:
+        raise UsageError(
+            f"--frames picks frames of a PNG sequence; an {kind.upper()} holds every frame: "
+            "drop --frames, or write frames/frame_####.png"
+        )
+    indices = parse_frames(frames, count)
+    template = frame_template(output, count) if kind == "png" else os.fspath(output)
+    plan = []
+    for k in indices:
+        path = frame_path(template, k, count) if kind == "png" else template
+        skip = kind == "png" and not overwrite and is_complete(path)
+        plan.append({"frame": k, "t": float(times[k]), "path": path, "action": "skip" if skip else "render"})
+    return plan
+
+
+def frame_record(item: dict, status: str, seconds: float = 0.0, error=None, info: dict | None = None) -> dict:
+    """The log entry of a finished frame: frame, t, path, seconds, skipped, status, and where
+    known whether its solve converged (``info``: the solve's ``morph.info``) and the error."""
+    record = {
+        "frame": item["frame"],
+        "t": item["t"],
+        "path": item["path"],
+        "seconds": round(float(seconds), 6),
+        "skipped": status == "skipped",
+        "status": status,
+    }
+    if info is not None:
+        record["converged"] = bool(info["converged"])
+    if error is not None:
+        record["error"] = describe_error(error)
+    return record
+
+
+def unconverged_error(info: dict) -> str:
+    """The error of a frame whose solve missed its tolerance (``info``: the solve's morph.info)."""
+    return (f"the solver did not converge: residual {info['residual']:.3g} after {info['iterations']} iterations, "
+            f"tolerance {info['tolerance']:.3g}; --allow-unconverged accepts it")
+
+
+def describe_error(error) -> str:
+    """An error as one line for a frame's log record: an OSError names the frame's own path,
+    a UsageError or RenderError is its message, anything else its type and message."""
+    if isinstance(error, str):
+        return error
+    if isinstance(error, OSError) and error.strerror:
+        # os.replace names the temporary file first; the frame's own path is the one to show.
+        target = error.filename2 if error.filename2 is not None else error.filename
+        where = f": {target}" if target is not None else ""
+        return f"{error.strerror}{where}"
+    text = str(error) or type(error).__name__
+    return text if isinstance(error, (RenderError, UsageError)) else f"{type(error).__name__}: {text}"

@@ -1,0 +1,162 @@
+"""A run of an animation's frames, the one API of the one-process export and the render farm:
+what to render and what to skip, the records of the frames as they finish, the summary at
+the end, and stopping cleanly on SIGINT / SIGTERM."""
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+
+from gpumorph.export.frames import frame_record, frame_template, frame_times, is_complete, output_kind, plan_frames
+
+__all__ = ["LOG_FORMATS", "Interrupted", "Run", "start_run", "stop_on_signals", "summary_line", "summary_record"]
+
+# human: a progress bar and a summary line; json: one JSON object per finished frame, then
+# summary_record, on stderr
+LOG_FORMATS = ("human", "json")
+
+
+class Run:
+    """The frames of one run, in one process or on a farm.
+
+    times: (count,) every frame's t; plan: :func:`plan_frames` of the requested frames; todo:
+    the plan entries to render; records: the :func:`frame_record` of each finished frame, in
+    the order they finished (the frames to skip are recorded at the start); template: the PNG
+    frame template, or the video's path.
+    """
+
+    def __init__(self, output, count: int, frames=None, *, ease: str = "linear", overwrite: bool = False,
+                 on_frame=None):
+        self.started = time.perf_counter()
+        self.kind = output_kind(output)
+        self.times = frame_times(count, ease)
+        self.count = len(self.times)
+        self.template = frame_template(output, self.count) if self.kind == "png" else os.fspath(output)
+        self.plan = plan_frames(output, self.count, frames, ease=ease, overwrite=overwrite)
+        self.records: list[dict] = []
+        self._on_frame = on_frame
+        for item in self.plan:
+            if item["action"] == "skip":
+                self.report(frame_record(item, "skipped"))
+        self.todo = [item for item in self.plan if item["action"] == "render"]
+
+    def report(self, record: dict) -> None:
+        """Collect a finished frame's record (and pass it to ``on_frame``)."""
+        self.records.append(record)
+        if self._on_frame is not None:
+            self._on_frame(record)
+
+    def summary(self, settings: dict, view, samples: int, renderer: str | None) -> dict:
+        """The result of the run: {"frames" (rendered), "requested", "skipped", "failed" (records
+        of the frames that failed or are missing after the run), "unconverged" (frames whose
+        solve missed its tolerance), "seconds", "frames_per_second", "output", "size", "view",
+        "samples", "renderer" (the GL renderer's name, None where none drew here)}."""
+        seconds = time.perf_counter() - self.started
+        records = self.records
+        by_frame = {record["frame"]: record for record in records}
+        failed = [record for record in records if record["status"] == "failed"]
+        if self.kind == "png":
+            # Exit 0 means every requested frame exists: check that, not only what was reported.
+            for item in self.plan:
+                if item["frame"] not in by_frame or by_frame[item["frame"]]["status"] != "failed":
+                    if not is_complete(item["path"]):
+                        failed.append(frame_record(item, "failed", error="the frame file is missing after the run"))
+        failed.sort(key=lambda record: record["frame"])
+        rendered = sum(record["status"] == "rendered" for record in records)
+        return {
+            "frames": rendered,
+            "requested": len(self.plan),
+            "skipped": sum(record["status"] == "skipped" for record in records),
+            "failed": failed,
+            "unconverged": sorted(record["frame"] for record in records if record.get("converged") is False),
+            "seconds": seconds,
+            "frames_per_second": rendered / seconds if seconds > 0 else float("inf"),
+            "output": self.template,
+            "size": settings["size"],
+            "view": tuple(view) if view is not None else None,
+            "samples": samples,
+            "renderer": renderer,
+        }
+
+
+def start_run(output, count: int, frames=None, *, ease: str = "linear", overwrite: bool = False,
+              on_frame=None) -> Run:
+    """The start of a run, one process or a farm (see :class:`Run`): the plan is made and the
+    frames to skip are reported already."""
+    return Run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame)
+
+
+def summary_line(summary: dict) -> str:
+    """One line for people: frames, seconds, frames per second, output."""
+    width, height = summary["size"]
+    skipped = f", {summary['skipped']} already there" if summary.get("skipped") else ""
+    failed = f", {len(summary['failed'])} FAILED" if summary.get("failed") else ""
+    unconverged = f", {len(summary['unconverged'])} not converged" if summary.get("unconverged") else ""
+    return (
+        f"rendered {summary['frames']} frames{skipped}{failed}{unconverged} ({width}x{height}) in "
+        f"{summary['seconds']:.2f} s ({summary['frames_per_second']:.1f} frames/s) -> {summary['output']}"
+    )
+
+
+def summary_record(summary: dict, exit_code: int, **extra) -> dict:
+    """The final JSON log line of a run: counts, the failed and unconverged frames, exit code."""
+    rate = summary["frames_per_second"]
+    record = {
+        "event": "summary",
+        "requested": summary["requested"],
+        "rendered": summary["frames"],
+        "skipped": summary["skipped"],
+        "failed": [record["frame"] for record in summary["failed"]],
+        "unconverged": list(summary.get("unconverged", [])),
+        "output": summary["output"],
+        "seconds": round(summary["seconds"], 6),
+        "frames_per_second": round(rate, 3) if np.isfinite(rate) else None,
+        "size": list(summary["size"]),
+        "view": list(summary["view"]) if summary["view"] is not None else None,
+        "exit_code": exit_code,
+    }
+    record.update(extra)
+    return record
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived: the run stops, cleans up its temporary files, exits 128 + signal."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
+@contextlib.contextmanager
+def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
+    """While inside, SIGINT and SIGTERM raise :class:`Interrupted` in the main thread (once), so
+    that ``finally`` blocks run: frames being written finish, temporary files go away.
+
+    A farm manager stops a task with SIGTERM; Python's default for it ends the process at once.
+    Later signals are ignored while the run cleans up.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired = []
+
+    def handler(signum, frame):
+        if fired:
+            return
+        fired.append(signum)
+        raise Interrupted(signum)
+
+    previous = {number: signal.signal(number, handler) for number in signals}
+    try:
+        yield
+    finally:
+        for number, old in previous.items():
+            signal.signal(number, old)
