@@ -3,12 +3,14 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
 
-from gpumorph import gallery
+from gpumorph import SolverWarning, gallery
 from gpumorph.cli import main
+from gpumorph.cli.output import warnings_to_stderr
 
 
 def run_cli(*args, cwd=None):
@@ -83,6 +85,12 @@ def test_interpolate_two_mesh_files_and_options(tmp_path):
         (["check", "--example", "rigid", "--root", "999999"], "--root"),
         (["check", "--bogus"], "bogus"),
         (["check", "bad.npz"], "bad.npz"),
+        (["interpolate", "--example", "rigid", "-o", "o.npz", "--solver", "direct", "--tol", "1e-3"],
+         "the solver here is direct"),
+        (["interpolate", "--example", "rigid", "-o", "o.npz", "--device", "cpu", "--max-iter", "5"],
+         "direct (auto on cpu)"),
+        (["interpolate", "--example", "rigid", "-o", "o.npz", "--solver", "cg", "--max-iter", "0"], "--max-iter"),
+        (["interpolate", "--example", "rigid", "-o", "o.npz", "--solver", "cg", "--tol", "-1"], "--tol"),
     ],
 )
 def test_bad_input_exit_2_one_line(tmp_path, args, message):
@@ -126,3 +134,23 @@ def test_render_warns_when_no_morph_without_degenerate_triangles_exists(tmp_path
     assert main(["render", "--example", "spiral", "--example-size", "600", "-o", str(tmp_path / "s.gif"),
                  "--count", "3", "--size", "64x48", "--device", "cpu"]) == 0
     assert "not coherent" not in capsys.readouterr().err
+
+
+def test_solver_options_reach_the_iterative_solvers(tmp_path):
+    out = tmp_path / "o.npz"
+    assert main(["interpolate", "--example", "rigid", "--example-size", "200", "--times", "0.5", "-o", str(out),
+                 "--device", "cpu", "--solver", "cg", "--tol", "1e-9", "--max-iter", "500"]) == 0
+    exact = np.load(out)["V"]
+    assert main(["interpolate", "--example", "rigid", "--example-size", "200", "--times", "0.5", "-o", str(out),
+                 "--device", "cpu", "--solver", "direct"]) == 0
+    np.testing.assert_allclose(exact, np.load(out)["V"], atol=1e-6)
+
+
+def test_warnings_are_one_line_each_or_json_lines(capsys):
+    with warnings_to_stderr("human"):
+        warnings.warn("the solve did not converge:\n  residual 1e-3", SolverWarning)
+    assert capsys.readouterr().err == "gpumorph: warning: the solve did not converge: residual 1e-3\n"
+    with warnings_to_stderr("json"):
+        warnings.warn("the solve did not converge", SolverWarning)
+    assert json.loads(capsys.readouterr().err) == {"event": "warning", "category": "SolverWarning",
+                                                   "message": "the solve did not converge"}

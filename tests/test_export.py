@@ -315,6 +315,58 @@ def test_bad_values_are_usage_errors(tmp_path, morph):
             render_animation(morph, tmp_path / "f.png", **kwargs)
 
 
+class SolvedMorph(LinearMorph):
+    """A LinearMorph that reports its solves as Morph does (``info``): past t = 0.5 they miss
+    their tolerance."""
+
+    def vertices(self, t):
+        converged = t <= 0.5
+        self.info = {"iterations": 3 if converged else 50, "residual": 1e-9 if converged else 2.5e-3,
+                     "tolerance": 1e-6, "converged": converged}
+        return super().vertices(t)
+
+
+def test_unconverged_frames_fail_unless_allowed(tmp_path, ctx):
+    V, F = disk()
+    morph = SolvedMorph(V, 0.5 * V + [3.0, 1.0], F, np.linspace(0.0, 2.0, len(F)))
+    seen = []
+    summary = render_animation(morph, tmp_path / "f_#.png", count=4, size=(16, 16), ctx=ctx, on_frame=seen.append)
+    assert [r["frame"] for r in summary["failed"]] == [2, 3] and summary["unconverged"] == [2, 3]
+    error = summary["failed"][0]["error"]
+    assert error == ("the solver did not converge: residual 0.0025 after 50 iterations, tolerance 1e-06; "
+                     "--allow-unconverged accepts it")
+    assert sorted((r["frame"], r["status"], r["converged"]) for r in seen) == [
+        (0, "rendered", True), (1, "rendered", True), (2, "failed", False), (3, "failed", False)]
+    assert sorted(os.listdir(tmp_path)) == ["f_0.png", "f_1.png"]  # not written
+    assert "2 FAILED, 2 not converged" in summary_line(summary)
+
+    # Accepted: written, and still marked; with a given view the frames are solved once, in order.
+    seen = []
+    summary = render_animation(morph, tmp_path / "f_#.png", count=4, size=(16, 16), view=(-2, 4, -2, 4), ctx=ctx,
+                               on_frame=seen.append, allow_unconverged=True)
+    assert summary["failed"] == [] and summary["unconverged"] == [2, 3] and summary["frames"] == 2
+    assert sorted((r["frame"], r["status"], r["converged"]) for r in seen if not r["skipped"]) == [
+        (2, "rendered", False), (3, "rendered", False)]
+    assert sorted(os.listdir(tmp_path)) == ["f_0.png", "f_1.png", "f_2.png", "f_3.png"]
+    assert export.summary_record(summary, 0)["unconverged"] == [2, 3]
+
+
+def test_frame_records_say_converged_only_where_the_morph_reports_its_solves(tmp_path, morph, ctx):
+    seen = []
+    render_animation(morph, tmp_path / "f_#.png", count=2, size=(16, 16), ctx=ctx, on_frame=seen.append)
+    assert len(seen) == 2 and not any("converged" in record for record in seen)
+
+
+def test_a_video_with_an_unconverged_frame_fails_and_is_not_written(tmp_path, ctx):
+    V, F = disk()
+    morph = SolvedMorph(V, 0.5 * V + [3.0, 1.0], F, np.linspace(0.0, 2.0, len(F)))
+    with pytest.raises(RenderError, match="frame 2: the solver did not converge"):
+        render_animation(morph, tmp_path / "out.gif", count=3, size=(16, 16), ctx=ctx)
+    assert os.listdir(tmp_path) == []
+    render_animation(morph, tmp_path / "out.gif", count=3, size=(16, 16), ctx=ctx, allow_unconverged=True)
+    assert os.listdir(tmp_path) == ["out.gif"]
+
+
 # --- command-line glue -------------------------------------------------------------------------
 
 

@@ -1,4 +1,5 @@
 """The installable package, and the rendered image against an independent rasterization."""
+import pathlib
 import subprocess
 import sys
 import zipfile
@@ -11,9 +12,14 @@ from gpumorph import Morph, gallery
 from gpumorph.cli import main
 
 
-def test_wheel_holds_kernels_and_shaders(tmp_path):
-    root = __import__("pathlib").Path(__file__).resolve().parents[1]
-    build = [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(root)]
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def wheel_names(tmp_path_factory):
+    """The file names in a wheel built from this checkout."""
+    folder = tmp_path_factory.mktemp("wheel")
+    build = [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(folder), str(ROOT)]
     # with this environment's setuptools where it can build wheels, else in pip's isolated
     # build environment (which needs the package index)
     results = [subprocess.run(build + ["--no-build-isolation"], capture_output=True, text=True, timeout=300)]
@@ -22,13 +28,29 @@ def test_wheel_holds_kernels_and_shaders(tmp_path):
     if results[-1].returncode != 0 and "No matching distribution" in results[-1].stderr:
         pytest.skip("no package index to fetch setuptools from, and this environment cannot build wheels")
     assert results[-1].returncode == 0, results[-1].stderr[-2000:]
-    wheel = next(tmp_path.glob("gpumorph-*.whl"))
-    names = zipfile.ZipFile(wheel).namelist()
+    wheel = next(folder.glob("gpumorph-*.whl"))
+    return zipfile.ZipFile(wheel).namelist()
+
+
+def test_wheel_holds_kernels_and_shaders(wheel_names):
+    names = wheel_names
     assert "gpumorph/kernels/morph_kernels.py" in names
     assert "gpumorph/kernels/solver_kernels.py" in names
     shaders = [n for n in names if n.startswith("gpumorph/shaders/") and n.endswith(".glsl")]
     assert len(shaders) >= 3
     assert any(n.endswith("entry_points.txt") for n in names)
+
+
+def test_wheel_holds_every_subpackage(wheel_names):
+    """pyproject.toml lists the packages one by one: a subpackage left out of the list would be
+    missing from installs while every test of a source checkout passes."""
+    packages = {path.parent.relative_to(ROOT).as_posix() for path in (ROOT / "gpumorph").rglob("__init__.py")}
+    packages |= {"gpumorph/kernels", "gpumorph/shaders"}  # installed from the top-level folders
+    assert {"gpumorph", "gpumorph/cli", "gpumorph/export", "gpumorph/farm"} <= packages
+    missing = sorted(package for package in packages if f"{package}/__init__.py" not in wheel_names)
+    assert not missing, f"not in the wheel (add them to pyproject.toml's packages): {missing}"
+    modules = {path.relative_to(ROOT).as_posix() for path in (ROOT / "gpumorph").rglob("*.py")}
+    assert not sorted(modules - set(wheel_names))
 
 
 def rasterize(V, F, view, size):
