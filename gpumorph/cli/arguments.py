@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import os
 
+import warp as wp
+
 from gpumorph import gallery
 from gpumorph.cli.values import parse_color, parse_size, parse_view, positive_float, positive_int
+from gpumorph.devices import default_device, init_quiet
 from gpumorph.errors import UsageError
 from gpumorph.export import DEFAULT_PRESET, DEFAULT_QUALITY, EASES, LOG_FORMATS, PRESETS, render_settings
 from gpumorph.farm import DEFAULT_CHUNK_SIZE, DEFAULT_RETRIES
@@ -156,10 +159,6 @@ def pair_source(args) -> dict:
 
 def resolve_device(name: str) -> str:
     """The Warp device of ``--device`` (auto: CUDA where present), checked to exist here."""
-    import warp as wp
-
-    from gpumorph.devices import default_device, init_quiet
-
     init_quiet()
     if name == "auto":
         return default_device()

@@ -31,6 +31,7 @@ from gpumorph.cli.values import parse_times
 from gpumorph.errors import UsageError
 from gpumorph.export import Interrupted, plan_frames, render_animation, stop_on_signals
 from gpumorph.mesh import MeshPair
+from gpumorph.morph import Morph, check
 
 __all__ = [
     "build_morph",
@@ -49,8 +50,6 @@ _ANNOUNCE_TRIANGLES = 100_000
 
 def build_morph(args, pair: MeshPair):
     """The Morph of the parsed options, on the device they name (checked here)."""
-    from gpumorph.morph import Morph
-
     options = morph_options_from(args, pair)
     device = resolve_device(args.device)
     options["solver_options"] = solver_options_from(args, device)
@@ -69,8 +68,6 @@ def build_morph(args, pair: MeshPair):
 
 
 def cmd_check(args) -> int:
-    from gpumorph.morph import check
-
     pair = load_pair(args)
     check_root(args.root, pair)
     report = check(pair, angles=args.angles, device=resolve_device(args.device), root=args.root)

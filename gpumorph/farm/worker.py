@@ -10,8 +10,15 @@ import os
 import threading
 import warnings
 
+import warp as wp
+
+from gpumorph import gallery
+from gpumorph.devices import init_quiet
 from gpumorph.export import frame_record, frame_times, make_renderer, plan_frames, remove_stale_temporaries, render_items
+from gpumorph.mesh import MeshPair
+from gpumorph.morph import Morph
 from gpumorph.morph.sequence import frame_bounds
+from gpumorph.render import create_context
 
 __all__ = [
     "DEVICE_VARIABLE",
@@ -66,10 +73,6 @@ def worker_devices(job: dict, slot=None) -> tuple[str, int | None]:
     gl_device = os.environ.get(GL_DEVICE_VARIABLE) or job["gl_device"]
     gl_device = int(gl_device) if gl_device is not None else None
     if device == "auto":
-        import warp as wp
-
-        from gpumorph.devices import init_quiet
-
         init_quiet()
         gpus = wp.get_cuda_device_count()
         if not gpus:
@@ -84,12 +87,8 @@ def worker_devices(job: dict, slot=None) -> tuple[str, int | None]:
 
 def load_source(source: dict):
     """The MeshPair of a job's source: ``{"paths": [...]}`` or ``{"example": name, "size": n}``."""
-    from gpumorph.mesh import MeshPair
-
     if "paths" in source:
         return MeshPair.load(*source["paths"])
-    from gpumorph import gallery
-
     return gallery.example(source["example"], source.get("size"))
 
 
@@ -122,9 +121,6 @@ class WorkerState:
         # A new job: what the last one kept goes first (GPU memory, the GL context).
         self.release_renderer()
         self.morph_key = self.morph = None
-        from gpumorph.devices import init_quiet
-        from gpumorph.morph import Morph
-
         init_quiet()  # Warp's greeting would go to every worker's log
         device, gl_device = worker_devices(job)
         if pair is None:
@@ -139,8 +135,6 @@ class WorkerState:
         if self.render_key == job["render_key"]:
             return self.renderer
         self.release_renderer()
-        from gpumorph.render import create_context
-
         settings = job["settings"]
         ctx = create_context(settings["gl_backend"], self.gl_device)
         try:
