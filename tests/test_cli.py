@@ -154,3 +154,25 @@ def test_warnings_are_one_line_each_or_json_lines(capsys):
         warnings.warn("the solve did not converge", SolverWarning)
     assert json.loads(capsys.readouterr().err) == {"event": "warning", "category": "SolverWarning",
                                                    "message": "the solve did not converge"}
+
+
+def test_render_fails_unconverged_frames_unless_allowed(tmp_path):
+    args = ["render", "--example", "spiral", "--example-size", "600", "--device", "cpu", "--solver", "cg",
+            "--max-iter", "1", "--log-format", "json", "-o", tmp_path / "f_####.png", "--count", "3", "--size", "64x48"]
+    result = run_cli(*args)
+    assert result.returncode == 1, result.stderr
+    lines = [json.loads(line) for line in result.stderr.splitlines() if line.startswith("{")]
+    assert len(lines) == len([line for line in result.stderr.splitlines() if "CUDA" not in line])  # JSON lines only
+    warned = [line for line in lines if line["event"] == "warning"]
+    assert any(w["category"] == "SolverWarning" and "did not converge" in w["message"] for w in warned)
+    frames = [line for line in lines if line["event"] == "frame"]
+    assert sorted(f["frame"] for f in frames) == [0, 1, 2]
+    assert all(f["converged"] is False and f["status"] == "failed" for f in frames)
+    assert lines[-1]["unconverged"] == [0, 1, 2] and lines[-1]["exit_code"] == 1
+    assert os.listdir(tmp_path) == []
+
+    result = run_cli(*args, "--allow-unconverged")
+    assert result.returncode == 0, result.stderr
+    frames = [json.loads(line) for line in result.stderr.splitlines() if '"event": "frame"' in line]
+    assert all(f["converged"] is False and f["status"] == "rendered" for f in frames)
+    assert sorted(os.listdir(tmp_path)) == ["f_0000.png", "f_0001.png", "f_0002.png"]

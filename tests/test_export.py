@@ -367,6 +367,25 @@ def test_a_video_with_an_unconverged_frame_fails_and_is_not_written(tmp_path, ct
     assert os.listdir(tmp_path) == ["out.gif"]
 
 
+def test_a_morph_whose_solves_do_not_converge_warns_and_its_frames_fail(tmp_path, ctx):
+    from gpumorph import Morph, SolverWarning, gallery
+
+    pair = gallery.example("spiral", 300)
+    seen = []
+    with pytest.warns(SolverWarning) as caught:
+        # a function that builds the Morph: render_animation calls it, so its warnings come from here
+        summary = render_animation(lambda: Morph(pair, device="cpu", solver="cg", solver_options={"max_iter": 1}),
+                                   tmp_path / "f_#.png", count=3, size=(32, 24), ctx=ctx, on_frame=seen.append)
+    assert any("did not converge" in str(warning.message) for warning in caught)
+    assert [r["frame"] for r in summary["failed"]] == [0, 1, 2] and summary["unconverged"] == [0, 1, 2]
+    assert all(r["converged"] is False and "did not converge" in r["error"] for r in seen)
+    assert os.listdir(tmp_path) == []
+
+    morph = Morph(pair, device="cpu", solver="direct")
+    summary = render_animation(morph, tmp_path / "f_#.png", count=3, size=(32, 24), ctx=ctx, on_frame=seen.append)
+    assert summary["failed"] == [] and summary["unconverged"] == [] and all(r["converged"] for r in seen[3:])
+
+
 # --- command-line glue -------------------------------------------------------------------------
 
 

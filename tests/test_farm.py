@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gpumorph import export, farm, gallery
+from gpumorph import SolverWarning, export, farm, gallery
 from gpumorph.cli import main
 from gpumorph.errors import UsageError
 from gpumorph.export import animation, format_frames, parse_frames, remove_stale_temporaries, write_png
@@ -472,3 +472,16 @@ def test_cli_on_a_running_scheduler(client, pair_npz, tmp_path, reference):
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith(f"rendered {COUNT} frames (64x48)")
     assert frames_in(tmp_path) == reference
+
+
+def test_unconverged_frames_on_workers_fail_and_their_warnings_reach_the_client(client, pair_npz, tmp_path):
+    options = {"solver": "cg", "solver_options": {"max_iter": 1}}
+    with pytest.warns(SolverWarning) as caught:
+        summary = farm.render_farm({"paths": [str(pair_npz)]}, tmp_path / "f_####.png", client=client, chunk_size=2,
+                                   frames="0-3", morph_options=options, **FARM_OPTIONS)
+    assert any("did not converge" in str(warning.message) for warning in caught)
+    assert [r["frame"] for r in summary["failed"]] == [0, 1, 2, 3] and summary["unconverged"] == [0, 1, 2, 3]
+    assert all(r["converged"] is False for r in summary["failed"]) and frames_in(tmp_path) == {}
+    summary = farm.render_farm({"paths": [str(pair_npz)]}, tmp_path / "f_####.png", client=client, chunk_size=2,
+                               frames="0-3", morph_options=options, allow_unconverged=True, **FARM_OPTIONS)
+    assert summary["failed"] == [] and summary["unconverged"] == [0, 1, 2, 3] and len(frames_in(tmp_path)) == 4
