@@ -3,12 +3,14 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
 
-from gpumorph import gallery
+from gpumorph import SolverWarning, gallery
 from gpumorph.cli import main
+from gpumorph.cli.output import warnings_to_stderr
 
 
 def run_cli(*args, cwd=None):
@@ -83,6 +85,12 @@ def test_interpolate_two_mesh_files_and_options(tmp_path):
         (["check", "--example", "rigid", "--root", "999999"], "--root"),
         (["check", "--bogus"], "bogus"),
         (["check", "bad.npz"], "bad.npz"),
+        (["interpolate", "--example", "rigid", "-o", "o.npz", "--solver", "direct", "--tol", "1e-3"],
+         "the solver here is direct"),
+        (["interpolate", "--example", "rigid", "-o", "o.npz", "--device", "cpu", "--max-iter", "5"],
+         "direct (auto on cpu)"),
+        (["interpolate", "--example", "rigid", "-o", "o.npz", "--solver", "cg", "--max-iter", "0"], "--max-iter"),
+        (["interpolate", "--example", "rigid", "-o", "o.npz", "--solver", "cg", "--tol", "-1"], "--tol"),
     ],
 )
 def test_bad_input_exit_2_one_line(tmp_path, args, message):
@@ -126,3 +134,45 @@ def test_render_warns_when_no_morph_without_degenerate_triangles_exists(tmp_path
     assert main(["render", "--example", "spiral", "--example-size", "600", "-o", str(tmp_path / "s.gif"),
                  "--count", "3", "--size", "64x48", "--device", "cpu"]) == 0
     assert "not coherent" not in capsys.readouterr().err
+
+
+def test_solver_options_reach_the_iterative_solvers(tmp_path):
+    out = tmp_path / "o.npz"
+    assert main(["interpolate", "--example", "rigid", "--example-size", "200", "--times", "0.5", "-o", str(out),
+                 "--device", "cpu", "--solver", "cg", "--tol", "1e-9", "--max-iter", "500"]) == 0
+    exact = np.load(out)["V"]
+    assert main(["interpolate", "--example", "rigid", "--example-size", "200", "--times", "0.5", "-o", str(out),
+                 "--device", "cpu", "--solver", "direct"]) == 0
+    np.testing.assert_allclose(exact, np.load(out)["V"], atol=1e-6)
+
+
+def test_warnings_are_one_line_each_or_json_lines(capsys):
+    with warnings_to_stderr("human"):
+        warnings.warn("the solve did not converge:\n  residual 1e-3", SolverWarning)
+    assert capsys.readouterr().err == "gpumorph: warning: the solve did not converge: residual 1e-3\n"
+    with warnings_to_stderr("json"):
+        warnings.warn("the solve did not converge", SolverWarning)
+    assert json.loads(capsys.readouterr().err) == {"event": "warning", "category": "SolverWarning",
+                                                   "message": "the solve did not converge"}
+
+
+def test_render_fails_unconverged_frames_unless_allowed(tmp_path):
+    args = ["render", "--example", "spiral", "--example-size", "600", "--device", "cpu", "--solver", "cg",
+            "--max-iter", "1", "--log-format", "json", "-o", tmp_path / "f_####.png", "--count", "3", "--size", "64x48"]
+    result = run_cli(*args)
+    assert result.returncode == 1, result.stderr
+    lines = [json.loads(line) for line in result.stderr.splitlines() if line.startswith("{")]
+    assert len(lines) == len([line for line in result.stderr.splitlines() if "CUDA" not in line])  # JSON lines only
+    warned = [line for line in lines if line["event"] == "warning"]
+    assert any(w["category"] == "SolverWarning" and "did not converge" in w["message"] for w in warned)
+    frames = [line for line in lines if line["event"] == "frame"]
+    assert sorted(f["frame"] for f in frames) == [0, 1, 2]
+    assert all(f["converged"] is False and f["status"] == "failed" for f in frames)
+    assert lines[-1]["unconverged"] == [0, 1, 2] and lines[-1]["exit_code"] == 1
+    assert os.listdir(tmp_path) == []
+
+    result = run_cli(*args, "--allow-unconverged")
+    assert result.returncode == 0, result.stderr
+    frames = [json.loads(line) for line in result.stderr.splitlines() if '"event": "frame"' in line]
+    assert all(f["converged"] is False and f["status"] == "rendered" for f in frames)
+    assert sorted(os.listdir(tmp_path)) == ["f_0000.png", "f_0001.png", "f_0002.png"]

@@ -8,18 +8,18 @@ import numpy as np
 import pytest
 
 from gpumorph import export
+from gpumorph.cli import add_render_arguments, run_render
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import (
-    add_render_arguments,
     frame_path,
     frame_times,
     output_kind,
     parse_frames,
     render_animation,
-    run_render,
     summary_line,
     write_png,
 )
+from gpumorph.morph import sequence
 
 @pytest.fixture
 def ctx(gl_context):
@@ -102,7 +102,7 @@ def test_png_writes_are_atomic(tmp_path, monkeypatch):
     def fail(src, dst):
         raise OSError("disk full")
 
-    monkeypatch.setattr(export.os, "replace", fail)
+    monkeypatch.setattr(os, "replace", fail)
     with pytest.raises(OSError, match="disk full"):
         write_png(tmp_path / "b.png", image)
     assert os.listdir(tmp_path) == ["a.png"]  # neither b.png nor a temporary file
@@ -134,13 +134,15 @@ def test_encode_png_compresses_flat_frames_and_rejects_bad_input():
 def test_frame_bounds_keeps_the_earliest_frames_that_fit(morph):
     times = export.frame_times(6)
     frame_bytes = len(morph.vertices(0.0)) * 16
-    box, cache = export.frame_bounds(morph, times, keep=[1, 2, 4, 5], keep_bytes=int(2.5 * frame_bytes))
+    box, cache = sequence.frame_bounds(morph, times, keep=[1, 2, 4, 5], keep_bytes=int(2.5 * frame_bytes))
     assert sorted(cache) == [1, 2]
-    np.testing.assert_array_equal(cache[2], morph.vertices(times[2]))
+    V, info = cache[2]
+    np.testing.assert_array_equal(V, morph.vertices(times[2]))
+    assert info is None  # a morph-like object without solver info
     everything = np.concatenate([morph.vertices(t) for t in times])
     assert box == (everything[:, 0].min(), everything[:, 0].max(), everything[:, 1].min(), everything[:, 1].max())
-    assert export.frame_bounds(morph, times, keep=[1], keep_bytes=0)[1] == {}
-    assert export.frame_cache_bytes(morph) == export.FRAME_CACHE_BYTES  # host frames
+    assert sequence.frame_bounds(morph, times, keep=[1], keep_bytes=0)[1] == {}
+    assert export.frame_cache_bytes(morph) == sequence.FRAME_CACHE_BYTES  # host frames
 
 
 # --- outputs -----------------------------------------------------------------------------------
@@ -203,7 +205,7 @@ def test_videos_are_written_atomically(tmp_path, morph, ctx, name):
 
 
 def test_a_dead_runs_video_temporary_is_removed_by_the_next_run(tmp_path, morph, ctx):
-    stale = tmp_path / f".out.mp4.{export._host_tag()}.999999999.abcd1234.tmp.mp4"
+    stale = tmp_path / f".out.mp4.{export.host_tag()}.999999999.abcd1234.tmp.mp4"
     stale.write_bytes(b"partial")
     render_animation(morph, tmp_path / "out.mp4", count=3, size=(64, 48), ctx=ctx)
     assert os.listdir(tmp_path) == ["out.mp4"]
@@ -311,6 +313,77 @@ def test_bad_values_are_usage_errors(tmp_path, morph):
     ]:
         with pytest.raises(UsageError, match=message):
             render_animation(morph, tmp_path / "f.png", **kwargs)
+
+
+class SolvedMorph(LinearMorph):
+    """A LinearMorph that reports its solves as Morph does (``info``): past t = 0.5 they miss
+    their tolerance."""
+
+    def vertices(self, t):
+        converged = t <= 0.5
+        self.info = {"iterations": 3 if converged else 50, "residual": 1e-9 if converged else 2.5e-3,
+                     "tolerance": 1e-6, "converged": converged}
+        return super().vertices(t)
+
+
+def test_unconverged_frames_fail_unless_allowed(tmp_path, ctx):
+    V, F = disk()
+    morph = SolvedMorph(V, 0.5 * V + [3.0, 1.0], F, np.linspace(0.0, 2.0, len(F)))
+    seen = []
+    summary = render_animation(morph, tmp_path / "f_#.png", count=4, size=(16, 16), ctx=ctx, on_frame=seen.append)
+    assert [r["frame"] for r in summary["failed"]] == [2, 3] and summary["unconverged"] == [2, 3]
+    error = summary["failed"][0]["error"]
+    assert error == ("the solver did not converge: residual 0.0025 after 50 iterations, tolerance 1e-06; "
+                     "--allow-unconverged accepts it")
+    assert sorted((r["frame"], r["status"], r["converged"]) for r in seen) == [
+        (0, "rendered", True), (1, "rendered", True), (2, "failed", False), (3, "failed", False)]
+    assert sorted(os.listdir(tmp_path)) == ["f_0.png", "f_1.png"]  # not written
+    assert "2 FAILED, 2 not converged" in summary_line(summary)
+
+    # Accepted: written, and still marked; with a given view the frames are solved once, in order.
+    seen = []
+    summary = render_animation(morph, tmp_path / "f_#.png", count=4, size=(16, 16), view=(-2, 4, -2, 4), ctx=ctx,
+                               on_frame=seen.append, allow_unconverged=True)
+    assert summary["failed"] == [] and summary["unconverged"] == [2, 3] and summary["frames"] == 2
+    assert sorted((r["frame"], r["status"], r["converged"]) for r in seen if not r["skipped"]) == [
+        (2, "rendered", False), (3, "rendered", False)]
+    assert sorted(os.listdir(tmp_path)) == ["f_0.png", "f_1.png", "f_2.png", "f_3.png"]
+    assert export.summary_record(summary, 0)["unconverged"] == [2, 3]
+
+
+def test_frame_records_say_converged_only_where_the_morph_reports_its_solves(tmp_path, morph, ctx):
+    seen = []
+    render_animation(morph, tmp_path / "f_#.png", count=2, size=(16, 16), ctx=ctx, on_frame=seen.append)
+    assert len(seen) == 2 and not any("converged" in record for record in seen)
+
+
+def test_a_video_with_an_unconverged_frame_fails_and_is_not_written(tmp_path, ctx):
+    V, F = disk()
+    morph = SolvedMorph(V, 0.5 * V + [3.0, 1.0], F, np.linspace(0.0, 2.0, len(F)))
+    with pytest.raises(RenderError, match="frame 2: the solver did not converge"):
+        render_animation(morph, tmp_path / "out.gif", count=3, size=(16, 16), ctx=ctx)
+    assert os.listdir(tmp_path) == []
+    render_animation(morph, tmp_path / "out.gif", count=3, size=(16, 16), ctx=ctx, allow_unconverged=True)
+    assert os.listdir(tmp_path) == ["out.gif"]
+
+
+def test_a_morph_whose_solves_do_not_converge_warns_and_its_frames_fail(tmp_path, ctx):
+    from gpumorph import Morph, SolverWarning, gallery
+
+    pair = gallery.example("spiral", 300)
+    seen = []
+    with pytest.warns(SolverWarning) as caught:
+        # a function that builds the Morph: render_animation calls it, so its warnings come from here
+        summary = render_animation(lambda: Morph(pair, device="cpu", solver="cg", solver_options={"max_iter": 1}),
+                                   tmp_path / "f_#.png", count=3, size=(32, 24), ctx=ctx, on_frame=seen.append)
+    assert any("did not converge" in str(warning.message) for warning in caught)
+    assert [r["frame"] for r in summary["failed"]] == [0, 1, 2] and summary["unconverged"] == [0, 1, 2]
+    assert all(r["converged"] is False and "did not converge" in r["error"] for r in seen)
+    assert os.listdir(tmp_path) == []
+
+    morph = Morph(pair, device="cpu", solver="direct")
+    summary = render_animation(morph, tmp_path / "f_#.png", count=3, size=(32, 24), ctx=ctx, on_frame=seen.append)
+    assert summary["failed"] == [] and summary["unconverged"] == [] and all(r["converged"] for r in seen[3:])
 
 
 # --- command-line glue -------------------------------------------------------------------------
