@@ -13,3 +13,9 @@ class RenderError(RuntimeError):
 class SolverWarning(UserWarning):
     """A solve missed its tolerance: the frame's vertices are not the morph's to that accuracy.
     The message contains "did not converge"; `morph.info` has the numbers."""
+
+
+class PairWarning(UserWarning):
+    """What the command line tells before it morphs a pair, each a fact it checked: angles that
+    are not coherent (and whether a dual loop winds differently), inverted target triangles,
+    degenerate triangles in sampled frames."""

@@ -40,7 +40,7 @@ def test_check_json_reports_components_violations_winding(curl_npz):
 def test_check_text_and_strict(curl_npz, capsys):
     assert main(["check", str(curl_npz), "--device", "cpu"]) == 0
     out = capsys.readouterr().out
-    assert "NOT coherent" in out and "winding number" in out
+    assert "NOT coherent" in out and "times in the source" in out
     assert main(["check", str(curl_npz), "--device", "cpu", "--strict"]) == 1
     assert main(["check", "--example", "spiral", "--example-size", "600", "--device", "cpu", "--strict"]) == 0
 
@@ -130,7 +130,8 @@ def test_render_warns_when_no_morph_without_degenerate_triangles_exists(tmp_path
     assert main(["render", "--example", "curl", "--example-size", "800", "-o", str(tmp_path / "c.gif"),
                  "--count", "3", "--size", "64x48", "--device", "cpu"]) == 0
     err = capsys.readouterr().err
-    assert "not coherent" in err and "winding number 1 in the source and 2 in the target" in err
+    # the signed winding numbers, as check prints them
+    assert "not coherent" in err and "winds -1 times in the source and -2 in the target" in err
     assert main(["render", "--example", "spiral", "--example-size", "600", "-o", str(tmp_path / "s.gif"),
                  "--count", "3", "--size", "64x48", "--device", "cpu"]) == 0
     assert "not coherent" not in capsys.readouterr().err

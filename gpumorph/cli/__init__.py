@@ -18,8 +18,10 @@ from gpumorph.cli.arguments import (
 )
 from gpumorph.cli.commands import cmd_check, cmd_example, cmd_interpolate, cmd_render, run_dry_run, run_farm, run_render
 from gpumorph.cli.output import warnings_to_stderr
+from gpumorph.cli.values import non_negative_int
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.mesh import MeshError
+from gpumorph.morph import SAMPLED_FRAMES
 
 __all__ = ["add_farm_arguments", "add_render_arguments", "build_parser", "main", "run_dry_run", "run_farm",
            "run_render"]
@@ -41,11 +43,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"gpumorph {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    check = sub.add_parser("check", help="validate a pair; report components, coherence and winding numbers")
+    check = sub.add_parser("check", help="validate a pair; report components, coherence, winding numbers, "
+                           "inverted triangles and degenerate triangles in sampled frames")
     add_pair_arguments(check)
-    add_morph_arguments(check, with_solver=False)
+    add_morph_arguments(check)
+    check.add_argument("--sample-frames", type=non_negative_int, default=SAMPLED_FRAMES, metavar="N",
+                       help=f"build the morph (--weights, --solver) and count its degenerate triangles in N "
+                            f"evenly spaced frames (default {SAMPLED_FRAMES}); 0: the pair alone, no morph built")
     check.add_argument("--json", action="store_true", help="print the report as JSON")
-    check.add_argument("--strict", action="store_true", help="exit 1 when the angles are not coherent")
+    check.add_argument("--strict", action="store_true",
+                       help="exit 1 when there is a finding: angles not coherent, inverted target triangles, "
+                            "degenerate triangles in a sampled frame")
     check.set_defaults(run=cmd_check)
 
     interp = sub.add_parser("interpolate", help="write the vertices at given times to a .npz")
@@ -53,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_morph_arguments(interp)
     interp.add_argument("--times", default="0,0.5,1", help="comma-separated t values (default 0,0.5,1)")
     interp.add_argument("-o", "--output", required=True, help="output .npz: t (k,), V (k,n,2), angles (m,)")
+    interp.add_argument("--strict", action="store_true", help="exit 1, writing nothing, when check has a finding "
+                        "about the pair (angles not coherent, inverted target triangles)")
     interp.set_defaults(run=cmd_interpolate)
 
     example = sub.add_parser("example", help="write a built-in pair to a .npz or two mesh files")

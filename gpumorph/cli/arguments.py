@@ -75,6 +75,8 @@ def add_morph_arguments(parser: argparse.ArgumentParser, with_solver: bool = Tru
 def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``gpumorph render`` (output, frames, image, GL, logs) to ``parser``."""
     group = parser.add_argument_group("rendering")
+    group.add_argument("--strict", action="store_true", help="exit 1, rendering nothing, when check has a finding "
+                       "about the pair (angles not coherent, inverted target triangles)")
     group.add_argument("-o", "--output", required=True,
                        help="frames/frame_####.png (# runs become the frame number), out.mp4 or out.gif")
     group.add_argument("--count", type=positive_int, default=60,

@@ -22,13 +22,14 @@ from gpumorph.cli.arguments import (
 from gpumorph.cli.output import (
     emit_json,
     format_check,
-    incoherence_warning,
+    pair_findings,
     print_plan,
     report_interrupted,
     report_outcome,
+    warn_findings,
 )
 from gpumorph.cli.values import parse_times
-from gpumorph.errors import UsageError
+from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import Interrupted, plan_frames, render_animation, stop_on_signals
 from gpumorph.mesh import MeshPair
 from gpumorph.morph import Morph, check
@@ -70,9 +71,25 @@ def build_morph(args, pair: MeshPair):
 def cmd_check(args) -> int:
     pair = load_pair(args)
     check_root(args.root, pair)
-    report = check(pair, angles=args.angles, device=resolve_device(args.device), root=args.root)
+    device = resolve_device(args.device)
+    frames = args.sample_frames
+    options = morph_options_from(args, pair) if frames else {}
+    try:
+        report = check(pair, angles=args.angles, device=device, root=args.root, frames=frames,
+                       weights=options.get("weights", "uniform"), solver=options.get("solver", "auto"),
+                       solver_options=solver_options_from(args, device) if frames else None)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
     print(json.dumps(report, indent=1) if args.json else format_check(report))
-    return 1 if (args.strict and not report["coherent"]) else 0
+    return 1 if (args.strict and pair_findings(report)) else 0
+
+
+def _warn_findings(args, report: dict) -> None:
+    """Warn of the pair's findings; with --strict they fail the command (exit 1) before any output
+    is written."""
+    findings = warn_findings(report)
+    if findings and getattr(args, "strict", False):
+        raise RenderError(f"--strict: {len(findings)} finding(s) about the pair (above); nothing was written")
 
 
 def cmd_interpolate(args) -> int:
@@ -81,6 +98,7 @@ def cmd_interpolate(args) -> int:
         raise UsageError(f"-o {args.output!r}: interpolate writes a .npz file")
     pair = load_pair(args)
     morph = build_morph(args, pair)
+    _warn_findings(args, morph.report)
     V = morph.frames(times)
     folder = os.path.dirname(os.path.abspath(args.output))
     if not os.path.isdir(folder):
@@ -125,9 +143,7 @@ def cmd_render(args) -> int:
 
     def make_morph():
         morph = build_morph(args, pair)
-        warning = incoherence_warning(morph.report)
-        if warning and getattr(args, "log_format", "human") == "human":
-            print(f"gpumorph: warning: {warning}", file=sys.stderr)
+        _warn_findings(args, morph.report)
         return morph
 
     # The Morph is built only if some frame is not there yet: a re-run of a finished job is quick.
@@ -208,6 +224,8 @@ def run_farm(args, pair: MeshPair) -> int:
     options["solver_options"] = solver_options_from(args, device)
     farm.require_distributed()
     settings = render_settings_from(args)
+    # the workers build the Morphs; the pair's findings need no solver, so the client has them
+    _warn_findings(args, check(pair, angles=args.angles, device="cpu", root=args.root))
 
     def render(on_frame, progress):
         return farm.render_farm(

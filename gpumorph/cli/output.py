@@ -10,6 +10,7 @@ import warnings
 
 import numpy as np
 
+from gpumorph.errors import PairWarning
 from gpumorph.export import (
     Interrupted,
     format_frames,
@@ -23,7 +24,8 @@ from gpumorph.export import (
 __all__ = [
     "emit_json",
     "format_check",
-    "incoherence_warning",
+    "pair_findings",
+    "warn_findings",
     "print_plan",
     "report_interrupted",
     "report_outcome",
@@ -54,40 +56,81 @@ def warnings_to_stderr(log_format: str = "human"):
         yield
 
 
+def _loop_line(loop: dict) -> str:
+    return (f"a dual loop through edge {tuple(loop['edge'])} ({len(loop['triangles'])} triangles) winds "
+            f"{loop['winding_source']:g} times in the source and {loop['winding_target']:g} in the target")
+
+
+def _sampled_line(report: dict) -> str:
+    sampled = report["sampled"]
+    frames = sampled["frames"]
+    which = (f"{frames} sampled frames (t = k/{frames - 1}) of the {report['angles']}-angle, "
+             f"{report.get('weights', 'uniform')}-weight morph ({report.get('solver', '?')} solver)")
+    if not sampled["triangle_frames"]:
+        return f"{which}: no triangle degenerates (smallest area ratio {sampled['smallest_area_ratio']:.3g})"
+    return (f"{which}: {sampled['triangle_frames']} degenerate triangle-frame(s) in "
+            f"{sampled['frames_with_degenerate']} frame(s), the first at t = {sampled['first_t']:g} "
+            f"(triangles {sampled['first_triangles']})")
+
+
+def pair_findings(report: dict) -> list[str]:
+    """One line for each thing about the pair a user must know before trusting its morph, each
+    a fact the report checked: incoherent angles (with the loop that proves no morph exists,
+    where one winds differently), inverted target triangles, degenerate sampled frames."""
+    lines = []
+    if not report["coherent"]:
+        differing = next((loop for loop in report["loops"] if loop["winding_differs"]), None)
+        if differing is not None:
+            lines.append(f"{report['violations']} dual edge(s) are not coherent and {_loop_line(differing)}: "
+                         "no morph without degenerate triangles exists for this pair")
+        else:
+            lines.append(f"{report['violations']} dual edge(s) are not coherent (|a(T) - a(T')| >= pi): triangles "
+                         "there may degenerate; `gpumorph check` shows where")
+    if report["inverted"]:
+        lines.append(f"{len(report['inverted'])} target triangle(s) are inverted relative to the source "
+                     f"(e.g. {report['inverted'][:5]}): every morph to this target ends with them flipped")
+    if report.get("sampled") and report["sampled"]["triangle_frames"]:
+        lines.append(_sampled_line(report))
+    return lines
+
+
 def format_check(report: dict) -> str:
-    """The text of ``gpumorph check``: sizes, angles, coherence, winding numbers, inversions."""
+    """The text of ``gpumorph check``: sizes, angles, coherence, winding numbers, inversions,
+    sampled frames; each statement one the report tested."""
     lines = [f"{report['vertices']} vertices, {report['triangles']} triangles, "
              f"{len(report['components'])} component(s)"]
     lo, hi = report["angle_range"]
     lines.append(f"angles ({report['angles']}): {lo:.4f} .. {hi:.4f} rad "
                  f"(spread {(hi - lo) / (2 * np.pi):.2f} turns)")
     if report["coherent"]:
-        lines.append("every dual edge is coherent (|a(T) - a(T')| < pi): the morph keeps triangles from degenerating")
+        lines.append("every dual edge is coherent (|a(T) - a(T')| < pi)")
     else:
         lines.append(f"NOT coherent: {report['violations']} dual edge(s) with |a(T) - a(T')| >= pi")
         for loop in report["loops"][:3]:
-            lines.append(
-                f"  dual loop through edge {tuple(loop['edge'])} ({len(loop['triangles'])} triangles): "
-                f"winding number {loop['winding_source']:g} in the source, {loop['winding_target']:g} in the target"
-            )
-        if report["angles"] == "coherent":
-            lines.append("  the winding numbers differ: no morph without degenerate triangles exists for this pair")
+            lines.append(f"  {_loop_line(loop)}" + (" (they differ)" if loop["winding_differs"] else ""))
+        if report.get("winding_differs"):
+            lines.append("  a dual loop winds differently in the source and the target: no morph without "
+                         "degenerate triangles exists for this pair")
+        elif report["loops"]:
+            lines.append("  the loops listed wind the same way in the source and the target")
     if report["inverted"]:
-        lines.append(f"{len(report['inverted'])} target triangle(s) inverted relative to the source, "
-                     f"e.g. {report['inverted'][:5]}")
+        lines.append(f"{len(report['inverted'])} target triangle(s) inverted relative to the source "
+                     f"(every morph to this target ends with them flipped), e.g. {report['inverted'][:5]}")
+    if report.get("sampled"):
+        lines.append(_sampled_line(report))
+    else:
+        lines.append("no frames sampled (--sample-frames 0): nothing is said about degenerate triangles")
     lines.extend(f"note: {note}" for note in report["notes"])
     return "\n".join(lines)
 
 
-def incoherence_warning(report: dict) -> str | None:
-    """The warning of a render whose angles are not coherent (None where they are)."""
-    if report["coherent"]:
-        return None
-    loop = report["loops"][0] if report["loops"] else None
-    winding = (f" (a dual loop has winding number {abs(loop['winding_source']):g} in the source and "
-               f"{abs(loop['winding_target']):g} in the target)") if loop else ""
-    return (f"{report['violations']} dual edge(s) are not coherent{winding}: some triangles will degenerate; "
-            "`gpumorph check` shows where")
+def warn_findings(report: dict) -> list[str]:
+    """Each of the pair's findings as a gpumorph.errors.PairWarning (one line on stderr, or a
+    JSON warning event); the findings."""
+    findings = pair_findings(report)
+    for line in findings:
+        warnings.warn(line, PairWarning, stacklevel=2)
+    return findings
 
 
 def print_plan(args, extra: dict | None = None) -> int:

@@ -10,6 +10,7 @@ none).
 from __future__ import annotations
 
 import numpy as np
+import warp as wp
 
 from gpumorph.errors import UsageError
 
@@ -68,8 +69,6 @@ def frame_sequence(morph, times, indices, on_device: bool):
 def copy_frame(V, on_device: bool):
     """A copy of a frame's vertices that outlives the solver's reused buffers."""
     if on_device:
-        import warp as wp
-
         return wp.clone(V)
     return np.array(V, copy=True)
 
@@ -119,11 +118,10 @@ def solved_frames(morph, frames, *, times=None, cache=None, on_device: bool = Fa
         yield k, V, solve_info(morph)
 
 
-def vertex_bounds(V, on_device: bool) -> tuple[float, float, float, float]:
-    """The bounding box (x0, x1, y0, y1) of one frame's vertices; (inf, -inf, inf, -inf) for none."""
-    if on_device:
-        import warp as wp
-
+def vertex_bounds(V) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) of one frame's vertices: V (n, 2) numpy, or ``wp.array(dtype=wp.vec2d)``
+    (n,) (bounded on its Warp device, 32 bytes read back); (inf, -inf, inf, -inf) when n = 0."""
+    if isinstance(V, wp.array):
         from gpumorph.kernels import interop
 
         bounds = wp.array([np.inf, -np.inf, np.inf, -np.inf], dtype=wp.float64, device=V.device)
@@ -150,8 +148,6 @@ def frame_cache_bytes(morph) -> int:
     of host memory, or on a GPU a quarter of its free memory (at most 16 GiB), where a frame
     of a million triangles takes 8 MB and solving it again costs more than keeping it."""
     if renders_on_device(morph):
-        import warp as wp
-
         free = int(getattr(wp.get_device(morph.device), "free_memory", 0) or 0)
         return max(FRAME_CACHE_BYTES, min(free // 4, 16 * 2**30))
     return FRAME_CACHE_BYTES
@@ -169,7 +165,7 @@ def frame_bounds(morph, times, keep=(), keep_bytes: int | None = None, indices=N
     indices = range(len(times)) if indices is None else sorted(indices)
     cache, boxes, used = {}, [], 0
     for k, V in frame_sequence(morph, times, indices, on_device):
-        boxes.append(vertex_bounds(V, on_device))
+        boxes.append(vertex_bounds(V))
         size = len(V) * 16
         if k in keep and used + size <= budget:
             cache[k] = (copy_frame(V, on_device), solve_info(morph))

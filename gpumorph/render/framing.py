@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from gpumorph.errors import UsageError
+from gpumorph.morph.sequence import vertex_bounds
 
 __all__ = [
     "SNAP_PIXELS",
@@ -141,23 +142,3 @@ def may_have_back_faces(V_wp, triangles_wp, view, size, flag) -> bool:
               inputs=[V_wp, triangles_wp, wp.float64(linear), wp.float64(constant)], outputs=[flag],
               device=V_wp.device)
     return bool(flag.numpy()[0])
-
-
-def vertex_bounds(V) -> tuple[float, float, float, float]:
-    """(x0, x1, y0, y1) of the vertices: V (n, 2) numpy, or ``wp.array(dtype=wp.vec2d)`` (n,)
-    (bounded on its Warp device, 32 bytes read back); (inf, -inf, inf, -inf) when n = 0."""
-    if not isinstance(V, np.ndarray):
-        import warp as wp
-
-        if isinstance(V, wp.array):
-            from gpumorph.kernels import interop
-
-            bounds = wp.array([np.inf, -np.inf, np.inf, -np.inf], dtype=wp.float64, device=V.device)
-            if V.shape[0]:
-                wp.launch(interop.vec2d_bounds, dim=V.shape[0], inputs=[V], outputs=[bounds], device=V.device)
-            return tuple(float(v) for v in bounds.numpy())
-    V = np.asarray(V)
-    if len(V) == 0:
-        return (math.inf, -math.inf, math.inf, -math.inf)
-    lo, hi = V.min(axis=0), V.max(axis=0)
-    return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
