@@ -32,8 +32,10 @@ def test_every_solver_returns_a_solution_on_the_device_and_its_info(device, solv
 
 @pytest.mark.parametrize("solver", ["cg", "amg"])
 def test_a_missed_tolerance_warns_once_and_says_so_in_info(device, solver):
-    with pytest.warns(gpumorph.SolverWarning, match="did not converge"):  # already in the endpoint check
+    with pytest.warns(gpumorph.SolverWarning) as caught:  # already in the endpoint check
         morph = Morph(gallery.example("spiral", 600), device=device, solver=solver, solver_options={"max_iter": 1})
+    messages = [str(w.message) for w in caught]
+    assert any("did not converge" in m for m in messages) and any("V(0) and V(1)" in m for m in messages)
     assert morph.info is None and morph.endpoint_error > 1e-4
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # once per Morph: no second warning
