@@ -2,6 +2,11 @@
 from __future__ import annotations
 
 
+class MeshError(ValueError):
+    """A mesh pair that cannot be morphed, or a mesh file that cannot be read (exit 2); the
+    message is one line that names the culprit (file, triangle, edge, vertex)."""
+
+
 class UsageError(ValueError):
     """Bad options or arguments (exit 2); the message is one line for a person."""
 

@@ -3,8 +3,7 @@
 Every generator returns a :class:`gpumorph.mesh.MeshPair` whose ``source`` and ``target`` are
 ``(n, 2) float64`` and whose ``triangles`` are ``(m, 3) int64``, counter-clockwise in the source,
 with the same vertex order in both. The meshes are structured (rows x columns of vertices, each
-quad split into two triangles), built with vectorised numpy only: a pair of a million
-triangles takes about a second, most of it MeshPair's validation. ``triangles=`` is the
+quad split into two triangles), built with vectorised numpy only. ``triangles=`` is the
 approximate triangle count; each generator raises it to the smallest mesh that still resolves
 its shape.
 
@@ -29,17 +28,9 @@ from typing import Callable
 import numpy as np
 
 from gpumorph.mesh import MeshPair
+from gpumorph.mesh.validate import doubled_signed_areas
 
-__all__ = [
-    "EXAMPLES",
-    "UnknownExampleError",
-    "curl",
-    "example",
-    "ring",
-    "rigid",
-    "spiral",
-    "vortex",
-]
+__all__ = ["EXAMPLES", "UnknownExampleError", "curl", "example", "ring", "rigid", "spiral", "vortex"]
 
 DEFAULT_TRIANGLES = 2000
 
@@ -96,20 +87,10 @@ def _split_quads(quads: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
     target and a folded one.
     """
     a, b, c, d = quads.T
-
-    def areas(X):
-        # Doubled signed areas of abc, acd (diagonal ac) and abd, bcd (diagonal bd).
-        xa, ya, xb, yb = X[a, 0], X[a, 1], X[b, 0], X[b, 1]
-        xc, yc, xd, yd = X[c, 0], X[c, 1], X[d, 0], X[d, 1]
-        return (
-            (xb - xa) * (yc - ya) - (yb - ya) * (xc - xa),
-            (xc - xa) * (yd - ya) - (yc - ya) * (xd - xa),
-            (xb - xa) * (yd - ya) - (yb - ya) * (xd - xa),
-            (xc - xb) * (yd - yb) - (yc - yb) * (xd - xb),
-        )
-
-    p_abc, p_acd, p_abd, p_bcd = areas(P)
-    q_abc, q_acd, q_abd, q_bcd = areas(Q)
+    # Doubled signed areas of abc, acd (diagonal ac) and abd, bcd (diagonal bd).
+    corners = [np.stack(t, axis=1) for t in ((a, b, c), (a, c, d), (a, b, d), (b, c, d))]
+    p_abc, p_acd, p_abd, p_bcd = (doubled_signed_areas(P, T) for T in corners)
+    q_abc, q_acd, q_abd, q_bcd = (doubled_signed_areas(Q, T) for T in corners)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio_ac = np.minimum(q_abc / p_abc, q_acd / p_acd)
         ratio_bd = np.minimum(q_abd / p_abd, q_bcd / p_bcd)
@@ -122,6 +103,15 @@ def _split_quads(quads: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
     F[:, 0, 0], F[:, 0, 1], F[:, 0, 2] = a, b, np.where(bd, d, c)
     F[:, 1, 0], F[:, 1, 1], F[:, 1, 2] = np.where(bd, b, a), c, d
     return F.reshape(-1, 3)
+
+
+def _outer_rim_first(F: np.ndarray) -> np.ndarray:
+    """The triangles of a polar grid built from the centre out, in reverse order.
+
+    Triangle 0 is the default BFS root, whose angle is taken in (-pi, pi]: with the fixed outer
+    rim first, the part that does not move keeps angle ~0 instead of spinning a full turn.
+    """
+    return np.ascontiguousarray(F[::-1])
 
 
 def _rotate(X: np.ndarray, angle) -> np.ndarray:
@@ -215,9 +205,7 @@ def ring(triangles: int = DEFAULT_TRIANGLES, turns: float = 1.5) -> MeshPair:
     Q = _rotate(P, 2.0 * np.pi * turns * s)
     # u = radius, v = angle: (e_r, e_θ) is counter-clockwise.
     F = _split_quads(_grid_quads(steps + 1, spokes, periodic_v=True), P, Q)
-    # Triangle 0 is the default BFS root, whose angle is taken in (-pi, pi]: put the fixed outer
-    # rim first, so the part that does not move keeps angle ~0 instead of spinning a full turn.
-    F = np.ascontiguousarray(F[::-1])
+    F = _outer_rim_first(F)
     return MeshPair(P, Q, F, name="ring")
 
 
@@ -375,9 +363,7 @@ def vortex(triangles: int = DEFAULT_TRIANGLES, twist: float = 3.0 * np.pi, *,
     # u = ring, v = spoke angle: (e_r, e_θ) is counter-clockwise.
     quads = _grid_quads(rings, spokes, periodic_v=True, first=1)
     F = np.concatenate([fan, _split_quads(quads, P, Q)])
-    # Triangle 0 is the default BFS root, whose angle is taken in (-pi, pi]: put the fixed outer
-    # rim first, so the part that does not move keeps angle ~0 instead of spinning a full turn.
-    F = np.ascontiguousarray(F[::-1])
+    F = _outer_rim_first(F)
     return MeshPair(P, Q, F, name="vortex")
 
 

@@ -1,0 +1,35 @@
+"""The caller's arrays in checked form: points (n, 2) float64 and triangles (m, 3) integer."""
+from __future__ import annotations
+
+import numpy as np
+
+from gpumorph.errors import MeshError
+
+
+def as_points(X, which: str) -> np.ndarray:
+    """``X`` as a new (n, 2) float64 C-contiguous array; ``which`` names it in errors."""
+    try:
+        X = np.asarray(X)
+    except (ValueError, TypeError) as error:
+        raise MeshError(f"{which} must be an (n, 2) array of numbers ({error})") from None
+    if X.dtype.kind not in "iuf":
+        raise MeshError(f"{which} must hold real numbers, got dtype {X.dtype}")
+    if X.ndim != 2 or X.shape[1] != 2:
+        raise MeshError(f"{which} must have shape (n, 2), got {X.shape}")
+    # Always a copy: the pair must not change when the caller's array does.
+    return np.array(X, dtype=np.float64, order="C")
+
+
+def as_triangles(F) -> np.ndarray:
+    """``F`` as an (m, 3) array of the caller's integer dtype (not copied, not range-checked)."""
+    try:
+        F = np.asarray(F)
+    except (ValueError, TypeError) as error:
+        raise MeshError(f"triangles must be an (m, 3) integer array ({error})") from None
+    if F.size == 0:
+        raise MeshError("the mesh has no triangles")
+    if F.dtype.kind not in "iu":
+        raise MeshError(f"triangles must have an integer dtype, got {F.dtype}")
+    if F.ndim != 2 or F.shape[1] != 3:
+        raise MeshError(f"triangles must have shape (m, 3), got {F.shape}")
+    return F

@@ -1,0 +1,73 @@
+"""One mesh file in any of the formats, by suffix: read (planar, checked), write, and compare
+the source and target files of one pair."""
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+from gpumorph.errors import MeshError
+from gpumorph.mesh.files import MESH_SUFFIXES, read_bytes, unknown_suffix
+from gpumorph.mesh.obj import read_obj, write_obj
+from gpumorph.mesh.off import read_off, write_off
+from gpumorph.mesh.ply import read_ply, write_ply
+
+_READERS = {".obj": read_obj, ".off": read_off, ".ply": read_ply}
+
+
+def read_mesh(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
+    """One mesh file: (vertices (n, 2) float64, triangles (m, 3) int64), in file order."""
+    reader = _READERS.get(path.suffix.lower())
+    if reader is None:
+        raise unknown_suffix(path, MESH_SUFFIXES)
+    data = read_bytes(path)
+    X, F = reader(path, data)
+    return planar(path, X), F
+
+
+def planar(path: pathlib.Path, X: np.ndarray) -> np.ndarray:
+    """(n, 2 or 3) -> (n, 2); a z coordinate must be exactly 0."""
+    if X.shape[1] == 3:
+        bad = X[:, 2] != 0
+        if bad.any():
+            v = int(np.argmax(bad))
+            raise MeshError(
+                f"{path}: vertex {v} has z = {float(X[v, 2])!r}; only planar meshes with z = 0 are supported "
+                f"({int(bad.sum())} such vertices)"
+            )
+    return np.ascontiguousarray(X[:, :2], dtype=np.float64)
+
+
+def compare_meshes(src, P, F, dst, Q, G) -> list[str]:
+    """Two mesh files of one pair must have the same vertex count and the same triangles;
+    returns notes on what differs harmlessly (corner order)."""
+    if len(P) != len(Q):
+        raise MeshError(f"{src} has {len(P)} vertices but {dst} has {len(Q)}")
+    if len(F) != len(G):
+        raise MeshError(f"{src} has {len(F)} triangles but {dst} has {len(G)}")
+    differ = (np.sort(F, axis=1) != np.sort(G, axis=1)).any(axis=1)
+    if differ.any():
+        t = int(np.argmax(differ))
+        raise MeshError(
+            f"{src} and {dst} have different triangles: triangle {t} is {tuple(F[t].tolist())} in {src} "
+            f"but {tuple(G[t].tolist())} in {dst} ({int(differ.sum())} triangles differ)"
+        )
+    reordered = int((F != G).any(axis=1).sum())
+    if reordered:
+        return [
+            f"{reordered} triangles list their vertices in another order in {dst}; "
+            f"the order in {src} is kept"
+        ]
+    return []
+
+
+def write_mesh(path: pathlib.Path, X: np.ndarray, F: np.ndarray, *, binary: bool, what: str) -> None:
+    """Vertices (n, 2) with z = 0 and triangles (m, 3) in the format of ``path``'s suffix;
+    ``binary`` applies to PLY only; ``what`` ("source", "target") goes in OBJ/OFF comments."""
+    suffix = path.suffix.lower()
+    if suffix == ".obj":
+        write_obj(path, X, F, what=what)
+    elif suffix == ".off":
+        write_off(path, X, F, what=what)
+    else:
+        write_ply(path, X, F, binary=binary)

@@ -1,0 +1,86 @@
+"""Object File Format: OFF and its colour/normal variants, triangles only."""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from gpumorph.errors import MeshError
+from gpumorph.mesh.files import floats, numbers, write_text_mesh
+
+OFF_HEADERS = ("OFF", "COFF", "NOFF", "CNOFF", "STOFF", "STCOFF", "STNOFF")
+
+
+def read_off(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (n, 3) float64, triangles (m, 3) int64), in file order."""
+    text = data.decode("utf-8", errors="replace")
+    if "#" in text:
+        text = re.sub(r"#[^\n\r]*", "", text)
+    lines = [line for line in text.splitlines() if line and not line.isspace()]
+    first = lines[0].split() if lines else []
+    if not first or not first[0].endswith("OFF"):
+        raise MeshError(f"{path}: not an OFF file (the first line must be OFF)")
+    if first[0] not in OFF_HEADERS:
+        raise MeshError(f"{path}: unsupported OFF variant {first[0]!r}")
+    counts, body = first[1:], 1
+    if not counts:
+        if len(lines) < 2:
+            raise MeshError(f"{path}: the vertex and face counts are missing")
+        counts, body = lines[1].split(), 2
+    try:
+        nv, nf = int(counts[0]), int(counts[1])
+    except (ValueError, IndexError):
+        raise MeshError(f"{path}: cannot read the vertex and face counts from {' '.join(counts)!r}") from None
+    if nf <= 0:
+        raise MeshError(f"{path}: no faces")
+    if len(lines) < body + nv + nf:
+        raise MeshError(f"{path}: the file ends early: {nv} vertices and {nf} faces announced")
+    v_rows = lines[body : body + nv]
+    f_rows = lines[body + nv : body + nv + nf]
+    # Plain OFF (x y z vertices, "3 a b c" faces, nothing more) as one token stream; anything
+    # else (colours, 2D vertices, polygons, junk) is read and reported line by line.
+    tokens = "\n".join(lines[body:]).split()
+    if len(tokens) == 3 * nv + 4 * nf:
+        try:
+            values = np.array(tokens, dtype=np.float64)
+        except ValueError:
+            values = None
+        if values is not None:
+            X = values[: 3 * nv].reshape(nv, 3)
+            faces = values[3 * nv :].reshape(nf, 4)
+            F = faces[:, 1:].astype(np.int64)
+            if (faces[:, 0] == 3).all() and (F == faces[:, 1:]).all():
+                return X, F
+    return _off_vertices(path, v_rows), _off_faces(path, f_rows)
+
+
+def _off_vertices(path, rows: list[str]) -> np.ndarray:
+    coords = []
+    for k, row in enumerate(rows):
+        parts = row.split()
+        if len(parts) < 2:
+            raise MeshError(f"{path}: vertex {k} has fewer than 2 coordinates")
+        coords.extend(parts[:3] if len(parts) >= 3 else parts[:2] + ["0"])
+    return floats(path, coords, lambda i: f"vertex {i // 3}").reshape(-1, 3)
+
+
+def _off_faces(path, rows: list[str]) -> np.ndarray:
+    corners = []
+    for t, row in enumerate(rows):
+        parts = row.split()
+        if parts[0] != "3":
+            raise MeshError(f"{path}: face {t} has {parts[0]} vertices; only triangles are supported")
+        if len(parts) < 4:
+            raise MeshError(f"{path}: face {t} lists fewer than 3 vertex indices")
+        corners.extend(parts[1:4])
+
+    def describe(k, c):
+        return f"{path}: face {k // 3}: cannot read vertex index {c!r}"
+
+    return numbers(corners, np.int64, describe).reshape(-1, 3)
+
+
+def write_off(path, X: np.ndarray, F: np.ndarray, *, what: str) -> None:
+    """Vertices (n, 2) with z = 0 and triangles (m, 3); ``what`` goes in the comment."""
+    head = f"OFF\n# gpumorph {what} mesh\n{len(X)} {len(F)} 0\n"
+    write_text_mesh(path, head, "{!r} {!r} 0", "3 {} {} {}", X, F)

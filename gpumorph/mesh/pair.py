@@ -1,0 +1,138 @@
+"""MeshPair: two planar vertex sets over one triangulation, validated on construction, and
+its load/save dispatch by file suffix."""
+from __future__ import annotations
+
+import os
+import pathlib
+
+import numpy as np
+
+from gpumorph.errors import MeshError
+from gpumorph.mesh.files import MESH_SUFFIXES, PAIR_SUFFIXES, unknown_suffix
+from gpumorph.mesh.formats import compare_meshes, read_mesh, write_mesh
+from gpumorph.mesh.npz import read_npz, write_npz
+from gpumorph.mesh.validate import bbox_diagonal, validate_pair
+
+
+class MeshPair:
+    """Two planar vertex sets over one triangulation, validated on construction.
+
+    Attributes:
+        source: (n, 2) float64, C-contiguous; the vertices at t = 0.
+        target: (n, 2) float64, C-contiguous; the vertices at t = 1 (same vertex order).
+        triangles: (m, 3) int64, counter-clockwise in the source.
+        name: a label (the file stem for loaded pairs) or None.
+        notes: human-readable notes on what validation found or changed (an all-clockwise
+            source flipped to counter-clockwise, inverted target triangles).
+        inverted: (k,) int64, sorted indices of the triangles whose signed area in the target
+            is <= 0. Allowed: they are reported, not rejected.
+
+    Raises:
+        MeshError: wrong shapes or dtypes, NaN/Inf coordinates, vertex counts that differ,
+            no triangles, indices out of range, a vertex repeated in a triangle, repeated
+            triangles, zero-area source triangles, edges shared by more than two triangles,
+            inconsistent orientation, vertices used by no triangle.
+
+    Several connected components are allowed.
+    """
+
+    def __init__(self, source, target, triangles, *, name: str | None = None):
+        P, Q, F, notes, inverted = validate_pair(source, target, triangles)
+        self.source: np.ndarray = P
+        self.target: np.ndarray = Q
+        self.triangles: np.ndarray = F
+        self.name = name
+        self.notes: list[str] = notes
+        self.inverted: np.ndarray = inverted
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.source)
+
+    @property
+    def n_triangles(self) -> int:
+        return len(self.triangles)
+
+    @property
+    def diameter(self) -> float:
+        """The larger bounding-box diagonal of the source and the target."""
+        return float(max(bbox_diagonal(self.source), bbox_diagonal(self.target)))
+
+    def __repr__(self) -> str:
+        return (
+            f"MeshPair(name={self.name!r}, n_vertices={self.n_vertices}, "
+            f"n_triangles={self.n_triangles}, inverted={len(self.inverted)})"
+        )
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, target_path: str | os.PathLike | None = None) -> "MeshPair":
+        """Read a pair: one ``.npz`` file, or two mesh files (.obj, .off, .ply) SRC and DST.
+
+        The two mesh files must list the same triangles (each the same three vertices, in any
+        order within the triangle; the source file's order is kept) and the same number of
+        vertices. Any problem, in reading or in validation, is a MeshError whose message starts
+        with the file name(s).
+        """
+        path = pathlib.Path(path)
+        suffix = path.suffix.lower()
+        if target_path is None:
+            if suffix in PAIR_SUFFIXES:
+                P, Q, F = read_npz(path)
+                return _construct(cls, P, Q, F, path.stem, f"{path}")
+            if suffix in MESH_SUFFIXES:
+                raise MeshError(
+                    f"{path}: a {suffix} file holds one mesh; give the target mesh file too "
+                    f"(SRC DST), or a .npz pair"
+                )
+            raise unknown_suffix(path)
+        target_path = pathlib.Path(target_path)
+        if suffix in PAIR_SUFFIXES:
+            raise MeshError(f"{path}: a .npz file is a whole pair; give it alone, without {target_path}")
+        for p in (path, target_path):
+            if p.suffix.lower() not in MESH_SUFFIXES:
+                raise unknown_suffix(p, MESH_SUFFIXES)
+        P, F = read_mesh(path)
+        Q, G = read_mesh(target_path)
+        notes = compare_meshes(path, P, F, target_path, Q, G)
+        pair = _construct(cls, P, Q, F, f"{path.stem}_to_{target_path.stem}", f"{path}, {target_path}")
+        pair.notes[:0] = notes
+        return pair
+
+    def save(
+        self,
+        path: str | os.PathLike,
+        target_path: str | os.PathLike | None = None,
+        *,
+        binary: bool = False,
+    ) -> None:
+        """Write the pair: one ``.npz`` path, or two mesh paths (.obj, .off, .ply; by suffix).
+
+        Mesh files get z = 0. Coordinates are written with full float64 precision (shortest
+        repr), so a save/load round trip is exact. ``binary`` writes PLY files as binary
+        little-endian instead of ASCII; other formats ignore it.
+        """
+        path = pathlib.Path(path)
+        suffix = path.suffix.lower()
+        if target_path is None:
+            if suffix in PAIR_SUFFIXES:
+                write_npz(path, self.source, self.target, self.triangles)
+                return
+            if suffix in MESH_SUFFIXES:
+                raise MeshError(
+                    f"{path}: a {suffix} file holds one mesh; give a target path too, or a .npz path"
+                )
+            raise unknown_suffix(path)
+        target_path = pathlib.Path(target_path)
+        for p in (path, target_path):
+            if p.suffix.lower() not in MESH_SUFFIXES:
+                raise unknown_suffix(p, MESH_SUFFIXES)
+        write_mesh(path, self.source, self.triangles, binary=binary, what="source")
+        write_mesh(target_path, self.target, self.triangles, binary=binary, what="target")
+
+
+def _construct(cls, P, Q, F, name, where):
+    """cls(P, Q, F) with ``where`` (the file names) put before any MeshError's message."""
+    try:
+        return cls(P, Q, F, name=name)
+    except MeshError as error:
+        raise MeshError(f"{where}: {error}") from None

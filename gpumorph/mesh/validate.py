@@ -1,0 +1,126 @@
+"""The one validator of a mesh pair: every failure is a MeshError that names the culprit."""
+from __future__ import annotations
+
+import numpy as np
+
+from gpumorph.errors import MeshError
+from gpumorph.mesh.arrays import as_points, as_triangles
+from gpumorph.mesh.halfedges import HalfEdges
+
+# A source triangle whose height is below this fraction of its longest edge is degenerate:
+# collinear up to rounding, its edge matrix E_P cannot be inverted reliably.
+DEGENERATE_RATIO = 1e-12
+
+
+def validate_pair(source, target, triangles):
+    """Check and normalise one pair; returns (P, Q, F, notes, inverted). See MeshPair."""
+    P = as_points(source, "source")
+    Q = as_points(target, "target")
+    F = as_triangles(triangles)
+    n, m = len(P), len(F)
+    if len(Q) != n:
+        raise MeshError(f"the source has {n} vertices but the target has {len(Q)}")
+    for X, which in ((P, "source"), (Q, "target")):
+        bad = ~np.isfinite(X).all(axis=1)
+        if bad.any():
+            v = int(np.argmax(bad))
+            raise MeshError(
+                f"{which} vertex {v} is not finite: ({float(X[v, 0])!r}, {float(X[v, 1])!r}) "
+                f"({int(bad.sum())} such vertices in the {which})"
+            )
+
+    # Indices are compared in the caller's integer type, so huge uint64 values cannot wrap.
+    out = (F < 0) | (F >= n)
+    if out.any():
+        t, corner = divmod(int(np.argmax(out)), 3)
+        raise MeshError(
+            f"triangle {t} has vertex index {int(F[t, corner])}, out of range for {n} vertices "
+            f"(valid: 0 to {n - 1})"
+        )
+    F = np.array(F, dtype=np.int64, order="C")
+
+    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    if repeated.any():
+        t = int(np.argmax(repeated))
+        raise MeshError(
+            f"triangle {t} is degenerate: it repeats a vertex {tuple(F[t].tolist())} "
+            f"({int(repeated.sum())} such triangles)"
+        )
+
+    S = np.sort(F, axis=1)
+    order = np.lexsort((S[:, 2], S[:, 1], S[:, 0]))
+    same = (S[order[1:]] == S[order[:-1]]).all(axis=1)
+    if same.any():
+        k = int(np.argmax(same))
+        a, b = sorted((int(order[k]), int(order[k + 1])))
+        raise MeshError(
+            f"triangles {a} and {b} are the same triangle (vertices {tuple(S[a].tolist())}) "
+            f"({int(same.sum())} repeated triangles)"
+        )
+
+    a, b, c = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
+    area2 = _cross(b - a, c - a)
+    longest2 = np.maximum.reduce([_norm2(b - a), _norm2(c - b), _norm2(a - c)])
+    flat = np.abs(area2) <= DEGENERATE_RATIO * longest2
+    if flat.any():
+        t = int(np.argmax(flat))
+        raise MeshError(
+            f"triangle {t} has zero area in the source (vertices {tuple(F[t].tolist())}) "
+            f"({int(flat.sum())} such triangles)"
+        )
+
+    halves = HalfEdges(F, n)
+    halves.check_manifold()
+
+    notes: list[str] = []
+    clockwise = area2 < 0
+    n_cw = int(clockwise.sum())
+    if n_cw == m:
+        F = np.ascontiguousarray(F[:, [0, 2, 1]])
+        notes.append(
+            f"all {m} source triangles were clockwise; they were flipped to counter-clockwise "
+            f"(columns 1 and 2 swapped)"
+        )
+    elif n_cw:
+        minority = clockwise if n_cw <= m - n_cw else ~clockwise
+        t = int(np.argmax(minority))
+        odd = "clockwise" if clockwise[t] else "counter-clockwise"
+        raise MeshError(
+            f"inconsistent orientation in the source: {m - n_cw} triangles are counter-clockwise "
+            f"and {n_cw} clockwise (e.g. triangle {t} is {odd})"
+        )
+    # Flipping every triangle reverses every half-edge: same-direction pairs stay so.
+    halves.check_directions(reversed_=n_cw == m)
+
+    used = np.bincount(F.ravel(), minlength=n) > 0
+    if not used.all():
+        v = int(np.argmin(used))
+        count = n - int(used.sum())
+        raise MeshError(f"vertex {v} is used by no triangle ({count} unused vertices of {n})")
+
+    inverted = np.flatnonzero(doubled_signed_areas(Q, F) <= 0).astype(np.int64)
+    if len(inverted):
+        notes.append(
+            f"{len(inverted)} of {m} triangles are inverted or degenerate in the target "
+            f"(signed area <= 0), e.g. triangle {int(inverted[0])}"
+        )
+    return P, Q, F, notes, inverted
+
+
+def doubled_signed_areas(X: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """(m,) twice the signed area of each triangle of F (m, 3) over the points X (n, 2)."""
+    a = X[F[:, 0]]
+    return _cross(X[F[:, 1]] - a, X[F[:, 2]] - a)
+
+
+def bbox_diagonal(X: np.ndarray) -> float:
+    """The diagonal of the bounding box of the points X (n, 2)."""
+    return float(np.hypot(*(X.max(axis=0) - X.min(axis=0))))
+
+
+def _cross(u: np.ndarray, w: np.ndarray) -> np.ndarray:
+    return u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+
+
+def _norm2(d: np.ndarray) -> np.ndarray:
+    return d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
