@@ -13,8 +13,15 @@ Modules: ``pair`` (MeshPair, load/save), ``validate`` and ``halfedges`` (the che
 suffix), ``npz``, ``obj``, ``off``, ``ply`` (one format each).
 """
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import MESH_SUFFIXES, PAIR_SUFFIXES
+from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, MESH_SUFFIXES, PAIR_SUFFIXES
 from gpumorph.mesh.halfedges import edge_triangle_adjacency
 from gpumorph.mesh.pair import MeshPair
 
-__all__ = ["MESH_SUFFIXES", "PAIR_SUFFIXES", "MeshError", "MeshPair", "edge_triangle_adjacency"]
+__all__ = [
+    "DEFAULT_MAX_INPUT_BYTES",
+    "MESH_SUFFIXES",
+    "PAIR_SUFFIXES",
+    "MeshError",
+    "MeshPair",
+    "edge_triangle_adjacency",
+]

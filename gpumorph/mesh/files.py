@@ -1,8 +1,11 @@
-"""What the readers and writers of every format share: suffixes, reading a file's bytes,
-numbers from text tokens, and writing a text mesh."""
+"""What the readers and writers of every format share: suffixes, the input size limit,
+reading a file's bytes, numbers from text tokens, and writing a text mesh."""
 from __future__ import annotations
 
+import math
+import os
 import pathlib
+import stat
 
 import numpy as np
 
@@ -11,6 +14,13 @@ from gpumorph.errors import MeshError
 MESH_SUFFIXES = (".obj", ".off", ".ply")
 PAIR_SUFFIXES = (".npz",)
 
+DEFAULT_MAX_INPUT_BYTES = 2 * 1024**3
+"""The most bytes one input file may hold, and one array of a .npz pair may inflate to: 2 GiB,
+room for a pair of 16 million triangles (MeshPair.load's ``max_bytes`` raises it)."""
+
+# Text tokens as int64: indices beyond this range are reported, never wrapped.
+_INT64 = np.iinfo(np.int64)
+
 
 def unknown_suffix(path: pathlib.Path, allowed=PAIR_SUFFIXES + MESH_SUFFIXES) -> MeshError:
     """The MeshError for a file whose suffix is none of ``allowed``."""
@@ -18,29 +28,74 @@ def unknown_suffix(path: pathlib.Path, allowed=PAIR_SUFFIXES + MESH_SUFFIXES) ->
     return MeshError(f"{path}: unknown file type {kind}; expected {', '.join(allowed)}")
 
 
-def read_bytes(path: pathlib.Path) -> bytes:
-    """The whole file; a missing or unreadable file is a MeshError naming it."""
+def checked_max_bytes(max_bytes) -> int:
+    """``max_bytes`` as a positive int (ValueError otherwise: a caller's mistake, not a file's)."""
+    if isinstance(max_bytes, bool) or not isinstance(max_bytes, (int, np.integer)) or max_bytes < 1:
+        raise ValueError(f"max_bytes must be a positive integer, got {max_bytes!r}")
+    return int(max_bytes)
+
+
+def size_text(nbytes: int) -> str:
+    """A byte count for people: '512 bytes', '3.0 KiB', ..., '2.0 GiB', '48.0 TiB'."""
+    if nbytes < 1024:
+        return f"{nbytes} bytes"
+    power = min(int(math.log(nbytes, 1024)), 6)
+    return f"{nbytes / 1024**power:.1f} {'KMGTPE'[power - 1]}iB"
+
+
+def over_limit(path, what: str, max_bytes: int) -> MeshError:
+    """The MeshError for input over the size limit; ``what`` says what is too big and how big."""
+    return MeshError(f"{path}: {what}, over the {size_text(max_bytes)} input limit (--max-input to raise it)")
+
+
+def check_file(path: pathlib.Path, max_bytes: int) -> None:
+    """A MeshError unless ``path`` exists and, if a regular file, holds at most max_bytes."""
     try:
-        return path.read_bytes()
+        info = os.stat(path)
     except FileNotFoundError:
         raise MeshError(f"{path}: no such file") from None
     except OSError as error:
         raise MeshError(f"{path}: cannot read it ({error.strerror or error})") from None
+    if stat.S_ISREG(info.st_mode) and info.st_size > max_bytes:
+        raise over_limit(path, f"the file is {size_text(info.st_size)}", max_bytes)
+
+
+def read_bytes(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> bytes:
+    """The whole file, at most ``max_bytes`` of it; a missing, unreadable or larger file is a
+    MeshError naming it. Pipes are read too, but never past the limit."""
+    check_file(path, max_bytes)
+    try:
+        with open(path, "rb") as f:
+            data = f.read(max_bytes + 1)
+    except FileNotFoundError:
+        raise MeshError(f"{path}: no such file") from None
+    except OSError as error:
+        raise MeshError(f"{path}: cannot read it ({error.strerror or error})") from None
+    if len(data) > max_bytes:
+        raise MeshError(
+            f"{path}: the file holds more than the {size_text(max_bytes)} input limit (--max-input to raise it)"
+        )
+    return data
 
 
 def numbers(tokens: list, dtype, describe) -> np.ndarray:
-    """The tokens as a float64 or int64 array; the first token that is no such number gives a
-    MeshError with the message ``describe(k, token)``."""
+    """The tokens as a float64 or int64 array; the first token that is no such number (or an
+    integer beyond int64) gives a MeshError with the message ``describe(k, token)``."""
     try:
         return np.array(tokens, dtype=dtype)
-    except ValueError:
-        convert = float if dtype is np.float64 else int
-        for k, tok in enumerate(tokens):
-            try:
-                convert(tok)
-            except ValueError:
-                raise MeshError(describe(k, tok)) from None
-        raise
+    except (ValueError, OverflowError):
+        pass
+    # numpy refused some token: convert them one by one, as Python reads numbers.
+    values = []
+    for k, tok in enumerate(tokens):
+        try:
+            value = float(tok) if dtype is np.float64 else int(tok)
+        except ValueError:
+            raise MeshError(describe(k, tok)) from None
+        if dtype is not np.float64 and not _INT64.min <= value <= _INT64.max:
+            raise MeshError(f"{describe(k, tok)} (beyond the 64-bit integer range)")
+        values.append(value)
+    return np.array(values, dtype=dtype)
 
 
 def floats(path, tokens: list, what) -> np.ndarray:

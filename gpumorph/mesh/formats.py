@@ -7,7 +7,7 @@ import pathlib
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import MESH_SUFFIXES, read_bytes, unknown_suffix
+from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, MESH_SUFFIXES, read_bytes, unknown_suffix
 from gpumorph.mesh.obj import read_obj, write_obj
 from gpumorph.mesh.off import read_off, write_off
 from gpumorph.mesh.ply import read_ply, write_ply
@@ -15,12 +15,13 @@ from gpumorph.mesh.ply import read_ply, write_ply
 _READERS = {".obj": read_obj, ".off": read_off, ".ply": read_ply}
 
 
-def read_mesh(path: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
-    """One mesh file: (vertices (n, 2) float64, triangles (m, 3) int64), in file order."""
+def read_mesh(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> tuple[np.ndarray, np.ndarray]:
+    """One mesh file of at most ``max_bytes``: (vertices (n, 2) float64, triangles (m, 3)
+    int64), in file order."""
     reader = _READERS.get(path.suffix.lower())
     if reader is None:
         raise unknown_suffix(path, MESH_SUFFIXES)
-    data = read_bytes(path)
+    data = read_bytes(path, max_bytes)
     X, F = reader(path, data)
     return planar(path, X), F
 

@@ -7,6 +7,10 @@ import numpy as np
 from gpumorph.errors import MeshError
 from gpumorph.mesh.arrays import as_triangles
 
+_INT64_MAX = int(np.iinfo(np.int64).max)
+# Vertex counts n whose edge keys i * n + j (i, j < n) fit an int64.
+_KEY_VERTICES = 3_037_000_499
+
 
 class HalfEdges:
     """The 3m half-edges of F (m, 3) grouped by undirected edge (a stable sort by key).
@@ -22,9 +26,22 @@ class HalfEdges:
         hi = np.maximum(self.tail, self.head)
         if n is None:
             n = int(F.max()) + 1 if F.size else 1
-        key = lo * n + hi
-        self.order = np.argsort(key, kind="stable")
-        key = key[self.order]
+        if n > _KEY_VERTICES:
+            # Indices so large that lo * n + hi would overflow: rank them first (same order).
+            ranks = np.unique(np.concatenate([lo, hi]), return_inverse=True)[1]
+            key_lo, key_hi, n = ranks[: len(lo)], ranks[len(lo) :], int(ranks.max()) + 1
+        else:
+            key_lo, key_hi = lo, hi
+        key = key_lo * n + key_hi
+        count = len(key)
+        if n * n * count <= _INT64_MAX:
+            # (key, h) packed in one int64: a plain sort of values (much faster than a stable
+            # argsort) gives exactly the stable order by key.
+            packed = np.sort(key * count + np.arange(count, dtype=np.int64))
+            self.order, key = packed % count, packed // count
+        else:
+            self.order = np.argsort(key, kind="stable")
+            key = key[self.order]
         first = np.ones(len(key), dtype=bool)
         first[1:] = key[1:] != key[:-1]
         self.starts = np.flatnonzero(first)

@@ -48,7 +48,7 @@ def read_obj(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     X = np.stack([floats(path, xs, where), floats(path, ys, where), floats(path, zs, where)], axis=1)
     try:
         idx = np.array(corners, dtype=np.int64).reshape(-1, 3)
-    except ValueError:
+    except (ValueError, OverflowError):
         # 'a/b/c', 'a//c', 'a/b': the vertex index is the part before the first slash.
         idx = _obj_indices(path, [c.partition("/")[0] for c in corners], f_lines)
     seen = np.array(f_seen, dtype=np.int64)[:, None]

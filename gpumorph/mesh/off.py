@@ -31,6 +31,8 @@ def read_off(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
         nv, nf = int(counts[0]), int(counts[1])
     except (ValueError, IndexError):
         raise MeshError(f"{path}: cannot read the vertex and face counts from {' '.join(counts)!r}") from None
+    if nv < 0:
+        raise MeshError(f"{path}: the vertex count {nv} is negative")
     if nf <= 0:
         raise MeshError(f"{path}: no faces")
     if len(lines) < body + nv + nf:
@@ -48,7 +50,9 @@ def read_off(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
         if values is not None:
             X = values[: 3 * nv].reshape(nv, 3)
             faces = values[3 * nv :].reshape(nf, 4)
-            F = faces[:, 1:].astype(np.int64)
+            # Indices that are no int64 (NaN, 2.5, 1e300) fail the comparison and are reported below.
+            with np.errstate(invalid="ignore"):
+                F = faces[:, 1:].astype(np.int64)
             if (faces[:, 0] == 3).all() and (F == faces[:, 1:]).all():
                 return X, F
     return _off_vertices(path, v_rows), _off_faces(path, f_rows)

@@ -8,7 +8,13 @@ import pathlib
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import MESH_SUFFIXES, PAIR_SUFFIXES, unknown_suffix
+from gpumorph.mesh.files import (
+    DEFAULT_MAX_INPUT_BYTES,
+    MESH_SUFFIXES,
+    PAIR_SUFFIXES,
+    checked_max_bytes,
+    unknown_suffix,
+)
 from gpumorph.mesh.formats import compare_meshes, read_mesh, write_mesh
 from gpumorph.mesh.npz import read_npz, write_npz
 from gpumorph.mesh.validate import bbox_diagonal, validate_pair
@@ -65,19 +71,29 @@ class MeshPair:
         )
 
     @classmethod
-    def load(cls, path: str | os.PathLike, target_path: str | os.PathLike | None = None) -> "MeshPair":
+    def load(
+        cls,
+        path: str | os.PathLike,
+        target_path: str | os.PathLike | None = None,
+        *,
+        max_bytes: int = DEFAULT_MAX_INPUT_BYTES,
+    ) -> "MeshPair":
         """Read a pair: one ``.npz`` file, or two mesh files (.obj, .off, .ply) SRC and DST.
 
         The two mesh files must list the same triangles (each the same three vertices, in any
         order within the triangle; the source file's order is kept) and the same number of
         vertices. Any problem, in reading or in validation, is a MeshError whose message starts
         with the file name(s).
+
+        ``max_bytes`` caps each file's size and what a .npz's arrays inflate to (checked from
+        their headers before they are inflated); a ValueError unless a positive integer.
         """
+        max_bytes = checked_max_bytes(max_bytes)
         path = pathlib.Path(path)
         suffix = path.suffix.lower()
         if target_path is None:
             if suffix in PAIR_SUFFIXES:
-                P, Q, F = read_npz(path)
+                P, Q, F = read_npz(path, max_bytes)
                 return _construct(cls, P, Q, F, path.stem, f"{path}")
             if suffix in MESH_SUFFIXES:
                 raise MeshError(
@@ -91,8 +107,8 @@ class MeshPair:
         for p in (path, target_path):
             if p.suffix.lower() not in MESH_SUFFIXES:
                 raise unknown_suffix(p, MESH_SUFFIXES)
-        P, F = read_mesh(path)
-        Q, G = read_mesh(target_path)
+        P, F = read_mesh(path, max_bytes)
+        Q, G = read_mesh(target_path, max_bytes)
         notes = compare_meshes(path, P, F, target_path, Q, G)
         pair = _construct(cls, P, Q, F, f"{path.stem}_to_{target_path.stem}", f"{path}, {target_path}")
         pair.notes[:0] = notes

@@ -5,11 +5,15 @@ import numpy as np
 
 from gpumorph.errors import MeshError
 from gpumorph.mesh.arrays import as_points, as_triangles
+from gpumorph.mesh.embedding import check_embedding
 from gpumorph.mesh.halfedges import HalfEdges
 
 # A source triangle whose height is below this fraction of its longest edge is degenerate:
 # collinear up to rounding, its edge matrix E_P cannot be inverted reliably.
 DEGENERATE_RATIO = 1e-12
+
+# Up to this many vertices a triangle's sorted corners (i, j, k) fit one int64 key, (i n + j) n + k.
+_ONE_KEY_VERTICES = 2_000_000
 
 
 def validate_pair(source, target, triangles):
@@ -20,7 +24,11 @@ def validate_pair(source, target, triangles):
     n, m = len(P), len(F)
     if len(Q) != n:
         raise MeshError(f"the source has {n} vertices but the target has {len(Q)}")
+    if n == 0:
+        raise MeshError("the mesh has no vertices")
     for X, which in ((P, "source"), (Q, "target")):
+        if np.isfinite(X).all():
+            continue
         bad = ~np.isfinite(X).all(axis=1)
         if bad.any():
             v = int(np.argmax(bad))
@@ -47,18 +55,19 @@ def validate_pair(source, target, triangles):
             f"({int(repeated.sum())} such triangles)"
         )
 
-    S = np.sort(F, axis=1)
-    order = np.lexsort((S[:, 2], S[:, 1], S[:, 0]))
-    same = (S[order[1:]] == S[order[:-1]]).all(axis=1)
-    if same.any():
-        k = int(np.argmax(same))
+    same = _repeated_triangles(F, n)
+    if same is not None:
+        k, order, count = same
         a, b = sorted((int(order[k]), int(order[k + 1])))
         raise MeshError(
-            f"triangles {a} and {b} are the same triangle (vertices {tuple(S[a].tolist())}) "
-            f"({int(same.sum())} repeated triangles)"
+            f"triangles {a} and {b} are the same triangle (vertices {tuple(sorted(F[a].tolist()))}) "
+            f"({count} repeated triangles)"
         )
 
-    a, b, c = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
+    # Areas of coordinates scaled by a power of two into [-1, 1]: exact, and free of overflow
+    # and underflow at any scale (1e154 would overflow the products, 1e-170 underflow them).
+    Ps, Qs = unit_scaled(P), unit_scaled(Q)
+    a, b, c = Ps[F[:, 0]], Ps[F[:, 1]], Ps[F[:, 2]]
     area2 = _cross(b - a, c - a)
     longest2 = np.maximum.reduce([_norm2(b - a), _norm2(c - b), _norm2(a - c)])
     flat = np.abs(area2) <= DEGENERATE_RATIO * longest2
@@ -97,8 +106,9 @@ def validate_pair(source, target, triangles):
         v = int(np.argmin(used))
         count = n - int(used.sum())
         raise MeshError(f"vertex {v} is used by no triangle ({count} unused vertices of {n})")
+    check_embedding(Ps, F, halves, n_cw == m, np.abs(area2))
 
-    inverted = np.flatnonzero(doubled_signed_areas(Q, F) <= 0).astype(np.int64)
+    inverted = np.flatnonzero(doubled_signed_areas(Qs, F) <= 0).astype(np.int64)
     if len(inverted):
         notes.append(
             f"{len(inverted)} of {m} triangles are inverted or degenerate in the target "
@@ -107,10 +117,41 @@ def validate_pair(source, target, triangles):
     return P, Q, F, notes, inverted
 
 
+def _repeated_triangles(F: np.ndarray, n: int):
+    """None, or (k, order, count): rows order[k] and order[k + 1] of F (m, 3) are the first two
+    equal triangles in the order of their sorted corners; ``count`` repeats in all."""
+    a, b, c = np.ascontiguousarray(F.T)
+    lo, hi = np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
+    mid = a + b + c - lo - hi
+    if n <= _ONE_KEY_VERTICES:
+        key = (lo * n + mid) * n + hi
+        # Whether any triangle repeats, from a fast sort of the keys; the order only if so.
+        ordered = np.sort(key)
+        if not (ordered[1:] == ordered[:-1]).any():
+            return None
+        order = np.argsort(key, kind="stable")
+        key = key[order]
+        same = key[1:] == key[:-1]
+    else:
+        order = np.lexsort((hi, mid, lo))
+        same = (lo[order[1:]] == lo[order[:-1]]) & (mid[order[1:]] == mid[order[:-1]]) & (hi[order[1:]] == hi[order[:-1]])
+        if not same.any():
+            return None
+    return int(np.argmax(same)), order, int(same.sum())
+
+
 def doubled_signed_areas(X: np.ndarray, F: np.ndarray) -> np.ndarray:
     """(m,) twice the signed area of each triangle of F (m, 3) over the points X (n, 2)."""
     a = X[F[:, 0]]
     return _cross(X[F[:, 1]] - a, X[F[:, 2]] - a)
+
+
+def unit_scaled(X: np.ndarray) -> np.ndarray:
+    """X (n, 2) times the power of two that brings its largest magnitude into [0.5, 1)."""
+    largest = float(np.abs(X).max()) if X.size else 0.0
+    if largest == 0.0:
+        return X
+    return np.ldexp(X, -int(np.frexp(largest)[1]))
 
 
 def bbox_diagonal(X: np.ndarray) -> float:
