@@ -1,8 +1,10 @@
 """MeshPair validation, edge adjacency, and the npz / OBJ / OFF / PLY readers and writers."""
 from __future__ import annotations
 
+import io
 import re
 import struct
+import zipfile
 
 import numpy as np
 import pytest
@@ -792,3 +794,370 @@ def test_one_mesh_file_is_not_a_pair(tmp_path, pair):
     pair.save(tmp_path / "p.npz")
     with pytest.raises(MeshError, match=r"a \.npz file is a whole pair"):
         MeshPair.load(tmp_path / "p.npz", src)
+
+
+# ----------------------------------------------------------------------------------------------
+# Hostile files: each of these once gave a traceback, a hang risk or a huge allocation
+
+
+def test_obj_index_beyond_int64(tmp_path):
+    src = tmp_path / "s.obj"
+    src.write_text("v 0 0\nv 1 0\nv 0 1\nf 1 2 99999999999999999999\n")
+    with pytest.raises(MeshError, match=rf"{esc(src)} line 4: face 0: .*'99999999999999999999' \(beyond the 64-bit"):
+        MeshPair.load(src, src)
+    src.write_text("v 0 0\nv 1 0\nv 0 1\nf 1/1 2/2 -99999999999999999999/3\n")
+    with pytest.raises(MeshError, match=r"beyond the 64-bit integer range"):
+        MeshPair.load(src, src)
+
+
+def test_numbers_python_reads_but_numpy_does_not(tmp_path):
+    src = tmp_path / "s.obj"
+    src.write_text("v 0 0\nv 1_0 0\nv 0 1\nf 1 2 3\n")  # float('1_0') == 10.0
+    np.testing.assert_array_equal(MeshPair.load(src, src).source[1], [10.0, 0.0])
+
+
+PLY_HEAD = "ply\nformat ascii 1.0\n{elements}end_header\n{body}"
+PLY_TRIANGLE = ("element vertex 3\nproperty float x\nproperty float y\n"
+                "element face 1\nproperty list uchar int vertex_indices\n")
+
+
+@pytest.mark.parametrize(
+    "elements, body, match",
+    [
+        (PLY_TRIANGLE.replace("vertex 3", "vertex -3"), "0 0\n1 0\n0 1\n3 0 1 2\n",
+         r"gives element vertex the negative count -3"),
+        (PLY_TRIANGLE.replace("face 1", "face 100000000000000000000"), "0 0\n1 0\n0 1\n3 0 1 2\n",
+         r"the file ends early, in the face element \(100000000000000000000 announced\)"),
+        (PLY_TRIANGLE + "property list char int other\n", "0 0\n1 0\n0 1\n3 0 1 2 -1 5\n",
+         r"face 0 has the list length -1, which is no count"),
+        (PLY_TRIANGLE, "0 0\n1 0\n0 1\nnan 0 1 2\n", r"face 0 has the list length nan, which is no count"),
+        (PLY_TRIANGLE, "0 0\n1 0\n0 1\n3 0 1 1e30\n", r"face 0 has a vertex index beyond the 64-bit range"),
+        (PLY_TRIANGLE.replace("property float x", "property list uchar float x"), "3 0 0 0 0\n3 0 0 0 0\n3 0 0 0 1\n3 0 1 2\n",
+         r"the vertex property x is a list"),
+        (PLY_TRIANGLE.replace("property float y", "property float x"), "", r"element vertex has property x twice"),
+        (PLY_TRIANGLE.replace("face 1", "face 0"), "0 0\n1 0\n0 1\n", r"the mesh has no triangles"),
+        (PLY_TRIANGLE.replace("list uchar int vertex_indices", "int vertex_indices"), "0 0\n1 0\n0 1\n0\n",
+         r"the face element has no vertex_indices list"),
+    ],
+)
+def test_ply_header_and_list_lies(tmp_path, elements, body, match):
+    src = tmp_path / "s.ply"
+    src.write_text(PLY_HEAD.format(elements=elements, body=body))
+    with pytest.raises(MeshError, match=rf"^{esc(src)}.*{match}"):
+        MeshPair.load(src, src)
+
+
+def test_ply_element_without_properties_and_a_huge_count(tmp_path):
+    # Once "Maximum allowed dimension exceeded"; such an element holds no values, so it is skipped.
+    src = tmp_path / "s.ply"
+    src.write_text(PLY_HEAD.format(elements="element junk 100000000000000000000\n" + PLY_TRIANGLE,
+                                   body="0 0\n1 0\n0 1\n3 0 1 2\n"))
+    assert MeshPair.load(src, src).n_triangles == 1
+    src.write_bytes(src.read_bytes().replace(b"ascii", b"binary_little_endian").split(b"end_header\n")[0]
+                    + b"end_header\n" + struct.pack("<6f", 0, 0, 1, 0, 0, 1) + struct.pack("<B3i", 3, 0, 1, 2))
+    assert MeshPair.load(src, src).n_triangles == 1
+
+
+def test_ply_binary_list_longer_than_the_file(tmp_path):
+    src = tmp_path / "s.ply"
+    data = ply_binary(SQUARE3, [(0, 1, 2), (0, 2, 3)], texcoord=True)
+    src.write_bytes(data.replace(struct.pack("<B6f", 6, *range(6)), struct.pack("<B", 250), 1))
+    with pytest.raises(MeshError, match=rf"{esc(src)}: the file ends early, in face"):
+        MeshPair.load(src, src)
+
+
+def test_off_negative_vertex_count(tmp_path):
+    src = tmp_path / "s.off"
+    src.write_text("OFF\n-3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    with pytest.raises(MeshError, match=rf"{esc(src)}: the vertex count -3 is negative"):
+        MeshPair.load(src, src)
+
+
+def npy_header(descr: str, shape) -> bytes:
+    """A version 1.0 .npy header (no data) declaring ``shape`` of ``descr``."""
+    text = f"{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}"
+    text += " " * (63 - (10 + len(text)) % 64) + "\n"
+    return b"\x93NUMPY\x01\x00" + len(text).to_bytes(2, "little") + text.encode()
+
+
+def zip_members(path, members: dict[str, bytes], compression=zipfile.ZIP_STORED) -> None:
+    with zipfile.ZipFile(path, "w", compression=compression) as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+
+
+def test_npz_header_declaring_a_huge_shape_is_refused_before_reading(tmp_path):
+    path = tmp_path / "huge.npz"
+    head = npy_header("<i8", (2**41, 3))
+    zip_members(path, {"source.npy": head, "target.npy": head, "triangles.npy": head})
+    with pytest.raises(MeshError, match=rf"^{esc(path)}: 'source' would inflate to 48\.0 TiB, over the 2\.0 GiB input "
+                                        r"limit \(--max-input to raise it\)$"):
+        MeshPair.load(path)
+
+
+def test_npz_that_inflates_past_the_limit_is_refused_from_the_zip_sizes(tmp_path):
+    path = tmp_path / "bomb.npz"
+    members = {}
+    for key, array in (("source", np.zeros((10**6, 2))), ("target", np.zeros((10**6, 2))),
+                       ("triangles", np.zeros((1, 3), dtype=np.int64))):
+        buffer = io.BytesIO()
+        np.save(buffer, array)  # 15.3 MiB of zeros deflate to about 15 kB
+        members[f"{key}.npy"] = buffer.getvalue()
+    zip_members(path, members, zipfile.ZIP_DEFLATED)
+    assert path.stat().st_size < 100_000
+    with pytest.raises(MeshError, match=r"'source' would inflate to 15\.3 MiB, over the 1\.0 MiB input limit"):
+        MeshPair.load(path, max_bytes=2**20)
+    with pytest.raises(MeshError, match=r"its arrays would inflate to 30\.5 MiB in all, over the 20\.0 MiB"):
+        MeshPair.load(path, max_bytes=20 * 2**20)
+
+
+def test_npz_header_larger_than_the_zip_says(tmp_path):
+    # The zip's sizes may lie: the header's shape is checked too, and reading stops at the data.
+    path = tmp_path / "lying.npz"
+    head = npy_header("<f8", (10**6, 2))
+    zip_members(path, {"source.npy": head, "target.npy": head, "triangles.npy": head})
+    with pytest.raises(MeshError, match=r"'source' would inflate to 15\.3 MiB, over the 1\.0 MiB input limit"):
+        MeshPair.load(path, max_bytes=2**20)
+    with pytest.raises(MeshError, match=r"'source' ends early: 0 bytes of the 15\.3 MiB that its shape \(1000000, 2\)"):
+        MeshPair.load(path)
+
+
+@pytest.mark.parametrize(
+    "member, match",
+    [
+        (npy_header("<f8", (-1, 2)), r"'source' declares the shape \(-1, 2\), with a negative length"),
+        (npy_header("V0", (10**12,)), r"'source' has dtype \|?V0, which holds no values"),
+        (b"\x93NUMPY\x03\x00" + b"\x00" * 20, r"'source' is a \.npy array of version \(3, 0\)"),
+        (b"not an npy", r"cannot read it as a \.npz pair"),
+        (npy_header("<x9", (3, 2)), r"cannot read it as a \.npz pair"),
+    ],
+)
+def test_npz_bad_members(tmp_path, member, match):
+    path = tmp_path / "bad.npz"
+    good = io.BytesIO()
+    np.save(good, np.zeros((3, 2)))
+    zip_members(path, {"source.npy": member, "target.npy": good.getvalue(), "triangles.npy": good.getvalue()})
+    with pytest.raises(MeshError, match=rf"^{esc(path)}: {match}"):
+        MeshPair.load(path)
+
+
+def test_npz_object_arrays_are_refused(tmp_path):
+    path = tmp_path / "objects.npz"
+    np.savez(path, source=np.array([[0, 0], [1, 0], [0, 1]], dtype=object), target=np.zeros((3, 2)),
+             triangles=np.array([[0, 1, 2]]))
+    with pytest.raises(MeshError, match=r"'source' holds Python objects \(dtype object\).*never unpickled"):
+        MeshPair.load(path)
+
+
+def test_npy_file_named_npz(tmp_path):
+    path = tmp_path / "plain.npz"
+    with open(path, "wb") as f:
+        np.save(f, np.zeros(3))
+    with pytest.raises(MeshError, match=rf"{esc(path)}: cannot read it as a \.npz pair \(File is not a zip file\)"):
+        MeshPair.load(path)
+
+
+def test_npz_member_without_npy_suffix_and_extra_keys(tmp_path, pair):
+    path = tmp_path / "plain_names.npz"
+    arrays = {"source": pair.source, "target": pair.target, "triangles": pair.triangles}
+    members = {}
+    for key, value in arrays.items():
+        buffer = io.BytesIO()
+        np.save(buffer, value)
+        members[key] = buffer.getvalue()
+    members["extra.npy"] = members["source"]
+    zip_members(path, members)
+    assert_same_pair(pair, MeshPair.load(path))
+
+
+def test_fortran_order_npz(tmp_path, pair):
+    path = tmp_path / "fortran.npz"
+    np.savez(path, source=np.asfortranarray(pair.source), target=np.asfortranarray(pair.target),
+             triangles=np.asfortranarray(pair.triangles))
+    assert_same_pair(pair, MeshPair.load(path))
+
+
+def test_input_limit_on_mesh_files(tmp_path, pair):
+    src, dst = tmp_path / "a.obj", tmp_path / "b.obj"
+    pair.save(src, dst)
+    size = src.stat().st_size
+    assert MeshPair.load(src, dst, max_bytes=max(size, dst.stat().st_size)).n_triangles == pair.n_triangles
+    with pytest.raises(MeshError, match=rf"^{esc(src)}: the file is {size / 1024:.1f} KiB, over the 100 bytes input "
+                                        r"limit \(--max-input to raise it\)$"):
+        MeshPair.load(src, dst, max_bytes=100)
+    npz = tmp_path / "p.npz"
+    pair.save(npz)
+    with pytest.raises(MeshError, match=rf"^{esc(npz)}: the file is .* over the 100 bytes input limit"):
+        MeshPair.load(npz, max_bytes=100)
+
+
+def test_input_limit_on_endless_files(tmp_path):
+    import os
+
+    if not os.path.exists("/dev/zero"):
+        pytest.skip("no /dev/zero")
+    endless = tmp_path / "zero.obj"
+    endless.symlink_to("/dev/zero")
+    with pytest.raises(MeshError, match=rf"{esc(endless)}: the file holds more than the 1\.0 KiB input limit"):
+        MeshPair.load(endless, endless, max_bytes=1024)
+
+
+def test_default_input_limit_is_2_gib_and_checked():
+    from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES
+
+    assert DEFAULT_MAX_INPUT_BYTES == 2 * 1024**3
+    for bad in (0, -5, 1.5, "1G", True, None):
+        with pytest.raises(ValueError, match=r"max_bytes must be a positive integer"):
+            MeshPair.load("x.npz", max_bytes=bad)
+
+
+# ----------------------------------------------------------------------------------------------
+# Validation: scale, and a source that is not a valid triangulation
+
+
+@pytest.mark.parametrize("scale", [1e154, 1e-40, 2.0**-1000, 1e300, 1e-300, -1e200])
+def test_validation_does_not_depend_on_the_scale(scale):
+    from gpumorph import gallery
+
+    for name in ("ring", "vortex"):
+        base = gallery.example(name, 600)
+        pair = MeshPair(base.source * scale, base.target * scale, base.triangles)
+        np.testing.assert_array_equal(pair.triangles, base.triangles)  # a negative scale is a half turn
+        np.testing.assert_array_equal(pair.inverted, base.inverted)
+    V, F = grid(2, 2)
+    Q = V.copy()
+    Q[4] = [1.0, -0.5]
+    inverted = MeshPair(V, Q, F).inverted
+    np.testing.assert_array_equal(MeshPair(V * abs(scale), Q * abs(scale), F).inverted, inverted)
+
+
+def test_extreme_scales_give_no_warnings():
+    import warnings
+
+    V, F = grid(3, 3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        MeshPair(V * 1e300, V * 1e-300, F)
+
+
+def test_no_vertices():
+    with pytest.raises(MeshError, match=r"^the mesh has no vertices$"):
+        MeshPair(np.zeros((0, 2)), np.zeros((0, 2)), [[0, 1, 2]])
+
+
+def test_bowtie_vertex():
+    V = np.array([[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]], dtype=np.float64)
+    with pytest.raises(MeshError, match=r"^vertex 0 is a bowtie: its triangles form 2 fans that meet only at it "
+                                        r"\(e\.g\. triangles 0 and 1\)"):
+        MeshPair(V, V, [[0, 1, 2], [0, 3, 4]])
+
+
+def fan(turns: int, k: int, closed: bool = True):
+    """k triangles around vertex 0 whose rim turns ``turns`` times around it."""
+    angle = 2 * np.pi * turns * np.arange(k) / k
+    radius = 1.0 + 0.1 * np.arange(k)
+    V = np.concatenate([[[0.0, 0.0]], np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)])
+    F = [[0, 1 + i, 1 + (i + 1) % k] for i in range(k if closed else k - 1)]
+    return V, np.array(F)
+
+
+def test_fan_that_turns_twice():
+    V, F = fan(2, 7)
+    with pytest.raises(MeshError, match=r"^the source overlaps itself at vertex 0: its triangles wind 2 times around it"):
+        MeshPair(V, V, F)
+
+
+def test_open_fan_over_more_than_a_turn():
+    V, F = fan(2, 7, closed=False)
+    with pytest.raises(MeshError, match=r"^the source overlaps itself at boundary vertex 0: the angles of its triangles "
+                                        r"there sum to 3\.42857 pi, more than 2 pi"):
+        MeshPair(V, V, F)
+
+
+def test_two_closed_fans_at_one_vertex_are_a_bowtie():
+    V1, F1 = fan(1, 4)
+    V = np.concatenate([V1, V1[1:] * 2.5])  # a second ring of four, joined only at vertex 0
+    F = np.concatenate([F1, np.where(F1 > 0, F1 + 4, 0)])
+    with pytest.raises(MeshError, match=r"^vertex 0 is a bowtie: its triangles form 2 fans"):
+        MeshPair(V, V, F)
+
+
+def test_boundary_that_crosses_itself():
+    from gpumorph import gallery
+
+    curl = gallery.curl(1000)  # the target, a band along a curve with a loop, as a source
+    with pytest.raises(MeshError, match=r"^the source overlaps itself: its boundary edges \(\d+, \d+\) and \(\d+, \d+\) cross$"):
+        MeshPair(curl.target, curl.source, curl.triangles)
+
+
+def two_parts(offset, inner=(2, 2)):
+    V, F = grid(2, 2)
+    W, G = grid(*inner)
+    return np.concatenate([V, W + offset]), np.concatenate([F, G + len(V)])
+
+
+def test_parts_that_overlap_at_vertices():
+    V, F = two_parts([1.0, 1.0])  # vertices of one on vertices of the other
+    with pytest.raises(MeshError, match=r"^the source overlaps itself at boundary vertex \d+: its triangles overlap those "
+                                        r"at boundary vertex \d+, at the same point$"):
+        MeshPair(V, V, F)
+    V, F = two_parts([1.0, 0.5])  # a vertex of one on an edge of the other
+    with pytest.raises(MeshError, match=r"its triangles overlap those at boundary edge \(\d+, \d+\), which passes through it"):
+        MeshPair(V, V, F)
+
+
+def test_part_inside_another():
+    V, F = two_parts([0.5, 0.5], inner=(1, 1))
+    with pytest.raises(MeshError, match=r"^the source overlaps itself: triangle 8 lies on triangle \d+ of another connected part$"):
+        MeshPair(V, V, F)
+
+
+@pytest.mark.parametrize("offset", [[2.0, 0.0], [2.0, 2.0], [2.0, 0.5], [3.0, 0.0]])
+def test_parts_that_touch_or_lie_apart_are_valid(offset):
+    V, F = two_parts(offset)
+    MeshPair(V, V, F)
+
+
+def test_part_inside_a_hole_and_a_slit_are_valid():
+    V, F = grid(4, 4)
+    centre = V[F].mean(axis=1)
+    F = F[~((centre > 1) & (centre < 3)).all(axis=1)]  # a square hole (1, 3)^2
+    inner, G = grid(1, 1)
+    used = np.unique(F)
+    renumber = np.full(len(V), -1)
+    renumber[used] = np.arange(len(used))
+    V = np.concatenate([V[used], inner + 1.5])
+    F = np.concatenate([renumber[F], G + len(used)])
+    assert MeshPair(V, V, F).n_triangles == len(F)
+    # A slit: the square cut from the middle of its left side to its centre.
+    V, F = grid(2, 2)
+    below = (V[F].mean(axis=1)[:, 1] < 1)[:, None] & (F == 3)
+    V, F = np.concatenate([V, V[[3]]]), np.where(below, 9, F)
+    MeshPair(V, V, F)
+
+
+def test_huge_indices_in_edge_adjacency_group_correctly():
+    big = 2**40
+    edges, tri_a, tri_b = edge_triangle_adjacency([[0, 1, big], [1, big + 1, big]])
+    np.testing.assert_array_equal(edges, [[0, 1], [0, big], [1, big], [1, big + 1], [big, big + 1]])
+    np.testing.assert_array_equal(tri_b, [-1, -1, 1, -1, -1])
+
+
+def test_parts_that_touch_up_to_rounding_are_valid():
+    # The second part's left side at 0.1 + 0.2, or one ulp left of the first part's right side.
+    A, F = np.array([[0, 0], [0.3, 0], [0.3, 0.3], [0, 0.3]]), np.array([[0, 1, 2], [0, 2, 3]])
+    for x in (0.1 + 0.2, np.nextafter(0.3, 0)):
+        B = np.array([[x, 0.05], [0.6, 0.05], [0.6, 0.25], [x, 0.25]])
+        V = np.concatenate([A, B])
+        MeshPair(V, V, np.concatenate([F, F + 4]))
+    B[[0, 3], 0] = 0.3 - 1e-9  # an overlap well beyond rounding
+    V = np.concatenate([A, B])
+    with pytest.raises(MeshError, match=r"boundary edges \(1, 2\) and \(4, 5\) cross"):
+        MeshPair(V, V, np.concatenate([F, F + 4]))
+
+
+def test_long_tokens_are_cut_in_messages(tmp_path):
+    src = tmp_path / "s.obj"
+    src.write_text("v 0 0\nv 1 0\nv 0 1\nf 1 2 %s\n" % ("7" * 5000))
+    with pytest.raises(MeshError, match=r"cannot read vertex index '7{40}'\.\.\. \(5000 characters\)$"):
+        MeshPair.load(src, src)

@@ -8,9 +8,14 @@ Files: one ``.npz`` pair (keys ``source`` (n, 2), ``target`` (n, 2), ``triangles
 integer) or two mesh files, source then target, in OBJ, OFF or PLY (ASCII, binary little- or
 big-endian). Vertex order is kept exactly as in the files.
 
-Modules: ``pair`` (MeshPair, load/save), ``validate`` and ``halfedges`` (the checks),
-``arrays`` (input arrays), ``files`` (what every format shares), ``formats`` (one mesh file by
-suffix), ``npz``, ``obj``, ``off``, ``ply`` (one format each).
+Every input file is read only up to a size limit (:data:`DEFAULT_MAX_INPUT_BYTES`, 2 GiB, or
+``MeshPair.load(..., max_bytes=)``), a ``.npz``'s arrays included, whose sizes are checked from
+their headers before they are inflated; arrays of Python objects are never unpickled.
+
+Modules: ``pair`` (MeshPair, load/save), ``validate`` (the validator), ``halfedges``
+(manifold and orientation checks, edge adjacency), ``embedding`` (no bowtie, no overlap) with
+``spatial`` (its grids), ``arrays`` (input arrays), ``files`` (what every format shares, the size
+limit), ``formats`` (one mesh file by suffix), ``npz``, ``obj``, ``off``, ``ply`` (one format each).
 """
 from gpumorph.errors import MeshError
 from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, MESH_SUFFIXES, PAIR_SUFFIXES

@@ -20,6 +20,11 @@ from gpumorph.errors import MeshError
 from gpumorph.mesh.halfedges import HalfEdges
 from gpumorph.mesh.spatial import box_pairs, points_in_boxes
 
+# A source triangle whose height is below this fraction of its longest edge is degenerate:
+# collinear up to rounding, its edge matrix E_P cannot be inverted reliably. A point this close
+# to a line (relatively) counts as on it.
+DEGENERATE_RATIO = 1e-12
+
 TWO_PI = 2.0 * np.pi
 
 # A boundary vertex may reach 2 pi (a slit: its two boundary edges touch) up to rounding.
@@ -148,9 +153,9 @@ def _check_boundary(P: np.ndarray, tail: np.ndarray, head: np.ndarray, sums: np.
     for i, j in box_pairs(np.minimum(a, b), np.maximum(a, b)):
         adjacent = (tail[i] == head[j]) | (head[i] == tail[j])
         i, j = i[~adjacent], j[~adjacent]
-        o_c, o_d = _orient(a[i], b[i], a[j]), _orient(a[i], b[i], b[j])
-        o_a, o_b = _orient(a[j], b[j], a[i]), _orient(a[j], b[j], b[i])
-        cross = (np.sign(o_c) * np.sign(o_d) < 0) & (np.sign(o_a) * np.sign(o_b) < 0)
+        o_c, o_d = _side(a[i], b[i], a[j]), _side(a[i], b[i], b[j])
+        o_a, o_b = _side(a[j], b[j], a[i]), _side(a[j], b[j], b[i])
+        cross = (o_c * o_d < 0) & (o_a * o_b < 0)
         if cross.any():
             k = int(np.argmax(cross))
             e, f = (int(tail[i[k]]), int(head[i[k]])), (int(tail[j[k]]), int(head[j[k]]))
@@ -191,6 +196,16 @@ def _wedges_overlap(s1, t1, s2, t2) -> np.ndarray:
     d = np.mod(s2 - s1, TWO_PI)
     e = np.mod(s1 - s2, TWO_PI)
     return np.maximum(np.minimum(t1 - d, t2), np.minimum(t2 - e, t1)) > _WEDGE_TOLERANCE
+
+
+def _side(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(k,) on which side of the line a -> b each point c lies: 1 left, -1 right, 0 on it up
+    to the relative tolerance of a degenerate triangle (what rounding could have put there)."""
+    u, w = b - a, c - a
+    twice_area = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    # The sine of the angle at a, up to the factor between the 1-norms and the 2-norms.
+    tolerance = DEGENERATE_RATIO * np.abs(u).sum(axis=1) * np.abs(w).sum(axis=1)
+    return np.where(twice_area > tolerance, 1, np.where(twice_area < -tolerance, -1, 0))
 
 
 def _orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -78,9 +78,20 @@ def read_bytes(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> 
     return data
 
 
+def quoted(text: str, limit: int = 40) -> str:
+    """repr(text), cut to about ``limit`` characters: file text quoted in a one-line message."""
+    return repr(text) if len(text) <= limit else repr(text[:limit]) + f"... ({len(text)} characters)"
+
+
+def one_line(text: str, limit: int = 200) -> str:
+    """An error's text for a one-line message: newlines folded, cut to about ``limit``."""
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
 def numbers(tokens: list, dtype, describe) -> np.ndarray:
     """The tokens as a float64 or int64 array; the first token that is no such number (or an
-    integer beyond int64) gives a MeshError with the message ``describe(k, token)``."""
+    integer beyond int64) gives a MeshError with the message ``describe(k, quoted(token))``."""
     try:
         return np.array(tokens, dtype=dtype)
     except (ValueError, OverflowError):
@@ -91,16 +102,16 @@ def numbers(tokens: list, dtype, describe) -> np.ndarray:
         try:
             value = float(tok) if dtype is np.float64 else int(tok)
         except ValueError:
-            raise MeshError(describe(k, tok)) from None
+            raise MeshError(describe(k, quoted(tok))) from None
         if dtype is not np.float64 and not _INT64.min <= value <= _INT64.max:
-            raise MeshError(f"{describe(k, tok)} (beyond the 64-bit integer range)")
+            raise MeshError(f"{describe(k, quoted(tok))} (beyond the 64-bit integer range)")
         values.append(value)
     return np.array(values, dtype=dtype)
 
 
 def floats(path, tokens: list, what) -> np.ndarray:
     """The tokens as float64; ``what(k)`` names token k's place in an error."""
-    return numbers(tokens, np.float64, lambda k, tok: f"{path}: {what(k)}: cannot read {tok!r} as a number")
+    return numbers(tokens, np.float64, lambda k, tok: f"{path}: {what(k)}: cannot read {tok} as a number")
 
 
 def write_text_mesh(path: pathlib.Path, head: str, vertex_format: str, face_format: str,

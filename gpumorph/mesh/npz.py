@@ -17,7 +17,7 @@ import numpy as np
 from numpy.lib import format as npy_format
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, check_file, over_limit, size_text
+from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, check_file, one_line, over_limit, size_text
 
 PAIR_KEYS = ("source", "target", "triangles")
 
@@ -52,7 +52,7 @@ def read_npz(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> tu
     except MeshError:
         raise
     except _READ_ERRORS as error:
-        raise MeshError(f"{path}: cannot read it as a .npz pair ({error})") from None
+        raise MeshError(f"{path}: cannot read it as a .npz pair ({one_line(error)})") from None
 
 
 def _members(path, archive: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:

@@ -65,7 +65,7 @@ def read_obj(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
 
 def _obj_indices(path, corners: list, f_lines: list) -> np.ndarray:
     def describe(k, c):
-        return f"{path} line {f_lines[k // 3]}: face {k // 3}: cannot read vertex index {c!r}"
+        return f"{path} line {f_lines[k // 3]}: face {k // 3}: cannot read vertex index {c}"
 
     return numbers(corners, np.int64, describe).reshape(-1, 3)
 

@@ -6,7 +6,7 @@ import re
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import floats, numbers, write_text_mesh
+from gpumorph.mesh.files import floats, numbers, quoted, write_text_mesh
 
 OFF_HEADERS = ("OFF", "COFF", "NOFF", "CNOFF", "STOFF", "STCOFF", "STNOFF")
 
@@ -21,7 +21,7 @@ def read_off(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     if not first or not first[0].endswith("OFF"):
         raise MeshError(f"{path}: not an OFF file (the first line must be OFF)")
     if first[0] not in OFF_HEADERS:
-        raise MeshError(f"{path}: unsupported OFF variant {first[0]!r}")
+        raise MeshError(f"{path}: unsupported OFF variant {quoted(first[0])}")
     counts, body = first[1:], 1
     if not counts:
         if len(lines) < 2:
@@ -30,7 +30,7 @@ def read_off(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     try:
         nv, nf = int(counts[0]), int(counts[1])
     except (ValueError, IndexError):
-        raise MeshError(f"{path}: cannot read the vertex and face counts from {' '.join(counts)!r}") from None
+        raise MeshError(f"{path}: cannot read the vertex and face counts from {quoted(' '.join(counts))}") from None
     if nv < 0:
         raise MeshError(f"{path}: the vertex count {nv} is negative")
     if nf <= 0:
@@ -73,13 +73,14 @@ def _off_faces(path, rows: list[str]) -> np.ndarray:
     for t, row in enumerate(rows):
         parts = row.split()
         if parts[0] != "3":
-            raise MeshError(f"{path}: face {t} has {parts[0]} vertices; only triangles are supported")
+            count = parts[0] if len(parts[0]) <= 12 else quoted(parts[0])
+            raise MeshError(f"{path}: face {t} has {count} vertices; only triangles are supported")
         if len(parts) < 4:
             raise MeshError(f"{path}: face {t} lists fewer than 3 vertex indices")
         corners.extend(parts[1:4])
 
     def describe(k, c):
-        return f"{path}: face {k // 3}: cannot read vertex index {c!r}"
+        return f"{path}: face {k // 3}: cannot read vertex index {c}"
 
     return numbers(corners, np.int64, describe).reshape(-1, 3)
 

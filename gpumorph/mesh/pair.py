@@ -35,11 +35,15 @@ class MeshPair:
 
     Raises:
         MeshError: wrong shapes or dtypes, NaN/Inf coordinates, vertex counts that differ,
-            no triangles, indices out of range, a vertex repeated in a triangle, repeated
-            triangles, zero-area source triangles, edges shared by more than two triangles,
-            inconsistent orientation, vertices used by no triangle.
+            no vertices or no triangles, indices out of range, a vertex repeated in a triangle,
+            repeated triangles, zero-area source triangles, edges shared by more than two
+            triangles, inconsistent orientation, vertices used by no triangle, bowtie vertices
+            (triangles at a vertex that form several fans), and a source that overlaps itself
+            (a fan turning twice, crossing or overlapping boundaries, a part lying on another).
 
-    Several connected components are allowed.
+    The source must be a valid triangulation of a part of the plane, at any scale; the target
+    may fold (its inverted triangles are listed). Several connected components are allowed,
+    touching or apart.
     """
 
     def __init__(self, source, target, triangles, *, name: str | None = None):

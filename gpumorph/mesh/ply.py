@@ -7,7 +7,7 @@ import struct
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import write_text_mesh
+from gpumorph.mesh.files import quoted, write_text_mesh
 
 PLY_TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
@@ -28,7 +28,7 @@ def read_ply(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     fmt, elements = _header(path, data[:end].decode("ascii", errors="replace").splitlines())
     orders = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
     if fmt not in orders:
-        raise MeshError(f"{path}: unknown PLY format {fmt!r}")
+        raise MeshError(f"{path}: unknown PLY format {quoted(fmt) if fmt else fmt!r}")
     body = data[body_start:]
     if fmt == "ascii":
         try:
@@ -78,7 +78,7 @@ def _header(path, lines: list[str]) -> tuple[str | None, list]:
             else:
                 raise ValueError
         except (IndexError, KeyError, ValueError):
-            raise MeshError(f"{path}: cannot read the PLY header line {line!r}") from None
+            raise MeshError(f"{path}: cannot read the PLY header line {quoted(line, 60)}") from None
     for elem, count, props in elements:
         if count < 0:
             raise MeshError(f"{path}: the PLY header gives element {elem} the negative count {count}")

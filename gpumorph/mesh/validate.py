@@ -5,12 +5,8 @@ import numpy as np
 
 from gpumorph.errors import MeshError
 from gpumorph.mesh.arrays import as_points, as_triangles
-from gpumorph.mesh.embedding import check_embedding
+from gpumorph.mesh.embedding import DEGENERATE_RATIO, check_embedding
 from gpumorph.mesh.halfedges import HalfEdges
-
-# A source triangle whose height is below this fraction of its longest edge is degenerate:
-# collinear up to rounding, its edge matrix E_P cannot be inverted reliably.
-DEGENERATE_RATIO = 1e-12
 
 # Up to this many vertices a triangle's sorted corners (i, j, k) fit one int64 key, (i n + j) n + k.
 _ONE_KEY_VERTICES = 2_000_000
