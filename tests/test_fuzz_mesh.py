@@ -6,12 +6,15 @@ strategy. Cases that once failed are kept below as explicit examples and tests.
 """
 from __future__ import annotations
 
+import functools
 import io
 import itertools
 import os
+import pathlib
 import struct
+import tempfile
 import warnings
-import zipfile
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -20,7 +23,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from gpumorph import gallery
-from gpumorph.mesh import MeshError, MeshPair
+from gpumorph.mesh import MeshError, MeshPair, spatial
 
 
 # GPUMORPH_FUZZ_SCALE=N: N times the examples, from random seeds (a longer hunt, off CI).
@@ -104,13 +107,10 @@ SUFFIXES = [".obj", ".off", ".ply", ".npz"]
 @given(suffix=st.sampled_from(SUFFIXES), data=st.binary(max_size=600))
 @example(suffix=".obj", data=b"v 0 0\nv 1 0\nv 0 1\nf 1 2 99999999999999999999\n")
 @example(suffix=".ply", data=b"ply\nformat ascii 1.0\nelement junk 100000000000000000000\nend_header\n")
-@example(suffix=".npz", data=np.lib.format.magic(1, 0) + b"\x10\x00{'descr': '<f8'}")
+@example(suffix=".npz", data=b"PK\x03\x04 not really a zip archive")
+@example(suffix=".npz", data=np.lib.format.magic(1, 0) + b"\x10\x00{'descr': '<f8'}")  # an .npy, no zip
 def test_random_bytes(folder, suffix, data):
     load_bytes(folder, suffix, data)
-
-
-def text_lines(suffix: str, data: bytes, prefix: bytes) -> bytes:
-    return prefix + data
 
 
 @fuzz_settings(80)
@@ -141,14 +141,17 @@ def ply_binary(P, F, byte_order="<"):
     return head + body
 
 
-def valid_files(folder, pair: MeshPair) -> dict[str, tuple[str, bytes]]:
-    """The pair's source as each format (name -> (suffix, bytes)); npz holds the whole pair."""
+@functools.cache
+def valid_files() -> dict[str, tuple[str, bytes]]:
+    """A small valid pair's source in each format (name -> (suffix, bytes)); npz: the pair."""
+    pair = gallery.rigid(triangles=24)
     out = {}
-    for name, suffix, binary in (("obj", ".obj", False), ("off", ".off", False), ("ply", ".ply", False),
-                                 ("ply-le", ".ply", True)):
-        src, dst = folder / f"valid_src{suffix}", folder / f"valid_dst{suffix}"
-        pair.save(src, dst, binary=binary)
-        out[name] = (suffix, src.read_bytes())
+    with tempfile.TemporaryDirectory() as folder:
+        for name, suffix, binary in (("obj", ".obj", False), ("off", ".off", False), ("ply", ".ply", False),
+                                     ("ply-le", ".ply", True)):
+            src, dst = pathlib.Path(folder) / f"src{suffix}", pathlib.Path(folder) / f"dst{suffix}"
+            pair.save(src, dst, binary=binary)
+            out[name] = (suffix, src.read_bytes())
     out["ply-be"] = (".ply", ply_binary(pair.source, pair.triangles, ">"))
     buffer = io.BytesIO()
     np.savez(buffer, source=pair.source, target=pair.target, triangles=pair.triangles)
@@ -188,11 +191,6 @@ def mutate(data: bytes, how: str, where: float, value: int) -> bytes:
     raise AssertionError(how)
 
 
-@pytest.fixture(scope="module")
-def valid(folder):
-    return valid_files(folder, gallery.rigid(triangles=24))
-
-
 @fuzz_settings(150)
 @given(
     name=st.sampled_from(["obj", "off", "ply", "ply-le", "ply-be", "npz"]),
@@ -200,13 +198,13 @@ def valid(folder):
     where=st.floats(0, 1),
     value=st.sampled_from([0, 1, 2, 3, 7, 255, -1, -3, 2**31, 2**63, 10**30]) | st.integers(-(2**40), 2**40),
 )
-def test_damaged_valid_files(folder, valid, name, how, where, value):
-    suffix, data = valid[name]
+def test_damaged_valid_files(folder, name, how, where, value):
+    suffix, data = valid_files()[name]
     load_bytes(folder, suffix, mutate(data, how, where, value), target=data)
 
 
-def test_undamaged_files_load(folder, valid):
-    for name, (suffix, data) in valid.items():
+def test_undamaged_files_load(folder):
+    for name, (suffix, data) in valid_files().items():
         assert load_bytes(folder, suffix, data) is not None, name
 
 
@@ -215,8 +213,7 @@ def test_undamaged_files_load(folder, valid):
 
 ARRAYS = st.one_of(
     hnp.arrays(st.sampled_from([np.float64, np.float32, np.int64, np.int8, np.uint64, np.bool_, np.complex64]),
-               hnp.array_shapes(min_dims=0, max_dims=3, max_side=5),
-               elements={"allow_nan": True, "allow_infinity": True} if False else None),
+               hnp.array_shapes(min_dims=0, max_dims=3, max_side=5)),
     hnp.arrays(np.float64, st.tuples(st.integers(0, 6), st.just(2))),
     hnp.arrays(np.int64, st.tuples(st.integers(0, 4), st.just(3)), elements=st.integers(-3, 8)),
     st.just(np.array(["a", "b"])),
@@ -406,9 +403,14 @@ def fans():
 
 
 def agrees_with_brute_force(V, F):
+    """MeshPair accepts the mesh exactly when the brute force does, with the boundary's
+    candidate pairs from the grid and from the sweep."""
     P = np.array(V, dtype=np.float64).reshape(-1, 2)
-    accepted = outcome(lambda: MeshPair(P, P, np.array(F, dtype=np.int64)), (V, F)) is not None
-    assert accepted == brute_force_valid(V, F), (accepted, V, F)
+    valid = brute_force_valid(V, F)
+    for budget in (spatial.GRID_BUDGET, 0):
+        with mock.patch.object(spatial, "GRID_BUDGET", budget):
+            accepted = outcome(lambda: MeshPair(P, P, np.array(F, dtype=np.int64)), (V, F)) is not None
+        assert accepted == valid, (accepted, budget, V, F)
 
 
 @fuzz_settings(300)
@@ -442,7 +444,7 @@ def test_placed_parts_agree_with_brute_force(mesh):
 
 
 DAMAGE = ["nan", "inf", "huge index", "negative index", "third triangle on an edge", "bowtie", "flip one",
-          "isolated vertex", "duplicate", "empty", "no vertices", "scale"]
+          "isolated vertex", "duplicate", "empty", "no vertices", "scale"]  # "scale" alone keeps it valid
 
 
 @fuzz_settings(120)
@@ -469,11 +471,10 @@ def test_damaged_meshes(size, damage, where, scale):
         a, b = F[t, 0], F[t, 1]
         V = np.concatenate([V, [V[a] + V[b] - V[F[t, 2]]], [V[a] - V[b] + V[F[t, 2]]]])
         F = np.concatenate([F, [[b, a, len(V) - 2], [a, b, len(V) - 1]]])
-    elif damage == "bowtie":
-        corner = V.max(axis=0)
-        V = np.concatenate([V, corner + [[1, 0], [0, 1]]])
-        F = np.concatenate([F, [[len(V) - 3 - 0 * where, len(V) - 2, len(V) - 1]]])
-        F[-1, 0] = int(np.argmax((V[:-2] == corner).all(axis=1)))
+    elif damage == "bowtie":  # a triangle beyond the top right corner, joined only there
+        corner = int(np.argmax(V.sum(axis=1)))
+        V = np.concatenate([V, V[corner] + [[1.0, 0.0], [0.0, 1.0]]])
+        F = np.concatenate([F, [[corner, len(V) - 2, len(V) - 1]]])
     elif damage == "flip one":
         F[t] = F[t, ::-1]
     elif damage == "isolated vertex":
@@ -488,4 +489,6 @@ def test_damaged_meshes(size, damage, where, scale):
         V, Q = V * scale, Q * scale
     if len(Q) != len(V):
         Q = V * 1.5 + 0.25
-    outcome(lambda: MeshPair(V, Q, F), (V, Q, F, damage))
+    pair = outcome(lambda: MeshPair(V, Q, F), (V, Q, F, damage))
+    # Every damage is refused; a valid mesh at any scale is accepted as it is.
+    assert (pair is not None) == (damage == "scale"), (damage, size, where)

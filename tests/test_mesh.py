@@ -1161,3 +1161,42 @@ def test_long_tokens_are_cut_in_messages(tmp_path):
     src.write_text("v 0 0\nv 1 0\nv 0 1\nf 1 2 %s\n" % ("7" * 5000))
     with pytest.raises(MeshError, match=r"cannot read vertex index '7{40}'\.\.\. \(5000 characters\)$"):
         MeshPair.load(src, src)
+
+
+def star(spikes: int, inner: float = 0.01):
+    """A star of thin spikes around vertex 0: long boundary edges that converge on the centre."""
+    angle = np.arange(2 * spikes) * np.pi / spikes
+    radius = np.where(np.arange(2 * spikes) % 2 == 0, 1.0, inner)
+    V = np.concatenate([[[0.0, 0.0]], np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)])
+    F = np.array([[0, 1 + i, 1 + (i + 1) % (2 * spikes)] for i in range(2 * spikes)])
+    return V, F
+
+
+def test_star_of_thin_spikes_validates_without_quadratic_work():
+    # Its edges' boxes crowd the centre (pairs of boxes grow as the square of the spikes): the sweep.
+    V, F = star(2000)
+    MeshPair(V, V, F)
+    V, F = np.concatenate([V, V + [0.3, 0.0]]), np.concatenate([F, F + len(V)])  # two, overlapping
+    with pytest.raises(MeshError, match=r"the source overlaps itself: its boundary edges .* cross"):
+        MeshPair(V, V, F)
+
+
+@pytest.mark.parametrize("budget", [None, 0])
+def test_crossings_and_contacts_by_grid_and_by_sweep(budget):
+    from unittest import mock
+
+    from gpumorph import gallery
+    from gpumorph.mesh import spatial
+
+    with mock.patch.object(spatial, "GRID_BUDGET", spatial.GRID_BUDGET if budget is None else budget):
+        curl = gallery.curl(1000)
+        with pytest.raises(MeshError, match=r"boundary edges \(\d+, \d+\) and \(\d+, \d+\) cross"):
+            MeshPair(curl.target, curl.source, curl.triangles)
+        V, F = two_parts([1.0, 0.5])
+        with pytest.raises(MeshError, match=r"which passes through it"):
+            MeshPair(V, V, F)
+        for offset in ([2.0, 0.0], [2.0, 2.0], [2.0, 0.5]):
+            V, F = two_parts(offset)
+            MeshPair(V, V, F)
+        ring = gallery.ring(3000)
+        MeshPair(ring.source, ring.target, ring.triangles)

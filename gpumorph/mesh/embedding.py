@@ -18,7 +18,7 @@ from scipy.sparse import csgraph
 
 from gpumorph.errors import MeshError
 from gpumorph.mesh.halfedges import HalfEdges
-from gpumorph.mesh.spatial import box_pairs, points_in_boxes
+from gpumorph.mesh.spatial import points_in_boxes, segment_pairs
 
 # A source triangle whose height is below this fraction of its longest edge is degenerate:
 # collinear up to rounding, its edge matrix E_P cannot be inverted reliably. A point this close
@@ -150,7 +150,7 @@ def _check_boundary(P: np.ndarray, tail: np.ndarray, head: np.ndarray, sums: np.
     direction = np.arctan2(b[:, 1] - a[:, 1], b[:, 0] - a[:, 0])
     start = np.zeros(len(P))
     start[tail] = direction
-    for i, j in box_pairs(np.minimum(a, b), np.maximum(a, b)):
+    for i, j in segment_pairs(a, b):
         adjacent = (tail[i] == head[j]) | (head[i] == tail[j])
         i, j = i[~adjacent], j[~adjacent]
         o_c, o_d = _side(a[i], b[i], a[j]), _side(a[i], b[i], b[j])

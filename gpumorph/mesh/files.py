@@ -21,6 +21,9 @@ room for a pair of 16 million triangles (MeshPair.load's ``max_bytes`` raises it
 # Text tokens as int64: indices beyond this range are reported, never wrapped.
 _INT64 = np.iinfo(np.int64)
 
+# Pipes and growing files are read in pieces of this many bytes.
+_PIECE = 1 << 24
+
 
 def unknown_suffix(path: pathlib.Path, allowed=PAIR_SUFFIXES + MESH_SUFFIXES) -> MeshError:
     """The MeshError for a file whose suffix is none of ``allowed``."""
@@ -48,8 +51,9 @@ def over_limit(path, what: str, max_bytes: int) -> MeshError:
     return MeshError(f"{path}: {what}, over the {size_text(max_bytes)} input limit (--max-input to raise it)")
 
 
-def check_file(path: pathlib.Path, max_bytes: int) -> None:
-    """A MeshError unless ``path`` exists and, if a regular file, holds at most max_bytes."""
+def check_file(path: pathlib.Path, max_bytes: int) -> os.stat_result:
+    """The file's stat; a MeshError unless it exists and, if a regular file, holds at most
+    ``max_bytes``."""
     try:
         info = os.stat(path)
     except FileNotFoundError:
@@ -58,24 +62,33 @@ def check_file(path: pathlib.Path, max_bytes: int) -> None:
         raise MeshError(f"{path}: cannot read it ({error.strerror or error})") from None
     if stat.S_ISREG(info.st_mode) and info.st_size > max_bytes:
         raise over_limit(path, f"the file is {size_text(info.st_size)}", max_bytes)
+    return info
 
 
 def read_bytes(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> bytes:
     """The whole file, at most ``max_bytes`` of it; a missing, unreadable or larger file is a
     MeshError naming it. Pipes are read too, but never past the limit."""
-    check_file(path, max_bytes)
+    info = check_file(path, max_bytes)
+    # A regular file in one read of its size; anything else (or a file that grows) in pieces.
+    # Never read(max_bytes): CPython allocates the whole request first.
+    size = min(info.st_size if stat.S_ISREG(info.st_mode) else 0, max_bytes) + 1
+    chunks, total = [], 0
     try:
         with open(path, "rb") as f:
-            data = f.read(max_bytes + 1)
+            while chunk := f.read(size):
+                chunks.append(chunk)
+                total += len(chunk)
+                if total > max_bytes:
+                    raise MeshError(
+                        f"{path}: the file holds more than the {size_text(max_bytes)} input limit "
+                        f"(--max-input to raise it)"
+                    )
+                size = min(_PIECE, max_bytes + 1 - total)
     except FileNotFoundError:
         raise MeshError(f"{path}: no such file") from None
     except OSError as error:
         raise MeshError(f"{path}: cannot read it ({error.strerror or error})") from None
-    if len(data) > max_bytes:
-        raise MeshError(
-            f"{path}: the file holds more than the {size_text(max_bytes)} input limit (--max-input to raise it)"
-        )
-    return data
+    return chunks[0] if len(chunks) == 1 else b"".join(chunks)
 
 
 def quoted(text: str, limit: int = 40) -> str:
