@@ -265,7 +265,8 @@ def write(folder, name, data: bytes):
     P=hnp.arrays(np.float64, st.tuples(st.integers(0, 6), st.integers(1, 3)),
                  elements=st.floats(allow_nan=True, allow_infinity=True, width=64)),
     Q=hnp.arrays(np.float64, st.tuples(st.integers(0, 6), st.just(2))),
-    F=hnp.arrays(st.sampled_from([np.int64, np.uint64, np.int8, np.float64]), st.tuples(st.integers(0, 5), st.integers(2, 4))),
+    F=hnp.arrays(st.sampled_from([np.int64, np.uint64, np.int8, np.float64]),
+                 st.tuples(st.integers(0, 5), st.integers(2, 4))),
 )
 def test_random_arrays(P, Q, F):
     outcome(lambda: MeshPair(P, Q, F), (P, Q, F))

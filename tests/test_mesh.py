@@ -832,7 +832,8 @@ PLY_TRIANGLE = ("element vertex 3\nproperty float x\nproperty float y\n"
          r"face 0 has the list length -1, which is no count"),
         (PLY_TRIANGLE, "0 0\n1 0\n0 1\nnan 0 1 2\n", r"face 0 has the list length nan, which is no count"),
         (PLY_TRIANGLE, "0 0\n1 0\n0 1\n3 0 1 1e30\n", r"face 0 has a vertex index beyond the 64-bit range"),
-        (PLY_TRIANGLE.replace("property float x", "property list uchar float x"), "3 0 0 0 0\n3 0 0 0 0\n3 0 0 0 1\n3 0 1 2\n",
+        (PLY_TRIANGLE.replace("property float x", "property list uchar float x"),
+         "3 0 0 0 0\n3 0 0 0 0\n3 0 0 0 1\n3 0 1 2\n",
          r"the vertex property x is a list"),
         (PLY_TRIANGLE.replace("property float y", "property float x"), "", r"element vertex has property x twice"),
         (PLY_TRIANGLE.replace("face 1", "face 0"), "0 0\n1 0\n0 1\n", r"the mesh has no triangles"),
@@ -1063,14 +1064,15 @@ def fan(turns: int, k: int, closed: bool = True):
 
 def test_fan_that_turns_twice():
     V, F = fan(2, 7)
-    with pytest.raises(MeshError, match=r"^the source overlaps itself at vertex 0: its triangles wind 2 times around it"):
+    with pytest.raises(MeshError, match=r"^the source overlaps itself at vertex 0: its triangles wind 2 times "
+                                        r"around it"):
         MeshPair(V, V, F)
 
 
 def test_open_fan_over_more_than_a_turn():
     V, F = fan(2, 7, closed=False)
-    with pytest.raises(MeshError, match=r"^the source overlaps itself at boundary vertex 0: the angles of its triangles "
-                                        r"there sum to 3\.42857 pi, more than 2 pi"):
+    with pytest.raises(MeshError, match=r"^the source overlaps itself at boundary vertex 0: the angles of its "
+                                        r"triangles there sum to 3\.42857 pi, more than 2 pi"):
         MeshPair(V, V, F)
 
 
@@ -1086,7 +1088,8 @@ def test_boundary_that_crosses_itself():
     from gpumorph import gallery
 
     curl = gallery.curl(1000)  # the target, a band along a curve with a loop, as a source
-    with pytest.raises(MeshError, match=r"^the source overlaps itself: its boundary edges \(\d+, \d+\) and \(\d+, \d+\) cross$"):
+    with pytest.raises(MeshError, match=r"^the source overlaps itself: its boundary edges \(\d+, \d+\) and "
+                                        r"\(\d+, \d+\) cross$"):
         MeshPair(curl.target, curl.source, curl.triangles)
 
 
@@ -1098,17 +1101,19 @@ def two_parts(offset, inner=(2, 2)):
 
 def test_parts_that_overlap_at_vertices():
     V, F = two_parts([1.0, 1.0])  # vertices of one on vertices of the other
-    with pytest.raises(MeshError, match=r"^the source overlaps itself at boundary vertex \d+: its triangles overlap those "
-                                        r"at boundary vertex \d+, at the same point$"):
+    with pytest.raises(MeshError, match=r"^the source overlaps itself at boundary vertex \d+: its triangles "
+                                        r"overlap those at boundary vertex \d+, at the same point$"):
         MeshPair(V, V, F)
     V, F = two_parts([1.0, 0.5])  # a vertex of one on an edge of the other
-    with pytest.raises(MeshError, match=r"its triangles overlap those at boundary edge \(\d+, \d+\), which passes through it"):
+    with pytest.raises(MeshError, match=r"its triangles overlap those at boundary edge \(\d+, \d+\), which "
+                                        r"passes through it"):
         MeshPair(V, V, F)
 
 
 def test_part_inside_another():
     V, F = two_parts([0.5, 0.5], inner=(1, 1))
-    with pytest.raises(MeshError, match=r"^the source overlaps itself: triangle 8 lies on triangle \d+ of another connected part$"):
+    with pytest.raises(MeshError, match=r"^the source overlaps itself: triangle 8 lies on triangle \d+ of another "
+                                        r"connected part$"):
         MeshPair(V, V, F)
 
 
@@ -1200,3 +1205,11 @@ def test_crossings_and_contacts_by_grid_and_by_sweep(budget):
             MeshPair(V, V, F)
         ring = gallery.ring(3000)
         MeshPair(ring.source, ring.target, ring.triangles)
+
+
+def test_sizes_that_round_alike_are_given_in_bytes(tmp_path):
+    path = tmp_path / "just_over.npz"
+    head = npy_header("<f8", (2**27, 2))  # 2 GiB of data and the header: just over the default
+    zip_members(path, {"source.npy": head, "target.npy": head, "triangles.npy": head})
+    with pytest.raises(MeshError, match=r"'source' would inflate to 2147483648 bytes, over the 2147483647 bytes"):
+        MeshPair.load(path, max_bytes=2**31 - 1)

@@ -46,9 +46,13 @@ def size_text(nbytes: int) -> str:
     return f"{nbytes / 1024**power:.1f} {'KMGTPE'[power - 1]}iB"
 
 
-def over_limit(path, what: str, max_bytes: int) -> MeshError:
-    """The MeshError for input over the size limit; ``what`` says what is too big and how big."""
-    return MeshError(f"{path}: {what}, over the {size_text(max_bytes)} input limit (--max-input to raise it)")
+def over_limit(path, what: str, nbytes: int, max_bytes: int) -> MeshError:
+    """The MeshError for input over the size limit; ``what`` says what is too big, with {} for
+    its size. Sizes that round alike are given in bytes."""
+    size, limit = size_text(nbytes), size_text(max_bytes)
+    if size == limit:
+        size, limit = f"{nbytes} bytes", f"{max_bytes} bytes"
+    return MeshError(f"{path}: {what.format(size)}, over the {limit} input limit (--max-input to raise it)")
 
 
 def check_file(path: pathlib.Path, max_bytes: int) -> os.stat_result:
@@ -61,7 +65,7 @@ def check_file(path: pathlib.Path, max_bytes: int) -> os.stat_result:
     except OSError as error:
         raise MeshError(f"{path}: cannot read it ({error.strerror or error})") from None
     if stat.S_ISREG(info.st_mode) and info.st_size > max_bytes:
-        raise over_limit(path, f"the file is {size_text(info.st_size)}", max_bytes)
+        raise over_limit(path, "the file is {}", info.st_size, max_bytes)
     return info
 
 

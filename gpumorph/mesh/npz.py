@@ -40,10 +40,10 @@ def read_npz(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> tu
             members = _members(path, archive)
             for key, info in members.items():
                 if info.file_size > max_bytes:
-                    raise over_limit(path, f"{key!r} would inflate to {size_text(info.file_size)}", max_bytes)
+                    raise over_limit(path, f"{key!r} would inflate to {{}}", info.file_size, max_bytes)
             declared = sum(info.file_size for info in members.values())
             if declared > max_bytes:
-                raise over_limit(path, f"its arrays would inflate to {size_text(declared)} in all", max_bytes)
+                raise over_limit(path, "its arrays would inflate to {} in all", declared, max_bytes)
             arrays, budget = [], max_bytes
             for key in PAIR_KEYS:
                 arrays.append(_read_member(path, archive, members[key], key, max_bytes, budget))
@@ -92,10 +92,10 @@ def _read_member(path, archive: zipfile.ZipFile, info: zipfile.ZipInfo, key: str
         count = math.prod(shape)
         nbytes = count * dtype.itemsize
         if nbytes > max_bytes:
-            raise over_limit(path, f"{key!r} would inflate to {size_text(nbytes)}", max_bytes)
+            raise over_limit(path, f"{key!r} would inflate to {{}}", nbytes, max_bytes)
         if nbytes > budget:
             total = max_bytes - budget + nbytes
-            raise over_limit(path, f"its arrays would inflate to {size_text(total)} or more in all", max_bytes)
+            raise over_limit(path, "its arrays would inflate to {} or more in all", total, max_bytes)
         data = stream.read(nbytes)
     if len(data) < nbytes:
         raise MeshError(

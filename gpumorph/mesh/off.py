@@ -8,7 +8,7 @@ import numpy as np
 from gpumorph.errors import MeshError
 from gpumorph.mesh.files import floats, numbers, quoted, write_text_mesh
 
-OFF_HEADERS = ("OFF", "COFF", "NOFF", "CNOFF", "STOFF", "STCOFF", "STNOFF")
+_OFF_HEADERS = ("OFF", "COFF", "NOFF", "CNOFF", "STOFF", "STCOFF", "STNOFF")
 
 
 def read_off(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
@@ -20,7 +20,7 @@ def read_off(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     first = lines[0].split() if lines else []
     if not first or not first[0].endswith("OFF"):
         raise MeshError(f"{path}: not an OFF file (the first line must be OFF)")
-    if first[0] not in OFF_HEADERS:
+    if first[0] not in _OFF_HEADERS:
         raise MeshError(f"{path}: unsupported OFF variant {quoted(first[0])}")
     counts, body = first[1:], 1
     if not counts:

@@ -9,7 +9,7 @@ import numpy as np
 from gpumorph.errors import MeshError
 from gpumorph.mesh.files import quoted, write_text_mesh
 
-PLY_TYPES = {
+_PLY_TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
     "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
     "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
@@ -28,7 +28,7 @@ def read_ply(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     fmt, elements = _header(path, data[:end].decode("ascii", errors="replace").splitlines())
     orders = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
     if fmt not in orders:
-        raise MeshError(f"{path}: unknown PLY format {quoted(fmt) if fmt else fmt!r}")
+        raise MeshError(f"{path}: unknown PLY format {'(none given)' if fmt is None else quoted(fmt)}")
     body = data[body_start:]
     if fmt == "ascii":
         try:
@@ -72,9 +72,9 @@ def _header(path, lines: list[str]) -> tuple[str | None, list]:
             elif parts[0] == "element":
                 elements.append((parts[1], int(parts[2]), []))
             elif parts[0] == "property" and parts[1] == "list":
-                elements[-1][2].append((parts[4], PLY_TYPES[parts[3]], PLY_TYPES[parts[2]]))
+                elements[-1][2].append((parts[4], _PLY_TYPES[parts[3]], _PLY_TYPES[parts[2]]))
             elif parts[0] == "property":
-                elements[-1][2].append((parts[2], PLY_TYPES[parts[1]], None))
+                elements[-1][2].append((parts[2], _PLY_TYPES[parts[1]], None))
             else:
                 raise ValueError
         except (IndexError, KeyError, ValueError):

@@ -130,7 +130,8 @@ def _repeated_triangles(F: np.ndarray, n: int):
         same = key[1:] == key[:-1]
     else:
         order = np.lexsort((hi, mid, lo))
-        same = (lo[order[1:]] == lo[order[:-1]]) & (mid[order[1:]] == mid[order[:-1]]) & (hi[order[1:]] == hi[order[:-1]])
+        after, before = order[1:], order[:-1]
+        same = (lo[after] == lo[before]) & (mid[after] == mid[before]) & (hi[after] == hi[before])
         if not same.any():
             return None
     return int(np.argmax(same)), order, int(same.sum())
