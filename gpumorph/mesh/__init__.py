@@ -1,0 +1,32 @@
+"""Compatible triangle mesh pairs: validation at the boundary, readers and writers.
+
+A :class:`MeshPair` is two planar vertex sets over one triangulation. It is validated once, on
+construction, with vectorised numpy; every failure is a :class:`MeshError` whose message names
+the culprit (file, triangle, edge, vertex).
+
+Files: one ``.npz`` pair (keys ``source`` (n, 2), ``target`` (n, 2), ``triangles`` (m, 3)
+integer) or two mesh files, source then target, in OBJ, OFF or PLY (ASCII, binary little- or
+big-endian). Vertex order is kept exactly as in the files.
+
+Every input file is read only up to a size limit (:data:`DEFAULT_MAX_INPUT_BYTES`, 2 GiB, or
+``MeshPair.load(..., max_bytes=)``), a ``.npz``'s arrays included, whose sizes are checked from
+their headers before they are inflated; arrays of Python objects are never unpickled.
+
+Modules: ``pair`` (MeshPair, load/save), ``validate`` (the validator), ``halfedges``
+(manifold and orientation checks, edge adjacency), ``embedding`` (no bowtie, no overlap) with
+``spatial`` (its grids), ``arrays`` (input arrays), ``files`` (what every format shares, the size
+limit), ``formats`` (one mesh file by suffix), ``npz``, ``obj``, ``off``, ``ply`` (one format each).
+"""
+from gpumorph.errors import MeshError
+from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, MESH_SUFFIXES, PAIR_SUFFIXES
+from gpumorph.mesh.halfedges import edge_triangle_adjacency
+from gpumorph.mesh.pair import MeshPair
+
+__all__ = [
+    "DEFAULT_MAX_INPUT_BYTES",
+    "MESH_SUFFIXES",
+    "PAIR_SUFFIXES",
+    "MeshError",
+    "MeshPair",
+    "edge_triangle_adjacency",
+]

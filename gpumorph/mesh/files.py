@@ -1,0 +1,143 @@
+"""What the readers and writers of every format share: suffixes, the input size limit,
+reading a file's bytes, numbers from text tokens, and writing a text mesh."""
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+import stat
+
+import numpy as np
+
+from gpumorph.errors import MeshError
+
+MESH_SUFFIXES = (".obj", ".off", ".ply")
+PAIR_SUFFIXES = (".npz",)
+
+DEFAULT_MAX_INPUT_BYTES = 2 * 1024**3
+"""The most bytes one input file may hold, and one array of a .npz pair may inflate to: 2 GiB,
+room for a pair of 16 million triangles (MeshPair.load's ``max_bytes`` raises it)."""
+
+# Text tokens as int64: indices beyond this range are reported, never wrapped.
+_INT64 = np.iinfo(np.int64)
+
+# Pipes and growing files are read in pieces of this many bytes.
+_PIECE = 1 << 24
+
+
+def unknown_suffix(path: pathlib.Path, allowed=PAIR_SUFFIXES + MESH_SUFFIXES) -> MeshError:
+    """The MeshError for a file whose suffix is none of ``allowed``."""
+    kind = f"'{path.suffix}'" if path.suffix else "(none)"
+    return MeshError(f"{path}: unknown file type {kind}; expected {', '.join(allowed)}")
+
+
+def checked_max_bytes(max_bytes) -> int:
+    """``max_bytes`` as a positive int (ValueError otherwise: a caller's mistake, not a file's)."""
+    if isinstance(max_bytes, bool) or not isinstance(max_bytes, (int, np.integer)) or max_bytes < 1:
+        raise ValueError(f"max_bytes must be a positive integer, got {max_bytes!r}")
+    return int(max_bytes)
+
+
+def size_text(nbytes: int) -> str:
+    """A byte count for people: '512 bytes', '3.0 KiB', ..., '2.0 GiB', '48.0 TiB'."""
+    if nbytes < 1024:
+        return f"{nbytes} bytes"
+    power = min(int(math.log(nbytes, 1024)), 6)
+    return f"{nbytes / 1024**power:.1f} {'KMGTPE'[power - 1]}iB"
+
+
+def over_limit(path, what: str, nbytes: int, max_bytes: int) -> MeshError:
+    """The MeshError for input over the size limit; ``what`` says what is too big, with {} for
+    its size. Sizes that round alike are given in bytes."""
+    size, limit = size_text(nbytes), size_text(max_bytes)
+    if size == limit:
+        size, limit = f"{nbytes} bytes", f"{max_bytes} bytes"
+    return MeshError(f"{path}: {what.format(size)}, over the {limit} input limit (--max-input to raise it)")
+
+
+def check_file(path: pathlib.Path, max_bytes: int) -> os.stat_result:
+    """The file's stat; a MeshError unless it exists and, if a regular file, holds at most
+    ``max_bytes``."""
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise MeshError(f"{path}: no such file") from None
+    except OSError as error:
+        raise MeshError(f"{path}: cannot read it ({error.strerror or error})") from None
+    if stat.S_ISREG(info.st_mode) and info.st_size > max_bytes:
+        raise over_limit(path, "the file is {}", info.st_size, max_bytes)
+    return info
+
+
+def read_bytes(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> bytes:
+    """The whole file, at most ``max_bytes`` of it; a missing, unreadable or larger file is a
+    MeshError naming it. Pipes are read too, but never past the limit."""
+    info = check_file(path, max_bytes)
+    # A regular file in one read of its size; anything else (or a file that grows) in pieces.
+    # Never read(max_bytes): CPython allocates the whole request first.
+    size = min(info.st_size if stat.S_ISREG(info.st_mode) else 0, max_bytes) + 1
+    chunks, total = [], 0
+    try:
+        with open(path, "rb") as f:
+            while chunk := f.read(size):
+                chunks.append(chunk)
+                total += len(chunk)
+                if total > max_bytes:
+                    raise MeshError(
+                        f"{path}: the file holds more than the {size_text(max_bytes)} input limit "
+                        f"(--max-input to raise it)"
+                    )
+                size = min(_PIECE, max_bytes + 1 - total)
+    except FileNotFoundError:
+        raise MeshError(f"{path}: no such file") from None
+    except OSError as error:
+        raise MeshError(f"{path}: cannot read it ({error.strerror or error})") from None
+    return chunks[0] if len(chunks) == 1 else b"".join(chunks)
+
+
+def quoted(text: str, limit: int = 40) -> str:
+    """repr(text), cut to about ``limit`` characters: file text quoted in a one-line message."""
+    return repr(text) if len(text) <= limit else repr(text[:limit]) + f"... ({len(text)} characters)"
+
+
+def one_line(text: str, limit: int = 200) -> str:
+    """An error's text for a one-line message: newlines folded, cut to about ``limit``."""
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def numbers(tokens: list, dtype, describe) -> np.ndarray:
+    """The tokens as a float64 or int64 array; the first token that is no such number (or an
+    integer beyond int64) gives a MeshError with the message ``describe(k, quoted(token))``."""
+    try:
+        return np.array(tokens, dtype=dtype)
+    except (ValueError, OverflowError):
+        pass
+    # numpy refused some token: convert them one by one, as Python reads numbers.
+    values = []
+    for k, tok in enumerate(tokens):
+        try:
+            value = float(tok) if dtype is np.float64 else int(tok)
+        except ValueError:
+            raise MeshError(describe(k, quoted(tok))) from None
+        if dtype is not np.float64 and not _INT64.min <= value <= _INT64.max:
+            raise MeshError(f"{describe(k, quoted(tok))} (beyond the 64-bit integer range)")
+        values.append(value)
+    return np.array(values, dtype=dtype)
+
+
+def floats(path, tokens: list, what) -> np.ndarray:
+    """The tokens as float64; ``what(k)`` names token k's place in an error."""
+    return numbers(tokens, np.float64, lambda k, tok: f"{path}: {what(k)}: cannot read {tok} as a number")
+
+
+def write_text_mesh(path: pathlib.Path, head: str, vertex_format: str, face_format: str,
+                    X: np.ndarray, F: np.ndarray) -> None:
+    """``head``, then one line per vertex (x, y) and per triangle (a, b, c), ASCII, LF."""
+    # repr gives the shortest string that reads back as the same float64.
+    with open(path, "w", encoding="ascii", newline="\n") as f:
+        f.write(head)
+        f.write("\n".join(map(vertex_format.format, *X.T.tolist())))
+        f.write("\n")
+        f.write("\n".join(map(face_format.format, *F.T.tolist())))
+        f.write("\n")
