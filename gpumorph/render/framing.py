@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from gpumorph.errors import UsageError
 from gpumorph.morph.sequence import vertex_bounds
