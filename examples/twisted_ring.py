@@ -69,18 +69,8 @@ def main(argv=None) -> int:
     print(f"ring: {pair.n_triangles} triangles; rotation angles {turns.min():.2f} .. {turns.max():.2f} turns "
           f"(outer rim .. inner rim); {morph.report['violations']} incoherent dual edges; "
           f"{folded} degenerate triangle-frames in {args.count} frames")
-    summary = render_animation(
-        morph,
-        args.output,
-        count=args.count,
-        size=args.size,
-        samples=args.samples,
-        fps=args.fps,
-        colormap="cyclic",
-        wireframe=args.wireframe,
-        gl_backend=args.gl_backend,
-        progress=False,
-    )
+    summary = render_animation(morph, args.output, count=args.count, size=args.size, samples=args.samples,
+                               fps=args.fps, wireframe=args.wireframe, gl_backend=args.gl_backend, progress=False)
     print(summary_line(summary))
     return 0
 

@@ -73,19 +73,9 @@ def main(argv=None) -> int:
     print(f"vortex: {pair.n_triangles} triangles, {pair.n_vertices} vertices, twist {args.twist:g} turns; "
           f"setup {setup:.2f} s on {morph.device} (solver {morph.solver.name}); "
           f"{morph.report['violations']} incoherent dual edges")
-    summary = render_animation(
-        morph,
-        args.output,
-        count=args.count,
-        size=args.size,
-        samples=args.samples,
-        fps=args.fps,
-        ease=args.ease,
-        colormap="cyclic",
-        wireframe=args.wireframe,
-        gl_backend=args.gl_backend,
-        progress=None,
-    )
+    # the cyclic colormap (the default): one turn of rotation is one cycle of hue
+    options = {key: getattr(args, key) for key in ("count", "size", "samples", "fps", "ease", "wireframe", "gl_backend")}
+    summary = render_animation(morph, args.output, progress=None, **options)
     print(summary_line(summary))
     return 0
 
