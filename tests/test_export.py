@@ -11,12 +11,17 @@ from gpumorph import export
 from gpumorph.cli import add_render_arguments, run_render
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import (
+    EASES,
+    VIEW_FIT_LIMIT,
+    FrameTimes,
+    fit_frames,
     frame_path,
     frame_times,
     output_kind,
     parse_frames,
     render_animation,
     summary_line,
+    view_frames,
     write_png,
 )
 from gpumorph.morph import sequence
@@ -78,6 +83,53 @@ def test_frame_times():
         frame_times(0)
     with pytest.raises(UsageError, match="ease 'bounce'"):
         frame_times(3, "bounce")
+
+
+def _linspace_times(count, ease):
+    """The frame times as they were computed before FrameTimes: one array of count floats."""
+    s = np.linspace(0.0, 1.0, count) if count > 1 else np.zeros(1)
+    if ease == "smoothstep":
+        s = s * s * (3.0 - 2.0 * s)
+    return s
+
+
+@pytest.mark.parametrize("ease", EASES)
+def test_frame_times_are_the_old_values_bit_for_bit_without_an_array(ease):
+    for count in [1, 2, 3, 7, 60, 255, 256, 257, 1001, 12345]:
+        expected = _linspace_times(count, ease)
+        times = FrameTimes(count, ease)
+        assert len(times) == count
+        np.testing.assert_array_equal(times[:], expected)  # exact, not allclose
+        assert [times[k] for k in range(count)] == expected.tolist()
+        assert times[-1] == expected[-1] and times[1:3].tolist() == expected[1:3].tolist()
+        np.testing.assert_array_equal(np.asarray(times), expected)
+        np.testing.assert_array_equal(frame_times(count, ease), expected)
+    huge = FrameTimes(10**15, ease)  # no array: 8 PB of floats would not fit
+    assert len(huge) == 10**15 and huge[0] == 0.0 and huge[-1] == 1.0
+    assert huge[10**15 // 2] == pytest.approx(0.5)
+    with pytest.raises(IndexError):
+        huge[10**15]
+    assert FrameTimes(5, ease) == FrameTimes(5, ease) != FrameTimes(6, ease)
+
+
+def test_view_frames_are_every_frame_up_to_the_limit_then_a_fixed_sample():
+    assert VIEW_FIT_LIMIT == 256
+    assert list(view_frames(1)) == [0] and list(view_frames(256)) == list(range(256))
+    for count in (257, 258, 1000, 10**5, 10**9, 10**15):
+        frames = view_frames(count)
+        assert len(frames) == 257 and frames[0] == 0 and frames[-1] == count - 1
+        assert frames == sorted(set(frames))
+    assert view_frames(257) == list(range(257))
+
+
+def test_a_plan_holds_the_requested_frames_only(tmp_path):
+    # A plan or a run sized by the count would not fit in memory: a quick MemoryError.
+    count = 10**15
+    plan = export.plan_frames(tmp_path / "f.png", count, "0-2,999999999999999")
+    assert [item["frame"] for item in plan] == [0, 1, 2, count - 1] and plan[-1]["t"] == 1.0
+    assert plan[0]["path"] == str(tmp_path / f"f_{0:015d}.png")
+    run = export.start_run(tmp_path / "f_####.png", count, "5-6")
+    assert [item["frame"] for item in run.todo] == [5, 6] and len(run.times) == count
 
 
 def test_output_kinds_and_frame_ranges():
@@ -257,6 +309,41 @@ def test_the_view_fits_every_frame_and_stays_still(tmp_path, morph, ctx):
     first, last = (iio.imread(tmp_path / f"f_{k}.png") for k in (0, 2))
     cols = [np.flatnonzero(np.any(img != 255, axis=(0, 2))) for img in (first, last)]
     assert cols[1].mean() > cols[0].mean() + 10
+
+
+class BumpMorph(LinearMorph):
+    """Moves right and back: its box is widest mid-way, in no end frame."""
+
+    def vertices(self, t):
+        self.calls += 1
+        return self.P + [20.0 * t * (1.0 - t), 0.0]
+
+
+def _view_of(morph, count, frames, size):
+    """The view that fits the union of these frames' boxes."""
+    times = FrameTimes(count)
+    return fit_frames(sequence.union_bounds(sequence.vertex_bounds(morph.vertices(times[k])) for k in frames), size)
+
+
+def test_the_default_view_of_a_long_job_fits_a_fixed_sample_of_its_frames(tmp_path, ctx):
+    V, F = disk()
+    angles = np.linspace(0.0, 2.0, len(F))
+    for count in (3, 256):  # up to the limit: the union over every frame, bit for bit as before
+        morph = BumpMorph(V, V, F, angles)
+        summary = render_animation(morph, tmp_path / f"a{count}_####.png", count=count, size=(32, 32), frames="0-1",
+                                   ctx=ctx)
+        assert summary["view"] == _view_of(morph, count, range(count), (32, 32))
+    count = 10**6
+    morph = BumpMorph(V, V, F, angles)
+    first = render_animation(morph, tmp_path / "b_####.png", count=count, size=(32, 32), frames="0-2", ctx=ctx)
+    # the 257 sampled frames (frame 0 among them, kept for rendering), then frames 1 and 2
+    assert morph.calls == 257 + 2
+    second = render_animation(BumpMorph(V, V, F, angles), tmp_path / "b_####.png", count=count, size=(32, 32),
+                              frames="500000-500001", ctx=ctx)
+    # another task of the same job: the same view, whatever frames it renders
+    assert first["view"] == second["view"] == _view_of(morph, count, view_frames(count), (32, 32))
+    assert sorted(name for name in os.listdir(tmp_path) if name.startswith("b_")) == [
+        "b_0000.png", "b_0001.png", "b_0002.png", "b_500000.png", "b_500001.png"]
 
 
 def test_explicit_view_with_the_wrong_aspect_is_a_usage_error(tmp_path, morph):

@@ -485,3 +485,15 @@ def test_unconverged_frames_on_workers_fail_and_their_warnings_reach_the_client(
     summary = farm.render_farm({"paths": [str(pair_npz)]}, tmp_path / "f_####.png", client=client, chunk_size=2,
                                frames="0-3", morph_options=options, allow_unconverged=True, **FARM_OPTIONS)
     assert summary["failed"] == [] and summary["unconverged"] == [0, 1, 2, 3] and len(frames_in(tmp_path)) == 4
+
+
+def test_a_long_jobs_view_on_workers_is_the_one_process_view(client, pair_npz, tmp_path, capsys):
+    # 300 frames: the view fits the 257 frames of export.view_frames, on the workers as in one process
+    summary = farm.render_farm({"paths": [str(pair_npz)]}, tmp_path / "farm" / "f_####.png", client=client,
+                               chunk_size=64, frames="0-1,299", **dict(FARM_OPTIONS, count=300))
+    assert summary["failed"] == [] and summary["frames"] == 3
+    args = ["render", str(pair_npz), "-o", str(tmp_path / "one" / "f_####.png"), "--count", "300", "--frames",
+            "0-1,299", "--size", SIZE, "--device", "cpu", "--gl-backend", "egl", "--log-format", "json"]
+    assert main(args) == 0
+    assert json.loads(capsys.readouterr().err.splitlines()[-1])["view"] == list(summary["view"])
+    assert frames_in(tmp_path / "farm") == frames_in(tmp_path / "one")

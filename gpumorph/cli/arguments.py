@@ -92,8 +92,9 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT, or 720p, 1080p, 4k, 8k (default 1280x720)")
     group.add_argument("--samples", type=int, default=4, help="MSAA samples, 0 for none (default 4)")
     group.add_argument("--view", default=None,
-                       help="world rectangle x0,x1,y0,y1 with the image's aspect (write --view=-2,2,-1,1 "
-                            "when x0 is negative); default: fit all frames")
+                       help="world rectangle x0,x1,y0,y1 with the image's aspect; default: fit every "
+                            "frame, or for --count over 256 a fixed sample of 257 evenly spaced frames (the "
+                            "same for every task of a job)")
     group.add_argument("--fps", type=float, default=30.0, help="frames per second of MP4/GIF (default 30)")
     group.add_argument("--quality", type=int, default=None, help=f"MP4 quality 0-10 (default {DEFAULT_QUALITY})")
     group.add_argument("--preset", choices=PRESETS, default=DEFAULT_PRESET,

@@ -1,8 +1,8 @@
 """Animation export: frame times, output paths with ``####``, atomic PNG frames, MP4 and GIF.
 
 ``render_animation(morph, "frames/frame_####.png", count=120)`` renders frame k of N at
-``t = ease(k / (N - 1))`` and writes it; the view fits the union of every frame's bounding box,
-so the animation does not jitter. Encoding, not drawing, bounds the speed of export: PNG frames
+``t = ease(k / (N - 1))`` and writes it; the view fits the union of every frame's bounding box
+(of 257 evenly spaced frames where N > 256), so the animation does not jitter. Encoding, not drawing, bounds the speed of export: PNG frames
 are encoded in a few threads while the next frame renders, and video frames go to ffmpeg from a
 background thread.
 
@@ -29,6 +29,8 @@ from gpumorph.export.files import (
 from gpumorph.export.frames import (
     EASES,
     OUTPUT_KINDS,
+    VIEW_FIT_LIMIT,
+    FrameTimes,
     describe_error,
     format_frames,
     frame_path,
@@ -40,6 +42,7 @@ from gpumorph.export.frames import (
     parse_frames,
     plan_frames,
     unconverged_error,
+    view_frames,
 )
 from gpumorph.export.png import PNG_WORKERS_VARIABLE, PngSequence, encode_png, png_workers, write_png
 from gpumorph.export.run import (
@@ -63,6 +66,8 @@ __all__ = [
     "PNG_WORKERS_VARIABLE",
     "PRESETS",
     "TEMPORARY_SUFFIX",
+    "VIEW_FIT_LIMIT",
+    "FrameTimes",
     "Interrupted",
     "PngSequence",
     "Run",
@@ -95,6 +100,7 @@ __all__ = [
     "summary_record",
     "temporary_prefix",
     "unconverged_error",
+    "view_frames",
     "write_atomically",
     "write_png",
 ]

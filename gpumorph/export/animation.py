@@ -12,7 +12,7 @@ import numpy as np
 
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export.files import remove_stale_temporaries
-from gpumorph.export.frames import frame_record, output_kind, unconverged_error
+from gpumorph.export.frames import frame_record, output_kind, unconverged_error, view_frames
 from gpumorph.export.png import PngSequence, png_workers
 from gpumorph.export.run import start_run
 from gpumorph.export.video import DEFAULT_PRESET, PRESETS, VideoWriter
@@ -240,11 +240,13 @@ def render_animation(
     output: ``frames/frame_####.png`` (a PNG per frame; without ``#``, ``_####`` is appended),
     ``out.mp4`` (H.264; ``quality`` 0-10, default 8; x264 ``preset``, default medium) or
     ``out.gif`` (looping).
-    view: (x0, x1, y0, y1) with the image's aspect, or None to fit the union of all frames' boxes.
+    view: (x0, x1, y0, y1) with the image's aspect, or None to fit the union of the frames' boxes:
+    every frame's up to VIEW_FIT_LIMIT (256) frames, else those of :func:`view_frames` (257
+    evenly spaced frames of the job, the first and the last among them).
     background: (r, g, b) in [0, 1], or None for transparent RGBA (PNG and GIF only).
     frames: a spec (``"0-59"``, ``"0..99:10,120"``, see :func:`parse_frames`) or indices of the
-    frames to write, PNG sequences only; the times and the fitted view still come from all
-    ``count`` frames, so chunks rendered apart fit together.
+    frames to write, PNG sequences only; the times and the fitted view still come from the whole
+    job of ``count`` frames, so chunks rendered apart fit together.
     overwrite: render PNG frames that already exist too; by default they are skipped (a frame
     file that exists is complete: frames are written to a temporary file and renamed).
     allow_unconverged: write frames whose solve missed its tolerance (``morph.info``); by
@@ -268,8 +270,10 @@ def render_animation(
             morph = morph()
         cache = {}
         if view is None:
-            # The union of every frame's box: the framing stays still for the whole animation.
-            box, cache = frame_bounds(morph, run.times, keep=[item["frame"] for item in run.todo])
+            # The union of the frames' boxes (all of them, or a fixed sample of a long job): the
+            # framing stays still for the whole animation.
+            box, cache = frame_bounds(morph, run.times, keep=[item["frame"] for item in run.todo],
+                                      indices=view_frames(run.count))
             view = fit_frames(box, settings["size"])
         gl_renderer, used_samples = _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress,
                                                  allow_unconverged)

@@ -1,9 +1,14 @@
 """Frames of an animation: their times, the frame-spec grammar, output paths with ``####``,
-the plan of a run and the log record of a finished frame."""
+the frames the default view fits, the plan of a run and the log record of a finished frame.
+
+Nothing here is sized by the frame count: times are computed when asked for
+(:class:`FrameTimes`), and a plan holds the requested frames only."""
 from __future__ import annotations
 
+import operator
 import os
 import re
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -12,6 +17,8 @@ from gpumorph.errors import RenderError, UsageError
 __all__ = [
     "EASES",
     "OUTPUT_KINDS",
+    "VIEW_FIT_LIMIT",
+    "FrameTimes",
     "describe_error",
     "format_frames",
     "frame_path",
@@ -23,6 +30,7 @@ __all__ = [
     "parse_frames",
     "plan_frames",
     "unconverged_error",
+    "view_frames",
 ]
 
 EASES = ("linear", "smoothstep")
@@ -32,20 +40,82 @@ _FRAME_PART = re.compile(r"([0-9]+)(?:\s*(?:-|\.\.)\s*([0-9]+)(?:\s*:\s*([0-9]+)
 _FRAMES_FORMS = "a frame (7), a range (0-59 or 0..59, inclusive) or a range with a step (0-59:10)"
 
 
-def frame_times(count: int, ease: str = "linear") -> np.ndarray:
-    """(count,) float64: frame k of N at s = k / (N - 1) (0 for a single frame), eased.
+class FrameTimes(Sequence):
+    """The t of each frame of an animation, computed when asked for: frame k of N is at
+    s = k / (N - 1) (0 for a single frame), eased; ``smoothstep`` is 3 s^2 - 2 s^3 (the morph
+    starts and ends at rest).
 
-    ``smoothstep`` is 3 s^2 - 2 s^3: the morph starts and ends at rest.
+    A sequence of ``count`` floats that holds no array of them, so a farm task of a long job
+    pays for its own frames only. The values are those of ``np.linspace(0, 1, count)`` (then
+    eased), bit for bit; ``times[a:b]`` and ``np.asarray(times)`` are float64 arrays.
     """
+
+    def __init__(self, count: int, ease: str = "linear"):
+        count = int(count)
+        if count < 1:
+            raise UsageError(f"count {count} must be at least 1")
+        if ease not in EASES:
+            raise UsageError(f"ease {ease!r} is not one of {', '.join(EASES)}")
+        self.count, self.ease = count, ease
+        # np.linspace's step: its values are k * step, and exactly 1.0 at the end
+        self._step = 1.0 / (count - 1) if count > 1 else 0.0
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return self._values(np.arange(*index.indices(self.count), dtype=np.int64))
+        k = operator.index(index)
+        if k < 0:
+            k += self.count
+        if not 0 <= k < self.count:
+            raise IndexError(f"frame {index} is outside 0-{self.count - 1}")
+        return float(self._values(np.array([k], dtype=np.int64))[0])
+
+    def _values(self, frames: np.ndarray) -> np.ndarray:
+        s = frames.astype(np.float64) * self._step
+        if self.count > 1:
+            s[frames == self.count - 1] = 1.0
+        if self.ease == "smoothstep":
+            s = s * s * (3.0 - 2.0 * s)
+        return s
+
+    def __array__(self, dtype=None, copy=None):
+        values = self[:]
+        return values if dtype is None else values.astype(dtype)
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, FrameTimes):
+            return (self.count, self.ease) == (other.count, other.ease)
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash((self.count, self.ease))
+
+    def __repr__(self) -> str:
+        return f"FrameTimes({self.count}, {self.ease!r})"
+
+
+def frame_times(count: int, ease: str = "linear") -> np.ndarray:
+    """(count,) float64: every frame's t, as :class:`FrameTimes` computes them."""
+    return FrameTimes(count, ease)[:]
+
+
+# Up to 256 frames (10 s at 25 fps) the default view fits every frame, as exactly as ever, for
+# at most the solves of rendering them all; a longer job fits 257 samples, whatever it renders.
+VIEW_FIT_LIMIT = 256
+
+
+def view_frames(count: int):
+    """The frames whose boxes the default view (fit every frame) fits: all of them up to
+    :data:`VIEW_FIT_LIMIT` frames, else ``VIEW_FIT_LIMIT + 1`` evenly spaced ones, the first
+    and the last among them. They depend on ``count`` alone, so every task of a job fits the
+    same view and farm chunks fit together."""
     count = int(count)
-    if count < 1:
-        raise UsageError(f"count {count} must be at least 1")
-    if ease not in EASES:
-        raise UsageError(f"ease {ease!r} is not one of {', '.join(EASES)}")
-    s = np.linspace(0.0, 1.0, count) if count > 1 else np.zeros(1)
-    if ease == "smoothstep":
-        s = s * s * (3.0 - 2.0 * s)
-    return s
+    if count <= VIEW_FIT_LIMIT:
+        return range(count)
+    return [i * (count - 1) // VIEW_FIT_LIMIT for i in range(VIEW_FIT_LIMIT + 1)]
 
 
 def output_kind(output) -> str:
@@ -141,7 +211,7 @@ def plan_frames(output, count: int, frames=None, *, ease: str = "linear", overwr
     entry's path is the video. Nothing is rendered or written.
     """
     kind = output_kind(output)
-    times = frame_times(count, ease)
+    times = FrameTimes(count, ease)
     count = len(times)
     if kind != "png" and frames is not None:
         raise UsageError(

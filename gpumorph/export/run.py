@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from gpumorph.export.frames import frame_record, frame_template, frame_times, is_complete, output_kind, plan_frames
+from gpumorph.export.frames import FrameTimes, frame_record, frame_template, is_complete, output_kind, plan_frames
 
 __all__ = ["LOG_FORMATS", "Interrupted", "Run", "start_run", "stop_on_signals", "summary_line", "summary_record"]
 
@@ -23,7 +23,7 @@ LOG_FORMATS = ("human", "json")
 class Run:
     """The frames of one run, in one process or on a farm.
 
-    times: (count,) every frame's t; plan: :func:`plan_frames` of the requested frames; todo:
+    times: every frame's t (:class:`FrameTimes`, computed when asked for); plan: :func:`plan_frames` of the requested frames; todo:
     the plan entries to render; records: the :func:`frame_record` of each finished frame, in
     the order they finished (the frames to skip are recorded at the start); template: the PNG
     frame template, or the video's path.
@@ -33,7 +33,7 @@ class Run:
                  on_frame=None):
         self.started = time.perf_counter()
         self.kind = output_kind(output)
-        self.times = frame_times(count, ease)
+        self.times = FrameTimes(count, ease)
         self.count = len(self.times)
         self.template = frame_template(output, self.count) if self.kind == "png" else os.fspath(output)
         self.plan = plan_frames(output, self.count, frames, ease=ease, overwrite=overwrite)

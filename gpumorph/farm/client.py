@@ -21,6 +21,7 @@ from gpumorph.export import (
     remove_stale_temporaries,
     render_settings,
     start_run,
+    view_frames,
 )
 from gpumorph.farm.worker import bounds_task, render_task
 from gpumorph.morph.sequence import union_bounds
@@ -247,8 +248,9 @@ def _run_job(client, job, pair, chunks, chunk_size, retries, report, progress):
         pair_future = client.scatter(pair, broadcast=True) if pair is not None else None
         view = job["view"]
         if view is None:
-            # The view of the whole animation: every frame's box, measured where the Morphs are.
-            all_chunks = chunk_frames(range(job["count"]), chunk_size)
+            # The view of the whole animation: the boxes of the frames it fits (view_frames),
+            # measured where the Morphs are.
+            all_chunks = chunk_frames(view_frames(job["count"]), chunk_size)
             futures = [client.submit(bounds_task, job, chunk, pair_future, retries=retries, pure=False)
                        for chunk in all_chunks]
             try:

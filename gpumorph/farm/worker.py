@@ -14,7 +14,14 @@ import warp as wp
 
 from gpumorph import gallery
 from gpumorph.devices import init_quiet
-from gpumorph.export import frame_record, frame_times, make_renderer, plan_frames, remove_stale_temporaries, render_items
+from gpumorph.export import (
+    FrameTimes,
+    frame_record,
+    make_renderer,
+    plan_frames,
+    remove_stale_temporaries,
+    render_items,
+)
 from gpumorph.mesh import MeshPair
 from gpumorph.morph import Morph
 from gpumorph.morph.sequence import frame_bounds
@@ -159,7 +166,7 @@ def bounds_task(job: dict, frames: list[int], pair=None):
     state = worker_state()
     with state.lock, warnings.catch_warnings(record=True) as caught:
         morph = state.morph_for(job, pair)
-        box, _ = frame_bounds(morph, frame_times(job["count"], job["ease"]), keep_bytes=0, indices=frames)
+        box, _ = frame_bounds(morph, FrameTimes(job["count"], job["ease"]), keep_bytes=0, indices=frames)
     return box, [(warning.category, str(warning.message)) for warning in caught]
 
 
@@ -174,7 +181,7 @@ def render_task(job: dict, frames: list[int], pair=None):
             morph = state.morph_for(job, pair)
             renderer = state.renderer_for(job, morph)
             remove_stale_temporaries([item["path"] for item in todo])
-            render_items(morph, renderer, todo, on_record=records.append, times=frame_times(job["count"], job["ease"]),
+            render_items(morph, renderer, todo, on_record=records.append, times=FrameTimes(job["count"], job["ease"]),
                          allow_unconverged=job["allow_unconverged"])
         name = worker_name()
         for record in records:
