@@ -402,6 +402,20 @@ def test_bad_values_are_usage_errors(tmp_path, morph):
             render_animation(morph, tmp_path / "f.png", **kwargs)
 
 
+def test_video_frame_rates_are_those_the_format_can_hold(tmp_path):
+    from gpumorph.export import FPS_RANGES, render_settings
+
+    for kind, (lowest, highest) in FPS_RANGES.items():
+        for fps in (lowest, 1.0, 30.0, highest):
+            assert render_settings(tmp_path / f"x.{kind}", fps=fps)["fps"] == fps
+        for fps in (lowest / 2, highest * 2, float("inf"), float("nan")):
+            with pytest.raises(UsageError, match="fps"):
+                render_settings(tmp_path / f"x.{kind}", fps=fps)
+    assert FPS_RANGES["gif"] == (100 / 65535, 100.0)  # GIF delays: 1 to 65535 hundredths of a second
+    with pytest.raises(UsageError, match="frame rates a GIF can hold"):
+        render_settings(tmp_path / "x.gif", fps=0.001)
+
+
 class SolvedMorph(LinearMorph):
     """A LinearMorph that reports its solves as Morph does (``info``): past t = 0.5 they miss
     their tolerance."""

@@ -73,3 +73,151 @@ def test_tasks_of_one_long_job_fit_the_same_sampled_view(pair_npz, tmp_path):
         views.append(json.loads(result.stderr.splitlines()[-1])["view"])
     assert views[0] == views[1]
     assert sorted(os.listdir(tmp_path)) == ["f_0000.png", "f_0001.png", "f_0700.png", "f_0701.png"]
+
+
+# --- 2. one line and exit 2 for what cannot work, before any work; one line and exit 1 for failures
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    """Building a Morph or an example pair fails the test: the command had to stop before."""
+    from gpumorph.cli import commands
+
+    def no_morph(*args, **kwargs):
+        raise AssertionError("a Morph was built")
+
+    def no_pair(*args, **kwargs):
+        raise AssertionError("an example pair was made")
+
+    monkeypatch.setattr(commands, "Morph", no_morph)
+    monkeypatch.setattr(commands.gallery, "example", no_pair)
+
+
+def one_line(capsys, prefix: str) -> str:
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(prefix) and "Traceback" not in err, err
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    "command, message",
+    [
+        (["render", "PAIR", "-o", "folder.mp4"], "is a folder"),
+        (["render", "PAIR", "-o", "folder.gif"], "is a folder"),
+        (["render", "PAIR", "-o", "file/x.mp4"], "is a file, not a folder"),
+        (["render", "PAIR", "-o", "file/x.gif"], "is a file, not a folder"),
+        (["render", "PAIR", "-o", "file/f_####.png"], "is a file, not a folder"),
+        (["render", "PAIR", "-o", "file/deeper/f.png"], "is a file, not a folder"),
+        (["render", "PAIR", "-o", "file/f.png", "--dry-run"], "is a file, not a folder"),
+        (["render", "PAIR", "-o", "old.gif"], "exists: --overwrite replaces it"),
+        (["render", "PAIR", "-o", "old.gif", "--dry-run"], "exists: --overwrite replaces it"),
+        (["render", "PAIR", "-o", "x.gif", "--fps", "0.001"], "frame rates a GIF can hold"),
+        (["render", "PAIR", "-o", "x.mp4", "--fps", "inf"], "finite"),
+        (["interpolate", "PAIR", "-o", "folder.npz"], "is a folder"),
+        (["interpolate", "PAIR", "-o", "file/x.npz"], "is a file, not a folder"),
+        (["interpolate", "PAIR", "-o", "missing/x.npz"], "does not exist"),
+        (["example", "spiral", "-o", "folder.npz"], "is a folder"),
+        (["example", "spiral", "-o", "file/a.obj", "b.obj"], "is a file, not a folder"),
+        (["example", "spiral", "-o", "a.obj", "missing/b.obj"], "does not exist"),
+        (["example", "spiral", "--triangles", "1000000000000", "-o", "x.npz"], "more than the largest example"),
+        (["check", "--example", "spiral", "--example-size", "1000000000000"], "more than the largest example"),
+    ],
+)
+def test_what_cannot_be_done_is_one_line_exit_2_before_any_work(pair_npz, tmp_path, monkeypatch, capsys, no_work,
+                                                                 command, message):
+    from gpumorph.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    for name in ("folder.mp4", "folder.gif", "folder.npz"):
+        (tmp_path / name).mkdir()
+    (tmp_path / "file").write_text("not a folder")
+    (tmp_path / "old.gif").write_bytes(b"someone's GIF")
+    before = sorted(os.listdir(tmp_path))
+    args = [str(pair_npz) if part == "PAIR" else part for part in command]
+    assert main([*args, *(["--device", "cpu"] if command[0] in ("render", "interpolate") else [])]) == 2
+    assert message in one_line(capsys, "gpumorph: error: ")
+    assert sorted(os.listdir(tmp_path)) == before and (tmp_path / "old.gif").read_bytes() == b"someone's GIF"
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc, where no file can be made")
+@pytest.mark.parametrize("output", ["/proc/gpumorph-test/f_####.png", "/proc/gpumorph-test.mp4"])
+def test_a_folder_that_takes_no_file_is_exit_2_before_any_work(pair_npz, capsys, no_work, output):
+    from gpumorph.cli import main
+
+    assert main(["render", str(pair_npz), "-o", output, "--device", "cpu"]) == 2
+    assert "cannot write in folder /proc" in one_line(capsys, "gpumorph: error: ")
+
+
+def test_an_existing_video_is_replaced_only_with_overwrite(pair_npz, tmp_path, capsys):
+    from gpumorph.cli import main
+
+    out = tmp_path / "out.gif"
+    args = render(str(pair_npz), str(out), "--count", "2")
+    assert main(args) == 0
+    first = out.read_bytes()
+    assert main(args) == 2 and "--overwrite" in capsys.readouterr().err
+    assert main([*args, "--overwrite", "--background", "black"]) == 0
+    assert out.read_bytes() != first and os.listdir(tmp_path) == ["out.gif"]
+
+
+def full_disk():
+    import errno
+
+    return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_a_video_on_a_full_disk_fails_in_one_line_and_leaves_no_file(pair_npz, tmp_path, monkeypatch, capsys):
+    import imageio_ffmpeg
+    from PIL import Image
+
+    from gpumorph.cli import main
+
+    def write_frames(*args, **kwargs):  # ffmpeg takes one frame, then the disk is full
+        yield
+        yield
+        raise full_disk()
+
+    def save(self, *args, **kwargs):
+        raise full_disk()
+
+    monkeypatch.setattr(imageio_ffmpeg, "write_frames", write_frames)
+    monkeypatch.setattr(Image.Image, "save", save)
+    for name in ("out.mp4", "out.gif"):
+        assert main(render(str(pair_npz), str(tmp_path / name), "--count", "4")) == 1
+        line = one_line(capsys, "gpumorph: failed: ")
+        assert line == f"gpumorph: failed: writing {tmp_path / name}: No space left on device"
+        assert os.listdir(tmp_path) == []
+
+
+def test_ffmpeg_failing_fails_the_video(pair_npz, tmp_path, monkeypatch, capsys):
+    import imageio_ffmpeg
+
+    from gpumorph.cli import main
+
+    real = imageio_ffmpeg.write_frames
+
+    def bad_option(*args, **kwargs):  # ffmpeg refuses to start the encoder, and exits with an error
+        return real(*args, **dict(kwargs, output_params=["-preset", "no-such-preset"]))
+
+    monkeypatch.setattr(imageio_ffmpeg, "write_frames", bad_option)
+    assert main(render(str(pair_npz), str(tmp_path / "out.mp4"), "--count", "3")) == 1
+    assert f"writing {tmp_path / 'out.mp4'}: " in one_line(capsys, "gpumorph: failed: ")
+    assert os.listdir(tmp_path) == []
+
+
+def test_interpolate_and_example_on_a_full_disk_fail_in_one_line_and_leave_no_file(pair_npz, tmp_path, monkeypatch,
+                                                                                    capsys):
+    from gpumorph.cli import commands, main
+
+    def savez(*args, **kwargs):
+        raise full_disk()
+
+    monkeypatch.setattr(commands.np, "savez", savez)
+    monkeypatch.setattr(type(gallery.example("rigid", 50)), "save", lambda self, *paths: savez())
+    assert main(["interpolate", str(pair_npz), "-o", str(tmp_path / "v.npz"), "--device", "cpu"]) == 1
+    line = one_line(capsys, "gpumorph: failed: ")
+    assert line == f"gpumorph: failed: writing {tmp_path / 'v.npz'}: No space left on device"
+    assert main(["example", "rigid", "--triangles", "50", "-o", str(tmp_path / "a.obj"), str(tmp_path / "b.obj")]) == 1
+    assert "No space left on device" in one_line(capsys, "gpumorph: failed: ")
+    assert os.listdir(tmp_path) == []

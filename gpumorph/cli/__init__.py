@@ -18,8 +18,9 @@ from gpumorph.cli.arguments import (
 )
 from gpumorph.cli.commands import cmd_check, cmd_example, cmd_interpolate, cmd_render, run_dry_run, run_farm, run_render
 from gpumorph.cli.output import warnings_to_stderr
-from gpumorph.cli.values import non_negative_int
+from gpumorph.cli.values import MAX_EXAMPLE_TRIANGLES, example_triangles, non_negative_int
 from gpumorph.errors import RenderError, UsageError
+from gpumorph.export import describe_error
 from gpumorph.mesh import MeshError
 from gpumorph.morph import SAMPLED_FRAMES
 
@@ -67,7 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     example = sub.add_parser("example", help="write a built-in pair to a .npz or two mesh files")
     example.add_argument("name", nargs="?", help=example_names())
-    example.add_argument("--triangles", type=int, default=None, help="approximate triangle count")
+    example.add_argument("--triangles", type=example_triangles, default=None,
+                         help=f"approximate triangle count (at most {MAX_EXAMPLE_TRIANGLES:,})")
     example.add_argument("-o", "--output", nargs="+", metavar="PATH", help="out.npz, or SRC DST mesh files")
     example.add_argument("--list", action="store_true", help="list the examples")
     example.set_defaults(run=cmd_example)
@@ -97,6 +99,9 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # e.g. `gpumorph check --json | head`
         sys.stderr.close()
         return 0
+    except OSError as error:  # the system refused work that was well asked for (a full disk)
+        print(f"gpumorph: failed: {describe_error(error)}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("gpumorph: interrupted", file=sys.stderr)
         return 130

@@ -8,10 +8,29 @@ import os
 import warp as wp
 
 from gpumorph import gallery
-from gpumorph.cli.values import parse_color, parse_size, parse_view, positive_float, positive_int
+from gpumorph.cli.values import (
+    MAX_EXAMPLE_TRIANGLES,
+    example_triangles,
+    parse_color,
+    parse_size,
+    parse_view,
+    positive_float,
+    positive_int,
+)
 from gpumorph.devices import default_device, init_quiet
 from gpumorph.errors import UsageError
-from gpumorph.export import DEFAULT_PRESET, DEFAULT_QUALITY, EASES, LOG_FORMATS, PRESETS, render_settings
+from gpumorph.export import (
+    DEFAULT_PRESET,
+    DEFAULT_QUALITY,
+    EASES,
+    FPS_RANGES,
+    LOG_FORMATS,
+    PRESETS,
+    check_output_path,
+    frame_template,
+    output_kind,
+    render_settings,
+)
 from gpumorph.farm import DEFAULT_CHUNK_SIZE, DEFAULT_RETRIES
 from gpumorph.mesh import MeshPair
 from gpumorph.morph import ANGLE_MODES, WEIGHT_MODES, parse_anchor
@@ -23,6 +42,7 @@ __all__ = [
     "add_morph_arguments",
     "add_pair_arguments",
     "add_render_arguments",
+    "check_render_output",
     "check_root",
     "example_names",
     "load_pair",
@@ -46,8 +66,8 @@ def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a .npz pair, or two mesh files SRC DST (OBJ, OFF, PLY)")
     parser.add_argument("--example", metavar="NAME",
                         help=f"a built-in pair instead of PAIR: {', '.join(gallery.EXAMPLES)}")
-    parser.add_argument("--example-size", type=int, metavar="TRIANGLES",
-                        help="approximate triangle count of the --example pair")
+    parser.add_argument("--example-size", type=example_triangles, metavar="TRIANGLES",
+                        help=f"approximate triangle count of the --example pair (at most {MAX_EXAMPLE_TRIANGLES:,})")
 
 
 def add_morph_arguments(parser: argparse.ArgumentParser, with_solver: bool = True) -> None:
@@ -86,7 +106,7 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
                             "ranges, e.g. 0-59, 0..59, 0-59:10 (every 10th), 0-9,20-29")
     group.add_argument("--overwrite", action="store_true",
                        help="render PNG frames that already exist too (default: skip them; a frame file that "
-                            "exists is complete)")
+                            "exists is complete), and replace an MP4 or GIF that exists (default: refuse, exit 2)")
     group.add_argument("--allow-unconverged", action="store_true",
                        help="write frames whose solve missed its tolerance (default: such a frame fails, exit 1)")
     group.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT, or 720p, 1080p, 4k, 8k (default 1280x720)")
@@ -95,7 +115,10 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
                        help="world rectangle x0,x1,y0,y1 with the image's aspect; default: fit every "
                             "frame, or for --count over 256 a fixed sample of 257 evenly spaced frames (the "
                             "same for every task of a job)")
-    group.add_argument("--fps", type=float, default=30.0, help="frames per second of MP4/GIF (default 30)")
+    (mp4_low, mp4_high), (gif_low, gif_high) = FPS_RANGES["mp4"], FPS_RANGES["gif"]
+    group.add_argument("--fps", type=float, default=30.0,
+                       help=f"frames per second of MP4/GIF (default 30): {mp4_low:g}-{mp4_high:g} for an MP4, "
+                            f"{gif_low:.4g}-{gif_high:g} for a GIF, whose frame delays are whole 1/100 s")
     group.add_argument("--quality", type=int, default=None, help=f"MP4 quality 0-10 (default {DEFAULT_QUALITY})")
     group.add_argument("--preset", choices=PRESETS, default=DEFAULT_PRESET,
                        help=f"MP4 x264 preset: faster presets encode 4K several times faster, in bigger files "
@@ -205,6 +228,18 @@ def solver_options_from(args, device: str | None) -> dict | None:
         raise UsageError(f"{given} set the iterative solvers (cg, amg); the solver here is direct{where}: "
                          "give --solver cg or --solver amg")
     return options
+
+
+def check_render_output(args) -> None:
+    """-o can take what the render writes, before any work (UsageError otherwise): its folder
+    can be made and written (in a dry run: looked at only), and an MP4 or GIF that exists is
+    replaced only with --overwrite (a PNG sequence skips the frames that exist instead)."""
+    output = args.output
+    kind = output_kind(output)
+    if kind != "png" and os.path.lexists(output) and not os.path.isdir(output) and not args.overwrite:
+        raise UsageError(f"output {output!r} exists: --overwrite replaces it")
+    target = frame_template(output, args.count) if kind == "png" else output
+    check_output_path(target, make_folders=True, touch=not getattr(args, "dry_run", False))
 
 
 def render_settings_from(args) -> dict:

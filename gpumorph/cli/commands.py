@@ -1,6 +1,7 @@
 """The commands: check, interpolate, example, and render (one process, a dry run, or a farm)."""
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sys
@@ -10,6 +11,7 @@ import numpy as np
 
 from gpumorph import farm, gallery
 from gpumorph.cli.arguments import (
+    check_render_output,
     check_root,
     example_names,
     load_pair,
@@ -30,7 +32,14 @@ from gpumorph.cli.output import (
 )
 from gpumorph.cli.values import parse_times
 from gpumorph.errors import RenderError, UsageError
-from gpumorph.export import Interrupted, plan_frames, render_animation, stop_on_signals
+from gpumorph.export import (
+    Interrupted,
+    check_output_path,
+    plan_frames,
+    render_animation,
+    replaced_atomically,
+    stop_on_signals,
+)
 from gpumorph.mesh import MeshPair
 from gpumorph.morph import Morph, check
 
@@ -92,18 +101,30 @@ def _warn_findings(args, report: dict) -> None:
         raise RenderError(f"--strict: {len(findings)} finding(s) about the pair (above); nothing was written")
 
 
+@contextlib.contextmanager
+def _writing(*paths):
+    """Yield a temporary path for each of ``paths`` (with its suffix: writers pick the format by
+    it), renamed into place at the end; a failure to write (a full disk) is a RenderError
+    naming the output, and leaves no file behind."""
+    try:
+        with contextlib.ExitStack() as stack:
+            yield [stack.enter_context(replaced_atomically(path, os.path.splitext(path)[1][1:] or None))
+                   for path in paths]
+    except OSError as error:
+        raise RenderError(f"writing {' and '.join(paths)}: {error.strerror or error}") from None
+
+
 def cmd_interpolate(args) -> int:
     times = parse_times(args.times)
     if not args.output.endswith(".npz"):
         raise UsageError(f"-o {args.output!r}: interpolate writes a .npz file")
+    check_output_path(args.output)  # before any work
     pair = load_pair(args)
     morph = build_morph(args, pair)
     _warn_findings(args, morph.report)
     V = morph.frames(times)
-    folder = os.path.dirname(os.path.abspath(args.output))
-    if not os.path.isdir(folder):
-        raise UsageError(f"-o {args.output!r}: folder {folder} does not exist")
-    np.savez(args.output, t=times, V=V, angles=morph.angles)
+    with _writing(args.output) as (temporary,):
+        np.savez(temporary, t=times, V=V, angles=morph.angles)
     print(f"wrote {args.output}: {len(times)} frame(s) of {pair.n_vertices} vertices", file=sys.stderr)
     return 0
 
@@ -118,23 +139,30 @@ def cmd_example(args) -> int:
         raise UsageError(f"name an example ({example_names()}), or give --list")
     if not args.output:
         raise UsageError("-o is required: a .npz pair, or two mesh files SRC DST (.obj, .off, .ply)")
-    try:
-        pair = gallery.example(args.name, args.triangles)
-    except (KeyError, ValueError) as error:
-        raise UsageError(str(error.args[0]) if error.args else str(error)) from None
     outputs = args.output
     if len(outputs) == 1 and not outputs[0].endswith(".npz"):
         raise UsageError(f"-o {outputs[0]!r}: one output is a .npz pair; give two mesh files for SRC DST")
     if len(outputs) > 2:
         raise UsageError(f"-o takes one .npz or two mesh files, got {len(outputs)} paths")
-    pair.save(*outputs)
+    for output in outputs:
+        check_output_path(output)  # before the pair is made
+    try:
+        pair = gallery.example(args.name, args.triangles)
+    except (KeyError, ValueError) as error:
+        raise UsageError(str(error.args[0]) if error.args else str(error)) from None
+    with _writing(*outputs) as temporaries:
+        pair.save(*temporaries)
     print(f"wrote {' and '.join(outputs)}: {pair.n_vertices} vertices, {pair.n_triangles} triangles",
           file=sys.stderr)
     return 0
 
 
 def cmd_render(args) -> int:
-    pair = load_pair(args)  # a bad input is exit 2 before any work, in a dry run too
+    # bad options, an output that cannot be written and a bad input are exit 2 before any work,
+    # in a dry run too
+    render_settings_from(args)
+    check_render_output(args)
+    pair = load_pair(args)
     on_farm = bool(args.workers or args.scheduler)
     if args.dry_run:
         return run_dry_run(args, _farm_chunks(args) if on_farm else None)

@@ -109,6 +109,24 @@ def parse_times(text: str) -> np.ndarray:
     return times
 
 
+# The largest built-in example: a pair of 100M triangles takes 4 GB and more (float64 vertices,
+# int64 triangles), so one of 10^12 would exhaust any machine before it said a word.
+MAX_EXAMPLE_TRIANGLES = 100_000_000
+
+
+def example_triangles(text: str) -> int:
+    """An argparse type: an example's approximate triangle count, a whole number of at most
+    MAX_EXAMPLE_TRIANGLES (the gallery says what is too small)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of triangles") from None
+    if value > MAX_EXAMPLE_TRIANGLES:
+        raise argparse.ArgumentTypeError(f"{value} triangles is more than the largest example, "
+                                         f"{MAX_EXAMPLE_TRIANGLES:,} triangles")
+    return value
+
+
 def positive_int(text: str) -> int:
     """An argparse type: a whole number of at least 1."""
     try:

@@ -19,10 +19,12 @@ sequence and their bounds live beside Morph, in :mod:`gpumorph.morph.sequence`.
 from gpumorph.export.animation import fit_frames, make_renderer, render_animation, render_items, render_settings
 from gpumorph.export.files import (
     TEMPORARY_SUFFIX,
+    check_output_path,
     host_tag,
     open_temporary,
     remove_quietly,
     remove_stale_temporaries,
+    replaced_atomically,
     temporary_prefix,
     write_atomically,
 )
@@ -54,13 +56,14 @@ from gpumorph.export.run import (
     summary_line,
     summary_record,
 )
-from gpumorph.export.video import DEFAULT_PRESET, DEFAULT_QUALITY, PRESETS, VideoWriter
+from gpumorph.export.video import DEFAULT_PRESET, DEFAULT_QUALITY, FPS_RANGES, PRESETS, VideoWriter, check_fps
 from gpumorph.morph.sequence import frame_cache_bytes
 
 __all__ = [
     "DEFAULT_PRESET",
     "DEFAULT_QUALITY",
     "EASES",
+    "FPS_RANGES",
     "LOG_FORMATS",
     "OUTPUT_KINDS",
     "PNG_WORKERS_VARIABLE",
@@ -72,6 +75,8 @@ __all__ = [
     "PngSequence",
     "Run",
     "VideoWriter",
+    "check_fps",
+    "check_output_path",
     "describe_error",
     "encode_png",
     "fit_frames",
@@ -94,6 +99,7 @@ __all__ = [
     "render_animation",
     "render_items",
     "render_settings",
+    "replaced_atomically",
     "start_run",
     "stop_on_signals",
     "summary_line",

@@ -3,7 +3,6 @@ then written (PNG frames in a few threads, video frames from one), and the whole
 one call, :func:`render_animation`."""
 from __future__ import annotations
 
-import os
 import sys
 import time
 from collections import deque
@@ -11,11 +10,11 @@ from collections import deque
 import numpy as np
 
 from gpumorph.errors import RenderError, UsageError
-from gpumorph.export.files import remove_stale_temporaries
+from gpumorph.export.files import check_output_path, remove_stale_temporaries
 from gpumorph.export.frames import frame_record, output_kind, unconverged_error, view_frames
 from gpumorph.export.png import PngSequence, png_workers
 from gpumorph.export.run import start_run
-from gpumorph.export.video import DEFAULT_PRESET, PRESETS, VideoWriter
+from gpumorph.export.video import DEFAULT_PRESET, PRESETS, VideoWriter, check_fps
 from gpumorph.morph.sequence import frame_bounds, renders_on_device, solved_frames
 from gpumorph.render import (
     BACKENDS,
@@ -52,9 +51,7 @@ def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fp
     if colormap not in COLORMAPS:
         raise UsageError(f"colormap {colormap!r} is not one of {', '.join(COLORMAPS)}")
     background = as_color(background)
-    fps = float(fps)
-    if not fps > 0:
-        raise UsageError(f"fps {fps:g} must be > 0")
+    fps = check_fps(kind, fps)
     if quality is not None and not (0 <= quality <= 10):
         raise UsageError(f"quality {quality} must be between 0 and 10")
     if preset not in PRESETS:
@@ -266,6 +263,8 @@ def render_animation(
     view = settings["view"]
     gl_renderer, used_samples = None, 0
     if run.todo:
+        # a place that cannot take the output is a usage error before any work
+        check_output_path(run.template, make_folders=True)
         if callable(morph) and not hasattr(morph, "vertices"):
             morph = morph()
         cache = {}
@@ -294,11 +293,8 @@ def _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress, al
     with ctx:
         gl_renderer = ctx.info.get("GL_RENDERER", "?")
     show = sys.stderr.isatty() if progress is None else bool(progress)
-    folder = os.path.dirname(run.template)
     renderer = None
     try:
-        if folder:
-            os.makedirs(folder, exist_ok=True)
         renderer = make_renderer(ctx, morph, settings, view)
         with tqdm(total=len(run.todo), unit="frame", file=sys.stderr, disable=not show, leave=False) as bar:
 

@@ -1,19 +1,25 @@
 """Atomic output files: a file is written under a temporary name in its own folder and renamed
 into place, so a file under its final name is complete. Temporary names say which host and
-process wrote them, so that a later run can remove those of processes that died."""
+process wrote them, so that a later run can remove those of processes that died. An output's
+place is checked before any work (:func:`check_output_path`)."""
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import socket
 import tempfile
 
+from gpumorph.errors import UsageError
+
 __all__ = [
     "TEMPORARY_SUFFIX",
+    "check_output_path",
     "host_tag",
     "open_temporary",
     "remove_quietly",
     "remove_stale_temporaries",
+    "replaced_atomically",
     "temporary_prefix",
     "write_atomically",
 ]
@@ -56,6 +62,36 @@ def open_temporary(path, kind: str | None = None):
         raise
 
 
+def check_output_path(path, *, make_folders: bool = False, touch: bool = True) -> None:
+    """A UsageError that says what is wrong unless a file can be written at ``path``: it is not
+    a folder, and its folder exists (with ``make_folders``: or can be made, and is made here)
+    and takes a new file (one of our temporary files is made and removed: permissions alone
+    do not tell, e.g. on read-only or special file systems). ``touch=False`` only looks (a dry
+    run): nothing is made, and the folder's permissions stand for the test."""
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        raise UsageError(f"output {path!r} is a folder: give a file name")
+    folder = os.path.dirname(os.path.abspath(path))
+    existing = folder
+    while not os.path.exists(existing) and os.path.dirname(existing) != existing:
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise UsageError(f"output {path!r}: {existing} is a file, not a folder")
+    if existing != folder and not make_folders:
+        raise UsageError(f"output {path!r}: folder {folder} does not exist")
+    if not touch:
+        if not os.access(existing, os.W_OK | os.X_OK):
+            raise UsageError(f"output {path!r}: folder {existing} is not writable")
+        return
+    try:
+        os.makedirs(folder, exist_ok=True)
+        descriptor, probe = tempfile.mkstemp(prefix=temporary_prefix(path), suffix=TEMPORARY_SUFFIX, dir=folder)
+    except OSError as error:
+        raise UsageError(f"output {path!r}: cannot write in folder {folder}: {error.strerror or error}") from None
+    os.close(descriptor)
+    remove_quietly(probe)
+
+
 def remove_quietly(path) -> None:
     """Remove ``path`` if it is there (cleanup after a failure: its own error is the one to report)."""
     try:
@@ -72,6 +108,22 @@ def write_atomically(path, data: bytes) -> None:
     try:
         with handle:
             handle.write(data)
+        os.replace(temporary, path)
+    except BaseException:
+        remove_quietly(temporary)
+        raise
+
+
+@contextlib.contextmanager
+def replaced_atomically(path, kind: str | None = None):
+    """Yield a new temporary path beside ``path`` (ending in ``.tmp``, or ``.tmp.<kind>`` for a
+    writer that picks its format by the name) for the block to write; renamed to ``path`` when
+    the block ends, removed when it raises."""
+    path = os.fspath(path)
+    handle, temporary = open_temporary(path, kind)
+    handle.close()
+    try:
+        yield temporary
         os.replace(temporary, path)
     except BaseException:
         remove_quietly(temporary)

@@ -1,28 +1,73 @@
-"""Video outputs: MP4 (H.264 through imageio-ffmpeg) and looping GIF, fed from one thread and
-written atomically like PNG frames."""
+"""Video outputs: MP4 (H.264 through imageio-ffmpeg) and looping GIF (Pillow), fed from one
+thread and written atomically like PNG frames. An encoder that fails (a full disk, ffmpeg
+exiting with an error) is a RenderError of one line that says why; a discarded video stops its
+encoder at once."""
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import os
+import sys
+import tempfile
+import warnings
 from collections import deque
 
 import numpy as np
 
+from gpumorph.errors import RenderError, UsageError
 from gpumorph.export.files import open_temporary, remove_quietly, remove_stale_temporaries
 
-__all__ = ["DEFAULT_PRESET", "DEFAULT_QUALITY", "PRESETS", "VideoWriter"]
+__all__ = ["DEFAULT_PRESET", "DEFAULT_QUALITY", "FPS_RANGES", "PRESETS", "VideoWriter", "check_fps"]
 
 DEFAULT_QUALITY = 8
 PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow")
 DEFAULT_PRESET = "medium"  # x264's own default
+# The frame rates a video can hold, (lowest, highest): a GIF's frame delay is a whole number of
+# 1/100 s from 1 to 65535; MP4 rates beyond these make ffmpeg fail or write no frames.
+FPS_RANGES = {"mp4": (0.001, 1000.0), "gif": (100.0 / 65535, 100.0)}
+
+
+def check_fps(kind: str, fps) -> float:
+    """``fps`` as a float, checked: finite and > 0, and for a video kind within FPS_RANGES."""
+    fps = float(fps)
+    if not (np.isfinite(fps) and fps > 0):
+        raise UsageError(f"fps {fps:g} must be a finite number > 0")
+    if kind in FPS_RANGES:
+        lowest, highest = FPS_RANGES[kind]
+        if not lowest <= fps <= highest:
+            why = " (its frame delays are whole 1/100 s, at most 655.35 s)" if kind == "gif" else ""
+            article = "a" if kind == "gif" else "an"
+            raise UsageError(f"fps {fps:g} is outside {lowest:.4g}-{highest:g}, the frame rates "
+                             f"{article} {kind.upper()} can hold{why}")
+    return fps
+
+
+@contextlib.contextmanager
+def _stderr_into(log):
+    """While inside, file descriptor 2 is ``log``'s: the ffmpeg started here writes its errors
+    there, to be part of our one-line failure instead of lines of their own on stderr."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr: nothing to keep apart
+        yield
+        return
+    sys.stderr.flush()
+    os.dup2(log.fileno(), 2)
+    try:
+        yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 class VideoWriter:
-    """MP4 (H.264, yuv420p, through imageio-ffmpeg) or looping GIF, fed from one thread.
+    """MP4 (H.264, yuv420p, through imageio-ffmpeg) or looping GIF (Pillow), fed from one thread.
 
     Written atomically, like PNG frames: into a temporary file beside ``path``, renamed to it
-    by ``close()``; ``close(discard=True)`` (a failed or interrupted run) removes it instead, so
-    a video under its final name is always complete and an older one survives a failed run.
+    by ``close()``; ``close(discard=True)`` (a failed or interrupted run) stops the encoder and
+    removes the file instead, so a video under its final name is always complete and an older
+    one survives a failed run. Failures to write are RenderErrors naming the video.
     kind: "mp4" or "gif"; quality: MP4 quality 0-10 (None: DEFAULT_QUALITY); transparent: a GIF
     that clears each frame; preset: x264's speed/size trade; yuv420_size: (width, height) when
     MP4 frames arrive as planar YUV 4:2:0 bytes instead of RGB images.
@@ -30,94 +75,165 @@ class VideoWriter:
 
     def __init__(self, path: str, kind: str, fps: float, quality: int | None, transparent: bool,
                  preset: str = DEFAULT_PRESET, yuv420_size=None):
-        import imageio.v2 as imageio
-
         self.kind = kind
-        self._raw = None
-        self._final = path
-        remove_stale_temporaries([path])
-        handle, path = open_temporary(path, kind)
-        handle.close()
-        self._temporary = path
-        try:
-            self._open(imageio, path, kind, fps, quality, transparent, preset, yuv420_size)
-        except BaseException:
-            remove_quietly(self._temporary)
-            raise
+        self._final = os.fspath(path)
+        self._fps = check_fps(kind, fps)
+        self._quality = quality if quality is not None else DEFAULT_QUALITY
+        self._transparent = bool(transparent)
+        self._preset = preset
+        self._yuv420 = kind == "mp4" and yuv420_size is not None
+        self._frames = []  # a GIF's frames (Pillow writes a GIF whole)
+        self._encoder = self._process = None  # MP4: imageio-ffmpeg's generator and its ffmpeg
+        self._log = None
+        self._temporary = None
         self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
         self._pending = deque()
-        self._started = False
+        try:
+            remove_stale_temporaries([self._final])
+            handle, self._temporary = open_temporary(self._final, kind)
+            handle.close()
+            if self._yuv420:
+                # Frames arrive as planar YUV 4:2:0 bytes converted on the GPU: half the bytes of
+                # RGB through the pipe, and no colour conversion in ffmpeg.
+                self._start_encoder(tuple(yuv420_size), "yuv420p")
+        except BaseException as error:
+            self._stop()
+            if isinstance(error, OSError):
+                raise self._failure(error) from None
+            raise
 
-    def _open(self, imageio, path, kind, fps, quality, transparent, preset, yuv420_size):
-        if kind == "mp4" and yuv420_size is not None:
-            # Frames arrive as planar YUV 4:2:0 bytes converted on the GPU: half the bytes of
-            # RGB through the pipe, and no colour conversion in ffmpeg.
-            import imageio_ffmpeg
+    def _start_encoder(self, size, pixel_format: str) -> None:
+        # From the main thread: a fork from a worker thread with preexec_fn breaks the child's
+        # threading state.
+        import imageio_ffmpeg
 
-            self._raw = imageio_ffmpeg.write_frames(
-                path, tuple(yuv420_size), pix_fmt_in="yuv420p", pix_fmt_out="yuv420p", fps=fps, codec="libx264",
-                quality=quality if quality is not None else DEFAULT_QUALITY, macro_block_size=1,
-                ffmpeg_log_level="error", output_params=["-preset", preset],
-            )
-            self._raw.send(None)  # starts ffmpeg, from the main thread (see write)
-            self._writer = None
-        elif kind == "mp4":
-            self._writer = imageio.get_writer(
-                path,
-                format="FFMPEG",
-                mode="I",
-                fps=fps,
-                codec="libx264",
-                quality=quality if quality is not None else DEFAULT_QUALITY,
-                pixelformat="yuv420p",
-                # Sizes are made even here (yuv420p needs it); imageio would rescale instead.
-                macro_block_size=1,
-                ffmpeg_log_level="error",
-                output_params=["-preset", preset],
-            )
-        else:
-            # GIF keeps time in 1/100 s; disposal 2 clears each frame so that a transparent
-            # background does not show the previous frame through.
-            options = {"disposal": 2} if transparent else {}
-            self._writer = imageio.get_writer(path, format="GIF", mode="I", duration=1000.0 / fps, loop=0, **options)
+        self._log = tempfile.TemporaryFile()
+        self._encoder = imageio_ffmpeg.write_frames(
+            self._temporary, size, pix_fmt_in=pixel_format, pix_fmt_out="yuv420p", fps=self._fps, codec="libx264",
+            quality=self._quality, macro_block_size=1, ffmpeg_log_level="error",
+            output_params=["-preset", self._preset],
+        )
+        with _stderr_into(self._log):
+            self._encoder.send(None)  # starts ffmpeg
+        # imageio-ffmpeg keeps its process in the generator: we need it to check ffmpeg's exit
+        # status (imageio-ffmpeg does not) and to stop it when a video is discarded.
+        frame = getattr(self._encoder, "gi_frame", None)
+        self._process = frame.f_locals.get("p") if frame is not None else None
 
     def write(self, index: int, image: np.ndarray):
         """Append frame ``index`` (an RGB(A) image, or YUV 4:2:0 bytes for a yuv420 MP4)."""
-        if self._raw is not None:
-            append = self._raw.send
-        else:
-            append = self._writer.append_data
-            if self.kind == "mp4":
-                image = _pad_to_even(image)
-        if not self._started and self._raw is None:
-            # The first frame starts ffmpeg: fork from the main thread (a fork from a worker
-            # thread with preexec_fn breaks the child's threading state).
-            self._writer.append_data(image)
-            self._started = True
-            return
-        while len(self._pending) >= 2:
-            self._pending.popleft().result()
-        self._pending.append(self._pool.submit(append, image))
+        try:
+            if self.kind == "gif":
+                from PIL import Image
+
+                self._frames.append(Image.fromarray(image))
+                return
+            if not self._yuv420:
+                image = np.ascontiguousarray(_pad_to_even(image))
+                if self._encoder is None:
+                    self._start_encoder((image.shape[1], image.shape[0]), "rgba" if image.shape[2] == 4 else "rgb24")
+            while len(self._pending) >= 2:
+                self._pending.popleft().result()
+            self._pending.append(self._pool.submit(self._encoder.send, image))
+        except OSError as error:
+            raise self._failure(error) from None
 
     def close(self, discard: bool = False):
-        """Finish the file and give it its final name, or with ``discard`` remove it."""
-        done = False
+        """Finish the file and give it its final name, or with ``discard`` stop the encoder and
+        remove the file (never raising: the run's own error is the one to report)."""
+        if discard:
+            self._stop()
+            return
         try:
-            try:
-                while self._pending:
-                    self._pending.popleft().result()
-            finally:
-                self._pool.shutdown(wait=True)
-                if self._raw is not None:
-                    self._raw.close()
-                else:
-                    self._writer.close()
-            if not discard:
-                os.replace(self._temporary, self._final)
-                done = True
-        finally:
-            if not done:
-                remove_quietly(self._temporary)
+            while self._pending:
+                self._pending.popleft().result()
+            self._pool.shutdown(wait=True)
+            self._finish()
+            os.replace(self._temporary, self._final)
+        except OSError as error:
+            self._stop()
+            raise self._failure(error) from None
+        except BaseException:
+            self._stop()
+            raise
+        self._close_log()
+
+    def _finish(self) -> None:
+        if self.kind == "gif":
+            if not self._frames:
+                raise RenderError(f"writing {self._final}: no frames")
+            first, *rest = self._frames
+            # GIF keeps time in 1/100 s; disposal 2 clears each frame so that a transparent
+            # background does not show the previous frame through.
+            options = {"format": "GIF", "duration": 1000.0 / self._fps, "loop": 0}
+            if self._transparent:
+                options["disposal"] = 2
+            if rest:
+                options.update(save_all=True, append_images=rest)
+            with open(self._temporary, "wb") as handle:
+                first.save(handle, **options)
+            self._frames = []
+            return
+        if self._encoder is None:
+            raise RenderError(f"writing {self._final}: no frames")
+        self._encoder.close()  # ffmpeg gets the end of its input, finishes the file and exits
+        self._encoder = None
+        code = self._process.wait() if self._process is not None else 0
+        message = self._encoder_message()
+        if code != 0:
+            raise RenderError(f"writing {self._final}: ffmpeg failed (exit status {code})"
+                              + (f": {message}" if message else ""))
+        if message:
+            warnings.warn(f"ffmpeg: {message}", RuntimeWarning, stacklevel=3)
+
+    def _stop(self) -> None:
+        """Stop at once: ffmpeg killed (nothing of it stays behind), the frames dropped, the
+        temporary file removed."""
+        process = self._process
+        if process is not None and process.poll() is None:
+            with contextlib.suppress(OSError):
+                process.kill()
+        for future in self._pending:
+            future.cancel()
+        for future in self._pending:  # a send in progress fails once ffmpeg is gone
+            with contextlib.suppress(Exception):
+                future.result()
+        self._pending.clear()
+        self._pool.shutdown(wait=True)
+        if self._encoder is not None:
+            with contextlib.suppress(Exception):
+                self._encoder.close()
+            self._encoder = None
+        if process is not None:
+            with contextlib.suppress(Exception):
+                process.wait()
+        self._frames = []
+        if self._temporary is not None:
+            remove_quietly(self._temporary)
+        self._close_log()
+
+    def _close_log(self) -> None:
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+
+    def _encoder_message(self) -> str:
+        """The last line ffmpeg wrote to its stderr ('' for none)."""
+        if self._log is None:
+            return ""
+        self._log.seek(0)
+        lines = [line.strip() for line in self._log.read().decode(errors="replace").splitlines() if line.strip()]
+        return lines[-1] if lines else ""
+
+    def _failure(self, error: OSError) -> RenderError:
+        """The one-line RenderError of a failure to write the video."""
+        # imageio-ffmpeg raises OSError(text) with ffmpeg's command when its pipe breaks: ffmpeg's
+        # own last line says why.
+        reason = error.strerror or (str(error).strip().splitlines() or [type(error).__name__])[0]
+        message = self._encoder_message()
+        if message and message not in reason:
+            reason = f"{reason} (ffmpeg: {message})"
+        return RenderError(f"writing {self._final}: {reason}")
 
 
 def _pad_to_even(image: np.ndarray) -> np.ndarray:

@@ -12,6 +12,7 @@ import warnings
 
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import (
+    check_output_path,
     describe_error,
     fit_frames,
     format_frames,
@@ -195,7 +196,7 @@ def render_farm(
     view = settings["view"]
     n_workers = 0
     if run.todo:
-        os.makedirs(os.path.dirname(run.template), exist_ok=True)
+        check_output_path(run.template, make_folders=True)
         morph_key = _key(_source_key(pair if source is None else None, source), morph_options, device, gl_device)
         job = {
             "morph_key": morph_key,
