@@ -71,7 +71,11 @@ def test_frame_paths():
     assert frame_path("f_##.png", 123) == "f_123.png"
     assert frame_path("out.png", 7) == "out_0007.png"
     assert frame_path("out.png", 7, count=20000) == "out_00007.png"
-    assert frame_path("a#/b_###.png", 5) == "a5/b_005.png"
+    # only the file name's # runs number frames: a # in a folder is literal, one folder for all
+    assert frame_path("a#/b_###.png", 5) == "a#/b_005.png"
+    assert frame_path("h##/f.png", 5) == "h##/f_0005.png"
+    assert export.frame_template("h##/f.png", 10) == "h##/f_####.png"
+    assert frame_path("/x#y/z##/f##.png", 12) == "/x#y/z##/f12.png"
 
 
 def test_frame_times():

@@ -221,3 +221,79 @@ def test_interpolate_and_example_on_a_full_disk_fail_in_one_line_and_leave_no_fi
     assert main(["example", "rigid", "--triangles", "50", "-o", str(tmp_path / "a.obj"), str(tmp_path / "b.obj")]) == 1
     assert "No space left on device" in one_line(capsys, "gpumorph: failed: ")
     assert os.listdir(tmp_path) == []
+
+
+# --- 3. outputs: only where asked, never over someone's file, no encoder left behind ------------
+
+
+def test_a_hash_in_a_folder_name_is_literal(pair_npz, tmp_path, capsys):
+    from gpumorph.cli import main
+
+    assert main(render(str(pair_npz), str(tmp_path / "h##" / "f.png"), "--count", "2")) == 0
+    assert os.listdir(tmp_path) == ["h##"]  # nothing written outside the output's folder
+    assert sorted(os.listdir(tmp_path / "h##")) == ["f_0000.png", "f_0001.png"]
+    assert main(render(str(pair_npz), str(tmp_path / "h##" / "g_##.png"), "--count", "2")) == 0
+    assert sorted(os.listdir(tmp_path / "h##")) == ["f_0000.png", "f_0001.png", "g_00.png", "g_01.png"]
+    assert os.listdir(tmp_path) == ["h##"]
+
+
+# The CLI with slow video frames: a signal lands mid-video, after frame 2 (MARK says when).
+SLOW_VIDEO_CLI = """
+import os, sys, time
+from gpumorph.export import video
+write = video.VideoWriter.write
+def slow_write(self, index, image):
+    write(self, index, image)
+    if index == 2:
+        open(os.environ["MARK"], "w").close()
+    time.sleep(0.1)
+video.VideoWriter.write = slow_write
+from gpumorph.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def processes_naming(text: str) -> list[int]:
+    """The ids of the live processes whose command line contains ``text``."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/cmdline", "rb") as handle:
+                    if text.encode() in handle.read():
+                        found.append(int(entry))
+            except OSError:
+                continue
+    return found
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="looks for ffmpeg in Linux's /proc")
+@pytest.mark.parametrize("name", ["out.mp4", "out.gif"])
+@pytest.mark.parametrize("signum, code", [(15, 143), (2, 130)])
+def test_a_video_stopped_by_a_signal_leaves_no_file_and_no_encoder(pair_npz, tmp_path, name, signum, code):
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / name).write_bytes(b"the older video")
+    mark = tmp_path / "mark"
+    args = render(str(pair_npz), str(out / name), "--count", "200", "--overwrite")
+    process = subprocess.Popen([sys.executable, "-c", SLOW_VIDEO_CLI, *map(str, args)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=dict(os.environ, MARK=str(mark)))
+    deadline = time.monotonic() + 120
+    while not mark.exists():
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "the video did not start"
+        time.sleep(0.02)
+    temporary = f"{out}{os.sep}.{name}."  # ffmpeg writes the video's temporary file
+    encoders = processes_naming(temporary)
+    assert (name == "out.mp4") == bool(encoders), encoders
+    process.send_signal(signum)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == code, err
+    assert "Traceback" not in err
+    assert f"interrupted by {signal.Signals(signum).name}: {out / name} was not written" in err
+    assert "frames finished" not in err
+    assert processes_naming(temporary) == []  # no encoder stays behind
+    assert os.listdir(out) == [name] and (out / name).read_bytes() == b"the older video"

@@ -168,10 +168,18 @@ def report_outcome(args, summary: dict, **extra) -> int:
 
 
 def report_interrupted(args, error: Interrupted, done: int) -> int:
-    """Print how a run was stopped (``done`` frames finished); the exit code, 128 + the signal's number."""
+    """Print how a run was stopped (``done`` frames finished: kept as PNG files, or for a video
+    encoded and then discarded with it); the exit code, 128 + the signal's number."""
     name = signal.Signals(error.signum).name
+    video = output_kind(args.output) != "png"
     if args.log_format == "json":
-        emit_json({"event": "summary", "interrupted": name, "finished": done, "exit_code": error.exit_code})
+        record = {"event": "summary", "interrupted": name, "finished": 0 if video else done}
+        if video:
+            record["discarded"] = done
+        emit_json({**record, "exit_code": error.exit_code})
+    elif video:
+        print(f"gpumorph: interrupted by {name}: {args.output} was not written (a video is kept only whole; "
+              f"{done} frames discarded); re-run the same command to render it", file=sys.stderr)
     else:
         print(f"gpumorph: interrupted by {name} ({done} frames finished); re-run the same command to finish",
               file=sys.stderr)

@@ -127,23 +127,28 @@ def output_kind(output) -> str:
 
 
 def frame_template(output, count: int) -> str:
-    """The frame path template of a PNG output: ``output`` itself where it has a run of ``#``,
-    else ``_####`` (wider where ``count`` frames need it) inserted before its extension."""
+    """The frame path template of a PNG output: ``output`` itself where its file name has a run
+    of ``#``, else ``_####`` (wider where ``count`` frames need it) inserted before the file
+    name's extension. A ``#`` in a folder name is literal: every frame goes to one folder, the
+    one named."""
     output = os.fspath(output)
-    if _HASH_RUN.search(output):
+    folder, name = os.path.split(output)
+    if _HASH_RUN.search(name):
         return output
-    stem, extension = os.path.splitext(output)
-    return f"{stem}_{'#' * max(4, len(str(count - 1)))}{extension}"
+    stem, extension = os.path.splitext(name)
+    return os.path.join(folder, f"{stem}_{'#' * max(4, len(str(count - 1)))}{extension}")
 
 
 def frame_path(template, index: int, count: int | None = None) -> str:
-    """The path of frame ``index``: each run of ``#`` becomes the zero-padded number.
+    """The path of frame ``index``: each run of ``#`` in the file name becomes the zero-padded
+    number (a ``#`` in a folder name stays as it is).
 
     ``frame_path("frames/frame_####.png", 7) == "frames/frame_0007.png"``; a ``.png`` path
-    without ``#`` gets ``_####`` (wider where ``count`` needs it) before its extension.
+    whose file name has no ``#`` gets ``_####`` (wider where ``count`` needs it) before its
+    extension.
     """
-    template = frame_template(template, count if count is not None else 1)
-    return _HASH_RUN.sub(lambda match: f"{index:0{len(match.group(0))}d}", template)
+    folder, name = os.path.split(frame_template(template, count if count is not None else 1))
+    return os.path.join(folder, _HASH_RUN.sub(lambda match: f"{index:0{len(match.group(0))}d}", name))
 
 
 def parse_frames(text, count: int) -> list[int]:
