@@ -123,7 +123,9 @@ def test_example_writes_a_pair_that_loads(tmp_path, capsys):
     assert main(["example", "--list"]) == 0
     assert "vortex" in capsys.readouterr().out
     assert main(["example", "ring", "-o", str(tmp_path / "x.obj")]) == 2
-    assert main(["example", "nope", "-o", str(out)]) == 2
+    assert main(["example", "nope", "-o", str(tmp_path / "new.npz")]) == 2
+    assert main(["example", "ring", "-o", str(out)]) == 2  # it exists
+    assert main(["example", "ring", "-o", str(out), "--overwrite"]) == 0
 
 
 def test_render_warns_when_no_morph_without_degenerate_triangles_exists(tmp_path, capsys):
@@ -143,7 +145,7 @@ def test_solver_options_reach_the_iterative_solvers(tmp_path):
                  "--device", "cpu", "--solver", "cg", "--tol", "1e-9", "--max-iter", "500"]) == 0
     exact = np.load(out)["V"]
     assert main(["interpolate", "--example", "rigid", "--example-size", "200", "--times", "0.5", "-o", str(out),
-                 "--device", "cpu", "--solver", "direct"]) == 0
+                 "--device", "cpu", "--solver", "direct", "--overwrite"]) == 0
     np.testing.assert_allclose(exact, np.load(out)["V"], atol=1e-6)
 
 

@@ -117,6 +117,10 @@ def one_line(capsys, prefix: str) -> str:
         (["interpolate", "PAIR", "-o", "folder.npz"], "is a folder"),
         (["interpolate", "PAIR", "-o", "file/x.npz"], "is a file, not a folder"),
         (["interpolate", "PAIR", "-o", "missing/x.npz"], "does not exist"),
+        (["interpolate", "PAIR", "-o", "old.npz"], "exists: --overwrite replaces it"),
+        (["interpolate", "PAIR", "-o", "PAIR"], "exists: --overwrite replaces it"),  # not even the input
+        (["example", "spiral", "-o", "old.npz"], "exists: --overwrite replaces it"),
+        (["example", "spiral", "-o", "a.obj", "old.npz"], "exists: --overwrite replaces it"),
         (["example", "spiral", "-o", "folder.npz"], "is a folder"),
         (["example", "spiral", "-o", "file/a.obj", "b.obj"], "is a file, not a folder"),
         (["example", "spiral", "-o", "a.obj", "missing/b.obj"], "does not exist"),
@@ -133,11 +137,13 @@ def test_what_cannot_be_done_is_one_line_exit_2_before_any_work(pair_npz, tmp_pa
         (tmp_path / name).mkdir()
     (tmp_path / "file").write_text("not a folder")
     (tmp_path / "old.gif").write_bytes(b"someone's GIF")
+    (tmp_path / "old.npz").write_bytes(b"someone's pair")
     before = sorted(os.listdir(tmp_path))
     args = [str(pair_npz) if part == "PAIR" else part for part in command]
     assert main([*args, *(["--device", "cpu"] if command[0] in ("render", "interpolate") else [])]) == 2
     assert message in one_line(capsys, "gpumorph: error: ")
     assert sorted(os.listdir(tmp_path)) == before and (tmp_path / "old.gif").read_bytes() == b"someone's GIF"
+    assert (tmp_path / "old.npz").read_bytes() == b"someone's pair"
 
 
 @pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc, where no file can be made")

@@ -62,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_morph_arguments(interp)
     interp.add_argument("--times", default="0,0.5,1", help="comma-separated t values (default 0,0.5,1)")
     interp.add_argument("-o", "--output", required=True, help="output .npz: t (k,), V (k,n,2), angles (m,)")
+    interp.add_argument("--overwrite", action="store_true", help="replace -o if it exists (default: refuse, exit 2)")
     interp.add_argument("--strict", action="store_true", help="exit 1, writing nothing, when check has a finding "
                         "about the pair (angles not coherent, inverted target triangles)")
     interp.set_defaults(run=cmd_interpolate)
@@ -71,6 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     example.add_argument("--triangles", type=example_triangles, default=None,
                          help=f"approximate triangle count (at most {MAX_EXAMPLE_TRIANGLES:,})")
     example.add_argument("-o", "--output", nargs="+", metavar="PATH", help="out.npz, or SRC DST mesh files")
+    example.add_argument("--overwrite", action="store_true",
+                         help="replace the -o files that exist (default: refuse, exit 2)")
     example.add_argument("--list", action="store_true", help="list the examples")
     example.set_defaults(run=cmd_example)
 

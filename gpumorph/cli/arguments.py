@@ -42,6 +42,7 @@ __all__ = [
     "add_morph_arguments",
     "add_pair_arguments",
     "add_render_arguments",
+    "check_new_file",
     "check_render_output",
     "check_root",
     "example_names",
@@ -230,16 +231,23 @@ def solver_options_from(args, device: str | None) -> dict | None:
     return options
 
 
+def check_new_file(path, overwrite: bool, *, make_folders: bool = False, touch: bool = True) -> None:
+    """-o ``path`` can be written (export.check_output_path), and a file that is there already
+    is replaced only with --overwrite: the command line never replaces a file unasked."""
+    if os.path.lexists(path) and not os.path.isdir(path) and not overwrite:
+        raise UsageError(f"output {os.fspath(path)!r} exists: --overwrite replaces it")
+    check_output_path(path, make_folders=make_folders, touch=touch)
+
+
 def check_render_output(args) -> None:
     """-o can take what the render writes, before any work (UsageError otherwise): its folder
     can be made and written (in a dry run: looked at only), and an MP4 or GIF that exists is
     replaced only with --overwrite (a PNG sequence skips the frames that exist instead)."""
-    output = args.output
-    kind = output_kind(output)
-    if kind != "png" and os.path.lexists(output) and not os.path.isdir(output) and not args.overwrite:
-        raise UsageError(f"output {output!r} exists: --overwrite replaces it")
-    target = frame_template(output, args.count) if kind == "png" else output
-    check_output_path(target, make_folders=True, touch=not getattr(args, "dry_run", False))
+    touch = not getattr(args, "dry_run", False)
+    if output_kind(args.output) == "png":
+        check_output_path(frame_template(args.output, args.count), make_folders=True, touch=touch)
+    else:
+        check_new_file(args.output, args.overwrite, make_folders=True, touch=touch)
 
 
 def render_settings_from(args) -> dict:

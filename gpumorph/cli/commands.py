@@ -11,6 +11,7 @@ import numpy as np
 
 from gpumorph import farm, gallery
 from gpumorph.cli.arguments import (
+    check_new_file,
     check_render_output,
     check_root,
     example_names,
@@ -34,7 +35,6 @@ from gpumorph.cli.values import parse_times
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import (
     Interrupted,
-    check_output_path,
     plan_frames,
     render_animation,
     replaced_atomically,
@@ -118,7 +118,7 @@ def cmd_interpolate(args) -> int:
     times = parse_times(args.times)
     if not args.output.endswith(".npz"):
         raise UsageError(f"-o {args.output!r}: interpolate writes a .npz file")
-    check_output_path(args.output)  # before any work
+    check_new_file(args.output, args.overwrite)  # before any work
     pair = load_pair(args)
     morph = build_morph(args, pair)
     _warn_findings(args, morph.report)
@@ -145,7 +145,7 @@ def cmd_example(args) -> int:
     if len(outputs) > 2:
         raise UsageError(f"-o takes one .npz or two mesh files, got {len(outputs)} paths")
     for output in outputs:
-        check_output_path(output)  # before the pair is made
+        check_new_file(output, args.overwrite)  # before the pair is made
     try:
         pair = gallery.example(args.name, args.triangles)
     except (KeyError, ValueError) as error:

@@ -3,6 +3,7 @@ then written (PNG frames in a few threads, video frames from one), and the whole
 one call, :func:`render_animation`."""
 from __future__ import annotations
 
+import os
 import sys
 import time
 from collections import deque
@@ -293,8 +294,11 @@ def _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress, al
     with ctx:
         gl_renderer = ctx.info.get("GL_RENDERER", "?")
     show = sys.stderr.isatty() if progress is None else bool(progress)
+    folder = os.path.dirname(run.template)
     renderer = None
     try:
+        if folder:
+            os.makedirs(folder, exist_ok=True)
         renderer = make_renderer(ctx, morph, settings, view)
         with tqdm(total=len(run.todo), unit="frame", file=sys.stderr, disable=not show, leave=False) as bar:
 

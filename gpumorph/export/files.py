@@ -64,10 +64,12 @@ def open_temporary(path, kind: str | None = None):
 
 def check_output_path(path, *, make_folders: bool = False, touch: bool = True) -> None:
     """A UsageError that says what is wrong unless a file can be written at ``path``: it is not
-    a folder, and its folder exists (with ``make_folders``: or can be made, and is made here)
-    and takes a new file (one of our temporary files is made and removed: permissions alone
-    do not tell, e.g. on read-only or special file systems). ``touch=False`` only looks (a dry
-    run): nothing is made, and the folder's permissions stand for the test."""
+    a folder, and its folder exists (with ``make_folders``: or can be made) and takes a new file.
+
+    Nothing is left behind: the test is one of our temporary files made and removed in the
+    folder, or in the nearest folder that exists where the folder is still to be made
+    (permissions alone do not tell, e.g. on read-only or special file systems); with
+    ``touch=False`` (a dry run) the folder's permissions stand for the test."""
     path = os.fspath(path)
     if os.path.isdir(path):
         raise UsageError(f"output {path!r} is a folder: give a file name")
@@ -84,10 +86,9 @@ def check_output_path(path, *, make_folders: bool = False, touch: bool = True) -
             raise UsageError(f"output {path!r}: folder {existing} is not writable")
         return
     try:
-        os.makedirs(folder, exist_ok=True)
-        descriptor, probe = tempfile.mkstemp(prefix=temporary_prefix(path), suffix=TEMPORARY_SUFFIX, dir=folder)
+        descriptor, probe = tempfile.mkstemp(prefix=temporary_prefix(path), suffix=TEMPORARY_SUFFIX, dir=existing)
     except OSError as error:
-        raise UsageError(f"output {path!r}: cannot write in folder {folder}: {error.strerror or error}") from None
+        raise UsageError(f"output {path!r}: cannot write in folder {existing}: {error.strerror or error}") from None
     os.close(descriptor)
     remove_quietly(probe)
 

@@ -197,6 +197,7 @@ def render_farm(
     n_workers = 0
     if run.todo:
         check_output_path(run.template, make_folders=True)
+        os.makedirs(os.path.dirname(run.template), exist_ok=True)
         morph_key = _key(_source_key(pair if source is None else None, source), morph_options, device, gl_device)
         job = {
             "morph_key": morph_key,
