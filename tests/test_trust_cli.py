@@ -303,3 +303,30 @@ def test_a_video_stopped_by_a_signal_leaves_no_file_and_no_encoder(pair_npz, tmp
     assert "frames finished" not in err
     assert processes_naming(temporary) == []  # no encoder stays behind
     assert os.listdir(out) == [name] and (out / name).read_bytes() == b"the older video"
+
+
+# --- 4. negative numbers as option values ------------------------------------------------------
+
+
+def test_number_lists_may_start_with_a_minus_sign():
+    from gpumorph.cli.arguments import attach_number_lists
+
+    assert attach_number_lists(["interpolate", "p.npz", "--times", "-1,2", "-o", "o.npz"]) == [
+        "interpolate", "p.npz", "--times=-1,2", "-o", "o.npz"]
+    assert attach_number_lists(["render", "--view", "-2, 2,-1.5e0,1"]) == ["render", "--view=-2, 2,-1.5e0,1"]
+    for argv in (["--times", "-o", "x"], ["--times", "--view", "1"], ["-o", "-1,2"], ["--", "--times", "-1"],
+                 ["--times=-1,2"], ["--times"]):
+        assert attach_number_lists(argv) == argv
+
+
+def test_times_and_view_take_negative_numbers_without_an_equals_sign(pair_npz, tmp_path, capsys):
+    import numpy as np
+
+    from gpumorph.cli import main
+
+    out = tmp_path / "v.npz"
+    assert main(["interpolate", str(pair_npz), "--times", "-1,0.5,2", "-o", str(out), "--device", "cpu"]) == 0
+    assert np.load(out)["t"].tolist() == [-1.0, 0.5, 2.0]
+    assert main([*render(str(pair_npz), str(tmp_path / "f.png"), "--count", "1", "--view", "-16,16,-12,12"),
+                 "--log-format", "json"]) == 0
+    assert json.loads(capsys.readouterr().err.splitlines()[-1])["view"] == [-16, 16, -12, 12]

@@ -11,6 +11,7 @@ import sys
 
 from gpumorph.cli.arguments import (
     add_farm_arguments,
+    attach_number_lists,
     add_morph_arguments,
     add_pair_arguments,
     add_render_arguments,
@@ -60,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     interp = sub.add_parser("interpolate", help="write the vertices at given times to a .npz")
     add_pair_arguments(interp)
     add_morph_arguments(interp)
-    interp.add_argument("--times", default="0,0.5,1", help="comma-separated t values (default 0,0.5,1)")
+    interp.add_argument("--times", default="0,0.5,1",
+                        help="comma-separated t values, outside [0, 1] too: --times -1,0.5,2 (default 0,0.5,1)")
     interp.add_argument("-o", "--output", required=True, help="output .npz: t (k,), V (k,n,2), angles (m,)")
     interp.add_argument("--overwrite", action="store_true", help="replace -o if it exists (default: refuse, exit 2)")
     interp.add_argument("--strict", action="store_true", help="exit 1, writing nothing, when check has a finding "
@@ -89,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Run the command of ``argv`` (default: sys.argv[1:]); the exit code."""
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser().parse_args(attach_number_lists(sys.argv[1:] if argv is None else argv))
         # warnings (a solve that did not converge) as one line each, or JSON log lines
         with warnings_to_stderr(getattr(args, "log_format", "human")):
             return int(args.run(args) or 0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 
 import warp as wp
 
@@ -38,10 +39,12 @@ from gpumorph.render import BACKENDS, COLORMAPS
 from gpumorph.solve import SOLVERS
 
 __all__ = [
+    "NUMBER_LIST_OPTIONS",
     "add_farm_arguments",
     "add_morph_arguments",
     "add_pair_arguments",
     "add_render_arguments",
+    "attach_number_lists",
     "check_new_file",
     "check_render_output",
     "check_root",
@@ -53,6 +56,43 @@ __all__ = [
     "resolve_device",
     "solver_options_from",
 ]
+
+
+# Options whose value is a list of numbers that may start with a minus sign: argparse takes
+# "-1,2" for an option, so such a value is attached to its option ("--times=-1,2") first.
+NUMBER_LIST_OPTIONS = ("--times", "--view")
+
+
+def attach_number_lists(argv: list[str]) -> list[str]:
+    """``argv`` with each value of NUMBER_LIST_OPTIONS that starts with "-" and reads as
+    numbers (``--times -1,2``) attached to its option (``--times=-1,2``)."""
+    argv = list(argv)
+    result = []
+    position = 0
+    while position < len(argv):
+        token = argv[position]
+        if token == "--":
+            result.extend(argv[position:])
+            break
+        following = argv[position + 1] if position + 1 < len(argv) else None
+        if token in NUMBER_LIST_OPTIONS and following is not None and following.startswith("-") and \
+                _reads_as_numbers(following):
+            result.append(f"{token}={following}")
+            position += 2
+            continue
+        result.append(token)
+        position += 1
+    return result
+
+
+def _reads_as_numbers(text: str) -> bool:
+    parts = [part for part in re.split(r"[,\s]+", text.strip()) if part]
+    try:
+        for part in parts:
+            float(part)
+    except ValueError:
+        return False
+    return bool(parts)
 
 
 def example_names(last: str = "or") -> str:
@@ -113,7 +153,8 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT, or 720p, 1080p, 4k, 8k (default 1280x720)")
     group.add_argument("--samples", type=int, default=4, help="MSAA samples, 0 for none (default 4)")
     group.add_argument("--view", default=None,
-                       help="world rectangle x0,x1,y0,y1 with the image's aspect; default: fit every "
+                       help="world rectangle x0,x1,y0,y1 with the image's aspect (--view -2,2,-1,1 and "
+                            "--view=-2,2,-1,1 both work); default: fit every "
                             "frame, or for --count over 256 a fixed sample of 257 evenly spaced frames (the "
                             "same for every task of a job)")
     (mp4_low, mp4_high), (gif_low, gif_high) = FPS_RANGES["mp4"], FPS_RANGES["gif"]
