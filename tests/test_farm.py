@@ -386,7 +386,7 @@ def test_cli_workers_render_the_same_files(pair_npz, tmp_path, reference):
                        "--log-format", "json")
     result = subprocess.run([sys.executable, "-m", "gpumorph", *args], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
-    lines = [json.loads(line) for line in result.stderr.splitlines() if line.startswith("{")]
+    lines = [json.loads(line) for line in result.stderr.splitlines()]  # JSON only: no Dask, Warp or tqdm lines
     assert sorted(f["frame"] for f in lines[:-1]) == list(range(COUNT))
     assert lines[-1]["chunks"] == 4 and lines[-1]["workers"] == 2 and lines[-1]["exit_code"] == 0
     assert frames_in(tmp_path) == reference

@@ -330,3 +330,75 @@ def test_times_and_view_take_negative_numbers_without_an_equals_sign(pair_npz, t
     assert main([*render(str(pair_npz), str(tmp_path / "f.png"), "--count", "1", "--view", "-16,16,-12,12"),
                  "--log-format", "json"]) == 0
     assert json.loads(capsys.readouterr().err.splitlines()[-1])["view"] == [-16, 16, -12, 12]
+
+
+# --- 5. logs: JSON lines from the first line; --verbose shows Warp's start-up ------------------
+
+
+def json_lines(text: str) -> list[dict]:
+    """Every line of ``text`` as JSON (a line that is not fails the test)."""
+    return [json.loads(line) for line in text.splitlines()]
+
+
+def test_a_json_log_is_json_lines_only_from_the_first_line(pair_npz, tmp_path):
+    ok = run_cli(*render(pair_npz, tmp_path / "f_####.png", "--count", 2, "--log-format", "json"))
+    assert ok.returncode == 0 and ok.stdout == ""
+    events = [record["event"] for record in json_lines(ok.stderr)]  # Warp's notes stay out
+    assert events == ["frame", "frame", "summary"]
+    for args, code, kind in [
+        (["--fps", "0"], 2, "usage"),
+        (["--bogus"], 2, "usage"),  # argparse's own errors too
+        (["--frames", "5"], 2, "usage"),
+    ]:
+        result = run_cli(*render(pair_npz, tmp_path / "g_####.png", "--count", 2, "--log-format", "json", *args))
+        assert result.returncode == code and result.stdout == ""
+        (record,) = json_lines(result.stderr)
+        assert record["event"] == "error" and record["error"] == kind and record["exit_code"] == code
+    (tmp_path / "file").write_text("")
+    result = run_cli(*render(pair_npz, tmp_path / "file" / "v.gif", "--log-format=json"))
+    assert result.returncode == 2 and "is a file" in json_lines(result.stderr)[0]["message"]
+
+
+def test_a_failed_video_in_a_json_log_is_a_json_line(pair_npz, tmp_path, monkeypatch, capsys):
+    from PIL import Image
+
+    from gpumorph.cli import main
+
+    def save(self, *args, **kwargs):
+        raise full_disk()
+
+    monkeypatch.setattr(Image.Image, "save", save)
+    assert main(render(str(pair_npz), str(tmp_path / "v.gif"), "--count", "2", "--log-format", "json")) == 1
+    records = json_lines(capsys.readouterr().err)
+    assert records[-1] == {"event": "error", "error": "failed", "exit_code": 1,
+                           "message": f"writing {tmp_path / 'v.gif'}: No space left on device"}
+
+
+def test_verbose_shows_warps_start_up_messages(monkeypatch, capsys):
+    from gpumorph import devices
+    from gpumorph.cli import main, output
+
+    monkeypatch.setenv(devices.VERBOSE_VARIABLE, "0")  # quiet; put back as it was at the end
+    # Warp started already in this process (conftest): what it printed then is printed now
+    monkeypatch.setattr(output, "startup_messages", lambda: ["Warp said this at start-up"])
+    for command in (["check", "--example", "rigid", "--example-size", "50", "--device", "cpu", "--sample-frames", "0"],
+                    ["example", "--list"]):
+        assert main(command) == 0
+        assert "Warp said this at start-up" not in capsys.readouterr().err
+        assert main([*command, "--verbose"]) == 0
+        assert capsys.readouterr().err.splitlines()[0] == "Warp said this at start-up"
+        assert os.environ[devices.VERBOSE_VARIABLE] == "1"  # and what Warp prints from here on passes
+        os.environ[devices.VERBOSE_VARIABLE] = "0"
+    # in a JSON log, as JSON lines
+    assert main(["render", "--example", "rigid", "--example-size", "50", "-o", "x.gif", "--fps", "0",
+                 "--log-format", "json", "--verbose"]) == 2
+    assert json_lines(capsys.readouterr().err)[0] == {"event": "startup", "message": "Warp said this at start-up"}
+
+
+@pytest.mark.skipif(wp.is_cuda_available(), reason="Warp says nothing at start-up where it finds CUDA")
+def test_verbose_lets_warp_speak_in_a_new_process():
+    quiet = run_cli("check", "--example", "rigid", "--example-size", "50", "--device", "cpu", "--sample-frames", 0)
+    loud = run_cli("check", "--example", "rigid", "--example-size", "50", "--device", "cpu", "--sample-frames", 0,
+                   "--verbose")
+    assert quiet.returncode == loud.returncode == 0
+    assert quiet.stderr == "" and "CUDA" in loud.stderr and quiet.stdout == loud.stdout

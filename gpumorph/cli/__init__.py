@@ -11,14 +11,15 @@ import sys
 
 from gpumorph.cli.arguments import (
     add_farm_arguments,
-    attach_number_lists,
     add_morph_arguments,
     add_pair_arguments,
     add_render_arguments,
+    add_verbose_argument,
+    attach_number_lists,
     example_names,
 )
 from gpumorph.cli.commands import cmd_check, cmd_example, cmd_interpolate, cmd_render, run_dry_run, run_farm, run_render
-from gpumorph.cli.output import warnings_to_stderr
+from gpumorph.cli.output import report_error, show_startup_messages, warnings_to_stderr
 from gpumorph.cli.values import MAX_EXAMPLE_TRIANGLES, example_triangles, non_negative_int
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import describe_error
@@ -56,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--strict", action="store_true",
                        help="exit 1 when there is a finding: angles not coherent, inverted target triangles, "
                             "degenerate triangles in a sampled frame")
+    add_verbose_argument(check)
     check.set_defaults(run=cmd_check)
 
     interp = sub.add_parser("interpolate", help="write the vertices at given times to a .npz")
@@ -67,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     interp.add_argument("--overwrite", action="store_true", help="replace -o if it exists (default: refuse, exit 2)")
     interp.add_argument("--strict", action="store_true", help="exit 1, writing nothing, when check has a finding "
                         "about the pair (angles not coherent, inverted target triangles)")
+    add_verbose_argument(interp)
     interp.set_defaults(run=cmd_interpolate)
 
     example = sub.add_parser("example", help="write a built-in pair to a .npz or two mesh files")
@@ -77,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     example.add_argument("--overwrite", action="store_true",
                          help="replace the -o files that exist (default: refuse, exit 2)")
     example.add_argument("--list", action="store_true", help="list the examples")
+    add_verbose_argument(example)
     example.set_defaults(run=cmd_example)
 
     render = sub.add_parser("render", help="render the morph to PNG frames, MP4 or GIF")
@@ -84,32 +88,45 @@ def build_parser() -> argparse.ArgumentParser:
     add_morph_arguments(render)
     add_render_arguments(render)
     add_farm_arguments(render)
+    add_verbose_argument(render)
     render.set_defaults(run=cmd_render)
     return parser
 
 
+def _log_format(argv) -> str:
+    """The --log-format that ``argv`` asks for, read before parsing: a usage error of a JSON log
+    is a JSON line too."""
+    for position, token in enumerate(argv):
+        if token == "--log-format" and position + 1 < len(argv):
+            return argv[position + 1]
+        if token.startswith("--log-format="):
+            return token.split("=", 1)[1]
+    return "human"
+
+
 def main(argv=None) -> int:
     """Run the command of ``argv`` (default: sys.argv[1:]); the exit code."""
+    argv = attach_number_lists(sys.argv[1:] if argv is None else argv)
+    log_format = _log_format(argv)
     try:
-        args = build_parser().parse_args(attach_number_lists(sys.argv[1:] if argv is None else argv))
+        args = build_parser().parse_args(argv)
+        log_format = getattr(args, "log_format", "human")
+        if getattr(args, "verbose", False):
+            show_startup_messages(log_format)
         # warnings (a solve that did not converge) as one line each, or JSON log lines
-        with warnings_to_stderr(getattr(args, "log_format", "human")):
+        with warnings_to_stderr(log_format):
             return int(args.run(args) or 0)
     except (UsageError, MeshError) as error:
-        print(f"gpumorph: error: {error}", file=sys.stderr)
-        return 2
+        return report_error(log_format, "usage", str(error), 2)
     except RenderError as error:
-        print(f"gpumorph: failed: {error}", file=sys.stderr)
-        return 1
+        return report_error(log_format, "failed", str(error), 1)
     except BrokenPipeError:  # e.g. `gpumorph check --json | head`
         sys.stderr.close()
         return 0
     except OSError as error:  # the system refused work that was well asked for (a full disk)
-        print(f"gpumorph: failed: {describe_error(error)}", file=sys.stderr)
-        return 1
+        return report_error(log_format, "failed", describe_error(error), 1)
     except KeyboardInterrupt:
-        print("gpumorph: interrupted", file=sys.stderr)
-        return 130
+        return report_error(log_format, "interrupted", "", 130)
 
 
 if __name__ == "__main__":

@@ -44,6 +44,7 @@ __all__ = [
     "add_morph_arguments",
     "add_pair_arguments",
     "add_render_arguments",
+    "add_verbose_argument",
     "attach_number_lists",
     "check_new_file",
     "check_render_output",
@@ -99,6 +100,13 @@ def example_names(last: str = "or") -> str:
     """The gallery's pair names as prose: "spiral, ring, curl, vortex or rigid"."""
     names = list(gallery.EXAMPLES)
     return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} {last} {names[-1]}"
+
+
+def add_verbose_argument(parser: argparse.ArgumentParser) -> None:
+    """--verbose: Warp's start-up messages, which are kept off stderr by default."""
+    parser.add_argument("--verbose", action="store_true",
+                        help="show Warp's start-up messages on stderr (kept quiet by default; with "
+                             "--log-format json, as JSON lines)")
 
 
 def add_pair_arguments(parser: argparse.ArgumentParser) -> None:

@@ -64,7 +64,9 @@ def build_morph(args, pair: MeshPair):
     device = resolve_device(args.device)
     options["solver_options"] = solver_options_from(args, device)
     start = time.perf_counter()
-    announce = sys.stderr.isatty() and pair.n_triangles >= _ANNOUNCE_TRIANGLES
+    # a line for people watching a terminal; a JSON log holds JSON lines only
+    announce = (sys.stderr.isatty() and pair.n_triangles >= _ANNOUNCE_TRIANGLES
+                and getattr(args, "log_format", "human") == "human")
     if announce:
         print(f"gpumorph: setting up the morph of {pair.n_triangles:,} triangles on {device} ...",
               file=sys.stderr, end="", flush=True)

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import signal
 import sys
 import warnings
 
 import numpy as np
 
+from gpumorph.devices import VERBOSE_VARIABLE, init_quiet, startup_messages
 from gpumorph.errors import PairWarning
 from gpumorph.export import (
     Interrupted,
@@ -27,8 +29,10 @@ __all__ = [
     "pair_findings",
     "warn_findings",
     "print_plan",
+    "report_error",
     "report_interrupted",
     "report_outcome",
+    "show_startup_messages",
     "warnings_to_stderr",
 ]
 
@@ -37,6 +41,36 @@ def emit_json(record: dict) -> None:
     """One JSON log line on stderr, flushed at once (farm managers read logs as they grow)."""
     sys.stderr.write(json.dumps(record) + "\n")
     sys.stderr.flush()
+
+
+_ERROR_WORDS = {"usage": "error", "failed": "failed", "interrupted": "interrupted"}
+
+
+def report_error(log_format: str, kind: str, message: str, exit_code: int) -> int:
+    """The end of a command that stopped, one line on stderr: ``gpumorph: error: <message>``
+    (kind "usage": bad usage or input), ``gpumorph: failed: ...`` or ``gpumorph: interrupted``,
+    or in a JSON log ``{"event": "error", "error": kind, "message": ..., "exit_code": ...}``;
+    the exit code."""
+    if log_format == "json":
+        emit_json({"event": "error", "error": kind, "message": message, "exit_code": exit_code})
+    else:
+        print(f"gpumorph: {_ERROR_WORDS[kind]}" + (f": {message}" if message else ""), file=sys.stderr)
+    return exit_code
+
+
+def show_startup_messages(log_format: str = "human") -> None:
+    """--verbose: Warp's start-up messages on stderr. Where Warp has started already, what it
+    printed (kept by devices.init_quiet) is printed now; from here on Warp's own output passes
+    (GPUMORPH_VERBOSE=1, also for farm workers started here). A JSON log starts Warp now, quietly,
+    and gives each message as ``{"event": "startup", "message": ...}``."""
+    if log_format == "json":
+        init_quiet()
+        for message in startup_messages():
+            emit_json({"event": "startup", "message": message})
+        return
+    os.environ[VERBOSE_VARIABLE] = "1"
+    for message in startup_messages():
+        print(message, file=sys.stderr, flush=True)
 
 
 @contextlib.contextmanager
