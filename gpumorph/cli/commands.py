@@ -222,6 +222,7 @@ def run_render(args, morph) -> int:
     if getattr(args, "dry_run", False):
         return run_dry_run(args)
     settings = render_settings_from(args)
+    check_render_output(args)
 
     def render(on_frame, progress):
         return render_animation(
