@@ -4,14 +4,34 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 
 import warp as wp
 
 from gpumorph import gallery
-from gpumorph.cli.values import parse_color, parse_size, parse_view, positive_float, positive_int
+from gpumorph.cli.values import (
+    MAX_EXAMPLE_TRIANGLES,
+    example_triangles,
+    parse_color,
+    parse_size,
+    parse_view,
+    positive_float,
+    positive_int,
+)
 from gpumorph.devices import default_device, init_quiet
 from gpumorph.errors import UsageError
-from gpumorph.export import DEFAULT_PRESET, DEFAULT_QUALITY, EASES, LOG_FORMATS, PRESETS, render_settings
+from gpumorph.export import (
+    DEFAULT_PRESET,
+    DEFAULT_QUALITY,
+    EASES,
+    FPS_RANGES,
+    LOG_FORMATS,
+    PRESETS,
+    check_output_path,
+    frame_template,
+    output_kind,
+    render_settings,
+)
 from gpumorph.farm import DEFAULT_CHUNK_SIZE, DEFAULT_RETRIES
 from gpumorph.mesh import MeshPair
 from gpumorph.morph import ANGLE_MODES, WEIGHT_MODES, parse_anchor
@@ -19,10 +39,15 @@ from gpumorph.render import BACKENDS, COLORMAPS
 from gpumorph.solve import SOLVERS
 
 __all__ = [
+    "NUMBER_LIST_OPTIONS",
     "add_farm_arguments",
     "add_morph_arguments",
     "add_pair_arguments",
     "add_render_arguments",
+    "add_verbose_argument",
+    "attach_number_lists",
+    "check_new_file",
+    "check_render_output",
     "check_root",
     "example_names",
     "load_pair",
@@ -34,10 +59,54 @@ __all__ = [
 ]
 
 
+# Options whose value is a list of numbers that may start with a minus sign: argparse takes
+# "-1,2" for an option, so such a value is attached to its option ("--times=-1,2") first.
+NUMBER_LIST_OPTIONS = ("--times", "--view")
+
+
+def attach_number_lists(argv: list[str]) -> list[str]:
+    """``argv`` with each value of NUMBER_LIST_OPTIONS that starts with "-" and reads as
+    numbers (``--times -1,2``) attached to its option (``--times=-1,2``)."""
+    argv = list(argv)
+    result = []
+    position = 0
+    while position < len(argv):
+        token = argv[position]
+        if token == "--":
+            result.extend(argv[position:])
+            break
+        following = argv[position + 1] if position + 1 < len(argv) else None
+        if token in NUMBER_LIST_OPTIONS and following is not None and following.startswith("-") and \
+                _reads_as_numbers(following):
+            result.append(f"{token}={following}")
+            position += 2
+            continue
+        result.append(token)
+        position += 1
+    return result
+
+
+def _reads_as_numbers(text: str) -> bool:
+    parts = [part for part in re.split(r"[,\s]+", text.strip()) if part]
+    try:
+        for part in parts:
+            float(part)
+    except ValueError:
+        return False
+    return bool(parts)
+
+
 def example_names(last: str = "or") -> str:
     """The gallery's pair names as prose: "spiral, ring, curl, vortex or rigid"."""
     names = list(gallery.EXAMPLES)
     return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} {last} {names[-1]}"
+
+
+def add_verbose_argument(parser: argparse.ArgumentParser) -> None:
+    """--verbose: Warp's start-up messages, which are kept off stderr by default."""
+    parser.add_argument("--verbose", action="store_true",
+                        help="show Warp's start-up messages on stderr (kept quiet by default; with "
+                             "--log-format json, as JSON lines)")
 
 
 def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
@@ -46,8 +115,8 @@ def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a .npz pair, or two mesh files SRC DST (OBJ, OFF, PLY)")
     parser.add_argument("--example", metavar="NAME",
                         help=f"a built-in pair instead of PAIR: {', '.join(gallery.EXAMPLES)}")
-    parser.add_argument("--example-size", type=int, metavar="TRIANGLES",
-                        help="approximate triangle count of the --example pair")
+    parser.add_argument("--example-size", type=example_triangles, metavar="TRIANGLES",
+                        help=f"approximate triangle count of the --example pair (at most {MAX_EXAMPLE_TRIANGLES:,})")
 
 
 def add_morph_arguments(parser: argparse.ArgumentParser, with_solver: bool = True) -> None:
@@ -86,15 +155,20 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
                             "ranges, e.g. 0-59, 0..59, 0-59:10 (every 10th), 0-9,20-29")
     group.add_argument("--overwrite", action="store_true",
                        help="render PNG frames that already exist too (default: skip them; a frame file that "
-                            "exists is complete)")
+                            "exists is complete), and replace an MP4 or GIF that exists (default: refuse, exit 2)")
     group.add_argument("--allow-unconverged", action="store_true",
                        help="write frames whose solve missed its tolerance (default: such a frame fails, exit 1)")
     group.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT, or 720p, 1080p, 4k, 8k (default 1280x720)")
     group.add_argument("--samples", type=int, default=4, help="MSAA samples, 0 for none (default 4)")
     group.add_argument("--view", default=None,
-                       help="world rectangle x0,x1,y0,y1 with the image's aspect (write --view=-2,2,-1,1 "
-                            "when x0 is negative); default: fit all frames")
-    group.add_argument("--fps", type=float, default=30.0, help="frames per second of MP4/GIF (default 30)")
+                       help="world rectangle x0,x1,y0,y1 with the image's aspect (--view -2,2,-1,1 and "
+                            "--view=-2,2,-1,1 both work); default: fit every "
+                            "frame, or for --count over 256 a fixed sample of 257 evenly spaced frames (the "
+                            "same for every task of a job)")
+    (mp4_low, mp4_high), (gif_low, gif_high) = FPS_RANGES["mp4"], FPS_RANGES["gif"]
+    group.add_argument("--fps", type=float, default=30.0,
+                       help=f"frames per second of MP4/GIF (default 30): {mp4_low:g}-{mp4_high:g} for an MP4, "
+                            f"{gif_low:.4g}-{gif_high:g} for a GIF, whose frame delays are whole 1/100 s")
     group.add_argument("--quality", type=int, default=None, help=f"MP4 quality 0-10 (default {DEFAULT_QUALITY})")
     group.add_argument("--preset", choices=PRESETS, default=DEFAULT_PRESET,
                        help=f"MP4 x264 preset: faster presets encode 4K several times faster, in bigger files "
@@ -204,6 +278,25 @@ def solver_options_from(args, device: str | None) -> dict | None:
         raise UsageError(f"{given} set the iterative solvers (cg, amg); the solver here is direct{where}: "
                          "give --solver cg or --solver amg")
     return options
+
+
+def check_new_file(path, overwrite: bool, *, make_folders: bool = False, touch: bool = True) -> None:
+    """-o ``path`` can be written (export.check_output_path), and a file that is there already
+    is replaced only with --overwrite: the command line never replaces a file unasked."""
+    if os.path.lexists(path) and not os.path.isdir(path) and not overwrite:
+        raise UsageError(f"output {os.fspath(path)!r} exists: --overwrite replaces it")
+    check_output_path(path, make_folders=make_folders, touch=touch)
+
+
+def check_render_output(args) -> None:
+    """-o can take what the render writes, before any work (UsageError otherwise): its folder
+    can be made and written (in a dry run: looked at only), and an MP4 or GIF that exists is
+    replaced only with --overwrite (a PNG sequence skips the frames that exist instead)."""
+    touch = not getattr(args, "dry_run", False)
+    if output_kind(args.output) == "png":
+        check_output_path(frame_template(args.output, args.count), make_folders=True, touch=touch)
+    else:
+        check_new_file(args.output, args.overwrite, make_folders=True, touch=touch)
 
 
 def render_settings_from(args) -> dict:

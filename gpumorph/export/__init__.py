@@ -1,8 +1,8 @@
 """Animation export: frame times, output paths with ``####``, atomic PNG frames, MP4 and GIF.
 
 ``render_animation(morph, "frames/frame_####.png", count=120)`` renders frame k of N at
-``t = ease(k / (N - 1))`` and writes it; the view fits the union of every frame's bounding box,
-so the animation does not jitter. Encoding, not drawing, bounds the speed of export: PNG frames
+``t = ease(k / (N - 1))`` and writes it; the view fits the union of every frame's bounding box
+(of 257 evenly spaced frames where N > 256), so the animation does not jitter. Encoding, not drawing, bounds the speed of export: PNG frames
 are encoded in a few threads while the next frame renders, and video frames go to ffmpeg from a
 background thread.
 
@@ -19,16 +19,20 @@ sequence and their bounds live beside Morph, in :mod:`gpumorph.morph.sequence`.
 from gpumorph.export.animation import fit_frames, make_renderer, render_animation, render_items, render_settings
 from gpumorph.export.files import (
     TEMPORARY_SUFFIX,
+    check_output_path,
     host_tag,
     open_temporary,
     remove_quietly,
     remove_stale_temporaries,
+    replaced_atomically,
     temporary_prefix,
     write_atomically,
 )
 from gpumorph.export.frames import (
     EASES,
     OUTPUT_KINDS,
+    VIEW_FIT_LIMIT,
+    FrameTimes,
     describe_error,
     format_frames,
     frame_path,
@@ -40,6 +44,7 @@ from gpumorph.export.frames import (
     parse_frames,
     plan_frames,
     unconverged_error,
+    view_frames,
 )
 from gpumorph.export.png import PNG_WORKERS_VARIABLE, PngSequence, encode_png, png_workers, write_png
 from gpumorph.export.run import (
@@ -51,22 +56,27 @@ from gpumorph.export.run import (
     summary_line,
     summary_record,
 )
-from gpumorph.export.video import DEFAULT_PRESET, DEFAULT_QUALITY, PRESETS, VideoWriter
+from gpumorph.export.video import DEFAULT_PRESET, DEFAULT_QUALITY, FPS_RANGES, PRESETS, VideoWriter, check_fps
 from gpumorph.morph.sequence import frame_cache_bytes
 
 __all__ = [
     "DEFAULT_PRESET",
     "DEFAULT_QUALITY",
     "EASES",
+    "FPS_RANGES",
     "LOG_FORMATS",
     "OUTPUT_KINDS",
     "PNG_WORKERS_VARIABLE",
     "PRESETS",
     "TEMPORARY_SUFFIX",
+    "VIEW_FIT_LIMIT",
+    "FrameTimes",
     "Interrupted",
     "PngSequence",
     "Run",
     "VideoWriter",
+    "check_fps",
+    "check_output_path",
     "describe_error",
     "encode_png",
     "fit_frames",
@@ -89,12 +99,14 @@ __all__ = [
     "render_animation",
     "render_items",
     "render_settings",
+    "replaced_atomically",
     "start_run",
     "stop_on_signals",
     "summary_line",
     "summary_record",
     "temporary_prefix",
     "unconverged_error",
+    "view_frames",
     "write_atomically",
     "write_png",
 ]

@@ -11,11 +11,11 @@ from collections import deque
 import numpy as np
 
 from gpumorph.errors import RenderError, UsageError
-from gpumorph.export.files import remove_stale_temporaries
-from gpumorph.export.frames import frame_record, output_kind, unconverged_error
+from gpumorph.export.files import check_output_path, remove_stale_temporaries
+from gpumorph.export.frames import frame_record, output_kind, unconverged_error, view_frames
 from gpumorph.export.png import PngSequence, png_workers
 from gpumorph.export.run import start_run
-from gpumorph.export.video import DEFAULT_PRESET, PRESETS, VideoWriter
+from gpumorph.export.video import DEFAULT_PRESET, PRESETS, VideoWriter, check_fps
 from gpumorph.morph.sequence import frame_bounds, renders_on_device, solved_frames
 from gpumorph.render import (
     BACKENDS,
@@ -52,9 +52,7 @@ def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fp
     if colormap not in COLORMAPS:
         raise UsageError(f"colormap {colormap!r} is not one of {', '.join(COLORMAPS)}")
     background = as_color(background)
-    fps = float(fps)
-    if not fps > 0:
-        raise UsageError(f"fps {fps:g} must be > 0")
+    fps = check_fps(kind, fps)
     if quality is not None and not (0 <= quality <= 10):
         raise UsageError(f"quality {quality} must be between 0 and 10")
     if preset not in PRESETS:
@@ -240,11 +238,13 @@ def render_animation(
     output: ``frames/frame_####.png`` (a PNG per frame; without ``#``, ``_####`` is appended),
     ``out.mp4`` (H.264; ``quality`` 0-10, default 8; x264 ``preset``, default medium) or
     ``out.gif`` (looping).
-    view: (x0, x1, y0, y1) with the image's aspect, or None to fit the union of all frames' boxes.
+    view: (x0, x1, y0, y1) with the image's aspect, or None to fit the union of the frames' boxes:
+    every frame's up to VIEW_FIT_LIMIT (256) frames, else those of :func:`view_frames` (257
+    evenly spaced frames of the job, the first and the last among them).
     background: (r, g, b) in [0, 1], or None for transparent RGBA (PNG and GIF only).
     frames: a spec (``"0-59"``, ``"0..99:10,120"``, see :func:`parse_frames`) or indices of the
-    frames to write, PNG sequences only; the times and the fitted view still come from all
-    ``count`` frames, so chunks rendered apart fit together.
+    frames to write, PNG sequences only; the times and the fitted view still come from the whole
+    job of ``count`` frames, so chunks rendered apart fit together.
     overwrite: render PNG frames that already exist too; by default they are skipped (a frame
     file that exists is complete: frames are written to a temporary file and renamed).
     allow_unconverged: write frames whose solve missed its tolerance (``morph.info``); by
@@ -264,12 +264,16 @@ def render_animation(
     view = settings["view"]
     gl_renderer, used_samples = None, 0
     if run.todo:
+        # a place that cannot take the output is a usage error before any work
+        check_output_path(run.template, make_folders=True)
         if callable(morph) and not hasattr(morph, "vertices"):
             morph = morph()
         cache = {}
         if view is None:
-            # The union of every frame's box: the framing stays still for the whole animation.
-            box, cache = frame_bounds(morph, run.times, keep=[item["frame"] for item in run.todo])
+            # The union of the frames' boxes (all of them, or a fixed sample of a long job): the
+            # framing stays still for the whole animation.
+            box, cache = frame_bounds(morph, run.times, keep=[item["frame"] for item in run.todo],
+                                      indices=view_frames(run.count))
             view = fit_frames(box, settings["size"])
         gl_renderer, used_samples = _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress,
                                                  allow_unconverged)

@@ -12,6 +12,7 @@ import warnings
 
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import (
+    check_output_path,
     describe_error,
     fit_frames,
     format_frames,
@@ -21,6 +22,7 @@ from gpumorph.export import (
     remove_stale_temporaries,
     render_settings,
     start_run,
+    view_frames,
 )
 from gpumorph.farm.worker import bounds_task, render_task
 from gpumorph.morph.sequence import union_bounds
@@ -194,6 +196,7 @@ def render_farm(
     view = settings["view"]
     n_workers = 0
     if run.todo:
+        check_output_path(run.template, make_folders=True)
         os.makedirs(os.path.dirname(run.template), exist_ok=True)
         morph_key = _key(_source_key(pair if source is None else None, source), morph_options, device, gl_device)
         job = {
@@ -247,8 +250,9 @@ def _run_job(client, job, pair, chunks, chunk_size, retries, report, progress):
         pair_future = client.scatter(pair, broadcast=True) if pair is not None else None
         view = job["view"]
         if view is None:
-            # The view of the whole animation: every frame's box, measured where the Morphs are.
-            all_chunks = chunk_frames(range(job["count"]), chunk_size)
+            # The view of the whole animation: the boxes of the frames it fits (view_frames),
+            # measured where the Morphs are.
+            all_chunks = chunk_frames(view_frames(job["count"]), chunk_size)
             futures = [client.submit(bounds_task, job, chunk, pair_future, retries=retries, pure=False)
                        for chunk in all_chunks]
             try:
