@@ -9,6 +9,7 @@ import pytest
 import warp as wp
 
 from gpumorph import gallery
+from gpumorph.cli import main
 
 # The child reports its own peak memory: the parent's view of its children mixes them all.
 MEASURED_CLI = """
@@ -402,3 +403,13 @@ def test_verbose_lets_warp_speak_in_a_new_process():
                    "--verbose")
     assert quiet.returncode == loud.returncode == 0
     assert quiet.stderr == "" and "CUDA" in loud.stderr and quiet.stdout == loud.stdout
+
+
+def test_max_input_caps_what_a_pair_file_may_hold(tmp_path, capsys):
+    path = tmp_path / "pair.npz"
+    gallery.example("spiral", 600).save(path)
+    assert main(["check", str(path), "--device", "cpu", "--sample-frames", "0", "--max-input", "1K"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "limit" in err and "--max-input" in err
+    assert main(["check", str(path), "--device", "cpu", "--sample-frames", "0", "--max-input", "64M"]) == 0
+    assert main(["check", str(path), "--device", "cpu", "--max-input", "lots"]) == 2

@@ -12,6 +12,7 @@ from gpumorph import gallery
 from gpumorph.cli.values import (
     MAX_EXAMPLE_TRIANGLES,
     example_triangles,
+    parse_bytes,
     parse_color,
     parse_size,
     parse_view,
@@ -33,7 +34,7 @@ from gpumorph.export import (
     render_settings,
 )
 from gpumorph.farm import DEFAULT_CHUNK_SIZE, DEFAULT_RETRIES
-from gpumorph.mesh import MeshPair
+from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshPair
 from gpumorph.morph import ANGLE_MODES, WEIGHT_MODES, parse_anchor
 from gpumorph.render import BACKENDS, COLORMAPS
 from gpumorph.solve import SOLVERS
@@ -117,6 +118,9 @@ def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"a built-in pair instead of PAIR: {', '.join(gallery.EXAMPLES)}")
     parser.add_argument("--example-size", type=example_triangles, metavar="TRIANGLES",
                         help=f"approximate triangle count of the --example pair (at most {MAX_EXAMPLE_TRIANGLES:,})")
+    parser.add_argument("--max-input", type=parse_bytes, default=DEFAULT_MAX_INPUT_BYTES, metavar="SIZE",
+                        help=f"the largest input file, and the most an .npz may inflate to (default "
+                             f"{DEFAULT_MAX_INPUT_BYTES // 2**30}G; e.g. 8G)")
 
 
 def add_morph_arguments(parser: argparse.ArgumentParser, with_solver: bool = True) -> None:
@@ -217,10 +221,11 @@ def load_pair(args) -> MeshPair:
             return gallery.example(args.example, args.example_size)
         except (KeyError, ValueError) as error:  # unknown name, or a bad --example-size
             raise UsageError(str(error.args[0]) if error.args else str(error)) from None
+    limit = getattr(args, "max_input", DEFAULT_MAX_INPUT_BYTES)
     if len(args.pair) == 1:
-        return MeshPair.load(args.pair[0])
+        return MeshPair.load(args.pair[0], max_bytes=limit)
     if len(args.pair) == 2:
-        return MeshPair.load(args.pair[0], args.pair[1])
+        return MeshPair.load(args.pair[0], args.pair[1], max_bytes=limit)
     if not args.pair:
         raise UsageError("no input: give PAIR (a .npz pair or SRC DST mesh files) or --example NAME")
     raise UsageError(f"PAIR takes one .npz or two mesh files, got {len(args.pair)} paths")
@@ -230,7 +235,8 @@ def pair_source(args) -> dict:
     """Where farm workers load the pair of the parsed options from (see farm.render_farm)."""
     if args.example:
         return {"example": args.example, "size": args.example_size}
-    return {"paths": [os.path.abspath(path) for path in args.pair]}
+    return {"paths": [os.path.abspath(path) for path in args.pair],
+            "max_bytes": getattr(args, "max_input", DEFAULT_MAX_INPUT_BYTES)}
 
 
 def resolve_device(name: str) -> str:

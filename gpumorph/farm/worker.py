@@ -22,7 +22,7 @@ from gpumorph.export import (
     remove_stale_temporaries,
     render_items,
 )
-from gpumorph.mesh import MeshPair
+from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshPair
 from gpumorph.morph import Morph
 from gpumorph.morph.sequence import frame_bounds
 from gpumorph.render import create_context
@@ -93,9 +93,10 @@ def worker_devices(job: dict, slot=None) -> tuple[str, int | None]:
 
 
 def load_source(source: dict):
-    """The MeshPair of a job's source: ``{"paths": [...]}`` or ``{"example": name, "size": n}``."""
+    """The MeshPair of a job's source: ``{"paths": [...], "max_bytes": limit (optional)}`` or
+    ``{"example": name, "size": n}``."""
     if "paths" in source:
-        return MeshPair.load(*source["paths"])
+        return MeshPair.load(*source["paths"], max_bytes=source.get("max_bytes", DEFAULT_MAX_INPUT_BYTES))
     return gallery.example(source["example"], source.get("size"))
 
 
