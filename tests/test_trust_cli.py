@@ -413,3 +413,11 @@ def test_max_input_caps_what_a_pair_file_may_hold(tmp_path, capsys):
     assert err.count("\n") == 1 and "limit" in err and "--max-input" in err
     assert main(["check", str(path), "--device", "cpu", "--sample-frames", "0", "--max-input", "64M"]) == 0
     assert main(["check", str(path), "--device", "cpu", "--max-input", "lots"]) == 2
+
+
+def test_unconverged_frames_are_not_sent_back_for_a_plain_retry(tmp_path, capsys):
+    args = ["render", "--example", "spiral", "--example-size", "600", "-o", str(tmp_path / "f.png"), "--count", "2",
+            "--size", "48x32", "--solver", "cg", "--max-iter", "1", "--device", "cpu"]
+    assert main(args) == 1
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "--allow-unconverged" in last and "re-run the same command" not in last

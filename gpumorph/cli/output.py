@@ -196,8 +196,12 @@ def report_outcome(args, summary: dict, **extra) -> int:
         print(f"gpumorph: failed: frame {record['frame']} ({record['path']}): {record['error']}", file=sys.stderr)
     if summary["failed"]:
         frames = format_frames(record["frame"] for record in summary["failed"])
-        print(f"gpumorph: failed: {len(summary['failed'])} of {summary['requested']} frames ({frames}); "
-              "re-run the same command to retry them", file=sys.stderr)
+        # a solve that missed its tolerance misses it again: a re-run alone does not help there
+        unconverged = all(record.get("converged") is False for record in summary["failed"])
+        advice = ("raise --max-iter, loosen --tol, or accept them with --allow-unconverged" if unconverged
+                  else "re-run the same command to retry them")
+        print(f"gpumorph: failed: {len(summary['failed'])} of {summary['requested']} frames ({frames}); {advice}",
+              file=sys.stderr)
     return exit_code
 
 
