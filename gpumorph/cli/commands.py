@@ -259,24 +259,9 @@ def run_farm(args, pair: MeshPair) -> int:
     _warn_findings(args, check(pair, angles=args.angles, device="cpu", root=args.root))
 
     def render(on_frame, progress):
-        return farm.render_farm(
-            pair_source(args),
-            args.output,
-            count=args.count,
-            frames=args.frames,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            chunk_size=args.chunk_size,
-            retries=args.retries,
-            morph_options=options,
-            device=args.device,
-            gl_device=args.gl_device,
-            ease=args.ease,
-            overwrite=args.overwrite,
-            allow_unconverged=args.allow_unconverged,
-            on_frame=on_frame,
-            progress=progress,
-            **{key: settings[key] for key in farm.RENDER_OPTIONS},
-        )
+        job = {key: getattr(args, key) for key in ("count", "frames", "workers", "scheduler", "chunk_size", "retries",
+                                                   "device", "gl_device", "ease", "overwrite", "allow_unconverged")}
+        return farm.render_farm(pair_source(args), args.output, morph_options=options, on_frame=on_frame,
+                                progress=progress, **job, **{key: settings[key] for key in farm.RENDER_OPTIONS})
 
     return _render_and_report(args, render, "workers", "chunks")

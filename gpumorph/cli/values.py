@@ -114,13 +114,17 @@ def parse_times(text: str) -> np.ndarray:
 MAX_EXAMPLE_TRIANGLES = 100_000_000
 
 
+def _whole_number(text: str, what: str = "") -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number{what}") from None
+
+
 def example_triangles(text: str) -> int:
     """An argparse type: an example's approximate triangle count, a whole number of at most
     MAX_EXAMPLE_TRIANGLES (the gallery says what is too small)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of triangles") from None
+    value = _whole_number(text, " of triangles")
     if value > MAX_EXAMPLE_TRIANGLES:
         raise argparse.ArgumentTypeError(f"{value} triangles is more than the largest example, "
                                          f"{MAX_EXAMPLE_TRIANGLES:,} triangles")
@@ -129,10 +133,7 @@ def example_triangles(text: str) -> int:
 
 def positive_int(text: str) -> int:
     """An argparse type: a whole number of at least 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    value = _whole_number(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} must be at least 1")
     return value
@@ -140,13 +141,18 @@ def positive_int(text: str) -> int:
 
 def non_negative_int(text: str) -> int:
     """An argparse type: a whole number of at least 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    value = _whole_number(text)
     if value < 0:
         raise argparse.ArgumentTypeError(f"{value} must be at least 0")
     return value
+
+
+def size_argument(text: str) -> tuple[int, int]:
+    """An argparse type for scripts: parse_size's forms, its message kept."""
+    try:
+        return parse_size(text)
+    except UsageError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def positive_float(text: str) -> float:

@@ -108,6 +108,12 @@ def _solved_items(morph, items, times, cache, allow_unconverged: bool):
         yield item, V, info
 
 
+def _collect(inflight, keep: int, collect_one) -> None:
+    """Collect the oldest frames of the renderer's pipeline until at most `keep` are in it."""
+    while len(inflight) > keep:
+        collect_one()
+
+
 def render_items(morph, renderer, items, *, on_record, cache=None, workers: int | None = None,
                  times=None, allow_unconverged: bool = False) -> None:
     """Render the PNG frames of ``items`` (entries of :func:`plan_frames`, ascending frames)
@@ -148,10 +154,8 @@ def render_items(morph, renderer, items, *, on_record, cache=None, workers: int 
             except Exception as error:  # reported with the frame; the other frames go on
                 on_record(frame_record(item, "failed", time.perf_counter() - started, error, info))
             started = time.perf_counter()
-            while len(inflight) >= renderer.PIPELINE_DEPTH:
-                collect_one()
-        while inflight:
-            collect_one()
+            _collect(inflight, renderer.PIPELINE_DEPTH - 1, collect_one)
+        _collect(inflight, 0, collect_one)
         finished = True
     finally:
         # Interrupted: frames not yet being encoded are dropped; those being written finish
@@ -184,10 +188,8 @@ def _render_video(morph, renderer, kind, output, todo, settings, cache, finished
             renderer.submit(V, float(item["t"]), yuv420)
             inflight.append((item, started, info))
             started = time.perf_counter()
-            while len(inflight) >= renderer.PIPELINE_DEPTH:
-                collect_one()
-        while inflight:
-            collect_one()
+            _collect(inflight, renderer.PIPELINE_DEPTH - 1, collect_one)
+        _collect(inflight, 0, collect_one)
         complete = True
     finally:
         _drop_in_flight(renderer, inflight)  # a failure mid-video
