@@ -1,0 +1,1 @@
+"""Compatible triangulations from two outlines (point lists, JSON, SVG, PNG)."""

@@ -1,0 +1,129 @@
+"""Read an outline from a file, by suffix: point lists (.csv, .txt, .xy), JSON, SVG, PNG.
+
+Point lists hold one ``x,y`` (or ``x y``, ``x;y``) per line; ``#`` starts a comment, a first
+line that is not numbers is a header, and a blank line ends a ring: the first ring is the
+outline, the next ones its holes. JSON holds ``[[x, y], ...]``, a list of rings (outline
+first), or ``{"outer": [...], "holes": [[...], ...]}``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import re
+
+import numpy as np
+
+from gpumorph.mesh import MeshError
+from gpumorph.shapes.outline import Outline, make_outline
+
+POINT_SUFFIXES = (".csv", ".txt", ".xy")
+JSON_SUFFIXES = (".json",)
+SVG_SUFFIXES = (".svg",)
+IMAGE_SUFFIXES = (".png",)
+SUFFIXES = POINT_SUFFIXES + JSON_SUFFIXES + SVG_SUFFIXES + IMAGE_SUFFIXES
+
+_SEPARATOR = re.compile(r"[,;\s]+")
+
+
+def read_outline(path: str | os.PathLike, *, path_id: str | None = None, threshold: float | None = None) -> Outline:
+    """The outline in ``path``: see the module docstring for point lists and JSON,
+    :func:`gpumorph.shapes.svg.read_svg` (``path_id``) and
+    :func:`gpumorph.shapes.raster.read_png` (``threshold``).
+
+    Raises MeshError naming the file for a missing or unreadable file, an unknown suffix, or an
+    outline that is not a simple polygon with at least 3 points.
+    """
+    path = pathlib.Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        kind = f"'{path.suffix}'" if path.suffix else "(none)"
+        raise MeshError(f"{path}: unknown outline file type {kind}; expected {', '.join(SUFFIXES)}")
+    if not path.is_file():
+        raise MeshError(f"{path}: no such file")
+    if suffix in IMAGE_SUFFIXES:
+        from gpumorph.shapes.raster import read_png
+
+        return read_png(path, threshold=threshold)
+    text = _read_text(path)
+    if suffix in SVG_SUFFIXES:
+        from gpumorph.shapes.svg import read_svg
+
+        return read_svg(path, text, path_id=path_id)
+    if suffix in JSON_SUFFIXES:
+        rings = _json_rings(path, text)
+        kind = "json"
+    else:
+        rings = _point_rings(path, text)
+        kind = "points"
+    return make_outline(rings[0], rings[1:], name=str(path), kind=kind)
+
+
+def _read_text(path: pathlib.Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise MeshError(f"{path}: not a text file (cannot decode it as UTF-8)") from None
+    except OSError as error:
+        raise MeshError(f"{path}: cannot read it ({error.strerror or error})") from None
+
+
+def _point_rings(path: pathlib.Path, text: str) -> list[np.ndarray]:
+    rings, current = [], []
+    header_allowed = True
+    for number, line in enumerate(text.splitlines(), start=1):
+        body = line.split("#", 1)[0].strip()
+        if not body:
+            if current and not line.strip().startswith("#"):
+                rings.append(current)
+                current = []
+            continue
+        parts = [p for p in _SEPARATOR.split(body) if p]
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            if header_allowed:
+                header_allowed = False
+                continue
+            raise MeshError(f"{path} line {number}: cannot read {body!r} as x,y numbers") from None
+        header_allowed = False
+        if len(values) != 2:
+            raise MeshError(f"{path} line {number}: expected 2 numbers (x, y), got {len(values)}")
+        current.append(values)
+    if current:
+        rings.append(current)
+    if not rings:
+        raise MeshError(f"{path}: no points (one x,y pair per line expected)")
+    return [np.array(r, dtype=np.float64) for r in rings]
+
+
+def _json_rings(path: pathlib.Path, text: str) -> list[np.ndarray]:
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise MeshError(f"{path}: not valid JSON ({error.msg} at line {error.lineno})") from None
+    if isinstance(data, dict):
+        if "outer" not in data:
+            raise MeshError(f"{path}: a JSON object outline needs an 'outer' list of [x, y] points")
+        raw = [data["outer"], *data.get("holes", [])]
+    elif isinstance(data, list) and data and _is_ring_list(data):
+        raw = data
+    else:
+        raw = [data]
+    rings = []
+    for k, ring in enumerate(raw):
+        try:
+            X = np.array(ring, dtype=np.float64)
+        except (TypeError, ValueError):
+            X = None
+        if X is None or X.ndim != 2 or X.shape[1] != 2:
+            what = "the outline" if k == 0 else f"hole {k - 1}"
+            raise MeshError(f"{path}: {what} must be a list of [x, y] number pairs")
+        rings.append(X)
+    return rings
+
+
+def _is_ring_list(data: list) -> bool:
+    """[[[x, y], ...], ...] (rings) rather than [[x, y], ...] (one ring)."""
+    first = data[0]
+    return isinstance(first, list) and bool(first) and isinstance(first[0], list)

@@ -1,0 +1,290 @@
+"""Outlines from SVG: a <path> (commands M L H V C S Q T A Z, absolute and relative) or a
+<polygon>, with the transforms of the element and its ancestors, sampled into a polyline.
+
+Straight segments keep exactly their end points; curves are sampled finely (at least every
+1/1000 of the drawing's size), and :mod:`~gpumorph.shapes.correspond` resamples the result by
+arc length. SVG's y axis points down: y is negated, so the outline is upright in the mesh.
+The outline's nodes (what landmark indices count) are the segments' end points, in order.
+"""
+from __future__ import annotations
+
+import math
+import re
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from gpumorph.mesh import MeshError
+from gpumorph.shapes import geometry as geo
+from gpumorph.shapes.outline import Outline, make_outline
+
+# Curves are sampled at least this finely, relative to the drawing's bounding box.
+_SAMPLES_PER_SIZE = 1000
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+_TRANSFORM = re.compile(r"(matrix|translate|scale|rotate|skewX|skewY)\s*\(([^)]*)\)")
+_ARGS = {"M": 2, "L": 2, "H": 1, "V": 1, "C": 6, "S": 4, "Q": 4, "T": 2, "A": 7, "Z": 0}
+
+
+def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
+    """The first <path> or <polygon> with a closed subpath, or the element with id
+    ``path_id``. Its largest closed subpath is the outline, the closed subpaths inside it its
+    holes."""
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as error:
+        raise MeshError(f"{path}: not a readable SVG file ({error})") from None
+    ids = []
+    for element, matrix in _walk(root, np.eye(3)):
+        tag = element.tag.rsplit("}", 1)[-1]
+        if tag not in ("path", "polygon"):
+            continue
+        ident = element.get("id")
+        if ident:
+            ids.append(ident)
+        if path_id is not None and ident != path_id:
+            continue
+        where = f"{path}: {tag}" + (f" id={ident!r}" if ident else "")
+        subpaths = _polygon(element, where) if tag == "polygon" else _parse_path(element.get("d", ""), where)
+        closed = [s for s in subpaths if s[2]]
+        if not closed:
+            if path_id is not None:
+                raise MeshError(f"{where} has no closed subpath (end it with Z)")
+            continue
+        return _outline(closed, matrix, where)
+    if path_id is not None:
+        listed = ", ".join(ids[:10]) if ids else "none"
+        raise MeshError(f"{path}: no <path> or <polygon> with id {path_id!r} (ids found: {listed})")
+    raise MeshError(f"{path}: no closed <path> or <polygon> found")
+
+
+def _walk(element, matrix):
+    matrix = matrix @ _parse_transform(element.get("transform", ""))
+    yield element, matrix
+    for child in element:
+        yield from _walk(child, matrix)
+
+
+def _parse_transform(text: str) -> np.ndarray:
+    total = np.eye(3)
+    for name, args in _TRANSFORM.findall(text):
+        v = [float(x) for x in _NUMBER.findall(args)]
+        m = np.eye(3)
+        try:
+            if name == "matrix":
+                m[:2, :] = np.array(v[:6]).reshape(3, 2).T
+            elif name == "translate":
+                m[0, 2], m[1, 2] = v[0], (v[1] if len(v) > 1 else 0.0)
+            elif name == "scale":
+                m[0, 0], m[1, 1] = v[0], (v[1] if len(v) > 1 else v[0])
+            elif name == "rotate":
+                a = math.radians(v[0])
+                r = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+                if len(v) >= 3:
+                    t, back = np.eye(3), np.eye(3)
+                    t[:2, 2], back[:2, 2] = v[1:3], [-v[1], -v[2]]
+                    r = t @ r @ back
+                m = r
+            elif name == "skewX":
+                m[0, 1] = math.tan(math.radians(v[0]))
+            else:
+                m[1, 0] = math.tan(math.radians(v[0]))
+        except (IndexError, ValueError):
+            raise MeshError(f"cannot read the SVG transform {name}({args})") from None
+        total = total @ m
+    return total
+
+
+class _Scanner:
+    """Numbers, flags and command letters of path data, in order."""
+
+    def __init__(self, text: str, where: str):
+        self.text, self.pos, self.where = text, 0, where
+
+    def _skip(self):
+        while self.pos < len(self.text) and self.text[self.pos] in " \t\r\n,":
+            self.pos += 1
+
+    def command(self):
+        self._skip()
+        if self.pos < len(self.text) and self.text[self.pos].isalpha():
+            self.pos += 1
+            return self.text[self.pos - 1]
+        return None
+
+    def at_end(self) -> bool:
+        self._skip()
+        return self.pos >= len(self.text)
+
+    def number(self) -> float:
+        self._skip()
+        match = _NUMBER.match(self.text, self.pos)
+        if not match:
+            raise MeshError(f"{self.where}: cannot read path data at {self.text[self.pos:self.pos + 20]!r}")
+        self.pos = match.end()
+        return float(match.group())
+
+    def flag(self) -> float:
+        self._skip()
+        if self.pos < len(self.text) and self.text[self.pos] in "01":
+            self.pos += 1
+            return float(self.text[self.pos - 1])
+        raise MeshError(f"{self.where}: an arc flag must be 0 or 1 at {self.text[self.pos:self.pos + 20]!r}")
+
+
+def _parse_path(d: str, where: str):
+    """Subpaths as (segments, start, closed); a segment is (kind, points...) in absolute
+    coordinates: ("L", p0, p1), ("C", p0, c1, c2, p1), ("Q", p0, c, p1), ("A", p0, rx, ry,
+    phi, large, sweep, p1)."""
+    scan = _Scanner(d, where)
+    subpaths, segments = [], []
+    current = start = np.zeros(2)
+    last_cubic = last_quad = None
+    command = None
+    while not scan.at_end():
+        letter = scan.command()
+        if letter is not None:
+            if letter.upper() not in _ARGS:
+                raise MeshError(f"{where}: unknown path command {letter!r}")
+            command = letter
+        elif command is None:
+            raise MeshError(f"{where}: path data must start with a command (M)")
+        upper, relative = command.upper(), command.islower()
+        origin = current if relative else np.zeros(2)
+        if upper == "Z":
+            if segments:
+                if np.any(current != start):
+                    segments.append(("L", current, start))
+                subpaths.append((segments, start, True))
+            segments, current = [], start
+            last_cubic = last_quad = None
+            command = None
+            continue
+        if upper == "A":
+            rx, ry, phi = scan.number(), scan.number(), scan.number()
+            large, sweep = scan.flag(), scan.flag()
+            end = origin + [scan.number(), scan.number()]
+            segments.append(("A", current, abs(rx), abs(ry), math.radians(phi), large, sweep, end))
+        elif upper in "MLT":
+            end = origin + [scan.number(), scan.number()]
+            if upper == "M":
+                if segments:
+                    subpaths.append((segments, start, bool(np.all(current == start))))
+                segments, start = [], end
+                command = "l" if relative else "L"  # pairs after a moveto are lines
+            elif upper == "L":
+                segments.append(("L", current, end))
+            else:
+                control = 2 * current - last_quad if last_quad is not None else current
+                segments.append(("Q", current, control, end))
+        elif upper in "HV":
+            value = scan.number()
+            end = current.copy()
+            axis = 0 if upper == "H" else 1
+            end[axis] = value + (current[axis] if relative else 0.0)
+            segments.append(("L", current, end))
+        elif upper == "C":
+            c1 = origin + [scan.number(), scan.number()]
+            c2 = origin + [scan.number(), scan.number()]
+            end = origin + [scan.number(), scan.number()]
+            segments.append(("C", current, c1, c2, end))
+        elif upper == "S":
+            c2 = origin + [scan.number(), scan.number()]
+            end = origin + [scan.number(), scan.number()]
+            c1 = 2 * current - last_cubic if last_cubic is not None else current
+            segments.append(("C", current, c1, c2, end))
+        elif upper == "Q":
+            c = origin + [scan.number(), scan.number()]
+            end = origin + [scan.number(), scan.number()]
+            segments.append(("Q", current, c, end))
+        kind = segments[-1][0] if segments and upper != "M" else None
+        last_cubic = segments[-1][3] if kind == "C" else None
+        last_quad = segments[-1][2] if kind == "Q" else None
+        current = end
+    if segments:
+        subpaths.append((segments, start, bool(np.all(current == start))))
+    return subpaths
+
+
+def _polygon(element, where: str):
+    values = [float(x) for x in _NUMBER.findall(element.get("points", ""))]
+    if len(values) % 2:
+        raise MeshError(f"{where}: its points attribute has an odd count of numbers")
+    points = np.array(values, dtype=float).reshape(-1, 2)
+    if len(points) < 1:
+        return []
+    segments = [("L", points[k], points[(k + 1) % len(points)]) for k in range(len(points))]
+    return [(segments, points[0], True)]
+
+
+def _sample_segment(segment, spacing: float) -> np.ndarray:
+    """Points after the segment's start up to and including its end, (k, 2)."""
+    kind, p0 = segment[0], segment[1]
+    if kind == "L":
+        return segment[2][None, :]
+    if kind == "A":
+        return _sample_arc(*segment[1:], spacing)
+    controls = np.array(segment[1:])
+    length = float(np.hypot(*np.diff(controls, axis=0).T).sum())
+    k = max(2, int(math.ceil(length / spacing)))
+    t = np.linspace(0.0, 1.0, k + 1)[1:, None]
+    if kind == "Q":
+        c, p1 = segment[2], segment[3]
+        return (1 - t) ** 2 * p0 + 2 * (1 - t) * t * c + t**2 * p1
+    c1, c2, p1 = segment[2], segment[3], segment[4]
+    return (1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * c1 + 3 * (1 - t) * t**2 * c2 + t**3 * p1
+
+
+def _sample_arc(p0, rx, ry, phi, large, sweep, p1, spacing):
+    """The elliptical arc by its centre parameterisation (SVG 1.1, appendix F.6.5)."""
+    if rx == 0 or ry == 0 or np.all(p0 == p1):
+        return p1[None, :]
+    cos_p, sin_p = math.cos(phi), math.sin(phi)
+    hx, hy = (p0 - p1) / 2.0
+    x1, y1 = cos_p * hx + sin_p * hy, -sin_p * hx + cos_p * hy
+    grow = (x1 / rx) ** 2 + (y1 / ry) ** 2
+    if grow > 1:
+        rx, ry = rx * math.sqrt(grow), ry * math.sqrt(grow)
+    num = rx * rx * ry * ry - rx * rx * y1 * y1 - ry * ry * x1 * x1
+    den = rx * rx * y1 * y1 + ry * ry * x1 * x1
+    coef = math.sqrt(max(0.0, num / den)) * (1.0 if large != sweep else -1.0)
+    cx1, cy1 = coef * rx * y1 / ry, -coef * ry * x1 / rx
+    mid = (p0 + p1) / 2.0
+    cx, cy = cos_p * cx1 - sin_p * cy1 + mid[0], sin_p * cx1 + cos_p * cy1 + mid[1]
+    theta0 = math.atan2((y1 - cy1) / ry, (x1 - cx1) / rx)
+    theta1 = math.atan2((-y1 - cy1) / ry, (-x1 - cx1) / rx)
+    delta = (theta1 - theta0) % (2 * math.pi)
+    if not sweep and delta > 0:
+        delta -= 2 * math.pi
+    k = max(2, int(math.ceil(abs(delta) * max(rx, ry) / spacing)))
+    theta = theta0 + delta * np.linspace(0.0, 1.0, k + 1)[1:]
+    x = cx + rx * cos_p * np.cos(theta) - ry * sin_p * np.sin(theta)
+    y = cy + rx * sin_p * np.cos(theta) + ry * cos_p * np.sin(theta)
+    points = np.stack([x, y], axis=1)
+    points[-1] = p1
+    return points
+
+
+def _outline(closed, matrix: np.ndarray, where: str) -> Outline:
+    extent = np.array([p for segments, _, _ in closed for s in segments for p in s[1:] if np.ndim(p) == 1])
+    spacing = geo.scale_of(extent) / _SAMPLES_PER_SIZE
+    rings = []
+    for segments, start, _ in closed:
+        pieces, nodes = [start[None, :]], [0]
+        count = 1
+        for segment in segments:
+            points = _sample_segment(segment, spacing)
+            pieces.append(points)
+            count += len(points)
+            nodes.append(count - 1)
+        X = np.concatenate(pieces)
+        X = X @ matrix[:2, :2].T + matrix[:2, 2]
+        X[:, 1] = -X[:, 1]
+        nodes = np.array(nodes[:-1] if len(nodes) > 1 else nodes)  # the last end is the start again
+        rings.append((X, nodes))
+    areas = [abs(geo.ring_area(X)) for X, _ in rings]
+    k = int(np.argmax(areas))
+    outer, nodes = rings[k]
+    holes = [X for j, (X, _) in enumerate(rings) if j != k and geo.points_in_ring(X[:1], outer)[0]]
+    # Nested deeper than a hole (an island in a hole) is not part of this outline.
+    holes = [h for h in holes if not any(o is not h and geo.points_in_ring(h[:1], o)[0] for o in holes)]
+    return make_outline(outer, holes, name=where, kind="svg", nodes=nodes)
