@@ -1,0 +1,213 @@
+"""compatible_pair: two outlines in, one validated MeshPair out.
+
+The steps (docs/shapes.md tells the whole story):
+1. read both outlines and resample them to the same number of points (correspond);
+2. cut holes open along bridges valid in both shapes (holes);
+3. triangulate the two polygons compatibly, new points only where no common chord exists
+   (chords);
+4. refine, flip and smooth for well-shaped triangles in both shapes (refine);
+5. for big meshes, split every triangle in four, level after level (subdivide);
+6. check the result in both shapes and raise rather than return anything invalid (verify).
+"""
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+import time
+
+import numpy as np
+
+from gpumorph.errors import UsageError
+from gpumorph.mesh import MeshError, MeshPair
+from gpumorph.shapes import geometry as geo
+from gpumorph.shapes import refine
+from gpumorph.shapes.chords import compatible_triangulation
+from gpumorph.shapes.correspond import correspond
+from gpumorph.shapes.holes import cut_open
+from gpumorph.shapes.landmarks import parse_landmarks
+from gpumorph.shapes.outline import Outline, as_outline
+from gpumorph.shapes.readers import read_outline
+from gpumorph.shapes.subdivide import subdivide
+from gpumorph.shapes.verify import check_compatible, ring_angles
+
+DEFAULT_TRIANGLES = 2000
+# Outline points when not given: enough for uniform triangles, within these bounds.
+MIN_POINTS, MAX_DEFAULT_POINTS = 12, 256
+# Triangles built directly; beyond, the mesh is built this size and split in four per level.
+COARSE_TRIANGLES = 3000
+# The smallest angle the refinement aims for, in both shapes (radians).
+GOAL_ANGLE = math.radians(25.0)
+# Triangle angle at a boundary point above which the point needs one more triangle.
+_FAN_ANGLE = math.radians(120.0)
+METHOD = "chords+overlay, refine/flip/smooth, 1-to-4 subdivision"
+
+
+def load_outline(value, which: str, path_id=None, threshold=None) -> Outline:
+    """An Outline from a file path, an Outline, an (n, 2) array or an {"outer", "holes"} dict."""
+    if isinstance(value, (str, os.PathLike)):
+        return read_outline(value, path_id=path_id, threshold=threshold)
+    return as_outline(value, which)
+
+
+def compatible_pair(
+    src,
+    dst,
+    *,
+    points: int | None = None,
+    triangles: int | None = None,
+    max_area: float | None = None,
+    match=None,
+    path_id=None,
+    threshold: float | None = None,
+    name: str | None = None,
+) -> MeshPair:
+    """A compatible pair of triangulations of two outlines, valid in both.
+
+    src, dst: outline files (.csv/.txt/.xy point lists, .json, .svg, .png), Outline objects,
+        (n, 2) arrays of the outer ring, or {"outer": ..., "holes": [...]} dicts.
+    points: points on each resampled outline (default: enough for triangles of even size,
+        between 12 and 256). The mesh's first vertices are these points, outline then holes.
+    triangles: the approximate triangle count (default 2000); or max_area: the largest
+        triangle area in the source (exact bound). Not both.
+    match: landmarks, "i:j,..." (node i of the source outline onto node j of the target), a
+        file of such pairs, or (k, 2) integers; honoured exactly.
+    path_id: the SVG element id to read (one id, or a (source, target) pair).
+    threshold: luminance threshold for PNGs (default: their alpha channel).
+
+    Returns a MeshPair with a ``provenance`` dict attribute and a summary in ``notes``.
+    Raises MeshError (bad or unsupported outlines, naming the file) or UsageError (options).
+    """
+    started = time.perf_counter()
+    if triangles is not None and max_area is not None:
+        raise UsageError("give either triangles or max_area, not both")
+    if triangles is not None and triangles < 1:
+        raise UsageError(f"triangles must be positive, got {triangles}")
+    if max_area is not None and not max_area > 0:
+        raise UsageError(f"max_area must be positive, got {max_area}")
+    ids = path_id if isinstance(path_id, (tuple, list)) else (path_id, path_id)
+    source = load_outline(src, "source", ids[0], threshold)
+    target = load_outline(dst, "target", ids[1], threshold)
+    landmarks = parse_landmarks(match)
+
+    area_p, area_q = abs(source.area), abs(target.area)
+    wanted = triangles or (area_p / max_area if max_area else DEFAULT_TRIANGLES)
+    length_p = math.sqrt(4 * area_p / (math.sqrt(3) * wanted))
+    length_q = length_p * math.sqrt(area_q / area_p)
+    if points is None:
+        natural = max(source.perimeter / length_p, target.perimeter / length_q)
+        points = int(np.clip(round(natural), MIN_POINTS, MAX_DEFAULT_POINTS))
+    levels = max(0, math.ceil(math.log(wanted / COARSE_TRIANGLES, 4))) if wanted > COARSE_TRIANGLES else 0
+
+    corr = correspond(source, target, points, landmarks)
+    mesh = _coarse_mesh(corr, source.name + " and " + target.name)
+    ring_count = sum(corr.counts)
+    sizes = [
+        _sizing(mesh.P, corr.source, length_p * 2**levels),
+        _sizing(mesh.Q, corr.target, length_q * 2**levels),
+    ]
+    mesh = refine.improve(mesh, sizes, goal=GOAL_ANGLE, corner_limit=_corner_limits(corr))
+    if max_area is not None:
+        mesh = _cap_area(mesh, max_area * 4**levels)
+    F, shapes, boundary = mesh.F, [mesh.P, mesh.Q], mesh.boundary
+    for _ in range(levels):
+        F, shapes, boundary = subdivide(F, shapes, boundary)
+    P, Q = shapes
+    angles = check_compatible(P, Q, F, corr.source, corr.target)
+    pair = MeshPair(P, Q, F, name=name or f"{_stem(source)}_to_{_stem(target)}")
+    provenance = {
+        "method": METHOD,
+        "source": source.name,
+        "target": target.name,
+        "outline_points": corr.counts,
+        "boundary_vertices": int(boundary.sum()),
+        "ring_vertices": int(ring_count),
+        "coarse_triangles": int(len(mesh.F)),
+        "subdivision_levels": int(levels),
+        "triangles": int(pair.n_triangles),
+        "vertices": int(pair.n_vertices),
+        **corr.info,
+        **angles,
+        "seconds": round(time.perf_counter() - started, 3),
+    }
+    if max_area is not None:
+        provenance["max_area"] = float(max_area)
+    pair.provenance = provenance
+    pair.notes.append(summary(provenance))
+    return pair
+
+
+def summary(provenance: dict) -> str:
+    """One line: what was made from what."""
+    if "landmarks" in provenance:
+        how = f"{len(provenance['landmarks'])} landmark(s)"
+    else:
+        how = f"target start at {provenance['start']['target_fraction']:.3f} of its outline"
+    holes = len(provenance["outline_points"]) - 1
+    return (
+        f"compatible pair of {provenance['source']} and {provenance['target']}: {provenance['vertices']} vertices, "
+        f"{provenance['triangles']} triangles, {provenance['outline_points'][0]} outline points"
+        + (f" and {holes} hole(s)" if holes else "")
+        + f", {how}; smallest angle {provenance['min_angle_source']:.1f} deg in the source, "
+        f"{provenance['min_angle_target']:.1f} in the target"
+    )
+
+
+def _stem(outline: Outline) -> str:
+    name = outline.name.split(":", 1)[0]
+    return pathlib.Path(name).stem or outline.kind
+
+
+def _coarse_mesh(corr, name: str) -> refine.DrawnMesh:
+    """The chord triangulation of the cut-open rings, with the bridge copies merged."""
+    sequence, bridges = cut_open(corr.source, corr.target, name)
+    P_all, Q_all = np.concatenate(corr.source), np.concatenate(corr.target)
+    F_cut, xp, xq = compatible_triangulation(P_all[sequence], Q_all[sequence], name)
+    vertex = np.concatenate([sequence, len(P_all) + np.arange(len(xp))])
+    F = vertex[F_cut]
+    P, Q = np.concatenate([P_all, xp]), np.concatenate([Q_all, xq])
+    boundary = np.zeros(len(P), dtype=bool)
+    boundary[: len(P_all)] = True
+    corr.info["bridges"] = [list(b) for b in bridges]
+    corr.info["chord_steiner_points"] = int(len(xp))
+    return refine.DrawnMesh(F, P, Q, boundary)
+
+
+def _sizing(X: np.ndarray, rings: list, interior: float) -> refine.Sizing:
+    spacing = np.concatenate([(geo.ring_lengths(r) + np.roll(geo.ring_lengths(r), 1)) / 2 for r in rings])
+    return refine.Sizing(X, np.arange(len(spacing)), spacing, max(interior, float(spacing.min())))
+
+
+def _corner_limits(corr) -> np.ndarray:
+    """Per outline point, the smallest angle its triangles can have in the worse shape."""
+    phi_p = np.concatenate([ring_angles(r) for r in corr.source])
+    phi_q = np.concatenate([ring_angles(r) for r in corr.target])
+    fans = np.maximum(1, np.ceil(np.maximum(phi_p, phi_q) / _FAN_ANGLE))
+    return np.minimum(phi_p, phi_q) / fans
+
+
+def _cap_area(mesh: refine.DrawnMesh, cap: float) -> refine.DrawnMesh:
+    """Split the longest source edge of every triangle whose source area exceeds ``cap``."""
+    from gpumorph.shapes import meshops
+
+    for _ in range(64):
+        area = geo.doubled_areas(mesh.P, mesh.F) / 2
+        big = area > cap
+        if not big.any():
+            return mesh
+        E, T, C = meshops.edge_table(mesh.F)
+        length = np.hypot(*(mesh.P[E[:, 1]] - mesh.P[E[:, 0]]).T)
+        # Each oversized triangle votes for its longest edge.
+        p = mesh.P[mesh.F]
+        sides = np.hypot(*(np.roll(p, -1, axis=1) - p).transpose(2, 0, 1))
+        k = sides.argmax(axis=1)
+        a, b = mesh.F[np.arange(len(mesh.F)), k], mesh.F[np.arange(len(mesh.F)), (k + 1) % 3]
+        n = len(mesh.P)
+        keys = E[:, 0] * n + E[:, 1]
+        rows = np.searchsorted(keys, np.minimum(a, b)[big] * n + np.maximum(a, b)[big])
+        gain = np.zeros(len(E))
+        gain[rows] = length[rows]
+        chosen = meshops.independent(gain, [T[:, 0], T[:, 1]], len(mesh.F))
+        F, (P, Q), boundary = meshops.split_edges(mesh.F, mesh.shapes, mesh.boundary, E[chosen], T[chosen], C[chosen])
+        mesh = refine.DrawnMesh(F, P, Q, boundary)
+    raise MeshError("internal error: could not bring every triangle under max_area")

@@ -1,0 +1,221 @@
+"""Quality for a compatible triangulation: refine, flip and smooth it, valid in both shapes
+after every step.
+
+- Splits put a new vertex at the midpoint of an edge in both shapes (or inside a triangle at
+  the same barycentric point), which cannot invert anything.
+- Flips are made only where the quad is strictly convex in both shapes and the smallest angle
+  of the two triangles, over both shapes, grows.
+- Smoothing moves interior vertices in each shape on its own (a vertex has a position per
+  shape); a move stands only if the smallest angle around the vertex does not shrink, so no
+  triangle inverts and the smallest angle of the mesh never falls.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from gpumorph.shapes import geometry as geo
+from gpumorph.shapes import meshops
+
+# An edge is split when it is longer than this times the target length at its midpoint.
+SPLIT_RATIO = 1.4
+# Growth of the target edge length per unit distance from the boundary.
+GRADING = 0.5
+# Smoothing steps per round, and the fraction of the way to the neighbours' mean moved.
+SMOOTH_STEPS = 6
+SMOOTH_STEP = 0.6
+
+
+@dataclass
+class DrawnMesh:
+    """One triangle list drawn in two shapes: F (m, 3), P and Q (n, 2), boundary (n,) bool."""
+
+    F: np.ndarray
+    P: np.ndarray
+    Q: np.ndarray
+    boundary: np.ndarray
+
+    @property
+    def shapes(self):
+        return [self.P, self.Q]
+
+    def worst_angles(self) -> np.ndarray:
+        return meshops.worst_quality(self.shapes, self.F)
+
+
+class Sizing:
+    """Target edge length in one shape: ``interior`` far from the boundary, the boundary's own
+    spacing at it, growing by GRADING per unit distance in between."""
+
+    def __init__(self, X: np.ndarray, boundary_idx: np.ndarray, spacing: np.ndarray, interior: float):
+        self.tree = cKDTree(X[boundary_idx])
+        self.spacing = spacing
+        self.interior = float(interior)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        d, k = self.tree.query(points)
+        return np.minimum(self.interior, self.spacing[k] + GRADING * d)
+
+
+def boundary_spacing(X: np.ndarray, F: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Mean length of the boundary edges at each boundary vertex idx."""
+    E, T, _ = meshops.edge_table(F)
+    B = E[T[:, 1] < 0]
+    length = np.hypot(*(X[B[:, 1]] - X[B[:, 0]]).T)
+    total = np.zeros(len(X))
+    count = np.zeros(len(X))
+    np.add.at(total, B.ravel(), np.repeat(length, 2))
+    np.add.at(count, B.ravel(), 1)
+    return total[idx] / np.maximum(count[idx], 1)
+
+
+def split_long(mesh: DrawnMesh, sizes, rounds: int = 40) -> DrawnMesh:
+    """Split edges longer than SPLIT_RATIO times their target length in either shape, the
+    longest first, with flips after each round so that new edges stay short."""
+    for _ in range(rounds):
+        E, T, C = meshops.edge_table(mesh.F)
+        ratio = None
+        for X, size in zip(mesh.shapes, sizes):
+            length = np.hypot(*(X[E[:, 1]] - X[E[:, 0]]).T)
+            r = length / size((X[E[:, 0]] + X[E[:, 1]]) / 2)
+            ratio = r if ratio is None else np.maximum(ratio, r)
+        gain = ratio - SPLIT_RATIO
+        chosen = meshops.independent(gain, [T[:, 0], T[:, 1]], len(mesh.F))
+        if not chosen.any():
+            break
+        F, (P, Q), boundary = meshops.split_edges(mesh.F, mesh.shapes, mesh.boundary, E[chosen], T[chosen], C[chosen])
+        F, _ = meshops.flip_pass(F, [P, Q], rounds=8)
+        mesh = DrawnMesh(F, P, Q, boundary)
+    return mesh
+
+
+def split_bad(mesh: DrawnMesh, goal: float, corner_limit: np.ndarray) -> tuple[DrawnMesh, int]:
+    """Split the longest edge (in the shape where the triangle is worse) of each triangle whose
+    smallest angle is below ``goal`` radians, unless that angle sits at a boundary vertex
+    whose own angle there (corner_limit, per vertex: the boundary angle / 2, or inf) is
+    already below the goal: the outline, not the mesh, limits those."""
+    F = mesh.F
+    angles = [geo.triangle_angles(X, F) for X in mesh.shapes]
+    worst_shape = np.argmin(np.stack([a.min(axis=1) for a in angles]), axis=0)
+    A = np.where(worst_shape[:, None] == 0, angles[0], angles[1])
+    corner = A.argmin(axis=1)
+    value = A.min(axis=1)
+    at = F[np.arange(len(F)), corner]
+    bad = (value < goal) & (corner_limit[at] >= goal)
+    if not bad.any():
+        return mesh, 0
+    # The longest edge of a triangle is opposite its largest angle.
+    big = A.argmax(axis=1)
+    a = F[np.arange(len(F)), (big + 1) % 3]
+    b = F[np.arange(len(F)), (big + 2) % 3]
+    E, T, C = meshops.edge_table(F)
+    n = int(F.max()) + 1
+    keys = E[:, 0] * n + E[:, 1]
+    want = np.minimum(a, b)[bad] * n + np.maximum(a, b)[bad]
+    rows = np.unique(np.searchsorted(keys, want))
+    gain = np.zeros(len(E))
+    gain[rows] = 1.0 + np.hypot(*(mesh.P[E[rows, 1]] - mesh.P[E[rows, 0]]).T)
+    chosen = meshops.independent(gain, [T[:, 0], T[:, 1]], len(F))
+    F, (P, Q), boundary = meshops.split_edges(F, mesh.shapes, mesh.boundary, E[chosen], T[chosen], C[chosen])
+    return DrawnMesh(F, P, Q, boundary), int(chosen.sum())
+
+
+def harmonic(X: np.ndarray, F: np.ndarray, movable: np.ndarray) -> np.ndarray:
+    """The positions where every movable vertex is the mean of its neighbours, the others
+    fixed (a Tutte embedding's equations; in a non-convex shape it may fold, so it serves only
+    as a target to move toward)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.linalg import spsolve
+
+    n = len(X)
+    offsets, nbrs = meshops.vertex_neighbours(F, n)
+    owner = np.repeat(np.arange(n), np.diff(offsets))
+    free = np.flatnonzero(movable)
+    if len(free) == 0:
+        return X.copy()
+    index = np.full(n, -1)
+    index[free] = np.arange(len(free))
+    rows = index[owner]
+    use = rows >= 0
+    r, c = rows[use], nbrs[use]
+    inside = index[c] >= 0
+    degree = np.diff(offsets)[free].astype(float)
+    L = coo_matrix(
+        (np.concatenate([degree, -np.ones(int(inside.sum()))]),
+         (np.concatenate([np.arange(len(free)), r[inside]]), np.concatenate([np.arange(len(free)), index[c[inside]]]))),
+        shape=(len(free), len(free)),
+    ).tocsc()  # fmt: skip
+    b = np.zeros((len(free), 2))
+    np.add.at(b, r[~inside], X[c[~inside]])
+    Y = X.copy()
+    Y[free] = spsolve(L, b).reshape(len(free), 2)
+    return Y
+
+
+def smooth(X: np.ndarray, F: np.ndarray, movable: np.ndarray, steps: int = SMOOTH_STEPS, floor: float = 0.0,
+           target=None) -> np.ndarray:
+    """Move the movable vertices part of the way toward ``target`` (default: the mean of
+    their neighbours) in this one shape, each move kept only if the smallest angle of the
+    triangles around the vertex stays at least what it was or ``floor`` (a quality).
+
+    Every triangle at a moved vertex then keeps a positive angle: nothing inverts, and the
+    mesh's smallest angle cannot fall below min(what it was, floor).
+    """
+    n = len(X)
+    offsets, nbrs = meshops.vertex_neighbours(F, n)
+    degree = np.diff(offsets)
+    owner = np.repeat(np.arange(n), degree)
+    corners = F.ravel()
+    order = np.argsort(corners, kind="stable")
+    tri_of = np.repeat(np.arange(len(F)), 3)[order]
+    tri_offsets = np.searchsorted(corners[order], np.arange(n + 1))
+    has = np.diff(tri_offsets) > 0
+    starts = tri_offsets[:-1][has]
+
+    def star_min(q):
+        out = np.full(n, np.inf)
+        out[has] = np.minimum.reduceat(q[tri_of], starts)
+        return out
+
+    X = X.copy()
+    for _ in range(steps):
+        before = np.minimum(star_min(meshops.quality(X, F)), floor)
+        if target is None:
+            goal = np.stack([np.bincount(owner, X[nbrs, k], minlength=n) for k in range(2)], axis=1)
+            goal /= np.maximum(degree, 1)[:, None]
+        else:
+            goal = target
+        step = X + SMOOTH_STEP * (goal - X)
+        moved = movable.copy()
+        for _ in range(12):
+            Y = np.where(moved[:, None], step, X)
+            worse = moved & (star_min(meshops.quality(Y, F)) < before)
+            if not worse.any():
+                break
+            moved &= ~worse
+        else:
+            moved[:] = False
+        if not moved.any():
+            break
+        X = np.where(moved[:, None], step, X)
+    return X
+
+
+def improve(mesh: DrawnMesh, sizes, *, goal: float, corner_limit: np.ndarray, rounds: int = 4) -> DrawnMesh:
+    """Refine to the target sizes, then alternate collapses, flips and smoothing (toward the
+    harmonic positions, then toward the neighbours' means) in each shape."""
+    from gpumorph.shapes.collapse import collapse_short
+
+    mesh = split_long(mesh, sizes)
+    floor = np.sin(goal) ** 2
+    for _ in range(rounds):
+        F, (P, Q), boundary, _ = collapse_short(mesh.F, mesh.shapes, mesh.boundary, sizes, floor)
+        F, _ = meshops.flip_pass(F, [P, Q])
+        movable = ~boundary
+        P, Q = (smooth(X, F, movable, steps=8, floor=floor, target=harmonic(X, F, movable)) for X in (P, Q))
+        P, Q = (smooth(X, F, movable, floor=floor) for X in (P, Q))
+        F, flips = meshops.flip_pass(F, [P, Q])
+        mesh = DrawnMesh(F, P, Q, boundary)
+    return mesh
