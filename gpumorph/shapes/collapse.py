@@ -12,8 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from gpumorph.shapes import meshops
+from gpumorph.shapes.refine import length_ratio
 
-# Edges shorter than this fraction of the target length in every shape are collapse candidates.
+# Edges shorter than this fraction of the target length (see length_ratio) may be collapsed.
 COLLAPSE_RATIO = 0.55
 
 
@@ -36,10 +37,7 @@ def collapse_short(F: np.ndarray, shapes: list, boundary: np.ndarray, sizes, flo
     n, m = len(boundary), len(F)
     E, T, _ = meshops.edge_table(F)
     inner = T[:, 1] >= 0
-    ratio = np.zeros(len(E))
-    for X, size in zip(shapes, sizes):
-        length = np.hypot(*(X[E[:, 1]] - X[E[:, 0]]).T)
-        ratio = np.maximum(ratio, length / size((X[E[:, 0]] + X[E[:, 1]]) / 2))
+    ratio = length_ratio(shapes, sizes, E)
     short = inner & (ratio < COLLAPSE_RATIO)
     u = np.concatenate([E[short, 0], E[short, 1]])
     v = np.concatenate([E[short, 1], E[short, 0]])

@@ -71,17 +71,23 @@ def boundary_spacing(X: np.ndarray, F: np.ndarray, idx: np.ndarray) -> np.ndarra
     return total[idx] / np.maximum(count[idx], 1)
 
 
+def length_ratio(shapes, sizes, E: np.ndarray) -> np.ndarray:
+    """Each edge's length over its target length, the geometric mean over the shapes: where
+    the map squeezes, one shape's edges come out shorter and the other's longer than the
+    target, and the mesh keeps the triangle count asked for."""
+    log_ratio = np.zeros(len(E))
+    for X, size in zip(shapes, sizes):
+        length = np.hypot(*(X[E[:, 1]] - X[E[:, 0]]).T)
+        log_ratio += np.log(np.maximum(length, 1e-300) / size((X[E[:, 0]] + X[E[:, 1]]) / 2))
+    return np.exp(log_ratio / len(shapes))
+
+
 def split_long(mesh: DrawnMesh, sizes, rounds: int = 40) -> DrawnMesh:
     """Split edges longer than SPLIT_RATIO times their target length in either shape, the
     longest first, with flips after each round so that new edges stay short."""
     for _ in range(rounds):
         E, T, C = meshops.edge_table(mesh.F)
-        ratio = None
-        for X, size in zip(mesh.shapes, sizes):
-            length = np.hypot(*(X[E[:, 1]] - X[E[:, 0]]).T)
-            r = length / size((X[E[:, 0]] + X[E[:, 1]]) / 2)
-            ratio = r if ratio is None else np.maximum(ratio, r)
-        gain = ratio - SPLIT_RATIO
+        gain = length_ratio(mesh.shapes, sizes, E) - SPLIT_RATIO
         chosen = meshops.independent(gain, [T[:, 0], T[:, 1]], len(mesh.F))
         if not chosen.any():
             break
@@ -206,7 +212,7 @@ def smooth(X: np.ndarray, F: np.ndarray, movable: np.ndarray, steps: int = SMOOT
 def improve(mesh: DrawnMesh, sizes, *, goal: float, corner_limit: np.ndarray, rounds: int = 4) -> DrawnMesh:
     """Refine to the target sizes, then alternate collapses, flips and smoothing (toward the
     harmonic positions, then toward the neighbours' means) in each shape."""
-    from gpumorph.shapes.collapse import collapse_short
+    from gpumorph.shapes.collapse import collapse_short  # collapse builds on this module
 
     mesh = split_long(mesh, sizes)
     floor = np.sin(goal) ** 2
