@@ -22,10 +22,12 @@ from gpumorph.errors import UsageError
 from gpumorph.mesh import MeshError, MeshPair
 from gpumorph.shapes import geometry as geo
 from gpumorph.shapes import refine
+from gpumorph.shapes.boundary import BoundaryParams, snap
 from gpumorph.shapes.chords import compatible_triangulation
 from gpumorph.shapes.correspond import correspond
 from gpumorph.shapes.holes import cut_open
 from gpumorph.shapes.landmarks import parse_landmarks
+from gpumorph.shapes.order import reorder
 from gpumorph.shapes.outline import Outline, as_outline
 from gpumorph.shapes.readers import read_outline
 from gpumorph.shapes.subdivide import subdivide
@@ -36,6 +38,9 @@ DEFAULT_TRIANGLES = 2000
 MIN_POINTS, MAX_DEFAULT_POINTS = 12, 256
 # Triangles built directly; beyond, the mesh is built this size and split in four per level.
 COARSE_TRIANGLES = 3000
+# Refinement leaves edges a little shorter than the target length: this brings the triangle
+# count near the one asked for.
+SIZE_CALIBRATION = 1.07
 # The smallest angle the refinement aims for, in both shapes (radians).
 GOAL_ANGLE = math.radians(25.0)
 # Triangle angle at a boundary point above which the point needs one more triangle.
@@ -92,28 +97,27 @@ def compatible_pair(
 
     area_p, area_q = abs(source.area), abs(target.area)
     wanted = triangles or (area_p / max_area if max_area else DEFAULT_TRIANGLES)
-    length_p = math.sqrt(4 * area_p / (math.sqrt(3) * wanted))
+    levels = max(0, math.ceil(math.log(wanted / COARSE_TRIANGLES, 4))) if wanted > COARSE_TRIANGLES else 0
+    # The edge length of equilateral triangles that would tile the source, at the coarse level.
+    length_p = SIZE_CALIBRATION * math.sqrt(4 * area_p / (math.sqrt(3) * wanted)) * 2**levels
     length_q = length_p * math.sqrt(area_q / area_p)
     if points is None:
         natural = max(source.perimeter / length_p, target.perimeter / length_q)
         points = int(np.clip(round(natural), MIN_POINTS, MAX_DEFAULT_POINTS))
-    levels = max(0, math.ceil(math.log(wanted / COARSE_TRIANGLES, 4))) if wanted > COARSE_TRIANGLES else 0
 
     corr = correspond(source, target, points, landmarks)
     mesh = _coarse_mesh(corr, source.name + " and " + target.name)
     ring_count = sum(corr.counts)
     sizes = [
-        _sizing(mesh.P, corr.source, length_p * 2**levels),
-        _sizing(mesh.Q, corr.target, length_q * 2**levels),
+        _sizing(mesh.P, corr.source, length_p),
+        _sizing(mesh.Q, corr.target, length_q),
     ]
     mesh = refine.improve(mesh, sizes, goal=GOAL_ANGLE, corner_limit=_corner_limits(corr))
     if max_area is not None:
         mesh = _cap_area(mesh, max_area * 4**levels)
-    F, shapes, boundary = mesh.F, [mesh.P, mesh.Q], mesh.boundary
-    for _ in range(levels):
-        F, shapes, boundary = subdivide(F, shapes, boundary)
-    P, Q = shapes
-    angles = check_compatible(P, Q, F, corr.source, corr.target)
+    F, shapes, boundary, params, snapped = _refine_boundary(mesh, corr, levels)
+    angles = check_compatible(shapes[0], shapes[1], F, corr.source, corr.target, params)
+    F, (P, Q), _ = reorder(F, shapes, ring_count)
     pair = MeshPair(P, Q, F, name=name or f"{_stem(source)}_to_{_stem(target)}")
     provenance = {
         "method": METHOD,
@@ -123,6 +127,7 @@ def compatible_pair(
         "boundary_vertices": int(boundary.sum()),
         "ring_vertices": int(ring_count),
         "coarse_triangles": int(len(mesh.F)),
+        "snapped_boundary_vertices": snapped,
         "subdivision_levels": int(levels),
         "triangles": int(pair.n_triangles),
         "vertices": int(pair.n_vertices),
@@ -171,6 +176,27 @@ def _coarse_mesh(corr, name: str) -> refine.DrawnMesh:
     corr.info["bridges"] = [list(b) for b in bridges]
     corr.info["chord_steiner_points"] = int(len(xp))
     return refine.DrawnMesh(F, P, Q, boundary)
+
+
+def _refine_boundary(mesh: refine.DrawnMesh, corr, levels: int):
+    """Subdivide ``levels`` times; after each level, boundary vertices on chords move onto
+    the outline where that stays valid. Returns (F, shapes, boundary, params, snapped count
+    per shape)."""
+    offsets = np.concatenate([[0], np.cumsum(corr.counts)])
+    params = BoundaryParams.from_rings(mesh.F, mesh.P, len(mesh.P), offsets, [corr.params_source, corr.params_target])
+    curves = [corr.curves_source, corr.curves_target]
+    F, shapes, boundary = mesh.F, [mesh.P, mesh.Q], mesh.boundary
+    on_chords = params.ids[params.ids >= offsets[-1]]
+    shapes, counts = snap(F, shapes, params, curves, on_chords)
+    snapped = np.array(counts)
+    for _ in range(levels):
+        n = len(boundary)
+        F, shapes, boundary, tails, heads = subdivide(F, shapes, boundary)
+        fresh = n + np.flatnonzero(boundary[n:])
+        params = params.extend(fresh, tails[fresh - n], heads[fresh - n])
+        shapes, counts = snap(F, shapes, params, curves, fresh)
+        snapped += counts
+    return F, shapes, boundary, params, snapped.tolist()
 
 
 def _sizing(X: np.ndarray, rings: list, interior: float) -> refine.Sizing:

@@ -38,6 +38,12 @@ class Correspondence:
     target: list
     landmarks: list = field(default_factory=list)
     info: dict = field(default_factory=dict)
+    # Per ring: the arc-length fraction of each resampled point on its curve, and the curves
+    # (the rings as read, matched), for points added on the boundary later.
+    params_source: list = field(default_factory=list)
+    params_target: list = field(default_factory=list)
+    curves_source: list = field(default_factory=list)
+    curves_target: list = field(default_factory=list)
 
     @property
     def counts(self) -> list:
@@ -102,13 +108,16 @@ def correspond(source: Outline, target: Outline, points: int, match=None) -> Cor
     if match is None or len(match) == 0:
         start, distance = best_start(source.outer, target.outer, max(_MIN_SEARCH, _SEARCH_FACTOR * n))
         t = np.arange(n) / n
-        P, Q = sample_ring(source.outer, t), sample_ring(target.outer, t + start)
+        tp, tq = t, (t + start) % 1.0
+        P, Q = sample_ring(source.outer, tp), sample_ring(target.outer, tq)
         info["start"] = {"target_fraction": start, "mean_squared_distance": distance}
         landmarks = []
     else:
-        P, Q, landmarks = _with_landmarks(source, target, n, np.asarray(match, dtype=np.int64))
+        P, Q, landmarks, tp, tq = _with_landmarks(source, target, n, np.asarray(match, dtype=np.int64))
         info["landmarks"] = [[int(i), int(j), int(v)] for (i, j), v in zip(np.asarray(match), landmarks)]
     rings_p, rings_q = [P], [Q]
+    params_p, params_q = [tp], [tq]
+    curves_p, curves_q = [source.outer], [target.outer]
     order = _match_holes(source, target)
     info["holes"] = []
     for i, j in order:
@@ -119,8 +128,26 @@ def correspond(source: Outline, target: Outline, points: int, match=None) -> Cor
         t = np.arange(k) / k
         rings_p.append(sample_ring(hp, t))
         rings_q.append(sample_ring(hq, t + start))
+        params_p.append(t)
+        params_q.append((t + start) % 1.0)
+        curves_p.append(hp)
+        curves_q.append(hq)
         info["holes"].append({"source_hole": int(i), "target_hole": int(j), "points": k, "target_fraction": start})
-    return Correspondence(rings_p, rings_q, landmarks, info)
+    corr = Correspondence(rings_p, rings_q, landmarks, info, params_p, params_q, curves_p, curves_q)
+    for rings, outline in ((rings_p, source), (rings_q, target)):
+        _check_resampled(rings, outline.name, n)
+    return corr
+
+
+def _check_resampled(rings: list, name: str, n: int) -> None:
+    """Resampling cuts corners: the result must still be simple polygons apart."""
+    for k, ring in enumerate(rings):
+        if len(geo.ring_self_crossings(ring)):
+            what = "the outline" if k == 0 else f"hole {k - 1}"
+            raise MeshError(f"{name}: resampled to {n} points, {what} crosses itself; give more points")
+        for j in range(k):
+            if len(geo.rings_cross(rings[j], ring)):
+                raise MeshError(f"{name}: resampled to {n} points, two of its rings touch; give more points")
 
 
 def _with_landmarks(source: Outline, target: Outline, n: int, match: np.ndarray):
@@ -159,15 +186,17 @@ def _with_landmarks(source: Outline, target: Outline, n: int, match: np.ndarray)
     counts = allocate((dt + du) / 2, n)
     steps = np.concatenate([np.arange(c) / c for c in counts])
     stretch = np.repeat(np.arange(len(counts)), counts)
-    P = sample_ring(source.outer, ts[stretch] + dt[stretch] * steps)
-    Q = sample_ring(target.outer, us[stretch] + du[stretch] * steps)
+    tp = (ts[stretch] + dt[stretch] * steps) % 1.0
+    tq = (us[stretch] + du[stretch] * steps) % 1.0
+    P = sample_ring(source.outer, tp)
+    Q = sample_ring(target.outer, tq)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     vertex = np.empty(len(order), dtype=np.int64)
     vertex[order] = first
     # Landmarks land on their nodes exactly, not up to interpolation rounding.
     P[vertex] = source.outer[source.nodes[match[:, 0]]]
     Q[vertex] = target.outer[target.nodes[match[:, 1]]]
-    return P, Q, vertex.tolist()
+    return P, Q, vertex.tolist(), tp, tq
 
 
 def _match_holes(source: Outline, target: Outline) -> list:

@@ -124,23 +124,32 @@ def rings_cross(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return crossing_pairs(X, np.roll(X, -1, axis=0), Y, np.roll(Y, -1, axis=0), tol)
 
 
+def _sides(X: np.ndarray, F: np.ndarray):
+    """Side vectors of each triangle, (dx, dy) from corner k to corner k + 1, as 1-d arrays."""
+    x, y = X[:, 0], X[:, 1]
+    xs = [x[F[:, k]] for k in range(3)]
+    ys = [y[F[:, k]] for k in range(3)]
+    return [(xs[(k + 1) % 3] - xs[k], ys[(k + 1) % 3] - ys[k]) for k in range(3)]
+
+
 def doubled_areas(X: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Twice the signed area of each triangle F (m, 3) over vertices X (n, 2)."""
-    a = X[F[:, 0]]
-    return cross(X[F[:, 1]] - a, X[F[:, 2]] - a)
+    x, y = X[:, 0], X[:, 1]
+    ax, ay = x[F[:, 0]], y[F[:, 0]]
+    return (x[F[:, 1]] - ax) * (y[F[:, 2]] - ay) - (y[F[:, 1]] - ay) * (x[F[:, 2]] - ax)
 
 
 def triangle_angles(X: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """(m, 3) interior angle at each corner of each triangle, in radians, signed areas <= 0
-    give angles of 0 (so that they count as the worst possible)."""
-    p = X[F]
-    e = np.roll(p, -1, axis=1) - p  # e[:, k] runs from corner k to corner k + 1
-    prev = -np.roll(e, 1, axis=1)  # from corner k to corner k - 1
-    c = cross(e, prev)
-    d = (e * prev).sum(axis=-1)
-    angles = np.arctan2(c, d)
+    """(m, 3) interior angle at each corner of each triangle, in radians; triangles whose
+    signed area is <= 0 get angles of 0 (so that they count as the worst possible)."""
+    sides = _sides(X, F)
+    out = np.empty((len(F), 3))
+    for k in range(3):
+        (ex, ey), (px, py) = sides[k], sides[(k - 1) % 3]
+        # From corner k along side k, and back along side k - 1.
+        out[:, k] = np.arctan2(ex * -py - ey * -px, ex * -px + ey * -py)
     area = doubled_areas(X, F)
-    return np.where(area[:, None] > 0, np.maximum(angles, 0.0), 0.0)
+    return np.where(area[:, None] > 0, np.maximum(out, 0.0), 0.0)
 
 
 def min_angles(X: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -151,7 +160,5 @@ def min_angles(X: np.ndarray, F: np.ndarray) -> np.ndarray:
 def positive(X: np.ndarray, F: np.ndarray, ratio: float = 1e-10) -> np.ndarray:
     """(m,) True where a triangle's doubled area exceeds ``ratio`` times its longest squared
     edge: strictly positive with a margin well above rounding."""
-    p = X[F]
-    e = np.roll(p, -1, axis=1) - p
-    longest = (e * e).sum(axis=-1).max(axis=1)
+    longest = np.maximum.reduce([ex * ex + ey * ey for ex, ey in _sides(X, F)])
     return doubled_areas(X, F) > ratio * longest

@@ -26,7 +26,7 @@ def edge_table(F: np.ndarray):
     head = F[:, [1, 2, 0]].ravel()
     lo, hi = np.minimum(tail, head), np.maximum(tail, head)
     key = lo.astype(np.int64) * (int(F.max()) + 1) + hi
-    order = np.argsort(key, kind="stable")
+    order = np.argsort(key)
     key = key[order]
     first = np.ones(len(key), dtype=bool)
     first[1:] = key[1:] != key[:-1]
@@ -83,10 +83,11 @@ def independent_claims(gain: np.ndarray, cand: np.ndarray, item: np.ndarray, n_i
     return chosen
 
 
-def quality(X: np.ndarray, F: np.ndarray) -> np.ndarray:
+def quality(X: np.ndarray, F: np.ndarray, margin: float = 1e-10) -> np.ndarray:
     """(m,) the squared sine of each triangle's smallest angle, 0 where the triangle is not
-    positive (with a margin); the smallest angle is at most 60 degrees, where the sine grows
-    with it, so this orders triangles as the smallest angle does."""
+    positive (doubled area at most ``margin`` times its longest side squared); the smallest
+    angle is at most 60 degrees, where the sine grows with it, so this orders triangles as
+    the smallest angle does."""
     x, y = X[:, 0], X[:, 1]
     i, j, k = F[:, 0], F[:, 1], F[:, 2]
     ax, ay = x[i], y[i]
@@ -102,7 +103,7 @@ def quality(X: np.ndarray, F: np.ndarray) -> np.ndarray:
     # The smallest angle is opposite the shortest side: sin = area2 / (the other two sides).
     with np.errstate(divide="ignore", invalid="ignore"):
         q = area2 * area2 * shortest / (l0 * l1 * l2)
-    return np.where(area2 > 1e-10 * longest, q, 0.0)
+    return np.where(area2 > margin * longest, q, 0.0)
 
 
 def worst_quality(shapes, F: np.ndarray) -> np.ndarray:

@@ -18,14 +18,12 @@ from scipy.spatial import cKDTree
 
 from gpumorph.shapes import geometry as geo
 from gpumorph.shapes import meshops
+from gpumorph.shapes import smoothing as sm
 
 # An edge is split when it is longer than this times the target length at its midpoint.
 SPLIT_RATIO = 1.4
 # Growth of the target edge length per unit distance from the boundary.
 GRADING = 0.5
-# Smoothing steps per round, and the fraction of the way to the neighbours' mean moved.
-SMOOTH_STEPS = 6
-SMOOTH_STEP = 0.6
 
 
 @dataclass
@@ -128,90 +126,10 @@ def split_bad(mesh: DrawnMesh, goal: float, corner_limit: np.ndarray) -> tuple[D
     return DrawnMesh(F, P, Q, boundary), int(chosen.sum())
 
 
-def harmonic(X: np.ndarray, F: np.ndarray, movable: np.ndarray) -> np.ndarray:
-    """The positions where every movable vertex is the mean of its neighbours, the others
-    fixed (a Tutte embedding's equations; in a non-convex shape it may fold, so it serves only
-    as a target to move toward)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.linalg import spsolve
-
-    n = len(X)
-    offsets, nbrs = meshops.vertex_neighbours(F, n)
-    owner = np.repeat(np.arange(n), np.diff(offsets))
-    free = np.flatnonzero(movable)
-    if len(free) == 0:
-        return X.copy()
-    index = np.full(n, -1)
-    index[free] = np.arange(len(free))
-    rows = index[owner]
-    use = rows >= 0
-    r, c = rows[use], nbrs[use]
-    inside = index[c] >= 0
-    degree = np.diff(offsets)[free].astype(float)
-    L = coo_matrix(
-        (np.concatenate([degree, -np.ones(int(inside.sum()))]),
-         (np.concatenate([np.arange(len(free)), r[inside]]), np.concatenate([np.arange(len(free)), index[c[inside]]]))),
-        shape=(len(free), len(free)),
-    ).tocsc()  # fmt: skip
-    b = np.zeros((len(free), 2))
-    np.add.at(b, r[~inside], X[c[~inside]])
-    Y = X.copy()
-    Y[free] = spsolve(L, b).reshape(len(free), 2)
-    return Y
-
-
-def smooth(X: np.ndarray, F: np.ndarray, movable: np.ndarray, steps: int = SMOOTH_STEPS, floor: float = 0.0,
-           target=None) -> np.ndarray:
-    """Move the movable vertices part of the way toward ``target`` (default: the mean of
-    their neighbours) in this one shape, each move kept only if the smallest angle of the
-    triangles around the vertex stays at least what it was or ``floor`` (a quality).
-
-    Every triangle at a moved vertex then keeps a positive angle: nothing inverts, and the
-    mesh's smallest angle cannot fall below min(what it was, floor).
-    """
-    n = len(X)
-    offsets, nbrs = meshops.vertex_neighbours(F, n)
-    degree = np.diff(offsets)
-    owner = np.repeat(np.arange(n), degree)
-    corners = F.ravel()
-    order = np.argsort(corners, kind="stable")
-    tri_of = np.repeat(np.arange(len(F)), 3)[order]
-    tri_offsets = np.searchsorted(corners[order], np.arange(n + 1))
-    has = np.diff(tri_offsets) > 0
-    starts = tri_offsets[:-1][has]
-
-    def star_min(q):
-        out = np.full(n, np.inf)
-        out[has] = np.minimum.reduceat(q[tri_of], starts)
-        return out
-
-    X = X.copy()
-    for _ in range(steps):
-        before = np.minimum(star_min(meshops.quality(X, F)), floor)
-        if target is None:
-            goal = np.stack([np.bincount(owner, X[nbrs, k], minlength=n) for k in range(2)], axis=1)
-            goal /= np.maximum(degree, 1)[:, None]
-        else:
-            goal = target
-        step = X + SMOOTH_STEP * (goal - X)
-        moved = movable.copy()
-        for _ in range(12):
-            Y = np.where(moved[:, None], step, X)
-            worse = moved & (star_min(meshops.quality(Y, F)) < before)
-            if not worse.any():
-                break
-            moved &= ~worse
-        else:
-            moved[:] = False
-        if not moved.any():
-            break
-        X = np.where(moved[:, None], step, X)
-    return X
-
-
 def improve(mesh: DrawnMesh, sizes, *, goal: float, corner_limit: np.ndarray, rounds: int = 4) -> DrawnMesh:
-    """Refine to the target sizes, then alternate collapses, flips and smoothing (toward the
-    harmonic positions, then toward the neighbours' means) in each shape."""
+    """Refine to the target sizes, then alternate collapses, flips and vertex moves in each
+    shape: toward harmonic positions (the target's from the source's mean value weights), then
+    local max-min moves (gpumorph.shapes.smoothing)."""
     from gpumorph.shapes.collapse import collapse_short  # collapse builds on this module
 
     mesh = split_long(mesh, sizes)
@@ -220,8 +138,10 @@ def improve(mesh: DrawnMesh, sizes, *, goal: float, corner_limit: np.ndarray, ro
         F, (P, Q), boundary, _ = collapse_short(mesh.F, mesh.shapes, mesh.boundary, sizes, floor)
         F, _ = meshops.flip_pass(F, [P, Q])
         movable = ~boundary
-        P, Q = (smooth(X, F, movable, steps=8, floor=floor, target=harmonic(X, F, movable)) for X in (P, Q))
-        P, Q = (smooth(X, F, movable, floor=floor) for X in (P, Q))
-        F, flips = meshops.flip_pass(F, [P, Q])
+        P = sm.smooth_toward(P, F, movable, sm.harmonic(P, F, movable), floor=floor)
+        # The target follows the source: a discrete harmonic map from it, not a second layout.
+        Q = sm.smooth_toward(Q, F, movable, sm.harmonic(Q, F, movable, sm.mean_value_weights(P, F)), floor=floor)
+        P, Q = (sm.optimise(X, F, movable, floor=floor) for X in (P, Q))
+        F, _ = meshops.flip_pass(F, [P, Q])
         mesh = DrawnMesh(F, P, Q, boundary)
     return mesh

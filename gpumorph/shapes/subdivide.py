@@ -12,7 +12,9 @@ from gpumorph.shapes import meshops
 
 
 def subdivide(F: np.ndarray, shapes: list, boundary: np.ndarray):
-    """One level: returns (F (4m, 3), shapes with the midpoints appended, boundary flags)."""
+    """One level: returns (F (4m, 3), shapes with the midpoints appended, boundary flags, and
+    for each new vertex its edge's ends (tail, head), running with the domain on the left on
+    a boundary edge)."""
     n = len(boundary)
     E, T, C = meshops.edge_table(F)
     m = len(F)
@@ -30,4 +32,5 @@ def subdivide(F: np.ndarray, shapes: list, boundary: np.ndarray):
         np.stack([v2, m1, m0], axis=1),
         np.stack([m0, m1, m2], axis=1),
     ])  # fmt: skip
-    return children, shapes, boundary
+    t, c = T[:, 0], C[:, 0]
+    return children, shapes, boundary, F[t, (c + 1) % 3], F[t, (c + 2) % 3]
