@@ -73,8 +73,13 @@ def best_start(X: np.ndarray, Y: np.ndarray, samples: int) -> tuple[float, float
     za, zb = a[:, 0] + 1j * a[:, 1], b[:, 0] + 1j * b[:, 1]
     correlation = np.fft.ifft(np.conj(np.fft.fft(za)) * np.fft.fft(zb)).real
     k = int(np.argmax(correlation))
-    distance = (np.sum(np.abs(za) ** 2) + np.sum(np.abs(zb) ** 2) - 2 * correlation[k]) / samples
-    return k / samples, float(distance)
+    # A parabola through the peak and its neighbours places the start between samples.
+    left, mid, right = correlation[k - 1], correlation[k], correlation[(k + 1) % samples]
+    curvature = left - 2 * mid + right
+    offset = 0.5 * (left - right) / curvature if curvature < 0 else 0.0
+    peak = mid - 0.25 * (left - right) * offset
+    distance = (np.sum(np.abs(za) ** 2) + np.sum(np.abs(zb) ** 2) - 2 * peak) / samples
+    return ((k + offset) / samples) % 1.0, float(max(distance, 0.0))
 
 
 def _normalised(points: np.ndarray, ring: np.ndarray) -> np.ndarray:

@@ -57,7 +57,7 @@ def read_png(path, *, threshold: float | None = None) -> Outline:
     import imageio.v3 as iio
 
     try:
-        image = np.asarray(iio.imread(path))
+        image = np.asarray(iio.imread(path, plugin="pillow"))
     except Exception as error:  # imageio raises many kinds for unreadable images
         raise MeshError(f"{path}: cannot read it as an image ({type(error).__name__}: {error})") from None
     field, level, how = silhouette_field(image, threshold, path)

@@ -128,8 +128,8 @@ def split_bad(mesh: DrawnMesh, goal: float, corner_limit: np.ndarray) -> tuple[D
 
 def improve(mesh: DrawnMesh, sizes, *, goal: float, corner_limit: np.ndarray, rounds: int = 4) -> DrawnMesh:
     """Refine to the target sizes, then alternate collapses, flips and vertex moves in each
-    shape: toward harmonic positions (the target's from the source's mean value weights), then
-    local max-min moves (gpumorph.shapes.smoothing)."""
+    shape: toward the harmonic map from the other shape, then local max-min moves
+    (gpumorph.shapes.smoothing)."""
     from gpumorph.shapes.collapse import collapse_short  # collapse builds on this module
 
     mesh = split_long(mesh, sizes)
@@ -138,9 +138,10 @@ def improve(mesh: DrawnMesh, sizes, *, goal: float, corner_limit: np.ndarray, ro
         F, (P, Q), boundary, _ = collapse_short(mesh.F, mesh.shapes, mesh.boundary, sizes, floor)
         F, _ = meshops.flip_pass(F, [P, Q])
         movable = ~boundary
-        P = sm.smooth_toward(P, F, movable, sm.harmonic(P, F, movable), floor=floor)
-        # The target follows the source: a discrete harmonic map from it, not a second layout.
-        Q = sm.smooth_toward(Q, F, movable, sm.harmonic(Q, F, movable, sm.mean_value_weights(P, F)), floor=floor)
+        # Each shape moves toward the discrete harmonic map from the other (mean value weights
+        # of the other): one map between them, not two unrelated layouts.
+        P, Q = (sm.smooth_toward(X, F, movable, sm.harmonic(X, F, movable, sm.mean_value_weights(Y, F)), floor=floor)
+                for X, Y in ((P, Q), (Q, P)))
         P, Q = (sm.optimise(X, F, movable, floor=floor) for X in (P, Q))
         F, _ = meshops.flip_pass(F, [P, Q])
         mesh = DrawnMesh(F, P, Q, boundary)

@@ -1,0 +1,385 @@
+"""Compatible pairs from shapes: readers, correspondence, validity in both shapes, quality bounds,
+landmarks, holes, errors and the `gpumorph pair` command.
+
+The quality bounds are the ones docs/shapes.md states: outlines whose corners are pinned to
+each other by landmarks (bars, hooks, spirals) get triangles of at least MIN_ANGLE_PINNED
+degrees in both shapes; random star-shaped polygons and a disc with a hole, without
+landmarks, at least MIN_ANGLE_STARS; every pair, whatever its correspondence, is valid in
+both shapes.
+"""
+import argparse
+import json
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from gpumorph import MeshPair
+from gpumorph.errors import UsageError
+from gpumorph.mesh import MeshError
+from gpumorph.morph import check
+from gpumorph.shapes import compatible_pair, correspond, make_outline, read_outline, save_pair
+from gpumorph.shapes.store import load_provenance
+
+MIN_ANGLE_PINNED = 20.0
+MIN_ANGLE_STARS = 5.0
+SETTINGS = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+
+
+# ---------------------------------------------------------------------------------------------
+# Outlines
+
+
+def star(weights, radii):
+    """Star-shaped polygon: corner k at angle (cumulative weights, scaled to a full turn) and
+    radius radii[k]; weights in [1, 3] keep every gap below half a turn."""
+    w = np.asarray(weights, dtype=float)
+    angle = 2 * np.pi * np.cumsum(w) / w.sum()
+    r = np.asarray(radii, dtype=float)
+    return np.stack([r * np.cos(angle), r * np.sin(angle)], axis=1)
+
+
+def bar(length=8.0, width=1.0, turn=0.0, bend=0.0, n=60):
+    """A bar along a curve whose direction turns by turn*s + bend*s^2 (s in [0, 1]): straight,
+    a hook or an S. Points 0, n-1, n, 2n-1 are its corners."""
+    s = np.linspace(0.0, 1.0, n)
+    angle = turn * s + bend * s * s
+    centre = np.cumsum(np.stack([np.cos(angle), np.sin(angle)], axis=1) * length / (n - 1), axis=0)
+    normal = np.stack([-np.sin(angle), np.cos(angle)], axis=1)
+    return np.concatenate([centre - normal * width / 2, (centre + normal * width / 2)[::-1]])
+
+
+def spiral(turns=1.5, width=1.0, n=60, inner=2.0):
+    """A bar wound into a spiral (radius growing 1.5 widths a turn), numbered like bar()."""
+    t = np.linspace(0.0, 2 * np.pi * turns, n)
+    r = inner + 1.5 * width * t / (2 * np.pi)
+    centre = np.stack([r * np.cos(t), r * np.sin(t)], axis=1)
+    d = np.gradient(centre, axis=0)
+    d /= np.hypot(*d.T)[:, None]
+    normal = np.stack([-d[:, 1], d[:, 0]], axis=1)
+    return np.concatenate([centre - normal * width / 2, (centre + normal * width / 2)[::-1]])
+
+
+def corners(n=60):
+    return [[0, 0], [n - 1, n - 1], [n, n], [2 * n - 1, 2 * n - 1]]
+
+
+def circle(radius=1.0, centre=(0.0, 0.0), n=64, stretch=(1.0, 1.0)):
+    t = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    return np.stack([centre[0] + radius * stretch[0] * np.cos(t), centre[1] + radius * stretch[1] * np.sin(t)], axis=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# What every pair must satisfy, checked here independently of the builder's own verification
+
+
+def min_angles(X, F):
+    p = X[F]
+    e = np.roll(p, -1, axis=1) - p
+    prev = -np.roll(e, 1, axis=1)
+    c = e[..., 0] * prev[..., 1] - e[..., 1] * prev[..., 0]
+    d = (e * prev).sum(axis=-1)
+    return np.degrees(np.arctan2(c, d)).min(axis=1)
+
+
+def doubled_areas(X, F):
+    a, b, c = X[F[:, 0]], X[F[:, 1]], X[F[:, 2]]
+    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+
+
+def boundary_loops(F):
+    """Directed boundary edges (domain on the left) chained into loops of vertex ids."""
+    half = {(int(a), int(b)) for t in F for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))}
+    succ = {a: b for a, b in half if (b, a) not in half}
+    loops, seen = [], set()
+    for start in succ:
+        if start in seen:
+            continue
+        loop, v = [], start
+        while v not in seen:
+            seen.add(v)
+            loop.append(v)
+            v = succ[v]
+        loops.append(loop)
+    return loops
+
+
+def arc_params(points, ring):
+    """Arc-length fraction along the closed ring of the closest point to each point, and the
+    distance to it."""
+    a, b = ring, np.roll(ring, -1, axis=0)
+    d = b - a
+    length = np.hypot(*d.T)
+    start = np.concatenate([[0.0], np.cumsum(length)[:-1]])
+    t = np.clip(((points[:, None, :] - a[None]) * d[None]).sum(-1) / np.maximum(length**2, 1e-300), 0, 1)
+    foot = a[None] + t[..., None] * d[None]
+    dist = np.hypot(*(points[:, None, :] - foot).transpose(2, 0, 1))
+    k = dist.argmin(axis=1)
+    return (start[k] + t[np.arange(len(points)), k] * length[k]) / length.sum(), dist[np.arange(len(points)), k]
+
+
+def oriented(ring, counter_clockwise):
+    ring = np.asarray(ring, dtype=float)
+    x, y = ring[:, 0], ring[:, 1]
+    area = np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)
+    return ring if (area > 0) == counter_clockwise else ring[::-1]
+
+
+def assert_valid(pair, source_rings, target_rings, min_angle=0.0):
+    """Positive in both shapes, boundary loops on the outlines in order, angle bound, check()."""
+    F = pair.triangles
+    for X in (pair.source, pair.target):
+        assert (doubled_areas(X, F) > 0).all()
+        assert min_angles(X, F).min() > min_angle
+    assert len(pair.inverted) == 0
+    loops = boundary_loops(F)
+    assert len(loops) == len(source_rings)
+    for X, rings in ((pair.source, source_rings), (pair.target, target_rings)):
+        # The domain is on the left of each loop: the outline counter-clockwise, holes clockwise.
+        rings = [oriented(r, k == 0) for k, r in enumerate(rings)]
+        scale = np.ptp(np.concatenate(rings), axis=0).max()
+        for loop in loops:
+            dists = [arc_params(X[loop], np.asarray(r, dtype=float)) for r in rings]
+            which = int(np.argmin([d.max() for _, d in dists]))
+            t, d = dists[which]
+            # On its outline (a chord between outline points never strays far from it)...
+            assert d.max() < 0.05 * scale
+            # ...and once round it, in order, the same loop of vertices in both shapes.
+            steps = np.diff(np.append(t, t[0])) % 1.0
+            assert abs(steps.sum() - 1.0) < 1e-6 and (steps < 0.5).all()
+    report = check(pair, device="cpu")
+    assert report["coherent"] and report["violations"] == 0 and not report["inverted"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Readers
+
+
+def test_point_list_and_json_readers(tmp_path):
+    path = tmp_path / "square.csv"
+    path.write_text("x,y\n# a square with a hole\n0,0\n2;0\n2 2\n0,2\n0,0\n\n0.5,0.5\n1,0.5\n1,1\n")
+    outline = read_outline(path)
+    assert outline.kind == "points" and len(outline.outer) == 4 and len(outline.holes) == 1
+    assert outline.area == pytest.approx(4 - 0.125)
+    (tmp_path / "a.json").write_text(json.dumps([[0, 0], [0, 1], [1, 0]]))  # clockwise: flipped
+    assert read_outline(tmp_path / "a.json").area == pytest.approx(0.5)
+    (tmp_path / "b.json").write_text(json.dumps({"outer": [[0, 0], [3, 0], [3, 3], [0, 3]], "holes": [[[1, 1], [2, 1], [2, 2]]]}))
+    assert read_outline(tmp_path / "b.json").area == pytest.approx(9 - 0.5)
+
+
+def test_svg_reader_commands_and_transforms(tmp_path):
+    svg = tmp_path / "shapes.svg"
+    svg.write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg">'
+        '<g transform="translate(100,0)"><path id="box" transform="scale(2)" d="M0,0 h10 v10 H0 Z m2,2 v2 h2 v-2 z"/></g>'
+        '<path id="disc" d="M 0 0 A 10 10 0 1 0 20 0 a 10 10 0 1 0 -20 0 Z"/>'
+        '<path id="curvy" d="M0 0 C 10 0 10 10 0 10 S -10 0 0 0 Z"/>'
+        '<polygon id="tri" points="0,0 4,0 0,3"/>'
+        '<path id="qt" d="M0 0 Q 1 1 2 0 T 4 0 L 4 -1 L 0 -1 z"/>'
+        '<path id="open" d="M0 0 L 5 5"/>'
+        "</svg>"
+    )
+    box = read_outline(svg)  # the first closed path
+    assert box.area == pytest.approx(4 * (100 - 4))
+    assert len(box.holes) == 1 and box.outer[:, 0].min() == pytest.approx(100)
+    assert box.outer[:, 1].max() == pytest.approx(0)  # y points up: the box hangs below 0
+    assert len(box.nodes) == 4
+    disc = read_outline(svg, path_id="disc")
+    assert disc.area == pytest.approx(np.pi * 100, rel=1e-3)
+    curvy = read_outline(svg, path_id="curvy")  # two cubic halves, the second reflected (S)
+    assert curvy.area == pytest.approx(2 * 60.0, rel=1e-4) and len(curvy.nodes) == 2
+    assert read_outline(svg, path_id="tri").area == pytest.approx(6.0)
+    # Q bulges one way, T reflects its control point: the bumps cancel over the 4 x 1 block.
+    assert read_outline(svg, path_id="qt").area == pytest.approx(4.0, rel=1e-4)
+    with pytest.raises(MeshError, match="no closed subpath"):
+        read_outline(svg, path_id="open")
+    with pytest.raises(MeshError, match="no <path> or <polygon> with id 'nope'"):
+        read_outline(svg, path_id="nope")
+
+
+def test_png_reader_alpha_threshold_and_holes(tmp_path):
+    yy, xx = np.mgrid[:120, :160]
+    r = np.hypot(xx - 80, yy - 60)
+    alpha = (np.clip(45.5 - r, 0, 1) * np.clip(r - 15.5, 0, 1) * 255).astype(np.uint8)
+    rgba = np.zeros((120, 160, 4), dtype=np.uint8)
+    rgba[..., 3] = alpha
+    rgba[5:9, 5:9, 3] = 255  # a speck: not the largest region
+    iio.imwrite(tmp_path / "ring.png", rgba)
+    ring = read_outline(tmp_path / "ring.png")
+    assert len(ring.holes) == 1
+    assert ring.area == pytest.approx(np.pi * (45**2 - 16**2), rel=0.03)
+    grey = np.full((120, 160), 255, dtype=np.uint8)
+    grey[r < 30] = 0  # a dark disc on white, no alpha
+    iio.imwrite(tmp_path / "disc.png", grey)
+    disc = read_outline(tmp_path / "disc.png", threshold=0.5)
+    assert disc.area == pytest.approx(np.pi * 30**2, rel=0.03) and not disc.holes
+    iio.imwrite(tmp_path / "empty.png", np.zeros((20, 20, 4), dtype=np.uint8))
+    with pytest.raises(MeshError, match="empty.png: the silhouette is empty"):
+        read_outline(tmp_path / "empty.png")
+    (tmp_path / "junk.png").write_bytes(b"not a png at all")
+    with pytest.raises(MeshError, match="junk.png: cannot read it as an image"):
+        read_outline(tmp_path / "junk.png")
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("0,0\n1,1\n1,0\n0,1\n", "crosses itself"),
+        ("0,0\n1,1\n", "at least 3"),
+        ("0,0\n1,1\n2,2\n", "no area"),
+        ("0,0\n1,0\nfoo,1\n", "line 3: cannot read"),
+        ("", "no points"),
+    ],
+)
+def test_bad_outlines_name_the_file(tmp_path, text, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(MeshError, match=message) as error:
+        read_outline(path)
+    assert str(path) in str(error.value)
+
+
+def test_bad_files_and_options(tmp_path):
+    with pytest.raises(MeshError, match="no such file"):
+        read_outline(tmp_path / "missing.svg")
+    with pytest.raises(MeshError, match="unknown outline file type"):
+        read_outline(tmp_path / "shape.obj")
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float)
+    with_hole = {"outer": square * 3, "holes": [square + 1]}
+    with pytest.raises(MeshError, match="hole"):
+        compatible_pair(square, with_hole)
+    with pytest.raises(UsageError, match="not both"):
+        compatible_pair(square, square, triangles=10, max_area=0.1)
+    with pytest.raises(MeshError, match="not in the same order"):
+        compatible_pair(square, square, match="0:0,1:3,2:2")
+    with pytest.raises(MeshError, match="out of range"):
+        compatible_pair(square, square, match="0:9")
+    with pytest.raises(UsageError, match="cannot read"):
+        compatible_pair(square, square, match="0:1,x")
+
+
+# ---------------------------------------------------------------------------------------------
+# Correspondence
+
+
+def test_best_start_finds_the_rotation_of_the_listing():
+    ring = circle(n=40, stretch=(2.0, 1.0))
+    shifted = make_outline(np.roll(ring, 13, axis=0))
+    corr = correspond(make_outline(ring), shifted, 40)
+    np.testing.assert_allclose(corr.target[0], corr.source[0], atol=2e-3)
+    assert corr.info["start"]["mean_squared_distance"] < 1e-5
+
+
+# ---------------------------------------------------------------------------------------------
+# Pairs
+
+
+@settings(max_examples=6, **SETTINGS)
+@given(
+    st.lists(st.tuples(st.floats(1, 3), st.floats(0.3, 1)), min_size=6, max_size=14),
+    st.lists(st.tuples(st.floats(1, 3), st.floats(0.3, 1)), min_size=6, max_size=14),
+)
+def test_random_star_pairs(a, b):
+    src, dst = star(*zip(*a)), star(*zip(*b))
+    pair = compatible_pair(src, dst, triangles=300)
+    assert_valid(pair, [src], [dst], MIN_ANGLE_STARS)
+
+
+@settings(max_examples=6, **SETTINGS)
+@given(
+    st.tuples(st.floats(3, 8), st.floats(0.6, 1.2), st.floats(-3, 3), st.floats(-2, 2)),
+    st.tuples(st.floats(3, 8), st.floats(0.6, 1.2), st.floats(-3, 3), st.floats(-2, 2)),
+    st.booleans(),
+)
+def test_random_bent_bar_pairs(a, b, pinned):
+    """Hooks and S-bends: not star-shaped. With the corners pinned, the angle bound holds;
+    without, the pair is still valid in both shapes."""
+    try:
+        src, dst = make_outline(bar(*a)).outer, make_outline(bar(*b)).outer
+    except MeshError:  # bent so far that the bar crosses itself
+        return
+    src, dst = bar(*a), bar(*b)
+    pair = compatible_pair(src, dst, triangles=300, match=corners() if pinned else None)
+    assert_valid(pair, [src], [dst], MIN_ANGLE_PINNED if pinned else 0.0)
+
+
+def test_bar_to_spiral_and_landmarks_exact():
+    src, dst = bar(length=26.0), spiral(1.5)
+    pair = compatible_pair(src, dst, triangles=800, match=corners())
+    assert_valid(pair, [src], [dst], MIN_ANGLE_PINNED)
+    for i, j, vertex in pair.provenance["landmarks"]:
+        np.testing.assert_array_equal(pair.source[vertex], src[i])
+        np.testing.assert_array_equal(pair.target[vertex], dst[j])
+
+
+def test_polygon_with_a_hole():
+    src = {"outer": circle(1.0), "holes": [circle(0.4, (0.2, 0.0))]}
+    dst = {"outer": circle(1.0, stretch=(2.0, 1.0)), "holes": [circle(0.3, (-0.8, 0.0), stretch=(1.0, 1.6))]}
+    pair = compatible_pair(src, dst, triangles=600)
+    assert_valid(pair, [src["outer"], src["holes"][0]], [dst["outer"], dst["holes"][0]], MIN_ANGLE_STARS)
+    assert pair.provenance["holes"][0]["target_hole"] == 0 and len(pair.provenance["bridges"]) == 1
+
+
+def test_big_pair_by_subdivision_and_max_area():
+    src, dst = circle(1.0, n=90), star(np.ones(12), [1.0, 0.6] * 6)
+    pair = compatible_pair(src, dst, triangles=20000)
+    assert pair.provenance["subdivision_levels"] >= 1
+    assert 0.7 * 20000 < pair.n_triangles < 1.4 * 20000
+    assert_valid(pair, [src], [dst], MIN_ANGLE_STARS)
+    # Points added on the boundary lie on the outline wherever that stayed valid.
+    assert sum(pair.provenance["snapped_boundary_vertices"]) > 0
+    capped = compatible_pair(src, dst, max_area=0.01)
+    assert (doubled_areas(capped.source, capped.triangles) / 2 <= 0.01).all()
+
+
+def test_identical_shapes_give_identical_meshes():
+    src = bar(turn=1.0)
+    pair = compatible_pair(src, src, triangles=300)
+    np.testing.assert_allclose(pair.source, pair.target, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# Files, the command, provenance
+
+
+def write_svg(path, outline):
+    d = "M " + " L ".join(f"{x:.6f},{-y:.6f}" for x, y in outline) + " Z"
+    path.write_text(f'<svg xmlns="http://www.w3.org/2000/svg"><path id="shape" d="{d}"/></svg>')
+
+
+def run_pair_command(argv):
+    parser = argparse.ArgumentParser()
+    from gpumorph.cli.pair import add_pair_command
+
+    add_pair_command(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["pair", *argv])
+    return args.run(args)
+
+
+def test_pair_command_svg_to_png_with_provenance(tmp_path, capsys):
+    write_svg(tmp_path / "a.svg", bar(length=6.0, turn=1.0) * 20)
+    yy, xx = np.mgrid[:100, :160]
+    rgba = np.zeros((100, 160, 4), dtype=np.uint8)
+    rgba[..., 3] = 255 * ((np.abs(xx - 80) < 60) & (np.abs(yy - 50) < 12))
+    iio.imwrite(tmp_path / "b.png", rgba)
+    out = tmp_path / "pair.npz"
+    assert run_pair_command([str(tmp_path / "a.svg"), str(tmp_path / "b.png"), "-o", str(out), "--triangles", "400",
+                             "--path", "shape"]) == 0
+    line = capsys.readouterr().out.strip()
+    assert line.startswith(f"wrote {out}: compatible pair of") and "smallest angle" in line
+    pair = MeshPair.load(out)  # an ordinary pair file: the extra key is ignored
+    provenance = load_provenance(out)
+    assert provenance["triangles"] == pair.n_triangles and provenance["target"].endswith("b.png")
+    assert check(pair, device="cpu")["coherent"]
+    with pytest.raises(UsageError, match="writes a .npz"):
+        run_pair_command([str(tmp_path / "a.svg"), str(tmp_path / "b.png"), "-o", str(tmp_path / "x.obj")])
+
+
+def test_save_pair_round_trip(tmp_path):
+    pair = compatible_pair(circle(n=30), circle(n=30, stretch=(1.5, 1.0)), triangles=100)
+    save_pair(pair, tmp_path / "p.npz")
+    loaded = MeshPair.load(tmp_path / "p.npz")
+    np.testing.assert_array_equal(loaded.triangles, pair.triangles)
+    assert load_provenance(tmp_path / "p.npz")["method"] == pair.provenance["method"]
