@@ -146,9 +146,10 @@ def assert_valid(pair, source_rings, target_rings, min_angle=0.0):
             t, d = dists[which]
             # On its outline (a chord between outline points never strays far from it)...
             assert d.max() < 0.05 * scale
-            # ...and once round it, in order, the same loop of vertices in both shapes.
-            steps = np.diff(np.append(t, t[0])) % 1.0
-            assert abs(steps.sum() - 1.0) < 1e-6 and (steps < 0.5).all()
+            # ...and once round it, in order (up to where a chord cuts a corner and its points'
+            # nearest outline points step back a little), the same loop in both shapes.
+            steps = (np.diff(np.append(t, t[0])) + 0.5) % 1.0 - 0.5
+            assert abs(steps.sum() - 1.0) < 1e-6 and (steps > -0.01).all()
     report = check(pair, device="cpu")
     assert report["coherent"] and report["violations"] == 0 and not report["inverted"]
 

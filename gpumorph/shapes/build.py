@@ -37,7 +37,7 @@ DEFAULT_TRIANGLES = 2000
 # Outline points when not given: enough for uniform triangles, within these bounds.
 MIN_POINTS, MAX_DEFAULT_POINTS = 12, 256
 # Triangles built directly; beyond, the mesh is built this size and split in four per level.
-COARSE_TRIANGLES = 3000
+COARSE_TRIANGLES = 1000
 # Refinement leaves edges a little shorter than the target length: this brings the triangle
 # count near the one asked for.
 SIZE_CALIBRATION = 1.07

@@ -126,7 +126,7 @@ def split_bad(mesh: DrawnMesh, goal: float, corner_limit: np.ndarray) -> tuple[D
     return DrawnMesh(F, P, Q, boundary), int(chosen.sum())
 
 
-def improve(mesh: DrawnMesh, sizes, *, goal: float, corner_limit: np.ndarray, rounds: int = 4) -> DrawnMesh:
+def improve(mesh: DrawnMesh, sizes, *, goal: float, corner_limit: np.ndarray, rounds: int = 3) -> DrawnMesh:
     """Refine to the target sizes, then alternate collapses, flips and vertex moves in each
     shape: toward the harmonic map from the other shape, then local max-min moves
     (gpumorph.shapes.smoothing)."""

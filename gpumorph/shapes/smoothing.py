@@ -16,6 +16,8 @@ from gpumorph.shapes import meshops
 
 # Fractions of the way toward a target that a move tries.
 STEPS = (0.6, 0.3)
+# Vertex optimisation stops when fewer than this fraction of the vertices still move.
+SETTLED = 0.01
 _ROOT3_2 = np.sqrt(3.0) / 2.0
 
 
@@ -40,15 +42,27 @@ class Stars:
         out[self.has] = np.minimum.reduceat(per_entry, self.starts)
         return out
 
-    def moved_quality(self, X: np.ndarray, C: np.ndarray) -> np.ndarray:
-        """(n,) each vertex's star minimum with that vertex alone moved to C."""
-        T = self.F[self.tri]
-        pts = X[T]
-        rows = np.arange(len(T))
-        pts[rows, self.corner] = C[self.vertex]
-        local = np.arange(3)[None, :].repeat(len(T), axis=0) + 3 * rows[:, None]
-        q = meshops.quality(pts.reshape(-1, 2), local)
-        return self.minimum(q)
+    def others(self, X: np.ndarray):
+        """For each entry, the coordinates of the two other corners of its triangle, in
+        counter-clockwise order after the entry's vertex (for :meth:`moved_quality`)."""
+        a = self.F[self.tri, (self.corner + 1) % 3]
+        b = self.F[self.tri, (self.corner + 2) % 3]
+        return X[a, 0], X[a, 1], X[b, 0], X[b, 1]
+
+    def moved_quality(self, others, C: np.ndarray) -> np.ndarray:
+        """(n,) each vertex's star minimum (see meshops.quality) with that vertex alone moved
+        to C; others: from :meth:`others` for the unmoved positions."""
+        ax, ay, bx, by = others
+        cx, cy = C[self.vertex, 0], C[self.vertex, 1]
+        ux, uy, vx, vy = ax - cx, ay - cy, bx - cx, by - cy
+        wx, wy = bx - ax, by - ay
+        l0, l1, l2 = ux * ux + uy * uy, vx * vx + vy * vy, wx * wx + wy * wy
+        area2 = ux * vy - uy * vx
+        shortest = np.minimum(np.minimum(l0, l1), l2)
+        longest = np.maximum(np.maximum(l0, l1), l2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            q = area2 * area2 * shortest / (l0 * l1 * l2)
+        return self.minimum(np.where(area2 > 1e-10 * longest, q, 0.0))
 
 
 def apex_mean(X: np.ndarray, F: np.ndarray, stars: Stars) -> np.ndarray:
@@ -81,15 +95,17 @@ def worst_apex(X: np.ndarray, F: np.ndarray, stars: Stars) -> np.ndarray:
     return out
 
 
-def neighbour_mean(X: np.ndarray, F: np.ndarray, n: int) -> np.ndarray:
-    offsets, nbrs = meshops.vertex_neighbours(F, n)
+def neighbour_mean(X: np.ndarray, neighbours) -> np.ndarray:
+    """The mean of each vertex's neighbours; neighbours: CSR (offsets, ids)."""
+    offsets, nbrs = neighbours
+    n = len(offsets) - 1
     degree = np.diff(offsets)
     owner = np.repeat(np.arange(n), degree)
     mean = np.stack([np.bincount(owner, X[nbrs, k], minlength=n) for k in range(2)], axis=1)
     return mean / np.maximum(degree, 1)[:, None]
 
 
-def optimise(X: np.ndarray, F: np.ndarray, movable: np.ndarray, *, sweeps: int = 6, floor: float = np.inf,
+def optimise(X: np.ndarray, F: np.ndarray, movable: np.ndarray, *, sweeps: int = 5, floor: float = np.inf,
              targets=()) -> np.ndarray:
     """Move each movable vertex to the best of several tries (part of the way toward the
     equilateral apexes' mean, its worst triangle's apex, its neighbours' mean and each of
@@ -97,16 +113,18 @@ def optimise(X: np.ndarray, F: np.ndarray, movable: np.ndarray, *, sweeps: int =
     why nothing inverts. floor: a quality (squared sine) a vertex may fall to from above."""
     n = len(X)
     stars = Stars(F, n)
+    neighbours = meshops.vertex_neighbours(F, n)
     X = X.copy()
     for _ in range(sweeps):
         before = stars.minimum(meshops.quality(X, F)[stars.tri])
-        goals = [apex_mean(X, F, stars), worst_apex(X, F, stars), neighbour_mean(X, F, n), *targets]
+        goals = [apex_mean(X, F, stars), worst_apex(X, F, stars), neighbour_mean(X, neighbours), *targets]
         best_q = before.copy()
         best = X.copy()
+        others = stars.others(X)
         for goal in goals:
             for step in STEPS:
                 C = X + step * (goal - X)
-                q = stars.moved_quality(X, C)
+                q = stars.moved_quality(others, C)
                 better = movable & (q > best_q * (1 + 1e-9))
                 best_q = np.where(better, q, best_q)
                 best[better] = C[better]
@@ -121,7 +139,8 @@ def optimise(X: np.ndarray, F: np.ndarray, movable: np.ndarray, *, sweeps: int =
             moved &= ~worse
         else:
             moved[:] = False
-        if not moved.any():
+        if moved.sum() <= SETTLED * movable.sum():
+            X = np.where(moved[:, None], best, X)
             break
         X = np.where(moved[:, None], best, X)
     return X
@@ -177,7 +196,7 @@ def harmonic(X: np.ndarray, F: np.ndarray, movable: np.ndarray, weights=None) ->
     return Y
 
 
-def smooth_toward(X: np.ndarray, F: np.ndarray, movable: np.ndarray, target: np.ndarray, *, steps: int = 8,
+def smooth_toward(X: np.ndarray, F: np.ndarray, movable: np.ndarray, target: np.ndarray, *, steps: int = 6,
                   floor: float = np.inf) -> np.ndarray:
     """Move the movable vertices part of the way (STEPS[0]) toward ``target``, again and
     again, each move kept under the module's rule."""
