@@ -384,3 +384,40 @@ def test_save_pair_round_trip(tmp_path):
     loaded = MeshPair.load(tmp_path / "p.npz")
     np.testing.assert_array_equal(loaded.triangles, pair.triangles)
     assert load_provenance(tmp_path / "p.npz")["method"] == pair.provenance["method"]
+
+
+# ---------------------------------------------------------------------------------------------
+# The examples (they render: skipped where no headless OpenGL context can be made)
+
+
+def load_example(name):
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "examples" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"gpumorph_example_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("name, files", [("pair_from_svg", ("pose_a.svg", "pose_b.svg")),
+                                         ("pair_from_png", ("ring.png", "star.png"))])
+def test_examples_draw_pair_and_render(tmp_path, capsys, name, files):
+    from gpumorph.errors import RenderError
+    from gpumorph.render import create_context
+
+    try:
+        create_context().release()
+    except RenderError as error:
+        pytest.skip(f"no headless OpenGL: {error}")
+    module = load_example(name)
+    out = tmp_path / "morph.mp4"
+    assert module.main(["-o", str(out), "--triangles", "600", "--count", "3", "--size", "64x64", "--device", "cpu"]) == 0
+    text = capsys.readouterr().out
+    assert "compatible pair of" in text and "0 incoherent dual edges, 0 inverted triangles" in text
+    assert "rendered 3 frames (64x64)" in text and out.exists()
+    for f in files:
+        assert (tmp_path / f).exists()
+    pair = compatible_pair(tmp_path / files[0], tmp_path / files[1], triangles=300)
+    assert check(pair, device="cpu")["coherent"]

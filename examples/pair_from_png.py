@@ -1,0 +1,115 @@
+"""From two silhouettes to a morph: a ring into a five-pointed star with a hole, both PNGs.
+
+The script paints the two silhouettes itself with numpy, into the alpha channel of two RGBA
+PNGs (anti-aliased by supersampling) written to ``--outlines`` (default: next to the output):
+a ring, and a star with a round hole. ``gpumorph.shapes.compatible_pair`` traces each
+silhouette (marching squares on alpha = 1/2, the largest region, its enclosed background as
+holes), matches the two holes, resamples both outlines with the best matching start and
+builds compatible triangulations; ``render_animation`` renders the morph, triangles coloured
+by their rotation angle.
+
+The same from the command line:
+
+    gpumorph pair ring.png star.png -o pair.npz
+    gpumorph check pair.npz
+    gpumorph render pair.npz -o morph.mp4 --count 48
+
+    python examples/pair_from_png.py -o ring_to_star.mp4
+    python examples/pair_from_png.py --pixels 1024 --triangles 200000 --size 1080x1080 -o ring_to_star.mp4
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import sys
+
+import numpy as np
+
+SUPERSAMPLE = 4
+
+
+def parse_args(argv):
+    from gpumorph.cli.values import parse_size
+    from gpumorph.errors import UsageError
+    from gpumorph.render import BACKENDS
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("-o", "--output", default="ring_to_star.mp4",
+                        help="out.mp4, out.gif or frames/ring_####.png (default ring_to_star.mp4)")
+    parser.add_argument("--outlines", default=None, help="folder for the two PNG files (default: the output's)")
+    parser.add_argument("--pixels", type=int, default=256, help="side of the square silhouettes (default 256)")
+    parser.add_argument("--triangles", type=int, default=4000, help="approximate triangle count (default 4000)")
+    parser.add_argument("--count", type=int, default=24, help="frames, t from 0 to 1 (default 24)")
+    parser.add_argument("--size", default="480x480", help="WIDTHxHEIGHT of a frame (default 480x480)")
+    parser.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
+    parser.add_argument("--wireframe", action="store_true", help="draw the mesh edges")
+    parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
+    parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
+    args = parser.parse_args(argv)
+    try:
+        args.size = parse_size(args.size)
+    except UsageError as error:
+        parser.error(str(error))
+    return args
+
+
+def paint(inside, pixels: int) -> np.ndarray:
+    """(pixels, pixels, 4) uint8 RGBA, alpha the fraction of each pixel where inside(x, y)
+    holds (x, y in [-1, 1], y up), from SUPERSAMPLE^2 samples a pixel."""
+    k = pixels * SUPERSAMPLE
+    c = (np.arange(k) + 0.5) / k * 2 - 1
+    x, y = np.meshgrid(c, -c)
+    alpha = inside(x, y).reshape(pixels, SUPERSAMPLE, pixels, SUPERSAMPLE).mean(axis=(1, 3))
+    image = np.zeros((pixels, pixels, 4), dtype=np.uint8)
+    image[..., :3] = (40, 110, 200)
+    image[..., 3] = np.round(alpha * 255).astype(np.uint8)
+    return image
+
+
+def ring(x, y):
+    r = np.hypot(x, y)
+    return (r < 0.8) & (r > 0.35)
+
+
+def star(x, y, points: int = 5):
+    r, angle = np.hypot(x, y), np.arctan2(y, x) - np.pi / 2
+    # A star's radius at each angle: between the tips (0.9) and the notches (0.45).
+    phase = np.abs(((angle * points / (2 * np.pi)) % 1.0) - 0.5) * 2
+    edge = 0.45 + 0.45 * phase**1.5
+    return (r < edge) & (r > 0.22)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    import imageio.v3 as iio
+    import warp as wp
+
+    # Warp greets on stdout at init; keep stdout for this script's results.
+    if hasattr(wp, "LOG_WARNING"):
+        wp.config.log_level = wp.LOG_WARNING
+    wp.init()
+    from gpumorph import Morph
+    from gpumorph.export import render_animation, summary_line
+    from gpumorph.shapes import compatible_pair
+
+    output = pathlib.Path(args.output)
+    folder = pathlib.Path(args.outlines) if args.outlines else (output.parent if output.suffix else output)
+    folder.mkdir(parents=True, exist_ok=True)
+    files = []
+    for name, inside in (("ring", ring), ("star", star)):
+        path = folder / f"{name}.png"
+        iio.imwrite(path, paint(inside, args.pixels))
+        files.append(path)
+    pair = compatible_pair(*files, triangles=args.triangles)
+    print(f"{pair.notes[-1]}; silhouettes in {os.fspath(folder)}")
+    morph = Morph(pair, device=args.device)
+    print(f"{morph.report['violations']} incoherent dual edges, {len(morph.report['inverted'])} inverted triangles")
+    summary = render_animation(morph, args.output, count=args.count, size=args.size, fps=args.fps,
+                               wireframe=args.wireframe, gl_backend=args.gl_backend, progress=False)
+    print(summary_line(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
