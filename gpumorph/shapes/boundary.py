@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gpumorph.shapes import geometry as geo
 from gpumorph.shapes import meshops
 from gpumorph.shapes.correspond import sample_ring
 from gpumorph.shapes.smoothing import Stars
@@ -93,10 +94,11 @@ class BoundaryParams:
         return out
 
 
-def snap(F: np.ndarray, shapes: list, params: BoundaryParams, curves: list, vertices: np.ndarray) -> tuple:
+def snap(F: np.ndarray, shapes: list, params: BoundaryParams, curves: list, vertices: np.ndarray,
+         area_cap: float | None = None) -> tuple:
     """Move boundary ``vertices`` onto their curves where that stays valid (module
-    docstring). curves: [source rings, target rings] as read. Returns (shapes, snapped count
-    per shape)."""
+    docstring). curves: [source rings, target rings] as read. area_cap: no source triangle
+    may grow past this area. Returns (shapes, snapped count per shape)."""
     if len(vertices) == 0:
         return shapes, [0] * len(shapes)
     n = len(shapes[0])
@@ -108,7 +110,7 @@ def snap(F: np.ndarray, shapes: list, params: BoundaryParams, curves: list, vert
     at = params.lookup(vertices)
     ring = params.ring[at]
     out, counts = [], []
-    for X, values, rings in zip(shapes, params.params, curves):
+    for k, (X, values, rings) in enumerate(zip(shapes, params.params, curves)):
         goal = X.copy()
         for r in np.unique(ring):
             on = ring == r
@@ -118,7 +120,11 @@ def snap(F: np.ndarray, shapes: list, params: BoundaryParams, curves: list, vert
         for _ in range(12):
             Y = np.where(moved[:, None], goal, X)
             after = stars.minimum(meshops.quality(Y, G)[stars.tri])
-            worse = moved & ((after < SNAP_KEEP * before) | ~(after > 0))
+            worse = after < SNAP_KEEP * before
+            if k == 0 and area_cap is not None:
+                area = geo.doubled_areas(Y, G) / 2
+                worse |= -stars.minimum(-area[stars.tri]) > area_cap
+            worse = moved & (worse | ~(after > 0))
             if not worse.any():
                 break
             moved &= ~worse

@@ -105,20 +105,31 @@ def compatible_pair(
         natural = max(source.perimeter / length_p, target.perimeter / length_q)
         points = int(np.clip(round(natural), MIN_POINTS, MAX_DEFAULT_POINTS))
 
+    clock = _Clock()
     corr = correspond(source, target, points, landmarks)
+    clock.lap("correspond")
     mesh = _coarse_mesh(corr, source.name + " and " + target.name)
+    clock.lap("chords")
     ring_count = sum(corr.counts)
     sizes = [
         _sizing(mesh.P, corr.source, length_p),
         _sizing(mesh.Q, corr.target, length_q),
     ]
     mesh = refine.improve(mesh, sizes, goal=GOAL_ANGLE, corner_limit=_corner_limits(corr))
-    if max_area is not None:
-        mesh = _cap_area(mesh, max_area * 4**levels)
-    F, shapes, boundary, params, snapped = _refine_boundary(mesh, corr, levels)
+    cap = None if max_area is None else max_area * 4**levels
+    if cap is not None:
+        mesh = _cap_area(mesh, cap)
+    clock.lap("refine")
+    F, shapes, boundary, params, snapped = _refine_boundary(mesh, corr, levels, max_area)
+    clock.lap("subdivide")
     angles = check_compatible(shapes[0], shapes[1], F, corr.source, corr.target, params)
+    if max_area is not None and (geo.doubled_areas(shapes[0], F) > 2 * max_area).any():
+        raise MeshError("internal error: a triangle is over max_area; the pair is not returned")
+    clock.lap("verify")
     F, (P, Q), _ = reorder(F, shapes, ring_count)
+    clock.lap("reorder")
     pair = MeshPair(P, Q, F, name=name or f"{_stem(source)}_to_{_stem(target)}")
+    clock.lap("meshpair")
     provenance = {
         "method": METHOD,
         "source": source.name,
@@ -134,12 +145,26 @@ def compatible_pair(
         **corr.info,
         **angles,
         "seconds": round(time.perf_counter() - started, 3),
+        "phase_seconds": clock.laps,
     }
     if max_area is not None:
         provenance["max_area"] = float(max_area)
     pair.provenance = provenance
     pair.notes.append(summary(provenance))
     return pair
+
+
+class _Clock:
+    """Seconds per phase, for the provenance (and the benchmark)."""
+
+    def __init__(self):
+        self.laps: dict = {}
+        self._last = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.laps[name] = round(now - self._last, 4)
+        self._last = now
 
 
 def summary(provenance: dict) -> str:
@@ -178,23 +203,25 @@ def _coarse_mesh(corr, name: str) -> refine.DrawnMesh:
     return refine.DrawnMesh(F, P, Q, boundary)
 
 
-def _refine_boundary(mesh: refine.DrawnMesh, corr, levels: int):
+def _refine_boundary(mesh: refine.DrawnMesh, corr, levels: int, max_area=None):
     """Subdivide ``levels`` times; after each level, boundary vertices on chords move onto
     the outline where that stays valid. Returns (F, shapes, boundary, params, snapped count
-    per shape)."""
+    per shape). max_area: no snap may push a source triangle over it."""
     offsets = np.concatenate([[0], np.cumsum(corr.counts)])
     params = BoundaryParams.from_rings(mesh.F, mesh.P, len(mesh.P), offsets, [corr.params_source, corr.params_target])
     curves = [corr.curves_source, corr.curves_target]
     F, shapes, boundary = mesh.F, [mesh.P, mesh.Q], mesh.boundary
     on_chords = params.ids[params.ids >= offsets[-1]]
-    shapes, counts = snap(F, shapes, params, curves, on_chords)
+    cap = None if max_area is None else max_area * 4**levels
+    shapes, counts = snap(F, shapes, params, curves, on_chords, cap)
     snapped = np.array(counts)
     for _ in range(levels):
         n = len(boundary)
         F, shapes, boundary, tails, heads = subdivide(F, shapes, boundary)
         fresh = n + np.flatnonzero(boundary[n:])
         params = params.extend(fresh, tails[fresh - n], heads[fresh - n])
-        shapes, counts = snap(F, shapes, params, curves, fresh)
+        cap = None if cap is None else cap / 4
+        shapes, counts = snap(F, shapes, params, curves, fresh, cap)
         snapped += counts
     return F, shapes, boundary, params, snapped.tolist()
 
