@@ -5,7 +5,7 @@ Every boundary vertex carries a parameter per shape: the arc-length fraction of 
 its ring's curve (the outline as read). Ring vertices have theirs from the resampling; a
 vertex added on a boundary edge gets the fraction halfway (forward) between its edge's ends.
 Snapping moves such a vertex from the chord to the curve point of its parameter, in each
-shape on its own, when its triangles stay positive and keep at least half their quality:
+shape on its own, when its triangles stay positive and nearly as good as the coarse mesh (SNAP_KEEP):
 the outline gains detail as the mesh is refined, and nothing becomes invalid.
 """
 from __future__ import annotations
@@ -17,8 +17,10 @@ from gpumorph.shapes import meshops
 from gpumorph.shapes.correspond import sample_ring
 from gpumorph.shapes.smoothing import Stars
 
-# A snap must keep this fraction of the smallest angle quality around the vertex.
-SNAP_KEEP = 0.5
+# A snap may lower the quality around a vertex (squared sine of the smallest angle) to this
+# fraction of a floor fixed for the whole refinement, no further: fixed, so that snaps level
+# after level cannot compound.
+SNAP_KEEP = 0.9
 
 
 def successors(F: np.ndarray, n: int):
@@ -95,10 +97,12 @@ class BoundaryParams:
 
 
 def snap(F: np.ndarray, shapes: list, params: BoundaryParams, curves: list, vertices: np.ndarray,
-         area_cap: float | None = None) -> tuple:
+         floor: float, area_cap: float | None = None) -> tuple:
     """Move boundary ``vertices`` onto their curves where that stays valid (module
-    docstring). curves: [source rings, target rings] as read. area_cap: no source triangle
-    may grow past this area. Returns (shapes, snapped count per shape)."""
+    docstring). curves: [source rings, target rings] as read. floor: per shape, a quality
+    (squared sine of an angle); a snap keeps the quality around the vertex above SNAP_KEEP *
+    floor, or what it was if that was less. area_cap: no source triangle may grow past this area.
+    Returns (shapes, snapped count per shape)."""
     if len(vertices) == 0:
         return shapes, [0] * len(shapes)
     n = len(shapes[0])
@@ -110,17 +114,17 @@ def snap(F: np.ndarray, shapes: list, params: BoundaryParams, curves: list, vert
     at = params.lookup(vertices)
     ring = params.ring[at]
     out, counts = [], []
-    for k, (X, values, rings) in enumerate(zip(shapes, params.params, curves)):
+    for k, (X, values, rings, least) in enumerate(zip(shapes, params.params, curves, floor)):
         goal = X.copy()
         for r in np.unique(ring):
             on = ring == r
             goal[vertices[on]] = sample_ring(rings[r], values[at[on]])
-        before = stars.minimum(meshops.quality(X, G)[stars.tri])
+        before = np.minimum(stars.minimum(meshops.quality(X, G)[stars.tri]), SNAP_KEEP * least)
         moved = flag.copy()
         for _ in range(12):
             Y = np.where(moved[:, None], goal, X)
             after = stars.minimum(meshops.quality(Y, G)[stars.tri])
-            worse = after < SNAP_KEEP * before
+            worse = after < before
             if k == 0 and area_cap is not None:
                 area = geo.doubled_areas(Y, G) / 2
                 worse |= -stars.minimum(-area[stars.tri]) > area_cap

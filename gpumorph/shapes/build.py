@@ -21,17 +21,18 @@ import numpy as np
 from gpumorph.errors import UsageError
 from gpumorph.mesh import MeshError, MeshPair
 from gpumorph.shapes import geometry as geo
-from gpumorph.shapes import refine
+from gpumorph.shapes import meshops, refine
 from gpumorph.shapes.boundary import BoundaryParams, snap
 from gpumorph.shapes.chords import compatible_triangulation
 from gpumorph.shapes.correspond import correspond
 from gpumorph.shapes.holes import cut_open
 from gpumorph.shapes.landmarks import parse_landmarks
 from gpumorph.shapes.order import reorder
+from gpumorph.shapes.sizing import Sizing
 from gpumorph.shapes.outline import Outline, as_outline
 from gpumorph.shapes.readers import read_outline
 from gpumorph.shapes.subdivide import subdivide
-from gpumorph.shapes.verify import check_compatible, ring_angles
+from gpumorph.shapes.verify import check_compatible
 
 DEFAULT_TRIANGLES = 2000
 # Outline points when not given: enough for uniform triangles, within these bounds.
@@ -41,10 +42,9 @@ COARSE_TRIANGLES = 1000
 # Refinement leaves edges a little shorter than the target length: this brings the triangle
 # count near the one asked for.
 SIZE_CALIBRATION = 1.07
-# The smallest angle the refinement aims for, in both shapes (radians).
-GOAL_ANGLE = math.radians(25.0)
-# Triangle angle at a boundary point above which the point needs one more triangle.
-_FAN_ANGLE = math.radians(120.0)
+# Collapses and vertex moves may lower a smallest angle down to this, never below (radians).
+FLOOR_ANGLE = math.radians(25.0)
+FLOOR = math.sin(FLOOR_ANGLE) ** 2  # the same as a quality (squared sine)
 METHOD = "chords+overlay, refine/flip/smooth, 1-to-4 subdivision"
 
 
@@ -115,7 +115,7 @@ def compatible_pair(
         _sizing(mesh.P, corr.source, length_p),
         _sizing(mesh.Q, corr.target, length_q),
     ]
-    mesh = refine.improve(mesh, sizes, goal=GOAL_ANGLE, corner_limit=_corner_limits(corr))
+    mesh = refine.improve(mesh, sizes, floor_angle=FLOOR_ANGLE)
     cap = None if max_area is None else max_area * 4**levels
     if cap is not None:
         mesh = _cap_area(mesh, cap)
@@ -213,7 +213,8 @@ def _refine_boundary(mesh: refine.DrawnMesh, corr, levels: int, max_area=None):
     F, shapes, boundary = mesh.F, [mesh.P, mesh.Q], mesh.boundary
     on_chords = params.ids[params.ids >= offsets[-1]]
     cap = None if max_area is None else max_area * 4**levels
-    shapes, counts = snap(F, shapes, params, curves, on_chords, cap)
+    floor = [min(FLOOR, float(meshops.quality(X, F).min())) for X in shapes]
+    shapes, counts = snap(F, shapes, params, curves, on_chords, floor, cap)
     snapped = np.array(counts)
     for _ in range(levels):
         n = len(boundary)
@@ -221,28 +222,18 @@ def _refine_boundary(mesh: refine.DrawnMesh, corr, levels: int, max_area=None):
         fresh = n + np.flatnonzero(boundary[n:])
         params = params.extend(fresh, tails[fresh - n], heads[fresh - n])
         cap = None if cap is None else cap / 4
-        shapes, counts = snap(F, shapes, params, curves, fresh, cap)
+        shapes, counts = snap(F, shapes, params, curves, fresh, floor, cap)
         snapped += counts
     return F, shapes, boundary, params, snapped.tolist()
 
 
-def _sizing(X: np.ndarray, rings: list, interior: float) -> refine.Sizing:
+def _sizing(X: np.ndarray, rings: list, interior: float) -> Sizing:
     spacing = np.concatenate([(geo.ring_lengths(r) + np.roll(geo.ring_lengths(r), 1)) / 2 for r in rings])
-    return refine.Sizing(X, np.arange(len(spacing)), spacing, max(interior, float(spacing.min())))
-
-
-def _corner_limits(corr) -> np.ndarray:
-    """Per outline point, the smallest angle its triangles can have in the worse shape."""
-    phi_p = np.concatenate([ring_angles(r) for r in corr.source])
-    phi_q = np.concatenate([ring_angles(r) for r in corr.target])
-    fans = np.maximum(1, np.ceil(np.maximum(phi_p, phi_q) / _FAN_ANGLE))
-    return np.minimum(phi_p, phi_q) / fans
+    return Sizing(X, np.arange(len(spacing)), spacing, max(interior, float(spacing.min())))
 
 
 def _cap_area(mesh: refine.DrawnMesh, cap: float) -> refine.DrawnMesh:
     """Split the longest source edge of every triangle whose source area exceeds ``cap``."""
-    from gpumorph.shapes import meshops
-
     for _ in range(64):
         area = geo.doubled_areas(mesh.P, mesh.F) / 2
         big = area > cap

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from gpumorph.shapes import meshops
-from gpumorph.shapes.refine import length_ratio
+from gpumorph.shapes.sizing import length_ratio
 
 # Edges shorter than this fraction of the target length (see length_ratio) may be collapsed.
 COLLAPSE_RATIO = 0.55

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from gpumorph.shapes import geometry as geo
 
 # A flip must raise the quality of its two triangles by at least this fraction.
 FLIP_GAIN = 1e-6
@@ -41,14 +40,6 @@ def edge_table(F: np.ndarray):
     # Half-edge 3t + k runs from corner k to k + 1; the corner opposite it is k + 2.
     C = np.stack([(h0 % 3 + 2) % 3, np.where(h1 >= 0, (h1 % 3 + 2) % 3, -1)], axis=1)
     return E, T, C
-
-
-def boundary_vertices(F: np.ndarray, n: int) -> np.ndarray:
-    """(n,) True for the vertices on a boundary edge."""
-    E, T, _ = edge_table(F)
-    flags = np.zeros(n, dtype=bool)
-    flags[E[T[:, 1] < 0].ravel()] = True
-    return flags
 
 
 def independent(gain: np.ndarray, owners: list, m: int) -> np.ndarray:
@@ -114,8 +105,8 @@ def worst_quality(shapes, F: np.ndarray) -> np.ndarray:
     return q
 
 
-def _flip_candidates(F, shapes, E, T, C, locked):
-    inner = np.flatnonzero((T[:, 1] >= 0) & ~locked)
+def _flip_candidates(F, shapes, E, T, C):
+    inner = np.flatnonzero(T[:, 1] >= 0)
     t1, t2 = T[inner, 0], T[inner, 1]
     c1, c2 = C[inner, 0], C[inner, 1]
     c = F[t1, c1]
@@ -131,22 +122,15 @@ def _flip_candidates(F, shapes, E, T, C, locked):
     return inner, t1, t2, new1, new2, gain
 
 
-def flip_pass(F: np.ndarray, shapes, *, rounds: int = 100, locked_edges=None) -> tuple[np.ndarray, int]:
+def flip_pass(F: np.ndarray, shapes, *, rounds: int = 100) -> tuple[np.ndarray, int]:
     """Flip interior edges while a flip raises the smallest angle of its two triangles in the
     worst of the shapes; a flip that is not valid (strictly convex quad) in every shape is never
-    made. locked_edges: (k, 2) vertex pairs never flipped. Returns (F, flips made)."""
+    made. Returns (F, flips made)."""
     F = F.copy()
     total = 0
-    locked_keys = None
-    if locked_edges is not None and len(locked_edges):
-        L = np.sort(np.asarray(locked_edges, dtype=np.int64), axis=1)
-        locked_keys = np.unique(L[:, 0] * (int(F.max()) + 1) + L[:, 1])
     for _ in range(rounds):
         E, T, C = edge_table(F)
-        locked = np.zeros(len(E), dtype=bool)
-        if locked_keys is not None:
-            locked = np.isin(E[:, 0] * (int(F.max()) + 1) + E[:, 1], locked_keys)
-        inner, t1, t2, new1, new2, gain = _flip_candidates(F, shapes, E, T, C, locked)
+        inner, t1, t2, new1, new2, gain = _flip_candidates(F, shapes, E, T, C)
         chosen = independent(gain, [t1, t2], len(F))
         if not chosen.any():
             break
@@ -184,23 +168,6 @@ def split_edges(F, shapes, boundary, edges, T, C, fractions=None):
         F[s] = np.stack([b[inner], x[inner], d], axis=1)
         added.append(np.stack([x[inner], a[inner], d], axis=1))
     return np.concatenate([F] + added), shapes, boundary
-
-
-def insert_in_triangles(F, shapes, boundary, tris, weights):
-    """Put a new vertex inside each triangle ``tris`` at barycentric ``weights`` (k, 3), all
-    positive, in every shape, and split the triangle in three (always valid)."""
-    k = len(tris)
-    if k == 0:
-        return F, shapes, boundary
-    n = len(boundary)
-    x = n + np.arange(k)
-    corners = F[tris]
-    shapes = [np.concatenate([X, np.einsum("kc,kcd->kd", weights, X[corners])]) for X in shapes]
-    boundary = np.concatenate([boundary, np.zeros(k, dtype=bool)])
-    F = F.copy()
-    a, b, c = corners.T
-    F[tris] = np.stack([a, b, x], axis=1)
-    return np.concatenate([F, np.stack([b, c, x], axis=1), np.stack([c, a, x], axis=1)]), shapes, boundary
 
 
 def vertex_neighbours(F: np.ndarray, n: int):

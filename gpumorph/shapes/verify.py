@@ -26,13 +26,6 @@ from gpumorph.shapes.boundary import successors
 POSITIVE_RATIO = 1e-9
 
 
-def ring_angles(X: np.ndarray) -> np.ndarray:
-    """Interior angle of the polygon at each point of the ring X (domain on the left)."""
-    a = np.roll(X, 1, axis=0) - X
-    b = np.roll(X, -1, axis=0) - X
-    return np.arctan2(geo.cross(b, a), (a * b).sum(axis=1)) % (2 * np.pi)
-
-
 def _fail(what: str):
     raise MeshError(f"internal error: {what}; the pair is not returned")
 
