@@ -37,7 +37,8 @@ class DrawnMesh:
     def shapes(self):
         return [self.P, self.Q]
 
-    def worst_angles(self) -> np.ndarray:
+    def worst_quality(self) -> np.ndarray:
+        """(m,) the quality (meshops.quality) of each triangle in the worse shape."""
         return meshops.worst_quality(self.shapes, self.F)
 
 
@@ -56,13 +57,20 @@ def split_long(mesh: DrawnMesh, sizes, rounds: int = 40) -> DrawnMesh:
     return mesh
 
 
-def improve(mesh: DrawnMesh, sizes, *, floor_angle: float, rounds: int = 3) -> DrawnMesh:
+def improve(mesh: DrawnMesh, sizes, *, floor_angle: float, rounds: int = 3, more: int = 5) -> DrawnMesh:
     """Refine to the target sizes, then alternate collapses, flips and vertex moves in each
     shape: toward the harmonic map from the other shape, then local max-min moves
-    (gpumorph.shapes.smoothing)."""
+    (gpumorph.shapes.smoothing). After ``rounds`` rounds, up to ``more`` rounds follow while
+    the smallest angle is under the floor and still growing."""
     mesh = split_long(mesh, sizes)
     floor = np.sin(floor_angle) ** 2
-    for _ in range(rounds):
+    worst = 0.0
+    for done in range(rounds + more):
+        if done >= rounds:
+            now = float(mesh.worst_quality().min())
+            if now >= floor or now < worst * 1.05:
+                break
+            worst = now
         F, (P, Q), boundary, _ = collapse_short(mesh.F, mesh.shapes, mesh.boundary, sizes, floor)
         F, _ = meshops.flip_pass(F, [P, Q])
         movable = ~boundary
