@@ -1,7 +1,7 @@
 """Edge collapses: remove interior vertices that crowd their neighbours, in both shapes.
 
-Collapsing the edge (u, v) moves u onto v (in both shapes), deletes the two triangles on the
-edge and gives u's other triangles to v. It is made only where the edge is short in both
+Collapsing the edge (u, v) moves u onto v, or both onto the edge's midpoint (in both shapes),
+deletes the two triangles on the edge and gives u's other triangles to v. It is made only where the edge is short in both
 shapes, the link condition holds (u and v share exactly the two neighbours opposite the edge,
 so the surface stays a disc), and every changed triangle keeps positive area and at least
 the quality it had (or a floor) in both shapes. Collapses in one pass are at least three
@@ -31,19 +31,39 @@ def _rows(offsets: np.ndarray, rows: np.ndarray):
     return owner, start + np.arange(counts.sum())
 
 
+def _moved_quality(shapes, F, tris, owner, u, v, positions):
+    """Per entry (triangle tris[i] of candidate owner[i]): its worst quality over the shapes
+    once u is replaced by v and v stands at positions[k][owner] in shape k."""
+    T = F[tris]
+    ids = np.where(T == u[owner, None], v[owner, None], T)
+    at_v = ids == v[owner, None]
+    local = np.arange(3 * len(T)).reshape(-1, 3)
+    q = None
+    for X, pos in zip(shapes, positions):
+        pts = X[ids]
+        pts[at_v] = np.repeat(pos[owner], at_v.sum(axis=1), axis=0)
+        qk = meshops.quality(pts.reshape(-1, 2), local)
+        q = qk if q is None else np.minimum(q, qk)
+    return q
+
+
 def collapse_short(F: np.ndarray, shapes: list, boundary: np.ndarray, sizes, floor: float):
     """One pass. floor: a quality (squared sine of the smallest angle) that a collapse may
-    always reach even where the triangles were better. Returns (F, shapes, boundary, count)."""
+    always reach even where the triangles were better. Each short edge is tried both ways
+    onto an end (u onto v, v staying) and, with both ends inside, onto its midpoint.
+    Returns (F, shapes, boundary, count)."""
     n, m = len(boundary), len(F)
     E, T, _ = meshops.edge_table(F)
     inner = T[:, 1] >= 0
     ratio = length_ratio(shapes, sizes, E)
-    short = inner & (ratio < COLLAPSE_RATIO)
-    u = np.concatenate([E[short, 0], E[short, 1]])
-    v = np.concatenate([E[short, 1], E[short, 0]])
-    edge = np.concatenate([np.flatnonzero(short)] * 2)
+    short = np.flatnonzero(inner & (ratio < COLLAPSE_RATIO))
+    both_inside = short[~boundary[E[short, 0]] & ~boundary[E[short, 1]]]
+    u = np.concatenate([E[short, 0], E[short, 1], E[both_inside, 0]])
+    v = np.concatenate([E[short, 1], E[short, 0], E[both_inside, 1]])
+    edge = np.concatenate([short, short, both_inside])
+    middle = np.concatenate([np.zeros(2 * len(short), dtype=bool), np.ones(len(both_inside), dtype=bool)])
     keep = ~boundary[u]
-    u, v, edge = u[keep], v[keep], edge[keep]
+    u, v, edge, middle = u[keep], v[keep], edge[keep], middle[keep]
     if len(u) == 0:
         return F, shapes, boundary, 0
     k = len(u)
@@ -56,25 +76,35 @@ def collapse_short(F: np.ndarray, shapes: list, boundary: np.ndarray, sizes, flo
     pair = np.minimum(w, vv) * n + np.maximum(w, vv)
     common = np.bincount(cand[np.isin(pair, edge_keys) & (w != vv)], minlength=k)
     ok = common == 2
-    # The triangles that change: u's, except the two on the edge, with u replaced by v.
+    # The triangles that change: u's (and v's, when v moves to the midpoint), except the two
+    # on the edge, which go.
+    positions = [np.where(middle[:, None], (X[u] + X[v]) / 2, X[v]) for X in shapes]
     tri_off, tri_of = _csr(F.ravel(), np.repeat(np.arange(m), 3), n)
-    tcand, at = _rows(tri_off, u)
-    tris = tri_of[at]
-    changed = ~(F[tris] == v[tcand, None]).any(axis=1)
-    new = np.where(F[tris] == u[tcand, None], v[tcand, None], F[tris])
+    owner_u, at_u = _rows(tri_off, u)
+    mid = np.flatnonzero(middle)
+    owner_v, at_v = _rows(tri_off, v[mid])
+    owner = np.concatenate([owner_u, mid[owner_v]])
+    tris = tri_of[np.concatenate([at_u, at_v])]
+    T3 = F[tris]
+    gone = (T3 == u[owner, None]).any(axis=1) & (T3 == v[owner, None]).any(axis=1)
     before = np.full(k, np.inf)
-    np.minimum.at(before, tcand, meshops.worst_quality(shapes, F[tris]))
+    np.minimum.at(before, owner, meshops.worst_quality(shapes, T3))
     after = np.full(k, np.inf)
-    np.minimum.at(after, tcand[changed], meshops.worst_quality(shapes, new[changed]))
+    np.minimum.at(after, owner[~gone], _moved_quality(shapes, F, tris[~gone], owner[~gone], u, v, positions))
     ok &= (after > 0) & (after >= np.minimum(before, floor))
-    gain = np.where(ok, COLLAPSE_RATIO - ratio[edge] + 1e-9, -1.0)
-    # Claims: u and its neighbours, so chosen collapses are three edges apart.
-    claim_cand = np.concatenate([np.arange(k), cand])
-    claim_item = np.concatenate([u, w])
+    # Shorter edges first; onto the midpoint before onto an end.
+    gain = np.where(ok, COLLAPSE_RATIO - ratio[edge] + 1e-9 + 1e-6 * middle, -1.0)
+    # Claims: u, v and their neighbours, so chosen collapses are three edges apart.
+    cand_v, at_nv = _rows(nb_off, v)
+    claim_cand = np.concatenate([np.arange(k), np.arange(k), cand, cand_v])
+    claim_item = np.concatenate([u, v, w, nbrs[at_nv]])
     chosen = meshops.independent_claims(gain, claim_cand, claim_item, n)
     if not chosen.any():
         return F, shapes, boundary, 0
     cu, cv = u[chosen], v[chosen]
+    shapes = [X.copy() for X in shapes]
+    for X, pos in zip(shapes, positions):
+        X[cv] = pos[chosen]
     dead = np.zeros(m, dtype=bool)
     dead[T[edge[chosen], 0]] = True
     dead[T[edge[chosen], 1]] = True
