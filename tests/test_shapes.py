@@ -20,8 +20,7 @@ from gpumorph import MeshPair
 from gpumorph.errors import UsageError
 from gpumorph.mesh import MeshError
 from gpumorph.morph import check
-from gpumorph.shapes import compatible_pair, correspond, make_outline, read_outline, save_pair
-from gpumorph.shapes.store import load_provenance
+from gpumorph.shapes import compatible_pair, correspond, load_provenance, make_outline, read_outline, save_pair
 
 MIN_ANGLE_PINNED = 20.0
 MIN_ANGLE_STARS = 5.0

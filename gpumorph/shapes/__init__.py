@@ -10,7 +10,7 @@ from gpumorph.shapes.correspond import Correspondence, correspond
 from gpumorph.shapes.landmarks import parse_landmarks
 from gpumorph.shapes.outline import Outline, make_outline
 from gpumorph.shapes.readers import SUFFIXES, read_outline
-from gpumorph.shapes.store import save_pair
+from gpumorph.shapes.store import load_provenance, save_pair
 
-__all__ = ["SUFFIXES", "Correspondence", "Outline", "compatible_pair", "correspond", "load_outline", "make_outline",
-           "parse_landmarks", "read_outline", "save_pair", "summary"]
+__all__ = ["SUFFIXES", "Correspondence", "Outline", "compatible_pair", "correspond", "load_outline", "load_provenance",
+           "make_outline", "parse_landmarks", "read_outline", "save_pair", "summary"]

@@ -90,6 +90,8 @@ def compatible_pair(
         raise UsageError(f"triangles must be positive, got {triangles}")
     if max_area is not None and not max_area > 0:
         raise UsageError(f"max_area must be positive, got {max_area}")
+    if points is not None and points < 3:
+        raise UsageError(f"points must be at least 3, got {points}")
     ids = path_id if isinstance(path_id, (tuple, list)) else (path_id, path_id)
     source = load_outline(src, "source", ids[0], threshold)
     target = load_outline(dst, "target", ids[1], threshold)
