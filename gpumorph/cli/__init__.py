@@ -19,6 +19,7 @@ from gpumorph.cli.arguments import (
     example_names,
 )
 from gpumorph.cli.commands import cmd_check, cmd_example, cmd_interpolate, cmd_render, run_dry_run, run_farm, run_render
+from gpumorph.cli.pair import add_pair_command
 from gpumorph.cli.output import report_error, show_startup_messages, warnings_to_stderr
 from gpumorph.cli.values import MAX_EXAMPLE_TRIANGLES, example_triangles, non_negative_int
 from gpumorph.errors import RenderError, UsageError
@@ -82,6 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     example.add_argument("--list", action="store_true", help="list the examples")
     add_verbose_argument(example)
     example.set_defaults(run=cmd_example)
+
+    add_pair_command(sub)
 
     render = sub.add_parser("render", help="render the morph to PNG frames, MP4 or GIF")
     add_pair_arguments(render)

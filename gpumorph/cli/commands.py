@@ -104,7 +104,7 @@ def _warn_findings(args, report: dict) -> None:
 
 
 @contextlib.contextmanager
-def _writing(*paths):
+def writing(*paths):
     """Yield a temporary path for each of ``paths`` (with its suffix: writers pick the format by
     it), renamed into place at the end; a failure to write (a full disk) is a RenderError
     naming the output, and leaves no file behind."""
@@ -125,7 +125,7 @@ def cmd_interpolate(args) -> int:
     morph = build_morph(args, pair)
     _warn_findings(args, morph.report)
     V = morph.frames(times)
-    with _writing(args.output) as (temporary,):
+    with writing(args.output) as (temporary,):
         np.savez(temporary, t=times, V=V, angles=morph.angles)
     print(f"wrote {args.output}: {len(times)} frame(s) of {pair.n_vertices} vertices", file=sys.stderr)
     return 0
@@ -152,7 +152,7 @@ def cmd_example(args) -> int:
         pair = gallery.example(args.name, args.triangles)
     except (KeyError, ValueError) as error:
         raise UsageError(str(error.args[0]) if error.args else str(error)) from None
-    with _writing(*outputs) as temporaries:
+    with writing(*outputs) as temporaries:
         pair.save(*temporaries)
     print(f"wrote {' and '.join(outputs)}: {pair.n_vertices} vertices, {pair.n_triangles} triangles",
           file=sys.stderr)

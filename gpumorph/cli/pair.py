@@ -7,32 +7,11 @@ with its provenance (a JSON string under the key "provenance", which MeshPair.lo
 from __future__ import annotations
 
 import argparse
-import os
 
-from gpumorph.cli.values import positive_int
+from gpumorph.cli.arguments import add_verbose_argument, check_new_file
+from gpumorph.cli.commands import writing
+from gpumorph.cli.values import positive_float, positive_int, unit_float
 from gpumorph.errors import UsageError
-
-
-def positive_float(text: str) -> float:
-    """An argparse type: a finite number above 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"{text} must be a positive number")
-    return value
-
-
-def unit_float(text: str) -> float:
-    """An argparse type: a number in [0, 1]."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"{text} must lie in [0, 1]")
-    return value
 
 
 def add_pair_command(subparsers) -> argparse.ArgumentParser:
@@ -54,6 +33,8 @@ def add_pair_command(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--path", metavar="ID", help="the id of the SVG <path> or <polygon> to read")
     parser.add_argument("--threshold", type=unit_float, metavar="X",
                         help="PNG: inside where luminance < X (default: alpha >= 0.5)")
+    parser.add_argument("--overwrite", action="store_true", help="replace -o if it exists")
+    add_verbose_argument(parser)
     parser.set_defaults(run=cmd_pair)
     return parser
 
@@ -64,9 +45,7 @@ def cmd_pair(args) -> int:
     output = args.output
     if not output.lower().endswith(".npz"):
         raise UsageError(f"-o {output!r}: `gpumorph pair` writes a .npz pair file")
-    folder = os.path.dirname(os.path.abspath(output))
-    if not os.path.isdir(folder):
-        raise UsageError(f"-o {output!r}: folder {folder} does not exist")
+    check_new_file(output, args.overwrite)  # before any work
     pair = compatible_pair(
         args.source,
         args.target,
@@ -77,6 +56,7 @@ def cmd_pair(args) -> int:
         path_id=args.path,
         threshold=args.threshold,
     )
-    save_pair(pair, output)
+    with writing(output) as (temporary,):
+        save_pair(pair, temporary)
     print(f"wrote {output}: {pair.notes[-1]}")
     return 0
