@@ -34,8 +34,7 @@ GAP_COLOR = (215, 215, 215)
 
 
 def parse_args(argv):
-    from gpumorph.errors import UsageError
-    from gpumorph.cli.values import parse_size
+    from gpumorph.cli.values import size_argument
     from gpumorph.render import BACKENDS
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -43,17 +42,14 @@ def parse_args(argv):
     parser.add_argument("--triangles", type=int, default=2000, help="approximate triangle count (default 2000)")
     parser.add_argument("--turns", type=float, default=3.0, help="turns of the spiral (default 3)")
     parser.add_argument("--count", type=int, default=6, help="snapshots per row, t from 0 to 1 (default 6)")
-    parser.add_argument("--tile", default="320x320", help="size of one snapshot, WIDTHxHEIGHT (default 320x320)")
+    parser.add_argument("--tile", default="320x320", type=size_argument,
+                        help="size of one snapshot, WIDTHxHEIGHT (default 320x320)")
     parser.add_argument("--samples", type=int, default=4, help="MSAA samples (default 4)")
     parser.add_argument("--check-count", type=int, default=101,
                         help="frames sampled for the finer count of degenerate triangles (default 101)")
     parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
     parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
     args = parser.parse_args(argv)
-    try:
-        args.tile = parse_size(args.tile)
-    except UsageError as error:
-        parser.error(str(error))
     if args.count < 2:
         parser.error("--count must be at least 2 (t = 0 and t = 1)")
     if args.check_count < 1 or args.triangles < 1:

@@ -38,8 +38,7 @@ POSES = {
 
 
 def parse_args(argv):
-    from gpumorph.cli.values import parse_size
-    from gpumorph.errors import UsageError
+    from gpumorph.cli.values import size_argument
     from gpumorph.render import BACKENDS
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -48,16 +47,13 @@ def parse_args(argv):
     parser.add_argument("--outlines", default=None, help="folder for the two SVG files (default: the output's)")
     parser.add_argument("--triangles", type=int, default=4000, help="approximate triangle count (default 4000)")
     parser.add_argument("--count", type=int, default=24, help="frames, t from 0 to 1 (default 24)")
-    parser.add_argument("--size", default="480x480", help="WIDTHxHEIGHT of a frame (default 480x480)")
+    parser.add_argument("--size", default="480x480", type=size_argument,
+                        help="WIDTHxHEIGHT of a frame (default 480x480)")
     parser.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
     parser.add_argument("--wireframe", action="store_true", help="draw the mesh edges")
     parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
     parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
     args = parser.parse_args(argv)
-    try:
-        args.size = parse_size(args.size)
-    except UsageError as error:
-        parser.error(str(error))
     return args
 
 

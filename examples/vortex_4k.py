@@ -25,8 +25,7 @@ import numpy as np
 
 
 def parse_args(argv):
-    from gpumorph.errors import UsageError
-    from gpumorph.cli.values import parse_size
+    from gpumorph.cli.values import size_argument
     from gpumorph.render import BACKENDS
     from gpumorph.solve import SOLVERS
 
@@ -35,7 +34,8 @@ def parse_args(argv):
                         help="out.mp4, out.gif or frames/vortex_####.png (default vortex.mp4)")
     parser.add_argument("--triangles", type=int, default=5000, help="approximate triangle count (default 5000)")
     parser.add_argument("--twist", type=float, default=1.5, help="turns at the centre (default 1.5, i.e. 3*pi)")
-    parser.add_argument("--size", default="640x360", help="WIDTHxHEIGHT, or 1080p, 4k, ... (default 640x360)")
+    parser.add_argument("--size", default="640x360", type=size_argument,
+                        help="WIDTHxHEIGHT, or 1080p, 4k, ... (default 640x360)")
     parser.add_argument("--count", type=int, default=24, help="frames, t from 0 to 1 (default 24)")
     parser.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
     parser.add_argument("--samples", type=int, default=4, help="MSAA samples (default 4)")
@@ -46,10 +46,6 @@ def parse_args(argv):
     parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
     parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
     args = parser.parse_args(argv)
-    try:
-        args.size = parse_size(args.size)
-    except UsageError as error:
-        parser.error(str(error))
     return args
 
 
@@ -74,7 +70,8 @@ def main(argv=None) -> int:
           f"setup {setup:.2f} s on {morph.device} (solver {morph.solver.name}); "
           f"{morph.report['violations']} incoherent dual edges")
     # the cyclic colormap (the default): one turn of rotation is one cycle of hue
-    options = {key: getattr(args, key) for key in ("count", "size", "samples", "fps", "ease", "wireframe", "gl_backend")}
+    options = {key: getattr(args, key)
+               for key in ("count", "size", "samples", "fps", "ease", "wireframe", "gl_backend")}
     summary = render_animation(morph, args.output, progress=None, **options)
     print(summary_line(summary))
     return 0

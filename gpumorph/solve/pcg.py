@@ -128,10 +128,11 @@ class WarpPCG:
               first_check: int | None = None) -> tuple[wp.array, SolveInfo]:
         """rhs: wp.array(dtype=wp.vec2d) of n * batch entries on this device (interleaved;
         gauge entries ignored). Returns the solver's own solution array (overwritten by the
-        next call) and the SolveInfo of this solve. adaptive=False: check convergence in fixed blocks from the start, so the
-        iteration count (and every bit of the result) depends on rhs and guess alone, not on
-        earlier solves; first_check: with adaptive=False, the multigrid iterations run before the
-        first check (default 8, for a zero start; fewer suit a good guess)."""
+        next call) and the SolveInfo of this solve. adaptive=False: check convergence in fixed
+        blocks from the start, so the iteration count (and every bit of the result) depends on rhs
+        and guess alone, not on earlier solves; first_check: with adaptive=False, the multigrid
+        iterations run before the first check (default 8, for a zero start; fewer suit a good
+        guess)."""
         if rhs.device != self.device:
             raise ValueError(f"Incompatible rhs.device: expected {self.device}, got {rhs.device}")
         d, size, k = self.device, self.n * self.batch, self.batch
