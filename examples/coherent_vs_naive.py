@@ -34,8 +34,8 @@ GAP_COLOR = (215, 215, 215)
 
 
 def parse_args(argv):
+    from gpumorph.cli.arguments import add_script_arguments
     from gpumorph.cli.values import size_argument
-    from gpumorph.render import BACKENDS
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", default="coherent_vs_naive.png", help="the PNG to write")
@@ -44,11 +44,9 @@ def parse_args(argv):
     parser.add_argument("--count", type=int, default=6, help="snapshots per row, t from 0 to 1 (default 6)")
     parser.add_argument("--tile", default="320x320", type=size_argument,
                         help="size of one snapshot, WIDTHxHEIGHT (default 320x320)")
-    parser.add_argument("--samples", type=int, default=4, help="MSAA samples (default 4)")
     parser.add_argument("--check-count", type=int, default=101,
                         help="frames sampled for the finer count of degenerate triangles (default 101)")
-    parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
-    parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
+    add_script_arguments(parser, size=None, count=None, fps=None, samples=True, wireframe=False)
     args = parser.parse_args(argv)
     if args.count < 2:
         parser.error("--count must be at least 2 (t = 0 and t = 1)")

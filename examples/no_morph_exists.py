@@ -31,17 +31,12 @@ GAP_COLOR = (215, 215, 215)
 
 
 def parse_args(argv):
-    from gpumorph.cli.values import size_argument
-    from gpumorph.render import BACKENDS
+    from gpumorph.cli.arguments import add_script_arguments
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", default="no_morph_exists.png", help="the PNG to write")
     parser.add_argument("--triangles", type=int, default=2000, help="approximate triangle count (default 2000)")
-    parser.add_argument("--size", default="960x480", type=size_argument,
-                        help="WIDTHxHEIGHT of the whole image, two panels side by side (default 960x480)")
-    parser.add_argument("--samples", type=int, default=4, help="MSAA samples (default 4)")
-    parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
-    parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
+    add_script_arguments(parser, size="960x480", count=None, fps=None, samples=True, wireframe=False)
     args = parser.parse_args(argv)
     if args.size[0] < 3:
         parser.error("--size must be at least 3 pixels wide (two panels and a gap)")

@@ -30,8 +30,7 @@ SUPERSAMPLE = 4
 
 
 def parse_args(argv):
-    from gpumorph.cli.values import size_argument
-    from gpumorph.render import BACKENDS
+    from gpumorph.cli.arguments import add_script_arguments
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", default="ring_to_star.mp4",
@@ -39,13 +38,7 @@ def parse_args(argv):
     parser.add_argument("--outlines", default=None, help="folder for the two PNG files (default: the output's)")
     parser.add_argument("--pixels", type=int, default=256, help="side of the square silhouettes (default 256)")
     parser.add_argument("--triangles", type=int, default=4000, help="approximate triangle count (default 4000)")
-    parser.add_argument("--count", type=int, default=24, help="frames, t from 0 to 1 (default 24)")
-    parser.add_argument("--size", default="480x480", type=size_argument,
-                        help="WIDTHxHEIGHT of a frame (default 480x480)")
-    parser.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
-    parser.add_argument("--wireframe", action="store_true", help="draw the mesh edges")
-    parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
-    parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
+    add_script_arguments(parser, size="480x480", count=24, fps=24.0, samples=False, wireframe=True)
     args = parser.parse_args(argv)
     return args
 

@@ -24,23 +24,14 @@ import numpy as np
 
 
 def parse_args(argv):
-    from gpumorph.cli.values import size_argument
-    from gpumorph.render import BACKENDS
+    from gpumorph.cli.arguments import add_script_arguments
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", default="twisted_ring.gif",
                         help="out.gif, out.mp4 or frames/ring_####.png (default twisted_ring.gif)")
     parser.add_argument("--triangles", type=int, default=3000, help="approximate triangle count (default 3000)")
     parser.add_argument("--turns", type=float, default=1.5, help="turns of the inner rim (default 1.5)")
-    parser.add_argument("--count", type=int, default=24, help="frames, t from 0 to 1 (default 24)")
-    parser.add_argument("--size", default="360x360", type=size_argument,
-                        help="WIDTHxHEIGHT of a frame (default 360x360)")
-    parser.add_argument("--fps", type=float, default=12.0, help="frames per second of a GIF/MP4 (default 12)")
-    parser.add_argument("--samples", type=int, default=4, help="MSAA samples (default 4)")
-    parser.add_argument("--wireframe", action="store_true",
-                        help="draw the mesh edges (they show the twist, but crowd the small inner rings)")
-    parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
-    parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
+    add_script_arguments(parser, size="360x360", count=24, fps=12.0, samples=True, wireframe=True)
     args = parser.parse_args(argv)
     return args
 

@@ -25,8 +25,7 @@ import numpy as np
 
 
 def parse_args(argv):
-    from gpumorph.cli.values import size_argument
-    from gpumorph.render import BACKENDS
+    from gpumorph.cli.arguments import add_script_arguments
     from gpumorph.solve import SOLVERS
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -34,17 +33,10 @@ def parse_args(argv):
                         help="out.mp4, out.gif or frames/vortex_####.png (default vortex.mp4)")
     parser.add_argument("--triangles", type=int, default=5000, help="approximate triangle count (default 5000)")
     parser.add_argument("--twist", type=float, default=1.5, help="turns at the centre (default 1.5, i.e. 3*pi)")
-    parser.add_argument("--size", default="640x360", type=size_argument,
-                        help="WIDTHxHEIGHT, or 1080p, 4k, ... (default 640x360)")
-    parser.add_argument("--count", type=int, default=24, help="frames, t from 0 to 1 (default 24)")
-    parser.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
-    parser.add_argument("--samples", type=int, default=4, help="MSAA samples (default 4)")
     parser.add_argument("--ease", choices=("linear", "smoothstep"), default="smoothstep",
                         help="time easing (default smoothstep: start and end at rest)")
-    parser.add_argument("--wireframe", action="store_true", help="draw the mesh edges")
     parser.add_argument("--solver", choices=SOLVERS, default="auto", help="linear solver (default auto)")
-    parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
-    parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
+    add_script_arguments(parser, size="640x360", count=24, fps=24.0, samples=True, wireframe=True)
     args = parser.parse_args(argv)
     return args
 

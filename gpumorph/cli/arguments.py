@@ -18,6 +18,7 @@ from gpumorph.cli.values import (
     parse_view,
     positive_float,
     positive_int,
+    size_argument,
 )
 from gpumorph.devices import default_device, init_quiet
 from gpumorph.errors import UsageError
@@ -108,6 +109,25 @@ def add_verbose_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", action="store_true",
                         help="show Warp's start-up messages on stderr (kept quiet by default; with "
                              "--log-format json, as JSON lines)")
+
+
+def add_script_arguments(parser: argparse.ArgumentParser, *, size: str | None, count: int | None = 24,
+                         fps: float | None = 24.0, samples: bool = True, wireframe: bool = True) -> None:
+    """The options the example scripts share: --size (and --count, --fps, --samples,
+    --wireframe where they draw animations), --device and --gl-backend."""
+    if size is not None:
+        parser.add_argument("--size", default=size, type=size_argument,
+                            help=f"WIDTHxHEIGHT, or 1080p, 4k, ... (default {size})")
+    if count is not None:
+        parser.add_argument("--count", type=positive_int, default=count, help=f"frames, t from 0 to 1 (default {count})")
+    if fps is not None:
+        parser.add_argument("--fps", type=positive_float, default=fps, help=f"frames per second (default {fps:g})")
+    if samples:
+        parser.add_argument("--samples", type=int, default=4, help="MSAA samples (default 4)")
+    if wireframe:
+        parser.add_argument("--wireframe", action="store_true", help="draw the mesh edges")
+    parser.add_argument("--device", default=None, help="Warp device, cpu or cuda:0 (default: cuda:0 if present)")
+    parser.add_argument("--gl-backend", choices=BACKENDS, default="auto", help="headless OpenGL route")
 
 
 def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
