@@ -22,6 +22,8 @@ __all__ = [
     "fit_view",
     "may_have_back_faces",
     "vertex_bounds",
+    "check_drawable",
+    "DRAWABLE_EXTENT",
 ]
 
 # How far, relative, an explicit view's aspect ratio may be from the image's: whole-pixel sizes
@@ -72,6 +74,22 @@ def as_color(color):
     return values
 
 
+# The widest and narrowest views float32 vertex buffers draw without underflow or overflow:
+# vertices go to the GPU relative to the view's centre, so offsets do not matter, only scale.
+DRAWABLE_EXTENT = (1e-30, 1e30)
+
+
+def check_drawable(view) -> tuple[float, float, float, float]:
+    """A view whose width and height float32 rendering can draw (UsageError otherwise)."""
+    x0, x1, y0, y1 = view
+    low, high = DRAWABLE_EXTENT
+    for extent in (x1 - x0, y1 - y0):
+        if not low <= extent <= high:
+            raise UsageError(f"the view is {extent:.3g} world units across: float32 rendering draws views "
+                             f"{low:g} to {high:g} across; scale the pair's coordinates into that range")
+    return view
+
+
 def fit_view(bounds, size, margin: float = 0.05) -> tuple[float, float, float, float]:
     """World rectangle holding ``bounds = (x0, x1, y0, y1)`` with the image's aspect ratio.
 
@@ -95,7 +113,7 @@ def fit_view(bounds, size, margin: float = 0.05) -> tuple[float, float, float, f
     else:
         grow = (view_width / aspect - view_height) / 2.0
         y0, y1 = y0 - grow, y1 + grow
-    return (x0, x1, y0, y1)
+    return check_drawable((x0, x1, y0, y1))
 
 
 def check_view(view, size) -> tuple[float, float, float, float]:
@@ -110,7 +128,7 @@ def check_view(view, size) -> tuple[float, float, float, float]:
             f"image {width}x{height} has {image_aspect:.4g}; give a view of the image's aspect, "
             "or none to fit the mesh"
         )
-    return (x0, x1, y0, y1)
+    return check_drawable((x0, x1, y0, y1))
 
 
 # How far the rasterizer may move a vertex, in pixels: snapping to its subpixel grid (1/256

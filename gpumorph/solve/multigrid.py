@@ -65,10 +65,14 @@ class AMGPreconditioner:
         self.sweeps = int(sweeps)
         self.coarse_sweeps = max(self.sweeps, COARSE_SWEEPS)
         self.device = device
-        self.precision = precision
         self.strength = strength
-        self._scalar, self._vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
         levels, coarse = aggregation_hierarchy(A, strength, max_coarse, drop=drop)
+        if not levels:
+            # one level: the preconditioner is the dense inverse itself, and rounding it to float32
+            # ruins it for ill-conditioned matrices (slivers), at no saving on a mesh this small
+            precision = "float64"
+        self.precision = precision
+        self._scalar, self._vector = (wp.float32, wp.vec2f) if precision == "float32" else (wp.float64, wp.vec2d)
         self.device_levels = [DeviceLevel(level, device, self._scalar) for level in levels]
         self.levels = len(levels) + 1
         self.sizes = [level.size for level in self.device_levels] + [coarse.shape[0]]
