@@ -96,12 +96,9 @@ def write_poses(folder: pathlib.Path) -> tuple[list, list]:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    import warp as wp
+    from gpumorph.devices import init_quiet
 
-    # Warp greets on stdout at init; keep stdout for this script's results.
-    if hasattr(wp, "LOG_WARNING"):
-        wp.config.log_level = wp.LOG_WARNING
-    wp.init()
+    init_quiet()  # Warp greets on stdout at init; keep stdout for this script's results
     from gpumorph import Morph
     from gpumorph.export import render_animation, summary_line
     from gpumorph.shapes import compatible_pair
