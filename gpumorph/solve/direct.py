@@ -25,12 +25,12 @@ class DirectSolver:
     name = "direct"
     iterative = False  # initial guesses are of no use to it
 
-    def __init__(self, system: NormalSystem, device="cpu", batch: int = 1, factor=None):
+    def __init__(self, system: NormalSystem, device="cpu", batch: int = 1, factor=None, reduced=None):
         self.system = system
         self.device = wp.get_device(device)
         self.batch = int(batch)
         self._free = np.flatnonzero(system.free)
-        self._reduced = system.reduced_matrix()
+        self._reduced = reduced if reduced is not None else system.reduced_matrix()
         # symmetric mode with an AMD ordering: these matrices are SPD, no pivoting needed
         self._lu = factor if factor is not None else spla.splu(
             self._reduced, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
@@ -40,7 +40,7 @@ class DirectSolver:
 
     def with_batch(self, batch: int) -> "DirectSolver":
         """A solver for `batch` frames at once sharing this one's factorization."""
-        return DirectSolver(self.system, self.device, batch, self._lu)
+        return DirectSolver(self.system, self.device, batch, self._lu, self._reduced)
 
     def solve_host(self, rhs: np.ndarray) -> tuple[np.ndarray, SolveInfo]:
         """rhs: (n, c) float64 -> (X (n, c) with X = 0 at the gauge vertices, info)."""
