@@ -26,7 +26,7 @@ def test_far_offsets_and_extreme_scales_morph_as_the_plain_pair(device, scale, o
     moved = Morph(transformed(pair, scale, offset), device=device).frames(TIMES)
     # the same morph, moved: errors relative to the pair's own size
     err = np.abs((moved - offset) / scale - plain).max() / diameter(pair)
-    assert err < 1e-6 * max(1.0, abs(offset) / (scale * diameter(pair)) * 1e-9), err
+    assert err < 1e-6, err
 
 
 @pytest.mark.parametrize("scale, drawable", [(1e-20, True), (1e20, True), (1e-40, False), (1e40, False)])
