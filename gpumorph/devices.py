@@ -57,3 +57,10 @@ def default_device() -> str:
     """cuda:0 where Warp finds a CUDA device, else cpu."""
     init_quiet()
     return "cuda:0" if wp.is_cuda_available() else "cpu"
+
+
+def host_device() -> str:
+    """For small work beside the GPU's (the farm client's checks): Warp's CPU device where it
+    can compile kernels (its warp-clang library is there), else default_device()."""
+    init_quiet()
+    return "cpu" if wp.is_cpu_available() else default_device()

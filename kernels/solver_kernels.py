@@ -420,6 +420,17 @@ def extract_frame(
 
 
 @wp.kernel
+def place_frame(
+    x: wp.array(dtype=wp.vec2d), f: int, batch: int, labels: wp.array(dtype=wp.int32),
+    scale: wp.float64, shifts: wp.array(dtype=wp.vec2d), out: wp.array(dtype=wp.vec2d),
+):
+    """out[row] = scale * x[row * batch + f] + shifts[labels[row]]: one frame of a batch of
+    unit-scale solutions, in the pair's own coordinates."""
+    row = wp.tid()
+    out[row] = scale * x[row * batch + f] + shifts[labels[row]]
+
+
+@wp.kernel
 def combine4(
     c: wp.vec4d,
     x0: wp.array(dtype=wp.vec2d), x1: wp.array(dtype=wp.vec2d), x2: wp.array(dtype=wp.vec2d),

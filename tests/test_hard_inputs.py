@@ -80,4 +80,6 @@ def test_several_components_and_a_single_triangle(device):
     assert len(morph.report["components"]) == 2
     V = morph.frames(TIMES)
     alone = Morph(a, device=device).frames(TIMES)
-    np.testing.assert_allclose(V[:, : a.n_vertices] - offset, alone, atol=1e-9 * diameter(a))
+    # direct solves agree to rounding; iterative ones to their promise, 1e-6 of the diameter
+    limit = 1e-9 if morph.solver.name == "direct" else 1e-6
+    np.testing.assert_allclose(V[:, : a.n_vertices] - offset, alone, rtol=0, atol=limit * diameter(a))

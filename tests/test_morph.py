@@ -184,6 +184,8 @@ def test_chunked_batch_reduction_sums_every_row_of_every_frame(device, batch):
 
 
 def test_cpu_and_cuda_agree(cuda_device):
+    if not wp.is_cpu_available():
+        pytest.skip("Warp's CPU device cannot compile kernels here (no warp-clang)")
     pair = gallery.example("spiral", 2000)
     cpu = Morph(pair, device="cpu")
     gpu = Morph(pair, device=cuda_device)
@@ -352,7 +354,7 @@ def test_key_frames_cut_iterations_and_keep_accuracy(device):
     fewer iterations than from zero, the same accuracy, t = 0 and 1 keys exact."""
     pair = gallery.vortex(3000, layout="grid")  # 3 pi: K = 16 key intervals
     times = np.linspace(0.0, 1.0, 40)
-    direct = Morph(pair, device="cpu", solver="direct").frames(times)
+    direct = Morph(pair, device=device, solver="direct").frames(times)
     iterations = {}
     for keys in (False, True):
         morph = Morph(pair, device=device, solver="amg")
@@ -369,8 +371,9 @@ def test_key_frames_cut_iterations_and_keep_accuracy(device):
     assert iterations[True] <= 0.7 * iterations[False], iterations
     ends = morph.key_frames_for(len(times), 4)
     gauge = morph.system.gauge[morph.system.labels]
-    for j, X in ((0, pair.source), (16, pair.target)):
-        assert np.array_equal(ends.arrays[j].numpy(), X - X[gauge])
+    for j, X in ((0, pair.source), (16, pair.target)):  # the keys are at the morph's unit scale
+        np.testing.assert_allclose(ends.arrays[j].numpy() * morph.scale, X - X[gauge], rtol=0,
+                                   atol=1e-14 * diameter(pair))
 
 
 def test_short_sequences_and_direct_solves_use_no_key_frames():

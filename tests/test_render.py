@@ -186,12 +186,15 @@ def test_a_flipped_triangle_shows_the_highlight_colour(ctx):
 
 
 def back_faces(W, F, view, size):
-    """render.may_have_back_faces (what the CUDA route runs) on Warp's CPU device."""
+    """render.may_have_back_faces (what the CUDA route runs) on the host device (see conftest)."""
     import warp as wp
 
-    return render.may_have_back_faces(wp.array(W, dtype=wp.vec2d, device="cpu"),
-                                      wp.array(F.astype(np.int32), dtype=wp.vec3i, device="cpu"), view, size,
-                                      wp.zeros(1, dtype=wp.int32, device="cpu"))
+    from gpumorph.devices import host_device
+
+    d = host_device()
+    return render.may_have_back_faces(wp.array(W, dtype=wp.vec2d, device=d),
+                                      wp.array(F.astype(np.int32), dtype=wp.vec3i, device=d), view, size,
+                                      wp.zeros(1, dtype=wp.int32, device=d))
 
 
 def test_back_face_test_is_conservative():
@@ -303,11 +306,11 @@ def test_samples_round_down_to_a_power_of_two(ctx):
         Renderer(ctx, F, np.ones(len(F)), size=(64, 64), samples=-1)
 
 
-def test_cli_render_with_three_samples_draws_with_two(tmp_path, capsys):
+def test_cli_render_with_three_samples_draws_with_two(tmp_path, capsys, host_device):
     from gpumorph.cli import main
 
     code = main(["render", "--example", "spiral", "-o", str(tmp_path / "f_####.png"), "--count", "2",
-                 "--samples", "3", "--size", "64x64", "--device", "cpu"])
+                 "--samples", "3", "--size", "64x64", "--device", host_device])
     assert code == 0, capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f_0000.png", "f_0001.png"]
 

@@ -84,11 +84,11 @@ def test_direct_solver_takes_no_iterative_options():
 @pytest.mark.parametrize("name", sorted(gallery.EXAMPLES))
 def test_default_iterative_solves_are_within_1e_6_of_the_diameter(device, name):
     """The promise of the defaults: every frame of every gallery pair, in a sequence and one at
-    a time, within 1e-6 of the diameter of the direct solution (measured margins in
-    BENCHMARKS.md)."""
+    a time, within 1e-6 of the diameter of the direct solution on the same device (measured
+    margins in BENCHMARKS.md)."""
     pair = gallery.example(name, 1500)
     times = np.linspace(-0.1, 1.1, 7)
-    reference = Morph(pair, device="cpu", solver="direct").frames(times)
+    reference = Morph(pair, device=device, solver="direct").frames(times)
     limit = 1e-6 * diameter(pair)
     for solver in ("amg", "cg"):
         morph = Morph(pair, device=device, solver=solver)

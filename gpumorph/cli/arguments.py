@@ -265,10 +265,14 @@ def resolve_device(name: str) -> str:
     if name == "auto":
         return default_device()
     try:
-        return str(wp.get_device(name))
+        device = str(wp.get_device(name))
     except (RuntimeError, ValueError):
         found = ", ".join(str(d) for d in wp.get_devices())
         raise UsageError(f"device {name!r} is not available (Warp found: {found})") from None
+    if device == "cpu" and not wp.is_cpu_available():
+        raise UsageError("Warp's CPU device cannot compile kernels in this installation (its warp-clang "
+                         "library is missing): use --device cuda:0")
+    return device
 
 
 def check_root(root: int, pair: MeshPair) -> None:

@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from gpumorph import farm, gallery
+from gpumorph.devices import host_device
 from gpumorph.cli.arguments import (
     check_new_file,
     check_render_output,
@@ -256,7 +257,7 @@ def run_farm(args, pair: MeshPair) -> int:
     farm.require_distributed()
     settings = render_settings_from(args)
     # the workers build the Morphs; the pair's findings need no solver, so the client has them
-    _warn_findings(args, check(pair, angles=args.angles, device="cpu", root=args.root))
+    _warn_findings(args, check(pair, angles=args.angles, device=host_device(), root=args.root))
 
     def render(on_frame, progress):
         job = {key: getattr(args, key) for key in ("count", "frames", "workers", "scheduler", "chunk_size", "retries",

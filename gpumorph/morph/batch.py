@@ -34,13 +34,18 @@ class Translation:
     """Each component's vertex mean on the straight line from source to target (`centroid`),
     or the anchor vertex on its own (`vertex:K`), for solutions with the gauge vertices at 0.
 
+    source and target are at unit scale, the pair's own coordinates being
+    frame = (center, scale) times them plus center: shifts() are at unit scale, placed() in
+    the pair's coordinates.
+
     The component means are summed without float atomics (the same bits in every run): up to
     MASKED_COMPONENTS, one ordered weighted sum per component over 0/1 vertex weights; beyond,
     sums over pieces of the vertices sorted by component, then over each component's pieces."""
 
     def __init__(self, source: np.ndarray, target: np.ndarray, labels: np.ndarray, n_components: int,
-                 anchor_vertex: int | None, device):
+                 anchor_vertex: int | None, device, frame: tuple[np.ndarray, float] = (np.zeros(2), 1.0)):
         self.source, self.target, self.device = source, target, device
+        self.center, self.scale = np.asarray(frame[0], dtype=np.float64), float(frame[1])
         self.labels = labels
         self.n_components = n_components
         self.anchor_vertex = anchor_vertex
@@ -67,6 +72,11 @@ class Translation:
             goal = (1.0 - t) * self.source[k] + t * self.target[k]
             shifts[self.labels[k]] = goal - anchor_value
         return shifts
+
+    def placed(self, t: float, comp_means: np.ndarray, anchor_value: np.ndarray | None) -> np.ndarray:
+        """(components, 2): what to add to scale times a unit-scale solution (see shifts) to put
+        it in its place at t, in the pair's own coordinates."""
+        return self.scale * self.shifts(t, comp_means, anchor_value) + self.center
 
 
 class FrameBatch:
@@ -140,6 +150,7 @@ class FrameBatch:
             a = tr.anchor_vertex
             anchor = X[a * k : (a + 1) * k].numpy()
         for f, t in enumerate(times):
-            shifts = wp.array(tr.shifts(t, means[f], None if anchor is None else anchor[f]), dtype=wp.vec2d, device=d)
-            wp.launch(SK.extract_frame, dim=n, inputs=[X, f, k, tr.labels_device, shifts, self.outputs[f]], device=d)
+            shifts = wp.array(tr.placed(t, means[f], None if anchor is None else anchor[f]), dtype=wp.vec2d, device=d)
+            wp.launch(SK.place_frame, dim=n, inputs=[X, f, k, tr.labels_device, wp.float64(tr.scale), shifts,
+                                                     self.outputs[f]], device=d)
         return self.outputs, info

@@ -16,7 +16,7 @@ from gpumorph.kernels import solver_kernels as SK
 from gpumorph.mesh import MeshPair
 from gpumorph.morph.batch import FrameBatch, Translation
 from gpumorph.morph.guesses import History, KeyFrames, key_intervals
-from gpumorph.morph.polar import ANGLE_MODES, WEIGHT_MODES, Polar, check_mode, make_report, thinnest_triangle
+from gpumorph.morph.polar import ANGLE_MODES, WEIGHT_MODES, Polar, check_mode, make_report, thinnest_triangle, unit_frame
 from gpumorph.solve import SOLVERS, NormalSystem, make_solver
 
 # V(0) = P and V(1) = Q up to the solver's accuracy (1e-6 of the diameter by default); an error
@@ -78,9 +78,12 @@ class Morph:
         self.device = d = str(wp.get_device(device if device is not None else default_device()))
         F, n, m = pair.triangles, pair.n_vertices, pair.n_triangles
         self.triangles = F
-        polar = Polar(pair, d)
+        # everything below the report works at unit scale (float32 parts of the multigrid
+        # would overflow or underflow at 1e+-20); frames are placed back by Translation
+        self.center, self.scale = unit_frame(pair.source, pair.target)
+        polar = Polar(pair, d, (self.center, self.scale))
         self._F, self._S, self._G = polar.F, polar.S, polar.G
-        self.angle0, self.source_areas = polar.angle0, polar.source_areas
+        self.angle0, self.source_areas = polar.angle0, polar.source_areas * self.scale**2
         self.graph = topology.dual_graph(F)
         self.angles, bfs_pred = topology.assign_angles(self.angle0, self.graph, angles, root)
         self._angles = wp.array(self.angles, dtype=wp.float64, device=d)
@@ -89,8 +92,8 @@ class Morph:
 
         self.system = NormalSystem(F, self._G.numpy(), weight, n)
         self.solver = make_solver(solver, self.system, d, **(solver_options or {}))
-        self.translation = Translation(pair.source, pair.target, self.system.labels, self.system.n_components,
-                                       anchor_vertex, d)
+        self.translation = Translation(polar.P.numpy(), polar.Q.numpy(), self.system.labels,
+                                       self.system.n_components, anchor_vertex, d, (self.center, self.scale))
         self._rhs = wp.zeros(n, dtype=wp.vec2d, device=d)
         self._affines = wp.zeros(m, dtype=wp.mat22d, device=d)
         # the corners (3 T + l) at each vertex, grouped by vertex, for the RHS gather
@@ -203,7 +206,7 @@ class Morph:
         ts = np.linspace(0.0, 1.0, K + 1)
         gauge = self.system.gauge[self.system.labels]
         arrays = [None] * (K + 1)
-        for j, X in ((0, self.pair.source), (K, self.pair.target)):
+        for j, X in ((0, self.translation.source), (K, self.translation.target)):
             arrays[j] = wp.array(X - X[gauge], dtype=wp.vec2d, device=d)
         batch = self._batch(size)
         interior = list(range(1, K))

@@ -20,15 +20,32 @@ def check_mode(kind: str, value: str, choices) -> None:
         raise ValueError(f"unknown {kind} {value!r}: expected one of {', '.join(choices)}")
 
 
+def unit_frame(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
+    """(center, scale) with (X - center) / scale of unit size for both meshes: the middle of
+    their common bounding box and its largest side (1 where that is 0)."""
+    X = np.vstack([source, target])
+    lo, hi = X.min(axis=0), X.max(axis=0)
+    half = hi / 2 - lo / 2  # no overflow near the largest floats
+    scale = 2 * float(half.max())
+    return lo / 2 + hi / 2, scale if scale > 0 else 1.0
+
+
 class Polar:
     """Per-triangle data that depends on P and Q only, computed by one Warp launch: device
     arrays P, Q, F, S (stretch), G (gradient rows); host arrays angle0 (m,) in (-pi, pi],
-    source_areas (m,), det (m,) of A_T."""
+    source_areas (m,), det (m,) of A_T.
 
-    def __init__(self, pair: MeshPair, device: str):
+    frame: (center, scale) from unit_frame, or None: P, Q, G and source_areas are then those of
+    the pair moved by -center and shrunk by scale (angle0, S and det do not change)."""
+
+    def __init__(self, pair: MeshPair, device: str, frame: tuple[np.ndarray, float] | None = None):
         m = pair.n_triangles
-        self.P = wp.array(pair.source, dtype=wp.vec2d, device=device)
-        self.Q = wp.array(pair.target, dtype=wp.vec2d, device=device)
+        P, Q = pair.source, pair.target
+        if frame is not None:
+            center, scale = frame
+            P, Q = (P - center) / scale, (Q - center) / scale
+        self.P = wp.array(P, dtype=wp.vec2d, device=device)
+        self.Q = wp.array(Q, dtype=wp.vec2d, device=device)
         self.F = wp.array(pair.triangles.astype(np.int32), dtype=wp.vec3i, device=device)
         angle0 = wp.zeros(m, dtype=wp.float64, device=device)
         self.S = wp.zeros(m, dtype=wp.mat22d, device=device)
