@@ -11,7 +11,6 @@ from gpumorph import export
 from gpumorph.cli import add_render_arguments, run_render
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import (
-    EASES,
     VIEW_FIT_LIMIT,
     FrameTimes,
     fit_frames,
@@ -97,7 +96,7 @@ def _linspace_times(count, ease):
     return s
 
 
-@pytest.mark.parametrize("ease", EASES)
+@pytest.mark.parametrize("ease", ["linear", "smoothstep"])
 def test_frame_times_are_the_old_values_bit_for_bit_without_an_array(ease):
     for count in [1, 2, 3, 7, 60, 255, 256, 257, 1001, 12345]:
         expected = _linspace_times(count, ease)

@@ -11,6 +11,7 @@ import warp as wp
 from gpumorph import gallery
 from gpumorph.cli.values import (
     MAX_EXAMPLE_TRIANGLES,
+    ease_argument,
     example_triangles,
     parse_bytes,
     parse_color,
@@ -197,7 +198,9 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--preset", choices=PRESETS, default=DEFAULT_PRESET,
                        help=f"MP4 x264 preset: faster presets encode 4K several times faster, in bigger files "
                             f"(default {DEFAULT_PRESET})")
-    group.add_argument("--ease", choices=EASES, default="linear", help="time easing (default linear)")
+    group.add_argument("--ease", type=ease_argument, default="linear", metavar="EASE",
+                       help=f"time easing: {', '.join(EASES)} or cubic:x1,y1,x2,y2 as in CSS, each in [0, 1] "
+                            "(default linear)")
     group.add_argument("--colormap", choices=tuple(COLORMAPS), default="cyclic",
                        help="cyclic: angle t*a, one turn per cycle (default); sequential: over the morph's "
                             "angle range; sequential-frame: over each frame's range")

@@ -7,6 +7,7 @@ import re
 
 import numpy as np
 
+from gpumorph.easing import check_ease
 from gpumorph.errors import UsageError
 from gpumorph.render import as_color, as_size, as_view
 
@@ -151,6 +152,14 @@ def size_argument(text: str) -> tuple[int, int]:
     """An argparse type for scripts: parse_size's forms, its message kept."""
     try:
         return parse_size(text)
+    except UsageError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def ease_argument(text: str) -> str:
+    """An argparse type: an ease name or cubic:x1,y1,x2,y2 (see gpumorph.easing)."""
+    try:
+        return check_ease(text)
     except UsageError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
 

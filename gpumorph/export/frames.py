@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from gpumorph.easing import EASE_NAMES, Ease
 from gpumorph.errors import RenderError, UsageError
 
 __all__ = [
@@ -33,7 +34,7 @@ __all__ = [
     "view_frames",
 ]
 
-EASES = ("linear", "smoothstep")
+EASES = EASE_NAMES  # and cubic:x1,y1,x2,y2; see gpumorph.easing
 OUTPUT_KINDS = {".png": "png", ".mp4": "mp4", ".gif": "gif"}
 _HASH_RUN = re.compile(r"#+")
 _FRAME_PART = re.compile(r"([0-9]+)(?:\s*(?:-|\.\.)\s*([0-9]+)(?:\s*:\s*([0-9]+))?)?")
@@ -42,20 +43,19 @@ _FRAMES_FORMS = "a frame (7), a range (0-59 or 0..59, inclusive) or a range with
 
 class FrameTimes(Sequence):
     """The t of each frame of an animation, computed when asked for: frame k of N is at
-    s = k / (N - 1) (0 for a single frame), eased; ``smoothstep`` is 3 s^2 - 2 s^3 (the morph
-    starts and ends at rest).
+    s = k / (N - 1) (0 for a single frame), eased by ``ease`` (see gpumorph.easing: a name,
+    ``cubic:x1,y1,x2,y2`` or a callable; ``smoothstep``, 3 s^2 - 2 s^3, starts and ends at rest).
 
     A sequence of ``count`` floats that holds no array of them, so a farm task of a long job
     pays for its own frames only. The values are those of ``np.linspace(0, 1, count)`` (then
     eased), bit for bit; ``times[a:b]`` and ``np.asarray(times)`` are float64 arrays.
     """
 
-    def __init__(self, count: int, ease: str = "linear"):
+    def __init__(self, count: int, ease="linear"):
         count = int(count)
         if count < 1:
             raise UsageError(f"count {count} must be at least 1")
-        if ease not in EASES:
-            raise UsageError(f"ease {ease!r} is not one of {', '.join(EASES)}")
+        self._ease = Ease(ease)  # UsageError for an unknown ease
         self.count, self.ease = count, ease
         # np.linspace's step: its values are k * step, and exactly 1.0 at the end
         self._step = 1.0 / (count - 1) if count > 1 else 0.0
@@ -77,9 +77,7 @@ class FrameTimes(Sequence):
         s = frames.astype(np.float64) * self._step
         if self.count > 1:
             s[frames == self.count - 1] = 1.0
-        if self.ease == "smoothstep":
-            s = s * s * (3.0 - 2.0 * s)
-        return s
+        return s if self.ease == "linear" else self._ease(s)
 
     def __array__(self, dtype=None, copy=None):
         values = self[:]
@@ -97,7 +95,7 @@ class FrameTimes(Sequence):
         return f"FrameTimes({self.count}, {self.ease!r})"
 
 
-def frame_times(count: int, ease: str = "linear") -> np.ndarray:
+def frame_times(count: int, ease="linear") -> np.ndarray:
     """(count,) float64: every frame's t, as :class:`FrameTimes` computes them."""
     return FrameTimes(count, ease)[:]
 
