@@ -9,6 +9,7 @@ import re
 import warp as wp
 
 from gpumorph import gallery
+from gpumorph.cli.memory import add_memory_argument, check_job_memory
 from gpumorph.cli.values import (
     MAX_EXAMPLE_TRIANGLES,
     ease_argument,
@@ -142,6 +143,7 @@ def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-input", type=parse_bytes, default=DEFAULT_MAX_INPUT_BYTES, metavar="SIZE",
                         help=f"the largest input file, and the most an .npz may inflate to (default "
                              f"{DEFAULT_MAX_INPUT_BYTES // 2**30}G; e.g. 8G)")
+    add_memory_argument(parser)
 
 
 def add_morph_arguments(parser: argparse.ArgumentParser, with_solver: bool = True) -> None:
@@ -240,18 +242,27 @@ def load_pair(args) -> MeshPair:
     if args.example and args.pair:
         raise UsageError("give either PAIR or --example NAME, not both")
     if args.example:
+        if args.example in gallery.EXAMPLES:
+            _check_memory(args, args.example_size or 2000, build_example=True)
         try:
             return gallery.example(args.example, args.example_size)
         except (KeyError, ValueError) as error:  # unknown name, or a bad --example-size
             raise UsageError(str(error.args[0]) if error.args else str(error)) from None
     limit = getattr(args, "max_input", DEFAULT_MAX_INPUT_BYTES)
-    if len(args.pair) == 1:
-        return MeshPair.load(args.pair[0], max_bytes=limit)
-    if len(args.pair) == 2:
-        return MeshPair.load(args.pair[0], args.pair[1], max_bytes=limit)
+    if len(args.pair) in (1, 2):
+        pair = MeshPair.load(*args.pair, max_bytes=limit)
+        _check_memory(args, pair.n_triangles, pair.n_vertices)
+        return pair
     if not args.pair:
         raise UsageError("no input: give PAIR (a .npz pair or SRC DST mesh files) or --example NAME")
     raise UsageError(f"PAIR takes one .npz or two mesh files, got {len(args.pair)} paths")
+
+
+def _check_memory(args, n_triangles: int, n_vertices: int | None = None, build_example: bool = False) -> None:
+    """The memory estimate of the parsed command's job, checked (see cli.memory)."""
+    render = getattr(args, "size", None) is not None and getattr(args, "output", None)
+    check_job_memory(args, resolve_device(getattr(args, "device", None) or "auto"), n_triangles, n_vertices,
+                     build_example, render_settings_from(args) if render else None)
 
 
 def pair_source(args) -> dict:
