@@ -6,9 +6,9 @@ of that estimate come from this script's runs (BENCHMARKS.md, "Memory").
 
 Each row runs in a fresh process: the built-in example (vortex, grid layout) of that size is
 made, then a Morph on the device with the solver, then 16 frames in blocks of 8. Columns: the
-host's peak resident memory above the loaded pair (bytes per triangle), the device's peak
+host's peak resident memory above the loaded pair, the device's peak
 (Warp's memory pool high-water mark, else the drop in free memory) and the estimate's values,
-with measured / estimated.
+with measured / estimated (the estimate: Warp's fixed part and the morph's bytes per triangle).
 """
 from __future__ import annotations
 
@@ -62,8 +62,8 @@ def main() -> None:
     from gpumorph.export.memory import estimate_job
 
     print(f"# gpumorph bench_memory  {datetime.date.today()}  {platform.node()}  {platform.processor() or ''}")
-    print(f"{'triangles':>10} {'device':>7} {'solver':>7} {'host B/tri':>10} {'est':>6} {'ratio':>6}"
-          f" {'device B/tri':>12} {'est':>6} {'ratio':>6}")
+    print(f"{'triangles':>10} {'device':>7} {'solver':>7} {'host MB':>8} {'est MB':>8} {'ratio':>6}"
+          f" {'device MB':>10} {'est MB':>8} {'ratio':>6}")
     for device in args.devices.split(","):
         for solver in args.solvers.split(","):
             for size in (int(s) for s in args.sizes.split(",")):
@@ -75,12 +75,11 @@ def main() -> None:
                 r = json.loads(run.stdout.strip().splitlines()[-1])
                 m = r["triangles"]
                 est = estimate_job(m, device=device, solver=solver, n_vertices=r["vertices"])
-                host_est = est.parts["the morph"][1] / m
-                line = (f"{m:>10} {device:>7} {r['solver']:>7} {r['host_bytes'] / m:>10.0f} {host_est:>6.0f}"
-                        f" {r['host_bytes'] / m / host_est:>6.2f}")
+                line = (f"{m:>10} {device:>7} {r['solver']:>7} {r['host_bytes'] / 1e6:>8.0f} {est.host / 1e6:>8.0f}"
+                        f" {r['host_bytes'] / est.host:>6.2f}")
                 if "device_bytes" in r:
-                    dev_est = est.device / m
-                    line += f" {r['device_bytes'] / m:>12.0f} {dev_est:>6.0f} {r['device_bytes'] / m / dev_est:>6.2f}"
+                    line += (f" {r['device_bytes'] / 1e6:>10.0f} {est.device / 1e6:>8.0f}"
+                             f" {r['device_bytes'] / est.device:>6.2f}")
                 print(line, flush=True)
 
 

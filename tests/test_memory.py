@@ -29,7 +29,7 @@ def test_the_estimate_counts_the_morph_and_the_buffers_of_the_output():
     assert mp4.parts["the morph on the GPU"] == ("device", CUDA_DEVICE_BYTES_PER_TRIANGLE * m)
     assert mp4.parts["the framebuffers"][0] == "device"  # NVIDIA's EGL draws in GPU memory
     amg = estimate_job(m, device="cpu", solver="amg")
-    assert amg.host == MORPH_BYTES_PER_TRIANGLE[("cpu", "iterative")] * m
+    assert amg.parts["the morph"][1] == MORPH_BYTES_PER_TRIANGLE[("cpu", "iterative")] * m
     kept = estimate_job(1000, n_vertices=600, kept_frames=50)
     assert kept.parts["the frames kept"] == ("host", 16 * 600 * 50)
     assert estimate_job(1000, build_example=True).parts["building the example"][1] > 0
@@ -74,7 +74,7 @@ def test_a_loaded_pair_is_checked_before_the_morph_and_max_memory_lets_a_job_thr
     code = main(["interpolate", str(path), "--times", "0,0.5,1", "-o", str(tmp_path / "v.npz"), "--device", "cpu",
                  "--max-memory", "100K"])
     err = capsys.readouterr().err
-    assert code == 2 and "mostly the morph" in err and err.count("\n") == 1
+    assert code == 2 and "mostly Python, Warp and its kernels" in err and err.count("\n") == 1
     assert not (tmp_path / "v.npz").exists()
     code = main(["interpolate", str(path), "--times", "0,0.5,1", "-o", str(tmp_path / "v.npz"), "--device", "cpu",
                  "--max-memory", "1G"])
@@ -88,7 +88,7 @@ def test_a_local_farm_counts_each_worker(tmp_path, capsys):
     args = ["render", "--example", "spiral", "--example-size", "200000", "-o", str(tmp_path / "f_####.png"),
             "--count", "4", "--size", "64x64", "--device", "cpu", "--dry-run"]
     need = estimate_job(200000, device="cpu", build_example=True, output_kind="png", size=(64, 64), samples=4)
-    between = need.host + need.parts["the morph"][1] // 2  # more than one job, less than two
+    between = need.host + need.host // 2  # more than one job, less than two
     assert main(args + ["--max-memory", str(between)]) == 0
     capsys.readouterr()
     assert main(args + ["--max-memory", str(between), "--workers", "2"]) == 2

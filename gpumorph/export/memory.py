@@ -18,12 +18,14 @@ __all__ = ["MemoryEstimate", "available_memory", "check_memory", "estimate_job",
 # Peak bytes per triangle above the loaded pair (measured, then rounded up; BENCHMARKS.md):
 # the Morph's set-up and its frames, by where the morph runs and how it solves
 MORPH_BYTES_PER_TRIANGLE = {
-    ("cpu", "direct"): 1000,  # SuperLU's factors dominate; 800-900 measured at 0.4-1M
-    ("cpu", "iterative"): 600,  # 380-550 measured at 0.1-1M (cg, amg)
+    ("cpu", "direct"): 1000,  # SuperLU's factors dominate
+    ("cpu", "iterative"): 600,  # cg, amg
     ("cuda", "direct"): 1000,  # the factorization is on the host
-    ("cuda", "iterative"): 600,  # the hierarchy is built on the host (pyamg) before its upload
+    ("cuda", "iterative"): 300,  # the hierarchy is built on the host (pyamg) before its upload
 }
-CUDA_DEVICE_BYTES_PER_TRIANGLE = 700  # the device arrays, hierarchy and frame blocks of 8
+CUDA_DEVICE_BYTES_PER_TRIANGLE = 1200  # the device arrays, hierarchy and frame blocks of 8
+# the process itself: Python, numpy, Warp and its kernels, and on CUDA its context
+WARP_BYTES = {"cpu": 256 * 2**20, "cuda": 512 * 2**20}  # 204 MB and 204 + 260 MB measured
 EXAMPLE_BYTES_PER_TRIANGLE = 500  # building a built-in example (470 measured at 1M)
 # x264 keeps its lookahead and reference frames, 1.5 bytes a pixel each (yuv420p)
 X264_FRAMES = {"ultrafast": 8, "superfast": 8, "veryfast": 20, "faster": 30, "fast": 40, "medium": 50,
@@ -93,6 +95,7 @@ def estimate_job(
     if build_example:
         estimate.add("building the example", "host", EXAMPLE_BYTES_PER_TRIANGLE * n_triangles)
     key = ("cuda" if cuda else "cpu", "iterative" if iterative else "direct")
+    estimate.add("Python, Warp and its kernels", "host", WARP_BYTES[key[0]])
     estimate.add("the morph", "host", MORPH_BYTES_PER_TRIANGLE[key] * n_triangles)
     if cuda:
         estimate.add("the morph on the GPU", "device", CUDA_DEVICE_BYTES_PER_TRIANGLE * n_triangles)
