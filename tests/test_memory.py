@@ -92,4 +92,5 @@ def test_a_local_farm_counts_each_worker(tmp_path, capsys):
     assert main(args + ["--max-memory", str(between)]) == 0
     capsys.readouterr()
     assert main(args + ["--max-memory", str(between), "--workers", "2"]) == 2
-    assert "mostly the morph" in capsys.readouterr().err
+    expected = 2 * need.host - need.parts["building the example"][1]  # each worker, one example
+    assert f"needs about {format_bytes(expected)} of host memory" in capsys.readouterr().err
