@@ -13,7 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from gpumorph.mesh import edge_triangle_adjacency
+from gpumorph.mesh import edge_structure
 
 TWO_PI = 2.0 * np.pi
 
@@ -25,6 +25,8 @@ class DualGraph:
     pairs: (e, 2) int64, the two triangles of each interior edge (pairs[:, 0] < pairs[:, 1]);
     shared: (e, 2) int64, the edge's two vertex indices; labels: (m,) int64 component of each
     triangle; roots: (c,) int64 the BFS root of each component (its lowest triangle index).
+    edges: (E, 2) int64, every edge of the mesh (i < j, sorted), interior and boundary;
+    edge_of: (3m,) int64, the edge of each half-edge h = 3 t + k, from corner k to k + 1.
     """
 
     n_triangles: int
@@ -33,6 +35,8 @@ class DualGraph:
     labels: np.ndarray
     roots: np.ndarray
     _matrix: sp.csr_matrix = field(repr=False, default=None)
+    edges: np.ndarray = field(repr=False, default=None)
+    edge_of: np.ndarray = field(repr=False, default=None)
     _keys: np.ndarray = field(repr=False, default=None)
 
     @property
@@ -66,22 +70,25 @@ def dual_graph(triangles: np.ndarray) -> DualGraph:
     raise MeshError)."""
     F = np.asarray(triangles, dtype=np.int64)
     m = len(F)
-    edges, tri_a, tri_b = edge_triangle_adjacency(F)
+    halves = edge_structure(F)
+    edges, tri_a, tri_b = halves.adjacency()
     interior = tri_b >= 0
     pairs = np.stack([tri_a[interior], tri_b[interior]], axis=1)
     shared = edges[interior]
-    sort = np.lexsort((pairs[:, 1], pairs[:, 0]))
+    # by (a, b) with a < b: one sort of the packed keys a * m + b (m^2 fits an int64)
+    sort = np.argsort(pairs[:, 0] * m + pairs[:, 1], kind="stable")
     pairs, shared = pairs[sort], shared[sort]
-    data = np.ones(len(pairs), dtype=np.int8)
-    matrix = sp.coo_matrix((data, (pairs[:, 0], pairs[:, 1])), shape=(m, m)).tocsr()
-    matrix = (matrix + matrix.T).tocsr()
+    # the upper triangle is CSR as it stands (rows a ascending, columns b ascending within)
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(pairs[:, 0], minlength=m))])
+    upper = sp.csr_matrix((np.ones(len(pairs), dtype=np.int8), pairs[:, 1], indptr), shape=(m, m))
+    matrix = (upper + upper.T.tocsr()).tocsr()
     _, labels = csgraph.connected_components(matrix, directed=False)
     labels = labels.astype(np.int64)
     # connected_components numbers components by first appearance, so each root is the
     # lowest triangle index of its component.
     roots = np.full(labels.max() + 1 if m else 0, -1, dtype=np.int64)
     roots[labels[::-1]] = np.arange(m - 1, -1, -1)
-    return DualGraph(m, pairs, shared, labels, roots, matrix)
+    return DualGraph(m, pairs, shared, labels, roots, matrix, edges=edges, edge_of=halves.edge_ids())
 
 
 def _bfs_tree(graph: DualGraph, roots: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ limit), ``formats`` (one mesh file by suffix), ``npz``, ``obj``, ``off``, ``ply`
 """
 from gpumorph.errors import MeshError
 from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, MESH_SUFFIXES, PAIR_SUFFIXES
-from gpumorph.mesh.halfedges import edge_triangle_adjacency
+from gpumorph.mesh.halfedges import edge_structure, edge_triangle_adjacency
 from gpumorph.mesh.pair import MeshPair
 
 __all__ = [
@@ -28,5 +28,6 @@ __all__ = [
     "PAIR_SUFFIXES",
     "MeshError",
     "MeshPair",
+    "edge_structure",
     "edge_triangle_adjacency",
 ]

@@ -70,6 +70,12 @@ class HalfEdges:
         tri_b[inner] = self.order[self.starts[inner] + 1] // 3
         return self.edges.astype(np.int64, copy=False), tri_a.astype(np.int64, copy=False), tri_b
 
+    def edge_ids(self) -> np.ndarray:
+        """(3m,) int64: the edge (a row of ``edges``) of each half-edge h = 3 t + k."""
+        ids = np.empty(len(self.order), dtype=np.int64)
+        ids[self.order] = np.repeat(np.arange(len(self.starts), dtype=np.int64), self.counts)
+        return ids
+
     def check_directions(self, reversed_: bool = False) -> None:
         """MeshError naming two triangles that traverse their shared edge the same way.
 
@@ -114,10 +120,16 @@ def edge_triangle_adjacency(triangles) -> tuple[np.ndarray, np.ndarray, np.ndarr
             that repeats a vertex gives an edge (i, i), or one edge with tri_a == tri_b; a
             validated ``MeshPair.triangles`` has neither.
     """
+    return edge_structure(triangles).adjacency()
+
+
+def edge_structure(triangles) -> HalfEdges:
+    """The HalfEdges of a triangulation, checked as :func:`edge_triangle_adjacency` checks it
+    (whose result is their ``adjacency()``; ``edge_ids()`` maps half-edges to those edges)."""
     F = as_triangles(triangles)
     if (F < 0).any():
         t, corner = divmod(int(np.argmax(F < 0)), 3)
         raise MeshError(f"triangle {t} has vertex index {int(F[t, corner])}, which is negative")
     halves = HalfEdges(np.array(F, dtype=np.int64, order="C"))
     halves.check_manifold()
-    return halves.adjacency()
+    return halves

@@ -90,7 +90,7 @@ class Morph:
         weight = np.ones(m) if weights == "uniform" else self.source_areas
         self._w = wp.array(weight, dtype=wp.float64, device=d)
 
-        self.system = NormalSystem(F, self._G.numpy(), weight, n)
+        self.system = NormalSystem(F, self._G.numpy(), weight, n, self.graph.edges, self.graph.edge_of)
         self.solver = make_solver(solver, self.system, d, **(solver_options or {}))
         self.translation = Translation(polar.P.numpy(), polar.Q.numpy(), self.system.labels,
                                        self.system.n_components, anchor_vertex, d, (self.center, self.scale))

@@ -12,14 +12,29 @@ import scipy.sparse as sp
 from scipy.sparse import csgraph
 
 
+def _assemble_by_edges(n: int, edges: np.ndarray, edge_of: np.ndarray, off: np.ndarray,
+                       diagonal: np.ndarray) -> sp.csr_matrix:
+    """L from its per-edge sums (at most two triangles an edge: a sum in either order has the
+    same bits) and its diagonal: the strict upper triangle is CSR as the sorted edges stand, and
+    L = U + D + U^T, each step linear in the entries."""
+    values = np.bincount(edge_of, off, len(edges))
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(edges[:, 0], minlength=n))])
+    upper = sp.csr_matrix((values, edges[:, 1], indptr), shape=(n, n))
+    return (upper + sp.diags(diagonal, format="csr") + upper.T.tocsr()).tocsr()
+
+
 class NormalSystem:
     """L (n x n CSR float64, no explicit zeros) and the vertex components with their gauge
     vertices.
 
-    triangles: (m, 3) int; gradients: (m, 3, 2) float64, the rows g_{T,l}; weights: (m,) float64.
+    triangles: (m, 3) int; gradients: (m, 3, 2) float64, the rows g_{T,l}; weights: (m,) float64;
+    edges, edge_of: the mesh's edges (E, 2), i < j, sorted, and the edge of each half-edge
+    h = 3 t + k from corner k to k + 1 (topology.DualGraph has both), or None: with them L is
+    assembled without a sort (the same matrix, bit for bit).
     """
 
-    def __init__(self, triangles: np.ndarray, gradients: np.ndarray, weights: np.ndarray, n_vertices: int):
+    def __init__(self, triangles: np.ndarray, gradients: np.ndarray, weights: np.ndarray, n_vertices: int,
+                 edges: np.ndarray | None = None, edge_of: np.ndarray | None = None):
         F = np.asarray(triangles, dtype=np.int64)
         G = np.asarray(gradients, dtype=np.float64)
         w = np.asarray(weights, dtype=np.float64)
@@ -29,11 +44,14 @@ class NormalSystem:
         a, b = [0, 1, 2], [1, 2, 0]
         off = (w[:, None] * np.einsum("mkd,mkd->mk", G[:, a], G[:, b])).ravel()
         diagonal = np.bincount(F.ravel(), (w[:, None] * np.einsum("mad,mad->ma", G, G)).ravel(), n_vertices)
-        every = np.arange(n_vertices)
-        rows = np.concatenate([F[:, a].ravel(), F[:, b].ravel(), every])
-        cols = np.concatenate([F[:, b].ravel(), F[:, a].ravel(), every])
-        L = sp.csr_matrix((np.concatenate([off, off, diagonal]), (rows, cols)), shape=(n_vertices, n_vertices))
-        L.sum_duplicates()
+        if edges is not None:
+            L = _assemble_by_edges(n_vertices, edges, edge_of, off, diagonal)
+        else:
+            every = np.arange(n_vertices)
+            rows = np.concatenate([F[:, a].ravel(), F[:, b].ravel(), every])
+            cols = np.concatenate([F[:, b].ravel(), F[:, a].ravel(), every])
+            L = sp.csr_matrix((np.concatenate([off, off, diagonal]), (rows, cols)), shape=(n_vertices, n_vertices))
+            L.sum_duplicates()
         # Where an edge's cotangent weights cancel (the diagonals of a regular grid) the sum is
         # an explicit 0.0; SuperLU and the CSR kernels would carry it as fill and work.
         L.eliminate_zeros()
