@@ -9,6 +9,7 @@ import re
 import warp as wp
 
 from gpumorph import gallery
+from gpumorph.cli.texture import add_texture_arguments
 from gpumorph.cli.values import (
     MAX_EXAMPLE_TRIANGLES,
     ease_argument,
@@ -217,6 +218,7 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
                             "finished frame and warning, and a final summary, on stderr")
     group.add_argument("--dry-run", action="store_true",
                        help="print the plan (frames, paths, skip or render) as JSON on stdout; render nothing")
+    add_texture_arguments(parser)
 
 
 def add_farm_arguments(parser: argparse.ArgumentParser) -> None:

@@ -32,6 +32,7 @@ from gpumorph.cli.output import (
     report_outcome,
     warn_findings,
 )
+from gpumorph.cli.texture import texturing_from
 from gpumorph.cli.values import parse_times
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import (
@@ -167,6 +168,10 @@ def cmd_render(args) -> int:
     check_render_output(args)
     pair = load_pair(args)
     on_farm = bool(args.workers or args.scheduler)
+    texture = texturing_from(args, pair)  # images read here: a bad one is exit 2 before any work
+    if texture is not None and on_farm:
+        raise UsageError("--texture renders in one process: the render farm (--workers, --scheduler) "
+                         "does not take it")
     if args.dry_run:
         return run_dry_run(args, _farm_chunks(args) if on_farm else None)
     if on_farm:
@@ -178,7 +183,7 @@ def cmd_render(args) -> int:
         return morph
 
     # The Morph is built only if some frame is not there yet: a re-run of a finished job is quick.
-    return run_render(args, make_morph)
+    return run_render(args, make_morph, texture)
 
 
 def run_dry_run(args, extra: dict | None = None) -> int:
@@ -214,10 +219,11 @@ def _render_and_report(args, render, *summary_keys) -> int:
     return report_outcome(args, summary, **{key: summary[key] for key in summary_keys})
 
 
-def run_render(args, morph) -> int:
+def run_render(args, morph, texture=None) -> int:
     """Render in this process as the parsed ``args`` ask and report; return the exit code.
 
     morph: a Morph, or a function of no arguments that builds it (only if some frame needs it).
+    texture: a Texturing (gpumorph.render) for textured frames, or None.
     0: every requested frame exists; 1: some failed (listed); 128 + signal when interrupted.
     """
     if getattr(args, "dry_run", False):
@@ -237,6 +243,7 @@ def run_render(args, morph) -> int:
             allow_unconverged=getattr(args, "allow_unconverged", False),
             progress=progress,
             on_frame=on_frame,
+            texture=texture,
             **{key: settings[key] for key in ("size", "samples", "view", "fps", "quality", "colormap",
                                               "wireframe", "highlight_degenerate", "background", "gl_backend",
                                               "preset")},

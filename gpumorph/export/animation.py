@@ -22,6 +22,7 @@ from gpumorph.render import (
     COLORMAPS,
     DEFAULT_BACKGROUND,
     Renderer,
+    Texturing,
     as_color,
     as_size,
     check_view,
@@ -42,7 +43,7 @@ def fit_frames(box, size) -> tuple[float, float, float, float]:
 def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fps: float = 30,
                     quality: int | None = None, colormap: str = "cyclic", wireframe: bool = False,
                     highlight_degenerate: bool = True, background=DEFAULT_BACKGROUND,
-                    gl_backend: str = "auto", preset: str = DEFAULT_PRESET) -> dict:
+                    gl_backend: str = "auto", preset: str = DEFAULT_PRESET, texture=None) -> dict:
     """The checked drawing options of an animation (UsageError for a bad one), as a dict.
 
     Both the one-process export and the farm's workers draw with exactly these.
@@ -65,6 +66,8 @@ def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fp
         view = check_view(view, size)
     if kind == "mp4" and background is None:
         raise UsageError("MP4 (H.264, yuv420p) has no transparency: give a background colour, or write PNG frames")
+    if texture is not None and not isinstance(texture, Texturing):
+        raise UsageError(f"texture must be a gpumorph.render.Texturing, got {type(texture).__name__}")
     return {
         "size": size,
         "samples": int(samples),
@@ -77,6 +80,7 @@ def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fp
         "background": background,
         "gl_backend": gl_backend,
         "preset": preset,
+        "texture": texture,
     }
 
 
@@ -93,6 +97,7 @@ def make_renderer(ctx, morph, settings: dict, view) -> Renderer:
         wireframe=settings["wireframe"],
         highlight_degenerate=settings["highlight_degenerate"],
         background=settings["background"],
+        texture=settings.get("texture"),
     )
 
 
@@ -231,6 +236,7 @@ def render_animation(
     ctx=None,
     preset: str = None,
     allow_unconverged: bool = False,
+    texture=None,
 ) -> dict:
     """Render ``count`` frames of ``morph`` to ``output`` and return a summary dict.
 
@@ -253,6 +259,7 @@ def render_animation(
     default such a frame fails (a video fails as a whole).
     on_frame: called with a :func:`frame_record` dict for each finished frame (skipped ones too).
     ctx: a moderngl context to draw with; None makes one (``gl_backend``, ``gl_device``).
+    texture: a :class:`~gpumorph.render.Texturing` (images, per-vertex UVs): textured frames.
     progress: a tqdm bar on stderr; None shows it when stderr is a terminal.
 
     Returns :meth:`Run.summary`: {"frames" (rendered), "requested", "skipped", "failed"
@@ -261,7 +268,8 @@ def render_animation(
     """
     settings = render_settings(output, size=size, samples=samples, view=view, fps=fps, quality=quality,
                                colormap=colormap, wireframe=wireframe, highlight_degenerate=highlight_degenerate,
-                               background=background, gl_backend=gl_backend, preset=preset or DEFAULT_PRESET)
+                               background=background, gl_backend=gl_backend, preset=preset or DEFAULT_PRESET,
+                               texture=texture)
     run = start_run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame)
     view = settings["view"]
     gl_renderer, used_samples = None, 0

@@ -15,11 +15,13 @@ their headers before they are inflated; arrays of Python objects are never unpic
 Modules: ``pair`` (MeshPair, load/save), ``validate`` (the validator), ``halfedges``
 (manifold and orientation checks, edge adjacency), ``embedding`` (no bowtie, no overlap) with
 ``spatial`` (its grids), ``arrays`` (input arrays), ``files`` (what every format shares, the size
-limit), ``formats`` (one mesh file by suffix), ``npz``, ``obj``, ``off``, ``ply`` (one format each).
+limit), ``formats`` (one mesh file by suffix), ``npz``, ``obj``, ``off``, ``ply`` (one format each;
+``obj`` also reads per-vertex texture coordinates, :func:`load_obj_uv`).
 """
 from gpumorph.errors import MeshError
 from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, MESH_SUFFIXES, PAIR_SUFFIXES
 from gpumorph.mesh.halfedges import edge_triangle_adjacency
+from gpumorph.mesh.obj import load_obj_uv, read_obj_uv
 from gpumorph.mesh.pair import MeshPair
 
 __all__ = [
@@ -29,4 +31,6 @@ __all__ = [
     "MeshError",
     "MeshPair",
     "edge_triangle_adjacency",
+    "load_obj_uv",
+    "read_obj_uv",
 ]

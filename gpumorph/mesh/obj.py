@@ -1,11 +1,14 @@
 """Wavefront OBJ: ``v x y [z [w]]`` and ``f a b c`` lines (1-based or negative indices,
-``a/b/c`` forms); everything else is skipped."""
+``a/b/c`` forms); everything else is skipped by the mesh reader. :func:`read_obj_uv` reads the
+``vt u v`` texture coordinates the faces refer to (``a/b``, ``a/b/c``), one per vertex."""
 from __future__ import annotations
+
+import pathlib
 
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import floats, numbers, write_text_mesh
+from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, floats, numbers, read_bytes, write_text_mesh
 
 
 def read_obj(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
@@ -68,6 +71,85 @@ def _obj_indices(path, corners: list, f_lines: list) -> np.ndarray:
         return f"{path} line {f_lines[k // 3]}: face {k // 3}: cannot read vertex index {c}"
 
     return numbers(corners, np.int64, describe).reshape(-1, 3)
+
+
+def read_obj_uv(path, data: bytes) -> np.ndarray | None:
+    """The texture coordinates of an OBJ file's vertices: (n, 2) float64 ``(u, v)`` as the file
+    has them (v up: v = 0 is the bottom of the image), or None where no face corner names a
+    ``vt``. Only per-vertex coordinates are kept: a MeshError where some vertex has corners with
+    different (u, v) (a texture seam), a corner without one while others have one, or a ``vt``
+    index out of range. Vertices are in file order, as :func:`read_obj` gives them."""
+    text = data.decode("utf-8", errors="replace").replace("\\\n", " ")
+    us, vs, vt_lines = [], [], []
+    n_vertices = 0
+    vertex_tokens, uv_tokens, f_lines, f_seen = [], [], [], []
+    for lineno, line in enumerate(text.splitlines(), 1):
+        parts = line.split()
+        if not parts:
+            continue
+        tag = parts[0]
+        if tag == "v":
+            n_vertices += 1
+        elif tag == "vt":
+            if len(parts) < 3:  # u alone: v = 0, as the format allows
+                parts = [*parts, "0"]
+            us.append(parts[1])
+            vs.append(parts[2])
+            vt_lines.append(lineno)
+        elif tag == "f" and len(parts) == 4:
+            for corner in parts[1:]:
+                vertex, _, rest = corner.partition("/")
+                vertex_tokens.append(vertex)
+                uv_tokens.append(rest.partition("/")[0])
+            f_lines.append(lineno)
+            f_seen.append((n_vertices, len(us)))
+    named = [bool(token) for token in uv_tokens]
+    if not any(named):
+        return None
+    if not all(named):
+        k = named.index(False)
+        raise MeshError(f"{path} line {f_lines[k // 3]}: face {k // 3} has a corner without a texture "
+                        "coordinate (vt) while other faces have them")
+
+    def where(k):
+        return f"line {vt_lines[k]}, texture coordinate {k}"
+
+    UV = np.stack([floats(path, us, where), floats(path, vs, where)], axis=1)
+    if not np.isfinite(UV).all():
+        k = int(np.argmax(~np.isfinite(UV).all(axis=1)))
+        raise MeshError(f"{path}: {where(k)} is not finite")
+    seen = np.repeat(np.array(f_seen, dtype=np.int64), 3, axis=0)
+    corners = _obj_indices(path, vertex_tokens, f_lines).ravel()
+    uv_index = _obj_indices(path, uv_tokens, f_lines).ravel()
+    vertex = np.where(corners < 0, seen[:, 0] + corners, corners - 1)
+    uv = np.where(uv_index < 0, seen[:, 1] + uv_index, uv_index - 1)
+    bad = (uv_index == 0) | (uv < 0) | (uv >= len(UV))
+    if bad.any():
+        k = int(np.argmax(bad))
+        why = "OBJ indices start at 1" if uv_index[k] == 0 else f"the file has {len(UV)} texture coordinates"
+        raise MeshError(f"{path} line {f_lines[k // 3]}: face {k // 3} refers to texture coordinate "
+                        f"{int(uv_index[k])}, but {why}")
+    bad = (corners == 0) | (vertex < 0) | (vertex >= n_vertices)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise MeshError(f"{path} line {f_lines[k // 3]}: face {k // 3} refers to vertex {int(corners[k])}, "
+                        f"but {'OBJ indices start at 1' if corners[k] == 0 else f'the file has {n_vertices} vertices'}")
+    per_vertex = np.full((n_vertices, 2), np.nan)
+    per_vertex[vertex] = UV[uv]
+    differ = (per_vertex[vertex] != UV[uv]).any(axis=1)
+    if differ.any():
+        k = int(np.argmax(differ))
+        raise MeshError(f"{path} line {f_lines[k // 3]}: vertex {int(vertex[k])} has more than one texture "
+                        f"coordinate (a seam): only one (u, v) per vertex can be morphed")
+    if np.isnan(per_vertex).any():  # a vertex on no face: the pair's validation rejects it
+        per_vertex[np.isnan(per_vertex)] = 0.0
+    return per_vertex
+
+
+def load_obj_uv(path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> np.ndarray | None:
+    """:func:`read_obj_uv` of the OBJ file at ``path`` (at most ``max_bytes``; MeshError naming
+    the file where it is missing, unreadable or bigger)."""
+    return read_obj_uv(path, read_bytes(pathlib.Path(path), max_bytes))
 
 
 def write_obj(path, X: np.ndarray, F: np.ndarray, *, what: str) -> None:

@@ -10,7 +10,8 @@ NVIDIA on a GPU machine, Mesa llvmpipe on a CPU; OSMesa as the second headless r
 
 Modules: ``context`` (contexts and their limits), ``colormaps``, ``framing`` (sizes, views,
 colours, the back-face test), ``programs`` (GL programs from gpumorph.shaders), ``renderer``
-(the Renderer), ``yuv420`` (the GPU YUV 4:2:0 pass), ``gl_interop`` (CUDA vertices into GL).
+(the Renderer), ``yuv420`` (the GPU YUV 4:2:0 pass), ``gl_interop`` (CUDA vertices into GL),
+``texture`` (images and UVs of textured morphs: :class:`Texturing`) and ``texture_draw`` (their draw).
 """
 from gpumorph.render.colormaps import COLORMAPS, Colormap, colormap_colors, colormap_range, get_colormap
 from gpumorph.render.context import (
@@ -46,12 +47,24 @@ from gpumorph.render.renderer import (
     DEFAULT_WIREFRAME_COLOR,
     Renderer,
 )
+from gpumorph.render.texture import (
+    DEFAULT_ANISOTROPY,
+    UV_FITS,
+    Texturing,
+    as_rgba8,
+    fit_uv,
+    load_image,
+    pixel_uv,
+    premultiply,
+    uv_for,
+)
 from gpumorph.shaders import load_shader
 
 __all__ = [
     "BACKENDS",
     "COLORMAPS",
     "Colormap",
+    "DEFAULT_ANISOTROPY",
     "DEFAULT_BACKGROUND",
     "DEFAULT_HIGHLIGHT_COLOR",
     "DEFAULT_WIREFRAME_COLOR",
@@ -59,10 +72,13 @@ __all__ = [
     "PROGRAMS",
     "REQUIRED_GL_VERSION",
     "Renderer",
+    "Texturing",
+    "UV_FITS",
     "DRAWABLE_EXTENT",
     "SNAP_PIXELS",
     "VIEW_ASPECT_TOLERANCE",
     "as_color",
+    "as_rgba8",
     "as_size",
     "as_view",
     "back_face_margin",
@@ -75,12 +91,17 @@ __all__ = [
     "create_context",
     "create_egl_context",
     "create_osmesa_context",
+    "fit_uv",
     "fit_view",
     "get_colormap",
     "image_size_limits",
+    "load_image",
     "load_shader",
     "max_image_size",
     "may_have_back_faces",
     "msaa_samples",
+    "pixel_uv",
+    "premultiply",
+    "uv_for",
     "vertex_bounds",
 ]

@@ -112,7 +112,7 @@ class MeshDraw:
         self._table_buffer.bind_to_storage_buffer(1)
         if not len(self.triangles):
             return
-        self._fill_vao.render(moderngl.TRIANGLES)
+        self._draw_fill(t)
         if highlight_color is not None and back_face_pass:
             # Redraw only the back faces (flipped triangles) so that they show on top of whatever
             # overlaps them; the rasterizer culls the rest. Two passes drew faster than one with
@@ -129,6 +129,10 @@ class MeshDraw:
             ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
             self._wire_vao.render(moderngl.LINES)
             ctx.disable(moderngl.BLEND)
+
+    def _draw_fill(self, t: float) -> None:
+        """The fill of every triangle (the fill program's uniforms and buffers are set)."""
+        self._fill_vao.render(moderngl.TRIANGLES)
 
     def release(self) -> None:
         """Free the GL objects (context current; unregister the vertex buffer from CUDA first)."""

@@ -12,6 +12,7 @@ __all__ = ["PROGRAMS", "compile_program"]
 PROGRAMS = {
     "fill": {"vertex_shader": "mesh_vertex.glsl", "fragment_shader": "fill_fragment.glsl"},
     "wire": {"vertex_shader": "mesh_vertex.glsl", "fragment_shader": "wire_fragment.glsl"},
+    "texture": {"vertex_shader": "texture_vertex.glsl", "fragment_shader": "texture_fragment.glsl"},
     "yuv420": {"vertex_shader": "fullscreen_vertex.glsl", "fragment_shader": "yuv420_fragment.glsl"},
 }
 

@@ -12,8 +12,8 @@ from gpumorph.render.colormaps import get_colormap
 from gpumorph.render.context import check_image_size, msaa_samples
 from gpumorph.render.framing import as_color, as_size, check_view, fit_view, vertex_bounds
 from gpumorph.render.gl_interop import WarpGLUpload
-from gpumorph.render.mesh_draw import MeshDraw
 from gpumorph.render.readback import FrameReadback, unpremultiply
+from gpumorph.render.texture_draw import mesh_draw_for
 from gpumorph.render.yuv420 import Yuv420Pass
 
 __all__ = ["DEFAULT_BACKGROUND", "DEFAULT_HIGHLIGHT_COLOR", "DEFAULT_WIREFRAME_COLOR", "Renderer"]
@@ -38,6 +38,7 @@ class Renderer:
     view: (x0, x1, y0, y1) world rectangle mapped exactly onto the image (its aspect must be the
     image's), or None to fit each frame's own bounds.
     background: (r, g, b) in [0, 1], or None for a transparent background (RGBA images).
+    texture: a :class:`~gpumorph.render.Texturing` (images and per-vertex UVs) to fill with instead.
 
     Precompute once (programs, index and angle buffers, framebuffers), then ``render(V, t)`` per
     frame. Every GL call runs with the context made current, so several contexts can coexist;
@@ -59,8 +60,10 @@ class Renderer:
         background=DEFAULT_BACKGROUND,
         highlight_color=DEFAULT_HIGHLIGHT_COLOR,
         wireframe_color=DEFAULT_WIREFRAME_COLOR,
+        texture=None,
     ):
         self.ctx = ctx
+        self.texture = texture
         triangles = np.asarray(triangles)
         if triangles.ndim != 2 or triangles.shape[1] != 3 or not np.issubdtype(triangles.dtype, np.integer):
             raise UsageError(f"triangles must be an (m, 3) integer array, got {triangles.dtype} {triangles.shape}")
@@ -150,7 +153,7 @@ class Renderer:
 
     def _setup(self):
         ctx = self.ctx
-        self._mesh = MeshDraw(ctx, self.triangles, self.angles, self.colormap, self.wireframe)
+        self._mesh = mesh_draw_for(self.texture)(ctx, self.triangles, self.angles, self.colormap, self.wireframe)
         # The framebuffer bound before each frame is bound again after it: a released framebuffer
         # left bound makes moderngl's next framebuffer creation fail (GL_INVALID_OPERATION).
         self._zero_fbo = ctx.detect_framebuffer(0)
