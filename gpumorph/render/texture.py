@@ -13,6 +13,7 @@ uint8, uint16 or floats in [0, 1], straight (not premultiplied) alpha; they are 
 from __future__ import annotations
 
 import os
+import warnings
 
 import numpy as np
 
@@ -70,9 +71,13 @@ def load_image(path) -> np.ndarray:
     if os.path.isdir(name):
         raise UsageError(f"texture {name}: is a folder, not an image")
     try:
-        image = iio.imread(name)
+        with warnings.catch_warnings():  # imageio warns of its deprecated plugins as it tries them
+            warnings.simplefilter("ignore")
+            image = iio.imread(name)
     except Exception as error:  # imageio's plugins raise many kinds for a file they cannot read
-        detail = " ".join(str(error).split())[:160] or type(error).__name__
+        text = " ".join(str(error).split())
+        detail = "no image reader knows its format" if "Could not find a backend" in text else \
+            (text[:120] or type(error).__name__)
         raise UsageError(f"texture {name}: cannot read it as an image ({detail})") from None
     if np.ndim(image) == 4:
         raise UsageError(f"texture {name}: holds {len(image)} frames; give a single image")
