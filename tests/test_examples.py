@@ -11,7 +11,7 @@ from gpumorph.errors import RenderError
 from gpumorph.render import create_context
 
 EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
-NAMES = ("coherent_vs_naive", "twisted_ring", "no_morph_exists", "vortex_4k")
+NAMES = ("coherent_vs_naive", "twisted_ring", "no_morph_exists", "vortex_4k", "texture_morph")
 # The cyclic colormap has lightness 0.75 and grey is 200: only the highlight colour (black) and
 # the markers drawn in it are this dark.
 DARK = 40
@@ -155,3 +155,35 @@ def test_vortex_mp4(tmp_path, capsys, device, gl):
         assert all(frame[r, c].min() < 230 for r, c in probes)
     rm, cm = (r0 + r1) // 2, (c0 + c1) // 2
     assert np.abs(first[rm - 2 : rm + 3, cm - 2 : cm + 3] - last[rm - 2 : rm + 3, cm - 2 : cm + 3]).max() > 40
+
+
+def test_texture_morph(tmp_path, capsys, device, gl):
+    module = load("texture_morph")
+    folder = tmp_path / "frames"
+    args = ["-o", str(folder / "t_#.png"), "--count", "3", "--size", "96x96", "--triangles", "1500",
+            "--device", device]
+    assert module.main(args) == 0
+    assert "rendered 3 frames (96x96)" in capsys.readouterr().out
+    first, middle, last = (iio.imread(folder / f"t_{k}.png").astype(int) for k in range(3))
+    # t = 0: the picture fills the square, upright (the letter F's dark cells in its top-left
+    # quarter, none in the bottom-right); the view is fitted to every frame, so find the square.
+    inside = np.argwhere(first.min(axis=-1) < 250)
+    (r0, c0), (r1, c1) = inside.min(axis=0), inside.max(axis=0)
+    square = first[r0 : r1 + 1, c0 : c1 + 1]
+    half_r, half_c = square.shape[0] // 2, square.shape[1] // 2
+    assert dark_pixels(square[:half_r, :half_c]) > 10 and dark_pixels(square[half_r:, half_c:]) == 0
+    # t = 1: the boundary is fixed (corners as at t = 0), the centre turned: the picture moved
+    for r, c in ((r0 + 2, c0 + 2), (r1 - 2, c1 - 2)):
+        assert np.abs(first[r, c] - last[r, c]).max() < 40
+    rm, cm = (r0 + r1) // 2, (c0 + c1) // 2
+    assert np.abs(first[rm - 8 : rm + 8, cm - 8 : cm + 8] - last[rm - 8 : rm + 8, cm - 8 : cm + 8]).mean() > 20
+    assert not np.array_equal(middle, first)
+
+    args = ["-o", str(tmp_path / "two" / "t_#.png"), "--count", "2", "--size", "64x64", "--triangles", "1500",
+            "--device", device, "--target-image"]
+    assert module.main(args) == 0
+    assert "dissolving into rings (linear)" in capsys.readouterr().out
+    target = iio.imread(tmp_path / "two" / "t_1.png").astype(int)
+    # t = 1 is the rings picture alone: orange and purple, no green (the source's right side)
+    covered = target.min(axis=-1) < 250
+    assert (target[covered][:, 1] < target[covered][:, 0]).mean() > 0.95

@@ -307,6 +307,17 @@ def test_wireframe_is_drawn_over_the_texture(ctx):
     assert (plain == 255).all() and (wire < 200).any(axis=-1).mean() > 0.03
 
 
+def test_flipped_triangles_are_highlighted_over_the_texture(ctx):
+    V, F = square()
+    flipped = V.copy()
+    flipped[3] = [1.1, -0.5]  # triangle 0 (0, 1, 2) stays counter-clockwise; triangle 1 (0, 2, 3) flips
+    image = np.full((48, 64, 3), 255, np.uint8)
+    frame = render(ctx, flipped, F, Texturing(image, fit_uv(V)), 0.0, highlight_degenerate=True,
+                   view=(-1.2, 1.2, -1.2, 1.2), size=(96, 96))
+    black = (frame.max(axis=-1) == 0)
+    assert black.sum() > 50  # the flipped triangle, in the highlight colour (black) on the white picture
+
+
 # --- UVs ----------------------------------------------------------------------------------------
 
 
@@ -461,6 +472,16 @@ def test_cli_writes_textured_png_frames(tmp_path, picture, capsys):
     colours = {tuple(c) for c in frames[0].reshape(-1, 3)}
     assert len(colours) > 500  # a picture, not a few flat colours
     assert "rendered 2 frames" in capsys.readouterr().out
+
+
+def test_cli_writes_a_textured_mp4(tmp_path, picture):
+    out = tmp_path / "morph.mp4"
+    args = render_args(out, "--example", "rigid", "--example-size", "100", "--texture", picture, "--target-texture",
+                       picture, "--dissolve", "ease-in")
+    assert main(args) == 0
+    frames = np.stack(list(iio.imiter(out, plugin="FFMPEG")))
+    assert frames.shape == (2, 72, 96, 3)
+    assert frames[0].astype(float).std() > 30  # the noise picture, not a flat fill
 
 
 @pytest.mark.parametrize("extra, message", [
