@@ -346,6 +346,14 @@ def test_renderer_checks_the_uv_count(ctx):
             r.render(np.concatenate([V, [[0.0, 0.0]]]), 0.0)
 
 
+def test_an_image_over_the_texture_size_limit_is_a_usage_error(ctx):
+    V, F = square()
+    limit = int(ctx.info["GL_MAX_TEXTURE_SIZE"])
+    wide = np.zeros((1, limit + 1, 3), np.uint8)
+    with pytest.raises(UsageError, match=rf"the texture is {limit + 1}x1 pixels; .* up to {limit} pixels a side"):
+        Renderer(ctx, F, np.zeros(2), texture=Texturing(wide, fit_uv(V)), size=(16, 16))
+
+
 # --- OBJ texture coordinates --------------------------------------------------------------------
 
 

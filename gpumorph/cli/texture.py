@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import warnings
 
@@ -25,8 +26,8 @@ def _anisotropy(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 1.0 <= value <= 1e6:
-        raise argparse.ArgumentTypeError(f"{text} must be at least 1 (1: off)")
+    if not (math.isfinite(value) and value >= 1.0):
+        raise argparse.ArgumentTypeError(f"{text} must be a finite number >= 1 (1: off)")
     return value
 
 

@@ -1,8 +1,9 @@
 """Headless rendering of morph frames with moderngl: contexts, colormaps, framing, the Renderer.
 
 Every triangle is filled with one colour, its current rotation angle ``t * a_T`` through a
-colormap; triangles whose signed area is <= 0 in the frame are drawn in a highlight colour, and
-the mesh edges can be drawn over the fill. The image maps a world rectangle ``view = (x0, x1, y0,
+colormap, or given a :class:`Texturing` with pictures carried on the mesh (and dissolved);
+triangles whose signed area is <= 0 in the frame are drawn in a highlight colour, and the mesh
+edges can be drawn over the fill. The image maps a world rectangle ``view = (x0, x1, y0,
 y1)`` exactly: image y points up in the world, row 0 of the returned array is the top.
 
 The OpenGL context is a parameter: :func:`create_context` is the one place that makes one (EGL:
