@@ -10,6 +10,7 @@ import warp as wp
 
 from gpumorph import gallery
 from gpumorph.cli.memory import add_memory_argument, check_job_memory
+from gpumorph.cli.texture import add_texture_arguments
 from gpumorph.cli.values import (
     MAX_EXAMPLE_TRIANGLES,
     ease_argument,
@@ -219,6 +220,7 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
                             "finished frame and warning, and a final summary, on stderr")
     group.add_argument("--dry-run", action="store_true",
                        help="print the plan (frames, paths, skip or render) as JSON on stdout; render nothing")
+    add_texture_arguments(parser)
 
 
 def add_farm_arguments(parser: argparse.ArgumentParser) -> None:

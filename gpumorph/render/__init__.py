@@ -1,8 +1,9 @@
 """Headless rendering of morph frames with moderngl: contexts, colormaps, framing, the Renderer.
 
 Every triangle is filled with one colour, its current rotation angle ``t * a_T`` through a
-colormap; triangles whose signed area is <= 0 in the frame are drawn in a highlight colour, and
-the mesh edges can be drawn over the fill. The image maps a world rectangle ``view = (x0, x1, y0,
+colormap, or given a :class:`Texturing` with pictures carried on the mesh (and dissolved);
+triangles whose signed area is <= 0 in the frame are drawn in a highlight colour, and the mesh
+edges can be drawn over the fill. The image maps a world rectangle ``view = (x0, x1, y0,
 y1)`` exactly: image y points up in the world, row 0 of the returned array is the top.
 
 The OpenGL context is a parameter: :func:`create_context` is the one place that makes one (EGL:
@@ -10,7 +11,8 @@ NVIDIA on a GPU machine, Mesa llvmpipe on a CPU; OSMesa as the second headless r
 
 Modules: ``context`` (contexts and their limits), ``colormaps``, ``framing`` (sizes, views,
 colours, the back-face test), ``programs`` (GL programs from gpumorph.shaders), ``renderer``
-(the Renderer), ``yuv420`` (the GPU YUV 4:2:0 pass), ``gl_interop`` (CUDA vertices into GL).
+(the Renderer), ``yuv420`` (the GPU YUV 4:2:0 pass), ``gl_interop`` (CUDA vertices into GL),
+``texture`` (images and UVs of textured morphs: :class:`Texturing`) and ``texture_draw`` (their draw).
 """
 from gpumorph.render.colormaps import COLORMAPS, Colormap, colormap_colors, colormap_range, get_colormap
 from gpumorph.render.context import (
@@ -46,12 +48,24 @@ from gpumorph.render.renderer import (
     DEFAULT_WIREFRAME_COLOR,
     Renderer,
 )
+from gpumorph.render.texture import (
+    DEFAULT_ANISOTROPY,
+    UV_FITS,
+    Texturing,
+    as_rgba8,
+    fit_uv,
+    load_image,
+    pixel_uv,
+    premultiply,
+    uv_for,
+)
 from gpumorph.shaders import load_shader
 
 __all__ = [
     "BACKENDS",
     "COLORMAPS",
     "Colormap",
+    "DEFAULT_ANISOTROPY",
     "DEFAULT_BACKGROUND",
     "DEFAULT_HIGHLIGHT_COLOR",
     "DEFAULT_WIREFRAME_COLOR",
@@ -59,10 +73,13 @@ __all__ = [
     "PROGRAMS",
     "REQUIRED_GL_VERSION",
     "Renderer",
+    "Texturing",
+    "UV_FITS",
     "DRAWABLE_EXTENT",
     "SNAP_PIXELS",
     "VIEW_ASPECT_TOLERANCE",
     "as_color",
+    "as_rgba8",
     "as_size",
     "as_view",
     "back_face_margin",
@@ -75,12 +92,17 @@ __all__ = [
     "create_context",
     "create_egl_context",
     "create_osmesa_context",
+    "fit_uv",
     "fit_view",
     "get_colormap",
     "image_size_limits",
+    "load_image",
     "load_shader",
     "max_image_size",
     "may_have_back_faces",
     "msaa_samples",
+    "pixel_uv",
+    "premultiply",
+    "uv_for",
     "vertex_bounds",
 ]
