@@ -9,6 +9,7 @@ import re
 import warp as wp
 
 from gpumorph import gallery
+from gpumorph.cli.encode import add_encode_arguments
 from gpumorph.cli.values import (
     MAX_EXAMPLE_TRIANGLES,
     ease_argument,
@@ -198,6 +199,7 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--preset", choices=PRESETS, default=DEFAULT_PRESET,
                        help=f"MP4 x264 preset: faster presets encode 4K several times faster, in bigger files "
                             f"(default {DEFAULT_PRESET})")
+    add_encode_arguments(group)
     group.add_argument("--ease", type=ease_argument, default="linear", metavar="EASE",
                        help=f"time easing: {', '.join(EASES)} or cubic:x1,y1,x2,y2 as in CSS, each in [0, 1] "
                             "(default linear)")

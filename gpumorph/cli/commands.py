@@ -23,6 +23,7 @@ from gpumorph.cli.arguments import (
     resolve_device,
     solver_options_from,
 )
+from gpumorph.cli.encode import encode_options_from
 from gpumorph.cli.output import (
     emit_json,
     format_check,
@@ -164,6 +165,7 @@ def cmd_render(args) -> int:
     # bad options, an output that cannot be written and a bad input are exit 2 before any work,
     # in a dry run too
     render_settings_from(args)
+    encode_options_from(args)
     check_render_output(args)
     pair = load_pair(args)
     on_farm = bool(args.workers or args.scheduler)
@@ -223,6 +225,7 @@ def run_render(args, morph) -> int:
     if getattr(args, "dry_run", False):
         return run_dry_run(args)
     settings = render_settings_from(args)
+    encoding = encode_options_from(args)
     check_render_output(args)
 
     def render(on_frame, progress):
@@ -240,6 +243,7 @@ def run_render(args, morph) -> int:
             **{key: settings[key] for key in ("size", "samples", "view", "fps", "quality", "colormap",
                                               "wireframe", "highlight_degenerate", "background", "gl_backend",
                                               "preset")},
+            **encoding,
         )
 
     return _render_and_report(args, render)

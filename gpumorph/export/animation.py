@@ -11,11 +11,12 @@ from collections import deque
 import numpy as np
 
 from gpumorph.errors import RenderError, UsageError
+from gpumorph.export.chunked import encode_settings, open_video_writer
 from gpumorph.export.files import check_output_path, remove_stale_temporaries
 from gpumorph.export.frames import frame_record, output_kind, unconverged_error, view_frames
 from gpumorph.export.png import PngSequence, png_workers
 from gpumorph.export.run import start_run
-from gpumorph.export.video import DEFAULT_PRESET, PRESETS, VideoWriter, check_fps
+from gpumorph.export.video import DEFAULT_PRESET, PRESETS, check_fps
 from gpumorph.morph.sequence import frame_bounds, renders_on_device, solved_frames
 from gpumorph.render import (
     BACKENDS,
@@ -167,9 +168,7 @@ def render_items(morph, renderer, items, *, on_record, cache=None, workers: int 
 def _render_video(morph, renderer, kind, output, todo, settings, cache, finished, times, allow_unconverged):
     # A video cannot leave out a frame: any failure ends the run (exit 1).
     yuv420 = kind == "mp4" and getattr(renderer, "supports_yuv420", False)
-    writer = VideoWriter(output, kind, settings["fps"], settings["quality"],
-                         transparent=settings["background"] is None, preset=settings.get("preset", DEFAULT_PRESET),
-                         yuv420_size=renderer.size if yuv420 else None)
+    writer = open_video_writer(output, kind, settings, len(todo), yuv420_size=renderer.size if yuv420 else None)
     inflight = deque()
     complete = False
 
@@ -231,6 +230,8 @@ def render_animation(
     ctx=None,
     preset: str = None,
     allow_unconverged: bool = False,
+    encode_jobs=1,
+    encoder: str = "x264",
 ) -> dict:
     """Render ``count`` frames of ``morph`` to ``output`` and return a summary dict.
 
@@ -251,6 +252,8 @@ def render_animation(
     file that exists is complete: frames are written to a temporary file and renamed).
     allow_unconverged: write frames whose solve missed its tolerance (``morph.info``); by
     default such a frame fails (a video fails as a whole).
+    encode_jobs, encoder: an MP4 encoded in segments by up to N ffmpeg processes ("auto": see
+    :func:`auto_jobs`), joined without re-encoding; x264 or nvenc (see :mod:`export.chunked`).
     on_frame: called with a :func:`frame_record` dict for each finished frame (skipped ones too).
     ctx: a moderngl context to draw with; None makes one (``gl_backend``, ``gl_device``).
     progress: a tqdm bar on stderr; None shows it when stderr is a terminal.
@@ -262,6 +265,7 @@ def render_animation(
     settings = render_settings(output, size=size, samples=samples, view=view, fps=fps, quality=quality,
                                colormap=colormap, wireframe=wireframe, highlight_degenerate=highlight_degenerate,
                                background=background, gl_backend=gl_backend, preset=preset or DEFAULT_PRESET)
+    settings.update(encode_settings(output, encode_jobs, encoder))
     run = start_run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame)
     view = settings["view"]
     gl_renderer, used_samples = None, 0
