@@ -12,12 +12,15 @@
 #   polar    the morph part's rows on the built-in example's graded (polar) vortex mesh
 #   cli      `gpumorph render` of the built-in vortex at 1M triangles, 120 frames at 4K, timed
 #            from the command line (mesh, setup and export: what a user waits for)
+#   encode   issue 16: bench_encode.py at 1M triangles, 4K, 120 frames (encoder-alone ceiling
+#            against the whole export for PNG and four x264 presets; chunked medium with
+#            --encode-jobs 1-16), then tests/test_chunked_encode.py
 # Each part writes OUTDIR/<name>.txt and a line in OUTDIR/perf.txt. A machine taken back
 # mid-run returns nothing: where that happens, run the parts in separate calls.
 set -uo pipefail
 out=${1:?usage: gpu_perf.sh OUTDIR [SECONDS] [PARTS]}
 deadline=${2:-560}
-parts=",${3:-morph,render,sweeps,tests,scaling,polar,cli},"
+parts=",${3:-morph,render,sweeps,tests,scaling,polar,cli,encode},"
 here=$(cd "$(dirname "$0")" && pwd)
 tests=$(cd "$here/../tests" && pwd)
 mkdir -p "$out"
@@ -71,4 +74,12 @@ if want cli; then
   cp "$work/f_0060.png" "$out/vortex_1m_4k_0060.png" 2>/dev/null
   rm -rf "$work"
   echo "cli: $(grep -c rendered "$out/cli.txt") of 3 exports" | tee -a "$out/perf.txt"
+fi
+if want encode; then
+  timeout "$(clip 300)" python3 "$here/bench_encode.py" --size 4k --frames 120 --triangles 1000000 --samples 4 \
+      --device cuda:0 2>&1 | grep -v WARNING > "$out/bench_encode.txt"
+  echo "bench_encode: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
+  (cd /tmp && timeout "$(clip 60)" python3 -m pytest "$tests/test_chunked_encode.py" -q -p no:cacheprovider -rfs \
+      2>&1 | tail -6) > "$out/pytest_encode.txt"
+  echo "pytest (chunked encode): $(tail -1 "$out/pytest_encode.txt")" | tee -a "$out/perf.txt"
 fi

@@ -1,0 +1,175 @@
+"""Does export wait for anything but its encoder? The encoder-alone ceiling against the whole
+export, for PNG and x264 presets, and chunked parallel x264 (--encode-jobs) against one process.
+
+    python benchmarks/bench_encode.py --size 640x360 --frames 24 --triangles 2000      # a CPU machine
+    python benchmarks/bench_encode.py --size 4k --frames 120 --triangles 1000000 --device cuda:0
+
+(a) ceiling: the frames rendered first and held in memory (RGB for PNG, the YUV 4:2:0 bytes the
+    MP4 route sends where the renderer converts on the GPU), then fed straight to the writer the
+    export uses (PngSequence; VideoWriter, or ChunkedVideoWriter for jobs > 1): writer start-up,
+    encoding and the final rename, nothing else.
+(b) export: the whole `render_animation` call through the public API (its own GL context,
+    renderer, solves, readback, encoder start-up), with the Morph built beforehand and a fixed
+    view (--fit-view adds the view-fitting pass).
+(c) chunked: x264 at --chunk-preset (medium) with --encode-jobs J for each J of --jobs up to the
+    usable cores: ceiling and export as above, and the export's speedup over J = 1.
+
+Rates are frames/s (frames / wall seconds); ratio = export / ceiling (the goal: >= 0.9);
+--repeat R keeps the best of R runs of each row.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import shutil
+import tempfile
+import time
+
+import numpy as np
+import warp as wp
+
+from gpumorph import Morph, gallery
+from gpumorph.cli.values import parse_size
+from gpumorph.devices import init_quiet
+from gpumorph.export import PngSequence, plan_frames, png_workers, render_animation
+from gpumorph.export.chunked import open_video_writer, usable_cores
+from gpumorph.render import Renderer, create_context, fit_view
+
+
+def precompute(morph, ctx, size, samples, frames, view, yuv420):
+    """The frames of the export, rendered once: (RGB images, YUV 4:2:0 bytes or None)."""
+    on_device = wp.get_device(morph.device).is_cuda
+    renderer = Renderer(ctx, morph.triangles, morph.angles, size=size, samples=samples, view=view)
+    yuv420 = yuv420 and renderer.supports_yuv420
+    rgb, yuv = [], []
+    try:
+        for t in np.linspace(0.0, 1.0, frames):
+            V = morph.vertices_device(t) if on_device else morph.vertices(t)
+            draw = renderer.render_device if on_device else renderer.render
+            rgb.append(draw(V, t))
+            if yuv420:
+                yuv.append(draw(V, t, yuv420=True))
+    finally:
+        renderer.release()
+    return rgb, (yuv if yuv420 else None)
+
+
+def best(repeat, run):
+    """The highest of ``repeat`` rates returned by ``run()``."""
+    return max(run() for _ in range(repeat))
+
+
+def png_ceiling(folder, frames):
+    items = plan_frames(os.path.join(folder, "c_####.png"), len(frames), overwrite=True)
+    start = time.perf_counter()
+    writer = PngSequence(png_workers(), lambda record: None)
+    for item, image in zip(items, frames):
+        writer.write(item, image, start)
+    writer.close()
+    return len(frames) / (time.perf_counter() - start)
+
+
+def video_ceiling(path, frames, settings, yuv420_size):
+    start = time.perf_counter()
+    writer = open_video_writer(path, "mp4", settings, len(frames), yuv420_size=yuv420_size)
+    try:
+        for k, image in enumerate(frames):
+            writer.write(k, image)
+    except BaseException:
+        writer.close(discard=True)
+        raise
+    writer.close()
+    return len(frames) / (time.perf_counter() - start)
+
+
+def export_rate(morph, output, frames, size, samples, view, **options):
+    start = time.perf_counter()
+    render_animation(morph, output, count=frames, size=size, samples=samples, view=view, progress=False,
+                     overwrite=True, **options)
+    return frames / (time.perf_counter() - start)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--size", default="4k")
+    parser.add_argument("--frames", type=int, default=120)
+    parser.add_argument("--triangles", type=int, default=100_000)
+    parser.add_argument("--samples", type=int, default=4)
+    parser.add_argument("--fps", type=float, default=30.0)
+    parser.add_argument("--device", default=None, help="default: cuda:0 when present, else cpu")
+    parser.add_argument("--presets", default="medium,fast,veryfast,ultrafast", help="x264 presets of (a) and (b)")
+    parser.add_argument("--chunk-preset", default="medium", help="x264 preset of the chunked rows (c)")
+    parser.add_argument("--jobs", default="1,2,4,8,16", help="encode jobs of (c), those up to the usable cores")
+    parser.add_argument("--no-png", action="store_true", help="skip the PNG rows")
+    parser.add_argument("--fit-view", action="store_true", help="exports fit their view (one more solve pass)")
+    parser.add_argument("--repeat", type=int, default=1, help="best of R runs per row (default 1)")
+    parser.add_argument("--folder", default=None, help="where the outputs go (default: a temporary folder)")
+    args = parser.parse_args(argv)
+    init_quiet()
+    device = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
+    size = parse_size(args.size)
+    cores = usable_cores()
+    pair = gallery.vortex(args.triangles, layout="grid")
+    ctx = create_context("egl", device_index=None)
+    print(f"# gpumorph bench_encode  {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC  "
+          f"{platform.node()}  {wp.get_device(device).name}  GL: {ctx.info['GL_RENDERER']}  cores: {cores}")
+    start = time.perf_counter()
+    morph = Morph(pair, device=device)
+    print(f"# {pair.n_triangles} triangles, {pair.n_vertices} vertices ({morph.solver.name} solver on {device}, "
+          f"set up in {time.perf_counter() - start:.1f} s, not timed below), {size[0]}x{size[1]}, "
+          f"{args.samples}x MSAA, {args.frames} frames at {args.fps:g} fps, "
+          f"{'fitted' if args.fit_view else 'fixed'} view, best of {args.repeat}")
+    view = fit_view((-1.5, 1.5, -1.5, 1.5), size)
+    export_view = None if args.fit_view else view
+    start = time.perf_counter()
+    rgb, yuv = precompute(morph, ctx, size, args.samples, args.frames, view, yuv420=True)
+    ctx.release()
+    print(f"# frames precomputed in {time.perf_counter() - start:.1f} s "
+          f"({'YUV 4:2:0 from the GPU' if yuv is not None else 'RGB: no GPU YUV route'} for MP4)")
+    video_frames, yuv_size = (yuv, size) if yuv is not None else (rgb, None)
+    folder = args.folder or tempfile.mkdtemp(prefix="bench_encode_")
+    os.makedirs(folder, exist_ok=True)
+    rows = []
+
+    def row(label, jobs, ceiling, export, output=None):
+        megabytes = os.path.getsize(output) / 1e6 if output and os.path.exists(output) else float("nan")
+        rows.append((label, jobs, ceiling, export, megabytes))
+        print(f"{label:>18} {jobs:>5} {ceiling:>12.2f} {export:>11.2f} {export / ceiling:>7.2f} {megabytes:>8.1f}",
+              flush=True)
+
+    common = {"fps": args.fps, "quality": None, "background": (1.0, 1.0, 1.0)}
+    print(f"{'output':>18} {'jobs':>5} {'ceiling fps':>12} {'export fps':>11} {'ratio':>7} {'MB':>8}")
+    try:
+        if not args.no_png:
+            ceiling = best(args.repeat, lambda: png_ceiling(folder, rgb))
+            export = best(args.repeat, lambda: export_rate(morph, os.path.join(folder, "e_####.png"), args.frames,
+                                                           size, args.samples, export_view))
+            row("png", png_workers(), ceiling, export)
+        for preset in [p for p in args.presets.split(",") if p]:
+            settings = {**common, "preset": preset, "encode_jobs": 1, "encoder": "x264"}
+            path, out = os.path.join(folder, f"c_{preset}.mp4"), os.path.join(folder, f"e_{preset}.mp4")
+            ceiling = best(args.repeat, lambda: video_ceiling(path, video_frames, settings, yuv_size))
+            export = best(args.repeat, lambda: export_rate(morph, out, args.frames, size, args.samples, export_view,
+                                                           preset=preset, fps=args.fps))
+            row(f"mp4 x264 {preset}", 1, ceiling, export, out)
+        first = None
+        for jobs in [int(j) for j in args.jobs.split(",") if j and int(j) <= cores]:
+            preset = args.chunk_preset
+            settings = {**common, "preset": preset, "encode_jobs": jobs, "encoder": "x264"}
+            path, out = os.path.join(folder, f"c_{preset}_j{jobs}.mp4"), os.path.join(folder, f"e_{preset}_j{jobs}.mp4")
+            ceiling = best(args.repeat, lambda: video_ceiling(path, video_frames, settings, yuv_size))
+            export = best(args.repeat, lambda: export_rate(morph, out, args.frames, size, args.samples, export_view,
+                                                           preset=preset, fps=args.fps, encode_jobs=jobs))
+            row(f"chunked {preset}", jobs, ceiling, export, out)
+            first = first or (jobs, export)
+            print(f"{'':>18} {'':>5} export speedup over {first[0]} job{'s' if first[0] > 1 else ''}: "
+                  f"{export / first[1]:.2f}x", flush=True)
+    finally:
+        if args.folder is None:
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
