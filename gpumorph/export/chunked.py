@@ -168,8 +168,9 @@ class ChunkedVideoWriter:
         position = self._written
         if not self._segments or position == self._segments[-1].end:
             self._start_segment(*self._bounds[len(self._segments)])
+        for started in self._segments:  # a failed encoder stops the run at once
+            self._check(started)
         segment = self._segments[-1]
-        self._check(segment)
         while True:
             try:
                 segment.frames.put(image, timeout=0.5)
