@@ -95,8 +95,8 @@ def open_video_writer(output, kind: str, settings: dict, frames: int, yuv420_siz
     jobs, encoder = settings.get("encode_jobs", 1), settings.get("encoder", "x264")
     preset = settings.get("preset", DEFAULT_PRESET)
     if kind != "mp4" or (jobs == 1 and encoder == "x264"):
-        return VideoWriter(output, kind, settings["fps"], settings["quality"], transparent=settings["background"] is None,
-                           preset=preset, yuv420_size=yuv420_size)
+        return VideoWriter(output, kind, settings["fps"], settings["quality"],
+                           transparent=settings["background"] is None, preset=preset, yuv420_size=yuv420_size)
     return ChunkedVideoWriter(output, settings["fps"], settings["quality"], frames=frames, jobs=jobs, preset=preset,
                               encoder=encoder, yuv420_size=yuv420_size)
 
@@ -257,7 +257,8 @@ class ChunkedVideoWriter:
             raise self._failure(segment)
 
     def _failure(self, segment: _Segment) -> RenderError:
-        frames = f"frames {segment.start}-{segment.end - 1}" if segment.end - segment.start > 1 else f"frame {segment.start}"
+        last = segment.end - 1
+        frames = f"frames {segment.start}-{last}" if last > segment.start else f"frame {segment.start}"
         message = segment.message()
         if segment.code not in (None, 0):
             reason = f"ffmpeg failed (exit status {segment.code})"
