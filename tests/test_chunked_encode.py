@@ -244,14 +244,7 @@ def test_after_a_sigkill_no_encoder_stays_and_the_next_run_removes_the_segments(
                              env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
     try:
         assert child.stdout.readline().strip() == "fed"
-        encoders_of_child = set()
-        for entry in os.listdir("/proc"):
-            try:
-                with open(f"/proc/{entry}/stat") as handle:
-                    if int(handle.read().rsplit(")", 1)[1].split()[1]) == child.pid:
-                        encoders_of_child.add(int(entry))
-            except (OSError, ValueError, IndexError):
-                continue
+        encoders_of_child = _children_of(child.pid)
         assert len(encoders_of_child) >= 2
         child.send_signal(signal.SIGKILL)
         child.wait()
@@ -260,14 +253,63 @@ def test_after_a_sigkill_no_encoder_stays_and_the_next_run_removes_the_segments(
             child.kill()
             child.wait()
     deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and any(os.path.exists(f"/proc/{pid}") and _running(pid)
-                                              for pid in encoders_of_child):
+    while time.monotonic() < deadline and any(_running(pid) for pid in encoders_of_child):
         time.sleep(0.1)
-    assert not any(os.path.exists(f"/proc/{pid}") and _running(pid) for pid in encoders_of_child)
+    assert not any(_running(pid) for pid in encoders_of_child)  # they ended with their input
     left = os.listdir(tmp_path)
     assert left and all(name.startswith(f".killed.mp4.{host_tag()}.{child.pid}.") for name in left)
     encode(path, 3, jobs=2)  # the next run writing this video removes the dead run's segments
     assert os.listdir(tmp_path) == ["killed.mp4"]
+
+
+def test_a_sigterm_stops_the_encoders_and_leaves_nothing(tmp_path):
+    """SIGTERM (a farm manager's stop) raises Interrupted in the render loop; the discarded
+    video kills its encoders and removes its segments, as render_animation's loop does."""
+    path = tmp_path / "stopped.mp4"
+    script = textwrap.dedent(f"""
+        import sys, time
+        import numpy as np
+        from gpumorph.export import Interrupted, stop_on_signals
+        from gpumorph.export.chunked import ChunkedVideoWriter
+        writer = ChunkedVideoWriter({str(path)!r}, 24, 8, frames=400, jobs=3)
+        try:
+            with stop_on_signals():
+                for k in range(400):
+                    writer.write(k, np.full((64, 96, 3), k % 200, np.uint8))
+                    if k == 150:
+                        print("fed", flush=True)
+                    time.sleep(0.005)
+                writer.close()
+        except Interrupted as error:
+            writer.close(discard=True)
+            sys.exit(error.exit_code)
+    """)
+    child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
+                             env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    try:
+        assert child.stdout.readline().strip() == "fed"
+        encoders_of_child = _children_of(child.pid)
+        assert encoders_of_child
+        child.send_signal(signal.SIGTERM)
+        assert child.wait(timeout=30) == 128 + signal.SIGTERM
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert not any(_running(pid) for pid in encoders_of_child)  # killed and reaped before it exited
+    assert os.listdir(tmp_path) == []
+
+
+def _children_of(parent: int) -> set[int]:
+    found = set()
+    for entry in os.listdir("/proc"):
+        try:
+            with open(f"/proc/{entry}/stat") as handle:
+                if int(handle.read().rsplit(")", 1)[1].split()[1]) == parent:
+                    found.add(int(entry))
+        except (OSError, ValueError, IndexError):
+            continue
+    return found
 
 
 def _running(pid: int) -> bool:
