@@ -12,7 +12,7 @@ if not _os.path.isdir(_os.path.join(__path__[0], "kernels")) and _os.path.isfile
 
 from gpumorph.errors import SolverWarning  # noqa: E402
 from gpumorph.mesh import MeshError, MeshPair  # noqa: E402
-from gpumorph.morph import Morph  # noqa: E402
+from gpumorph.morph import Morph, MorphChain  # noqa: E402
 
-__all__ = ["MeshError", "MeshPair", "Morph", "SolverWarning"]
+__all__ = ["MeshError", "MeshPair", "Morph", "MorphChain", "SolverWarning"]
 __version__ = "0.1.0"
