@@ -29,7 +29,7 @@ from gpumorph.render import (
     fit_view,
 )
 
-__all__ = ["fit_frames", "make_renderer", "render_animation", "render_items", "render_settings"]
+__all__ = ["fit_frames", "frame_colouring", "make_renderer", "render_animation", "render_items", "render_settings"]
 
 
 def fit_frames(box, size) -> tuple[float, float, float, float]:
@@ -108,6 +108,13 @@ def _solved_items(morph, items, times, cache, allow_unconverged: bool):
         yield item, V, info
 
 
+def frame_colouring(morph, t: float) -> dict:
+    """The renderer's colour arguments of frame t: a keyframe chain's cumulative angles at t
+    (``morph.angles_at(t)``, drawn as they are); none for a Morph, coloured by t * a_T."""
+    angles_at = getattr(morph, "angles_at", None)
+    return {} if angles_at is None else {"angles": angles_at(float(t))}
+
+
 def _collect(inflight, keep: int, collect_one) -> None:
     """Collect the oldest frames of the renderer's pipeline until at most `keep` are in it."""
     while len(inflight) > keep:
@@ -147,7 +154,7 @@ def render_items(morph, renderer, items, *, on_record, cache=None, workers: int 
                 if isinstance(V, Exception):
                     raise V
                 # drawn and read back while the next frame is solved (the renderer's pipeline)
-                renderer.submit(V, float(item["t"]))
+                renderer.submit(V, float(item["t"]), **frame_colouring(morph, item["t"]))
                 inflight.append((item, started, info))
             except UsageError:
                 raise
@@ -185,7 +192,7 @@ def _render_video(morph, renderer, kind, output, todo, settings, cache, finished
                 if info is not None:  # unconverged: say which frame
                     raise RenderError(f"frame {item['frame']}: {V}")
                 raise V
-            renderer.submit(V, float(item["t"]), yuv420)
+            renderer.submit(V, float(item["t"]), yuv420, **frame_colouring(morph, item["t"]))
             inflight.append((item, started, info))
             started = time.perf_counter()
             _collect(inflight, renderer.PIPELINE_DEPTH - 1, collect_one)
@@ -231,6 +238,7 @@ def render_animation(
     ctx=None,
     preset: str = None,
     allow_unconverged: bool = False,
+    times=None,
 ) -> dict:
     """Render ``count`` frames of ``morph`` to ``output`` and return a summary dict.
 
@@ -251,6 +259,8 @@ def render_animation(
     file that exists is complete: frames are written to a temporary file and renamed).
     allow_unconverged: write frames whose solve missed its tolerance (``morph.info``); by
     default such a frame fails (a video fails as a whole).
+    times: every frame's t (a sequence, e.g. a keyframe chain's FrameTimeline) in place of the
+    ``count`` frames at ``ease(k / (count - 1))``; count is then its length.
     on_frame: called with a :func:`frame_record` dict for each finished frame (skipped ones too).
     ctx: a moderngl context to draw with; None makes one (``gl_backend``, ``gl_device``).
     progress: a tqdm bar on stderr; None shows it when stderr is a terminal.
@@ -262,7 +272,7 @@ def render_animation(
     settings = render_settings(output, size=size, samples=samples, view=view, fps=fps, quality=quality,
                                colormap=colormap, wireframe=wireframe, highlight_degenerate=highlight_degenerate,
                                background=background, gl_backend=gl_backend, preset=preset or DEFAULT_PRESET)
-    run = start_run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame)
+    run = start_run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame, times=times)
     view = settings["view"]
     gl_renderer, used_samples = None, 0
     if run.todo:

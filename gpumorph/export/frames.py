@@ -206,15 +206,18 @@ def is_complete(path) -> bool:
         return False
 
 
-def plan_frames(output, count: int, frames=None, *, ease: str = "linear", overwrite: bool = False) -> list[dict]:
+def plan_frames(output, count: int, frames=None, *, ease: str = "linear", overwrite: bool = False,
+                times=None) -> list[dict]:
     """What a run writes: one ``{"frame", "t", "path", "action"}`` per requested frame, in order.
+    times: every frame's t (a sequence, e.g. a keyframe FrameTimeline) in place of
+    ``FrameTimes(count, ease)``; count is then its length.
 
     action is ``"skip"`` for a PNG frame that is already there (unless ``overwrite``), else
     ``"render"``. Video outputs (MP4, GIF) hold every frame: ``frames`` must be None, and each
     entry's path is the video. Nothing is rendered or written.
     """
     kind = output_kind(output)
-    times = FrameTimes(count, ease)
+    times = FrameTimes(count, ease) if times is None else times
     count = len(times)
     if kind != "png" and frames is not None:
         raise UsageError(

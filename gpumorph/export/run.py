@@ -30,13 +30,13 @@ class Run:
     """
 
     def __init__(self, output, count: int, frames=None, *, ease: str = "linear", overwrite: bool = False,
-                 on_frame=None):
+                 on_frame=None, times=None):
         self.started = time.perf_counter()
         self.kind = output_kind(output)
-        self.times = FrameTimes(count, ease)
+        self.times = FrameTimes(count, ease) if times is None else times  # or a keyframe FrameTimeline
         self.count = len(self.times)
         self.template = frame_template(output, self.count) if self.kind == "png" else os.fspath(output)
-        self.plan = plan_frames(output, self.count, frames, ease=ease, overwrite=overwrite)
+        self.plan = plan_frames(output, self.count, frames, ease=ease, overwrite=overwrite, times=self.times)
         self.records: list[dict] = []
         self._on_frame = on_frame
         for item in self.plan:
@@ -84,10 +84,10 @@ class Run:
 
 
 def start_run(output, count: int, frames=None, *, ease: str = "linear", overwrite: bool = False,
-              on_frame=None) -> Run:
+              on_frame=None, times=None) -> Run:
     """The start of a run, one process or a farm (see :class:`Run`): the plan is made and the
-    frames to skip are reported already."""
-    return Run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame)
+    frames to skip are reported already. times: every frame's t in place of FrameTimes(count, ease)."""
+    return Run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame, times=times)
 
 
 def summary_line(summary: dict) -> str:

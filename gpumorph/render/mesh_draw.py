@@ -5,6 +5,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from gpumorph.errors import UsageError
 from gpumorph.render import programs
 from gpumorph.render.colormaps import Colormap, colormap_range
 
@@ -26,6 +27,7 @@ class MeshDraw:
         self.colormap = colormap
         self.wireframe = wireframe
         self._objects = []
+        self._own_angles = False  # the angle buffer holds a frame's own angles, not a_T
         self._vbo = self._fill_vao = self._wire_vao = None
         self._n_vertices = 0
         try:
@@ -83,11 +85,14 @@ class MeshDraw:
         return self._vbo
 
     def draw(self, t: float, view, size, *, background, highlight_color, back_face_pass: bool,
-             wireframe_color) -> None:
+             wireframe_color, angles=None) -> None:
         """Frame t into the bound framebuffer of ``size``, the vertices relative to the centre
         of ``view``; background (r, g, b) or None (transparent); highlight_color (r, g, b) or
         None (no highlight); back_face_pass: redraw the back faces on top; wireframe_color
-        (r, g, b, alpha) straight alpha, for the edges where the mesh has them."""
+        (r, g, b, alpha) straight alpha, for the edges where the mesh has them; angles: None
+        (triangle T gets colormap(t * a_T)) or this frame's own angle of each triangle (m,), as
+        a keyframe chain's cumulative angles (a sequential map then spans a_T's range, or with
+        span "frame" these angles' range)."""
         ctx = self.ctx
         width, height = size
         x0, x1, y0, y1 = view
@@ -103,9 +108,10 @@ class MeshDraw:
             ctx.clear(*background, 1.0)
         fill = self._fill
         fill["scale"].value = (2.0 / (x1 - x0), -2.0 / (y1 - y0))
+        span_angles, t = self._frame_angles(angles, t)
         fill["t"].value = float(t)
         fill["cyclic"].value = 1 if self.colormap.cyclic else 0
-        fill["value_range"].value = colormap_range(self.colormap, self.angles, t)
+        fill["value_range"].value = colormap_range(self.colormap, span_angles, t)
         fill["highlight"].value = 1 if highlight_color is not None else 0
         fill["highlight_color"].value = (*(highlight_color or (0.0, 0.0, 0.0)), 1.0)
         self._angle_buffer.bind_to_storage_buffer(0)
@@ -129,6 +135,22 @@ class MeshDraw:
             ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
             self._wire_vao.render(moderngl.LINES)
             ctx.disable(moderngl.BLEND)
+
+    def _frame_angles(self, angles, t: float):
+        """(the angles a sequential map's range comes from, the shader's t) of one frame, the
+        angle buffer filled with this frame's own angles (t 1) or a_T again (t itself)."""
+        if angles is None:
+            if self._own_angles:
+                self._angle_buffer.write(np.ascontiguousarray(self.angles, dtype=np.float32).tobytes())
+                self._own_angles = False
+            return self.angles, t
+        values = np.ascontiguousarray(angles, dtype=np.float32)
+        if values.shape != (len(self.triangles),):
+            raise UsageError(f"frame angles must have shape ({len(self.triangles)},), got {values.shape}")
+        if values.size:
+            self._angle_buffer.write(values.tobytes())
+        self._own_angles = True
+        return (values if self.colormap.span == "frame" else self.angles), 1.0
 
     def release(self) -> None:
         """Free the GL objects (context current; unregister the vertex buffer from CUDA first)."""

@@ -235,7 +235,7 @@ class Renderer:
         """Frames submitted and not yet collected."""
         return len(self._readback)
 
-    def submit(self, V, t: float, yuv420: bool = False, *, back_faces: bool | None = None) -> None:
+    def submit(self, V, t: float, yuv420: bool = False, *, back_faces: bool | None = None, angles=None) -> None:
         """Draw frame t and start reading it back without waiting for it: :meth:`collect`
         returns the frames in the order they were submitted (at most ``PIPELINE_DEPTH`` pending).
         V: (n, 2) numpy, or ``wp.array(dtype=wp.vec2d)`` (on CUDA filled into OpenGL directly).
@@ -244,8 +244,9 @@ class Renderer:
         whether the highlight pass that draws them on top runs (with ``highlight_degenerate``).
         None (default): host frames always get the pass; CUDA frames get it where a test on
         the device finds some triangle that may be one. True or False: the caller says so.
+        angles: this frame's angle of each triangle (m,), drawn in place of t * a_T (a chain's).
         """
-        self._submit(V, t, yuv420, not isinstance(V, np.ndarray) and _is_warp_array(V), back_faces)
+        self._submit(V, t, yuv420, not isinstance(V, np.ndarray) and _is_warp_array(V), back_faces, angles)
 
     def collect(self) -> np.ndarray:
         """The oldest submitted frame's pixels (what :meth:`render` returns); waits for its copy."""
@@ -266,7 +267,7 @@ class Renderer:
         if len(self._readback):
             raise UsageError(f"{what}() while {len(self._readback)} submitted frame(s) wait: collect() them first")
 
-    def _submit(self, V, t: float, yuv420: bool, device: bool, back_faces: bool | None) -> None:
+    def _submit(self, V, t: float, yuv420: bool, device: bool, back_faces: bool | None, angles=None) -> None:
         if self._mesh is None:
             raise UsageError("the renderer was released")
         if len(self._readback) >= self.PIPELINE_DEPTH:
@@ -281,7 +282,7 @@ class Renderer:
             if back_faces is not None:
                 self._back_faces = bool(back_faces)
             self._mark("upload")
-            self._draw_and_start_read(t, view, yuv420)
+            self._draw_and_start_read(t, view, yuv420, angles)
 
     def _frame_view(self, bounds) -> tuple[float, float, float, float]:
         return self.view if self.view is not None else fit_view(bounds, self.size)
@@ -324,14 +325,14 @@ class Renderer:
                 wp.synchronize_device(V_wp.device)
         return view
 
-    def _draw_and_start_read(self, t: float, view, yuv420: bool = False) -> None:
+    def _draw_and_start_read(self, t: float, view, yuv420: bool = False, angles=None) -> None:
         ctx = self.ctx
         previous_fbo = ctx.fbo if ctx.fbo is not None else self._zero_fbo
         try:
             self._draw_fbo.use()
             self._mesh.draw(t, view, self.size, background=self.background,
                             highlight_color=self.highlight_color if self.highlight_degenerate else None,
-                            back_face_pass=self._back_faces, wireframe_color=self.wireframe_color)
+                            back_face_pass=self._back_faces, wireframe_color=self.wireframe_color, angles=angles)
             self._mark("draw")
             if yuv420:
                 self._yuv.convert(self._draw_fbo)

@@ -1,0 +1,105 @@
+"""The frames of a keyframe animation: every keyframe on a frame of its own, easing within each
+segment, held keyframes and a ping-pong return, as the t of each frame (a sequence that
+render_animation takes in place of FrameTimes)."""
+from __future__ import annotations
+
+import operator
+from collections.abc import Sequence
+
+import numpy as np
+
+from gpumorph.easing import Ease
+from gpumorph.errors import UsageError
+
+__all__ = ["FrameTimeline", "timeline_length"]
+
+
+def timeline_length(count: int, keyframes: int, hold: int = 0, pingpong: bool = False) -> int:
+    """How many frames a :class:`FrameTimeline` has: ``count`` frames through the keyframes,
+    ``count - 1`` more back with ``pingpong``, and ``hold`` more at each keyframe passed (K of
+    them forward, K - 1 more back: the turning keyframe is passed once)."""
+    passes = 2 * count - 1 if pingpong else count
+    stops = 2 * keyframes - 1 if pingpong else keyframes
+    return passes + hold * stops
+
+
+class FrameTimeline(Sequence):
+    """The global t of each frame of an animation through keyframes at ``key_times``.
+
+    count: the frames of one pass from the first keyframe to the last. Keyframe j is frame
+    F_j = round(key_times[j] (count - 1)) of the pass (each segment at least one frame step:
+    UsageError otherwise), so every keyframe is drawn exactly; frame i of segment j is at
+    t = T_j + ease(s) (T_(j+1) - T_j) with s = (i - F_j) / (F_(j+1) - F_j) (for two keyframes,
+    the values of FrameTimes(count, ease), bit for bit).
+    pingpong: after the last keyframe the pass runs back to the first, without repeating the
+    last frame (2 count - 1 frames). hold: each frame at a keyframe is followed by ``hold``
+    copies of itself, at both ends too (see :func:`timeline_length`).
+    A sequence of floats: len, indexing, slices and np.asarray (float64).
+    """
+
+    def __init__(self, count: int, key_times=(0.0, 1.0), ease="linear", hold: int = 0, pingpong: bool = False):
+        count, hold = int(count), int(hold)
+        T = np.asarray(key_times, dtype=np.float64)
+        K = len(T)
+        if K < 2:
+            raise UsageError(f"a timeline needs at least 2 keyframes, got {K}")
+        if count < K:
+            raise UsageError(f"count {count} is too few frames for {K} keyframes: give at least {K}")
+        if hold < 0:
+            raise UsageError(f"hold {hold} must be at least 0")
+        self._ease = Ease(ease)
+        self.count, self.key_times, self.ease, self.hold, self.pingpong = count, T, ease, hold, bool(pingpong)
+        stops = np.rint(T * (count - 1)).astype(np.int64)
+        stops[0], stops[-1] = 0, count - 1
+        if np.any(np.diff(stops) < 1):
+            j = int(np.flatnonzero(np.diff(stops) < 1)[0])
+            raise UsageError(f"count {count}: the segment from keyframe {j} to {j + 1} is too short to get a frame "
+                             "step; give more frames or longer durations")
+        self.key_positions = stops  # frame of the pass at each keyframe
+        path = np.arange(count, dtype=np.int64)
+        if self.pingpong:
+            path = np.concatenate([path, np.arange(count - 2, -1, -1, dtype=np.int64)])
+        if hold:
+            at_key = np.isin(path, stops)
+            path = np.repeat(path, np.where(at_key, hold + 1, 1))
+        self._path = path  # position in the pass of each frame
+        self._pass_times = self._times_of_pass()
+
+    def _times_of_pass(self) -> np.ndarray:
+        T, stops = self.key_times, self.key_positions
+        times = np.empty(self.count)
+        for j in range(len(T) - 1):
+            first, last = int(stops[j]), int(stops[j + 1])
+            step = 1.0 / (last - first)
+            s = np.arange(last - first + 1, dtype=np.float64) * step
+            s[-1] = 1.0
+            s = s if self.ease == "linear" else self._ease(s)
+            times[first : last + 1] = T[j] + s * (T[j + 1] - T[j])  # 0 + s * 1.0 is s: a pair's FrameTimes
+        times[stops] = T
+        return times
+
+    @property
+    def keyframe_frames(self) -> list[int]:
+        """The frames drawn at a keyframe, holds included, in order."""
+        return [int(k) for k in np.flatnonzero(np.isin(self._path, self.key_positions))]
+
+    def __len__(self) -> int:
+        return len(self._path)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return self._pass_times[self._path[index]]
+        k = operator.index(index)
+        if k < 0:
+            k += len(self)
+        if not 0 <= k < len(self):
+            raise IndexError(f"frame {index} is outside 0-{len(self) - 1}")
+        return float(self._pass_times[self._path[k]])
+
+    def __array__(self, dtype=None, copy=None):
+        values = self[:]
+        return values if dtype is None else values.astype(dtype)
+
+    def __repr__(self) -> str:
+        return (f"FrameTimeline({self.count}, {list(self.key_times)}, {self.ease!r}, hold={self.hold}, "
+                f"pingpong={self.pingpong})")
