@@ -134,7 +134,8 @@ def add_script_arguments(parser: argparse.ArgumentParser, *, size: str | None, c
 def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
     """PAIR (a .npz, or SRC DST mesh files), or --example NAME [--example-size TRIANGLES]."""
     parser.add_argument("pair", nargs="*", metavar="PAIR",
-                        help="a .npz pair, or two mesh files SRC DST (OBJ, OFF, PLY)")
+                        help="a .npz pair, or two mesh files SRC DST (OBJ, OFF, PLY); render: or three or "
+                             "more keyframe mesh files K0 K1 K2 ... (a chain)")
     parser.add_argument("--example", metavar="NAME",
                         help=f"a built-in pair instead of PAIR: {', '.join(gallery.EXAMPLES)}")
     parser.add_argument("--example-size", type=example_triangles, metavar="TRIANGLES",
@@ -217,6 +218,9 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
                             "finished frame and warning, and a final summary, on stderr")
     group.add_argument("--dry-run", action="store_true",
                        help="print the plan (frames, paths, skip or render) as JSON on stdout; render nothing")
+    from gpumorph.cli.chain import add_chain_arguments  # keyframe chains and timing (cli/chain.py)
+
+    add_chain_arguments(group)
 
 
 def add_farm_arguments(parser: argparse.ArgumentParser) -> None:

@@ -23,6 +23,7 @@ from gpumorph.cli.arguments import (
     resolve_device,
     solver_options_from,
 )
+from gpumorph.cli.chain import chain_morph, chain_timeline
 from gpumorph.cli.output import (
     emit_json,
     format_check,
@@ -164,7 +165,13 @@ def cmd_render(args) -> int:
     # bad options, an output that cannot be written and a bad input are exit 2 before any work,
     # in a dry run too
     render_settings_from(args)
+    timeline = chain_timeline(args)  # keyframe chains, --hold, --pingpong (cli/chain.py), or None
+    if timeline is not None:
+        args.timeline, args.count = timeline, len(timeline)
     check_render_output(args)
+    if timeline is not None:
+        make_morph = chain_morph(args, load_pair, build_morph)
+        return run_dry_run(args) if args.dry_run else run_render(args, make_morph)
     pair = load_pair(args)
     on_farm = bool(args.workers or args.scheduler)
     if args.dry_run:
@@ -235,6 +242,7 @@ def run_render(args, morph) -> int:
             frames=getattr(args, "frames", None),
             overwrite=getattr(args, "overwrite", False),
             allow_unconverged=getattr(args, "allow_unconverged", False),
+            times=getattr(args, "timeline", None),
             progress=progress,
             on_frame=on_frame,
             **{key: settings[key] for key in ("size", "samples", "view", "fps", "quality", "colormap",

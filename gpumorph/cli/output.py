@@ -169,7 +169,8 @@ def warn_findings(report: dict) -> list[str]:
 
 def print_plan(args, extra: dict | None = None) -> int:
     """Print the plan of ``gpumorph render ... --dry-run`` as JSON on stdout; return 0."""
-    plan = plan_frames(args.output, args.count, args.frames, ease=args.ease, overwrite=args.overwrite)
+    plan = plan_frames(args.output, args.count, args.frames, ease=args.ease, overwrite=args.overwrite,
+                       times=getattr(args, "timeline", None))  # a keyframe timeline (cli/chain.py)
     kind = output_kind(args.output)
     document = {
         "output": frame_template(args.output, args.count) if kind == "png" else args.output,
