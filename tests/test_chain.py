@@ -1,5 +1,8 @@
 """Keyframe chains: MorphChain (cumulative angles, keyframes passed exactly, durations, ease),
 the frame timeline (--hold, --pingpong), the per-frame colours and the command line."""
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -222,9 +225,18 @@ def test_cli_bad_durations_exit_2_in_one_line(tmp_path, keyframe_files, capsys, 
     assert not list(tmp_path.glob("f_*.png"))
 
 
-def test_cli_chain_on_a_farm_is_refused(tmp_path, keyframe_files, capsys):
-    assert main(render_args(*keyframe_files, "-o", tmp_path / "f.png", "--workers", "2")) == 2
-    assert "not supported with --workers" in capsys.readouterr().err
+def test_a_chain_on_farm_workers_writes_the_one_process_files(tmp_path, keyframe_files, gl_context):
+    pytest.importorskip("distributed")
+    gl_context("egl")
+    timing = ["--count", "7", "--hold", "1", "--pingpong", "--ease", "smoothstep", "--durations", "1,2"]
+    alone, farmed = tmp_path / "alone", tmp_path / "farm"
+    assert main(render_args(*keyframe_files, "-o", alone / "f.png", *timing)) == 0
+    args = render_args(*keyframe_files, "-o", farmed / "f.png", *timing, "--workers", "2", "--chunk-size", "3")
+    result = subprocess.run([sys.executable, "-m", "gpumorph", *args], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    frames = {path.name: path.read_bytes() for path in sorted(alone.glob("f_*.png"))}
+    assert len(frames) == timeline_length(7, 3, hold=1, pingpong=True) == 18
+    assert {path.name: path.read_bytes() for path in sorted(farmed.glob("f_*.png"))} == frames
 
 
 def test_cli_dry_run_plans_the_timeline(tmp_path, keyframe_files, capsys):

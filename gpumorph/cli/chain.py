@@ -6,6 +6,7 @@ Morph, and --hold and --pingpong time its frames the same way.
 """
 from __future__ import annotations
 
+import os
 import re
 import warnings
 
@@ -13,11 +14,11 @@ from gpumorph.cli.arguments import morph_options_from, resolve_device, solver_op
 from gpumorph.cli.output import pair_findings, warn_findings
 from gpumorph.errors import PairWarning, RenderError, UsageError
 from gpumorph.export.timeline import FrameTimeline
-from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshPair
-from gpumorph.morph import MorphChain, key_times
+from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES
+from gpumorph.morph import MorphChain, key_times, load_keyframes
 
-__all__ = ["add_chain_arguments", "chain_farm_error", "chain_morph", "chain_timeline", "is_chain", "load_keyframes",
-           "parse_durations"]
+__all__ = ["add_chain_arguments", "chain_morph", "chain_source", "chain_timeline", "is_chain", "parse_durations",
+           "warn_segments"]
 
 FRAME_COUNT_HELP = (
     "keyframes: three or more mesh files K0 K1 K2 ... (same triangles) make a chain through them; "
@@ -76,18 +77,15 @@ def is_chain(args) -> bool:
             or bool(getattr(args, "hold", 0)) or bool(getattr(args, "pingpong", False)))
 
 
-def chain_farm_error(args) -> None:
-    """A UsageError: keyframe timing does not go to the farm yet."""
-    if is_chain(args) and (getattr(args, "workers", None) or getattr(args, "scheduler", None)):
-        raise UsageError("keyframe chains, --durations, --hold and --pingpong are not supported with --workers "
-                         "or --scheduler yet: render them in one process")
-
-
-def load_keyframes(paths, max_bytes: int = DEFAULT_MAX_INPUT_BYTES):
-    """(keyframes, triangles) of three or more mesh files: each consecutive two read and
-    checked as a pair (MeshPair.load, so a MeshError names the files)."""
-    pairs = [MeshPair.load(paths[k], paths[k + 1], max_bytes=max_bytes) for k in range(len(paths) - 1)]
-    return [pairs[0].source] + [pair.target for pair in pairs], pairs[0].triangles, pairs[0]
+def chain_source(args) -> dict | None:
+    """Where a farm's workers load the keyframes of a chain from (three or more mesh files),
+    with its durations; None for a pair (cli.arguments.pair_source)."""
+    paths = list(getattr(args, "pair", None) or ())
+    if len(paths) < 3:
+        return None
+    return {"keyframes": [os.path.abspath(path) for path in paths],
+            "max_bytes": getattr(args, "max_input", DEFAULT_MAX_INPUT_BYTES),
+            "durations": parse_durations(args.durations) if args.durations is not None else None}
 
 
 def chain_timeline(args) -> FrameTimeline | None:
@@ -96,7 +94,6 @@ def chain_timeline(args) -> FrameTimeline | None:
     --durations must give one positive number per keyframe interval."""
     if not is_chain(args):
         return None
-    chain_farm_error(args)
     paths = list(getattr(args, "pair", None) or ())
     keyframes = len(paths) if len(paths) >= 3 else 2
     durations = parse_durations(args.durations) if args.durations is not None else None
@@ -107,10 +104,11 @@ def chain_timeline(args) -> FrameTimeline | None:
 
 
 def chain_morph(args, load_pair, build_morph):
-    """A function of no arguments that builds the morph of keyframe-timed render options: a
-    MorphChain of three or more mesh files (read and checked here, so a bad file is exit 2
-    before any work), or for a pair ``build_morph(args, pair)``, a Morph (``load_pair(args)``
-    here). Either warns of its findings when built (and fails with --strict)."""
+    """(a function of no arguments that builds the morph, the pairs of its segments) of
+    keyframe-timed render options: a MorphChain of three or more mesh files (read and checked
+    here, so a bad file is exit 2 before any work), or for a pair ``build_morph(args, pair)``, a
+    Morph (``load_pair(args)`` here). Either warns of its findings when built (and fails with
+    --strict)."""
     paths = list(getattr(args, "pair", None) or ())
     if len(paths) < 3:
         pair = load_pair(args)
@@ -122,12 +120,12 @@ def chain_morph(args, load_pair, build_morph):
                 raise RenderError(f"--strict: {len(findings)} finding(s) about the pair (above); nothing was written")
             return morph
 
-        return make_morph
+        return make_morph, [pair]
     if args.example:
         raise UsageError("give either keyframe files or --example NAME, not both")
-    keyframes, triangles, first = load_keyframes(paths, getattr(args, "max_input", DEFAULT_MAX_INPUT_BYTES))
+    keyframes, triangles, pairs = load_keyframes(paths, getattr(args, "max_input", DEFAULT_MAX_INPUT_BYTES))
     durations = parse_durations(args.durations) if args.durations is not None else None
-    options = morph_options_from(args, first)  # --root, --anchor checked before any work
+    options = morph_options_from(args, pairs[0])  # --root, --anchor checked before any work
 
     def make_chain():
         device = resolve_device(args.device)
@@ -136,17 +134,17 @@ def chain_morph(args, load_pair, build_morph):
             chain = MorphChain(keyframes, triangles, durations, device=device, names=paths, **options)
         except ValueError as error:
             raise UsageError(str(error)) from None
-        _warn_segments(args, chain, paths)
+        warn_segments(args, chain.reports, paths)
         return chain
 
-    return make_chain
+    return make_chain, pairs
 
 
-def _warn_segments(args, chain, paths) -> None:
-    """Each segment's findings, as warnings that name its two keyframe files; with --strict
-    they fail the render before anything is written."""
+def warn_segments(args, reports, paths) -> None:
+    """Each segment's findings (``reports``: one check report per segment), as warnings that
+    name its two keyframe files; with --strict they fail the render before anything is written."""
     count = 0
-    for k, report in enumerate(chain.reports):
+    for k, report in enumerate(reports):
         for line in pair_findings(report):
             count += 1
             warnings.warn(f"{paths[k]} -> {paths[k + 1]}: {line}", PairWarning, stacklevel=2)

@@ -23,7 +23,7 @@ from gpumorph.cli.arguments import (
     resolve_device,
     solver_options_from,
 )
-from gpumorph.cli.chain import chain_morph, chain_timeline
+from gpumorph.cli.chain import chain_morph, chain_source, chain_timeline, warn_segments
 from gpumorph.cli.output import (
     emit_json,
     format_check,
@@ -169,11 +169,13 @@ def cmd_render(args) -> int:
     if timeline is not None:
         args.timeline, args.count = timeline, len(timeline)
     check_render_output(args)
-    if timeline is not None:
-        make_morph = chain_morph(args, load_pair, build_morph)
-        return run_dry_run(args) if args.dry_run else run_render(args, make_morph)
-    pair = load_pair(args)
     on_farm = bool(args.workers or args.scheduler)
+    if timeline is not None:
+        make_morph, pairs = chain_morph(args, load_pair, build_morph)
+        if args.dry_run:
+            return run_dry_run(args, _farm_chunks(args) if on_farm else None)
+        return (run_farm(args, pairs if len(pairs) > 1 else pairs[0]) if on_farm else run_render(args, make_morph))
+    pair = load_pair(args)
     if args.dry_run:
         return run_dry_run(args, _farm_chunks(args) if on_farm else None)
     if on_farm:
@@ -197,7 +199,8 @@ def run_dry_run(args, extra: dict | None = None) -> int:
 def _farm_chunks(args) -> dict:
     """What a dry run adds to the plan on a farm: {"chunks": the frames of each task}."""
     farm.check_output(args.output)
-    plan = plan_frames(args.output, args.count, args.frames, ease=args.ease, overwrite=args.overwrite)
+    plan = plan_frames(args.output, args.count, args.frames, ease=args.ease, overwrite=args.overwrite,
+                       times=getattr(args, "timeline", None))
     return {"chunks": farm.chunk_frames([item["frame"] for item in plan if item["action"] == "render"],
                                         args.chunk_size)}
 
@@ -253,10 +256,12 @@ def run_render(args, morph) -> int:
     return _render_and_report(args, render)
 
 
-def run_farm(args, pair: MeshPair) -> int:
-    """``gpumorph render ... --workers N | --scheduler ADDRESS``: render, report, the exit code."""
+def run_farm(args, pair) -> int:
+    """``gpumorph render ... --workers N | --scheduler ADDRESS``: render, report, the exit code.
+    pair: the MeshPair, or a keyframe chain's segment pairs (a list, see cli/chain.py)."""
     farm.check_output(args.output)
-    options = morph_options_from(args, pair)
+    pairs = pair if isinstance(pair, list) else [pair]
+    options = morph_options_from(args, pairs[0])
     device = args.device
     if device == "auto" and (args.tol is not None or args.max_iter is not None):
         # a local cluster's auto device is this host's; a scheduler's workers pick their own
@@ -265,12 +270,18 @@ def run_farm(args, pair: MeshPair) -> int:
     farm.require_distributed()
     settings = render_settings_from(args)
     # the workers build the Morphs; the pair's findings need no solver, so the client has them
-    _warn_findings(args, check(pair, angles=args.angles, device=host_device(), root=args.root))
+    reports = [check(each, angles=args.angles, device=host_device(), root=args.root) for each in pairs]
+    if len(pairs) > 1:
+        warn_segments(args, reports, args.pair)
+    else:
+        _warn_findings(args, reports[0])
+    timeline = getattr(args, "timeline", None)
 
     def render(on_frame, progress):
         job = {key: getattr(args, key) for key in ("count", "frames", "workers", "scheduler", "chunk_size", "retries",
                                                    "device", "gl_device", "ease", "overwrite", "allow_unconverged")}
-        return farm.render_farm(pair_source(args), args.output, morph_options=options, on_frame=on_frame,
-                                progress=progress, **job, **{key: settings[key] for key in farm.RENDER_OPTIONS})
+        return farm.render_farm(chain_source(args) or pair_source(args), args.output, morph_options=options,
+                                on_frame=on_frame, progress=progress, timeline=timeline.job() if timeline else None,
+                                **job, **{key: settings[key] for key in farm.RENDER_OPTIONS})
 
     return _render_and_report(args, render, "workers", "chunks")

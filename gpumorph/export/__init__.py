@@ -12,7 +12,7 @@ complete; frames that exist are skipped unless ``overwrite``; temporary files of
 died (SIGKILL) are removed by the next run that renders those frames.
 
 The modules, one job each: ``frames`` (times, frame specs, paths, plans, frame records),
-``files`` (atomic files, stale temporaries), ``png`` and ``video`` (the writers), ``run`` (a
+``timeline`` (keyframe frames, holds, ping-pong), ``files`` (atomic files, stale temporaries), ``png`` and ``video`` (the writers), ``run`` (a
 run's plan, records and summary; signals), ``animation`` (the render loop). Solving frames in
 sequence and their bounds live beside Morph, in :mod:`gpumorph.morph.sequence`.
 """
@@ -56,6 +56,7 @@ from gpumorph.export.run import (
     summary_line,
     summary_record,
 )
+from gpumorph.export.timeline import FrameTimeline, timeline_length
 from gpumorph.export.video import DEFAULT_PRESET, DEFAULT_QUALITY, FPS_RANGES, PRESETS, VideoWriter, check_fps
 from gpumorph.morph.sequence import frame_cache_bytes
 
@@ -70,6 +71,7 @@ __all__ = [
     "PRESETS",
     "TEMPORARY_SUFFIX",
     "VIEW_FIT_LIMIT",
+    "FrameTimeline",
     "FrameTimes",
     "Interrupted",
     "PngSequence",
@@ -105,6 +107,7 @@ __all__ = [
     "summary_line",
     "summary_record",
     "temporary_prefix",
+    "timeline_length",
     "unconverged_error",
     "view_frames",
     "write_atomically",

@@ -78,6 +78,12 @@ class FrameTimeline(Sequence):
         times[stops] = T
         return times
 
+    def job(self) -> dict:
+        """What a farm's workers make this timeline again from (JSON), less the ease:
+        ``FrameTimeline(**timeline.job(), ease=ease)``."""
+        return {"count": self.count, "key_times": [float(t) for t in self.key_times], "hold": self.hold,
+                "pingpong": self.pingpong}
+
     @property
     def keyframe_frames(self) -> list[int]:
         """The frames drawn at a keyframe, holds included, in order."""

@@ -24,7 +24,7 @@ from gpumorph.export import (
     start_run,
     view_frames,
 )
-from gpumorph.farm.worker import bounds_task, render_task
+from gpumorph.farm.worker import bounds_task, job_times, render_task
 from gpumorph.morph.sequence import union_bounds
 
 __all__ = [
@@ -119,7 +119,7 @@ def _source_key(pair, source) -> str:
     digest = hashlib.sha256()
     if source is not None:
         digest.update(json.dumps(source, sort_keys=True).encode())
-        for path in source.get("paths", ()):
+        for path in [*source.get("paths", ()), *source.get("keyframes", ())]:
             stat = os.stat(path)
             digest.update(f"{stat.st_size}:{stat.st_mtime_ns}".encode())
     else:
@@ -152,13 +152,17 @@ def render_farm(
     allow_unconverged: bool = False,
     on_frame=None,
     progress: bool | None = None,
+    timeline: dict | None = None,
     **render_options,
 ) -> dict:
     """Render an animation on Dask workers; the same files as :func:`export.render_animation`.
 
     pair: a MeshPair (scattered to the workers once), or the source the workers load it from:
     ``{"paths": ["pair.npz"]}`` (absolute paths on a file system they share) or
-    ``{"example": "spiral", "size": 2000}``.
+    ``{"example": "spiral", "size": 2000}``; or the keyframe mesh files of a MorphChain,
+    ``{"keyframes": [paths], "durations": None or [K - 1 shares]}``.
+    timeline: a keyframe FrameTimeline's ``job()`` (holds, ping-pong) in place of ``count``
+    frames eased by ``ease``.
     output: a PNG frame template (``frames/frame_####.png``) on a file system the workers share.
     client / scheduler / workers: a distributed Client, a scheduler address, or the number of
     local worker processes to start (one of them).
@@ -188,10 +192,12 @@ def render_farm(
     if workers is not None and int(workers) < 1:
         raise UsageError(f"workers {workers} must be at least 1")
     output = os.path.abspath(os.fspath(output))
-    run = start_run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame)
+    run = start_run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame,
+                    times=job_times({"count": count, "ease": ease, "timeline": timeline}))
     source = None if hasattr(pair, "triangles") else dict(pair)
-    if source is not None and "paths" in source:
-        source["paths"] = [os.path.abspath(os.fspath(path)) for path in source["paths"]]
+    for key in ("paths", "keyframes"):
+        if source is not None and key in source:
+            source[key] = [os.path.abspath(os.fspath(path)) for path in source[key]]
     chunks = chunk_frames([item["frame"] for item in run.todo], chunk_size)
     view = settings["view"]
     n_workers = 0
@@ -209,6 +215,7 @@ def render_farm(
             "output": run.template,
             "count": run.count,
             "ease": ease,
+            "timeline": timeline,
             "overwrite": overwrite,
             "allow_unconverged": bool(allow_unconverged),
             "settings": settings,
@@ -277,7 +284,7 @@ def _run_job(client, job, pair, chunks, chunk_size, retries, report, progress):
                 except Exception as error:  # the chunk failed on every try: its frames are listed
                     message = f"chunk of frames {format_frames(chunk_of[future.key])}: {describe_error(error)}"
                     plan = plan_frames(job["output"], job["count"], chunk_of[future.key], ease=job["ease"],
-                                       overwrite=True)
+                                       overwrite=True, times=job_times(job))
                     chunk_records, caught = [frame_record(item, "failed", error=message) for item in plan], []
                 relay.show(caught)
                 for record in chunk_records:

@@ -15,6 +15,7 @@ import warp as wp
 from gpumorph import gallery
 from gpumorph.devices import init_quiet
 from gpumorph.export import (
+    FrameTimeline,
     FrameTimes,
     frame_record,
     make_renderer,
@@ -23,7 +24,7 @@ from gpumorph.export import (
     render_items,
 )
 from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshPair
-from gpumorph.morph import Morph
+from gpumorph.morph import Morph, MorphChain, load_keyframes
 from gpumorph.morph.sequence import frame_bounds
 from gpumorph.render import create_context
 
@@ -32,6 +33,7 @@ __all__ = [
     "GL_DEVICE_VARIABLE",
     "WorkerState",
     "bounds_task",
+    "job_times",
     "load_source",
     "render_task",
     "worker_devices",
@@ -92,6 +94,25 @@ def worker_devices(job: dict, slot=None) -> tuple[str, int | None]:
     return device, gl_device
 
 
+def job_times(job: dict):
+    """Every frame's t of a job: FrameTimes(count, ease), or the keyframe FrameTimeline that
+    ``job["timeline"]`` describes (FrameTimeline.job)."""
+    timeline = job.get("timeline")
+    if timeline:
+        return FrameTimeline(**timeline, ease=job["ease"])
+    return FrameTimes(job["count"], job["ease"])
+
+
+def build_morph(source: dict, pair, device, options: dict):
+    """The Morph of a job's pair, or for ``{"keyframes": [paths], "durations": ...}`` the
+    MorphChain through those mesh files."""
+    if "keyframes" in source:
+        keyframes, triangles, _ = load_keyframes(source["keyframes"], source.get("max_bytes", DEFAULT_MAX_INPUT_BYTES))
+        return MorphChain(keyframes, triangles, source.get("durations"), device=device, names=source["keyframes"],
+                          **options)
+    return Morph(pair if pair is not None else load_source(source), device=device, **options)
+
+
 def load_source(source: dict):
     """The MeshPair of a job's source: ``{"paths": [...], "max_bytes": limit (optional)}`` or
     ``{"example": name, "size": n}``."""
@@ -131,9 +152,7 @@ class WorkerState:
         self.morph_key = self.morph = None
         init_quiet()  # Warp's greeting would go to every worker's log
         device, gl_device = worker_devices(job)
-        if pair is None:
-            pair = load_source(job["source"])
-        morph = Morph(pair, device=device, **job["morph"])
+        morph = build_morph(job["source"] or {}, pair, device, job["morph"])
         self.morph_key, self.morph, self.device, self.gl_device = job["morph_key"], morph, device, gl_device
         self.builds += 1
         return morph
@@ -167,7 +186,7 @@ def bounds_task(job: dict, frames: list[int], pair=None):
     state = worker_state()
     with state.lock, warnings.catch_warnings(record=True) as caught:
         morph = state.morph_for(job, pair)
-        box, _ = frame_bounds(morph, FrameTimes(job["count"], job["ease"]), keep_bytes=0, indices=frames)
+        box, _ = frame_bounds(morph, job_times(job), keep_bytes=0, indices=frames)
     return box, [(warning.category, str(warning.message)) for warning in caught]
 
 
@@ -175,14 +194,16 @@ def render_task(job: dict, frames: list[int], pair=None):
     """On a worker: render the frames of one chunk that are not there yet; (their records, warnings)."""
     state = worker_state()
     with state.lock, warnings.catch_warnings(record=True) as caught:
-        plan = plan_frames(job["output"], job["count"], frames, ease=job["ease"], overwrite=job["overwrite"])
+        times = job_times(job)
+        plan = plan_frames(job["output"], job["count"], frames, ease=job["ease"], overwrite=job["overwrite"],
+                           times=times)
         records = [frame_record(item, "skipped") for item in plan if item["action"] == "skip"]
         todo = [item for item in plan if item["action"] == "render"]
         if todo:
             morph = state.morph_for(job, pair)
             renderer = state.renderer_for(job, morph)
             remove_stale_temporaries([item["path"] for item in todo])
-            render_items(morph, renderer, todo, on_record=records.append, times=FrameTimes(job["count"], job["ease"]),
+            render_items(morph, renderer, todo, on_record=records.append, times=times,
                          allow_unconverged=job["allow_unconverged"])
         name = worker_name()
         for record in records:

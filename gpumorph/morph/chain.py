@@ -11,7 +11,19 @@ from gpumorph.errors import MeshError, UsageError
 from gpumorph.mesh import MeshPair
 from gpumorph.morph.morph import Morph
 
-__all__ = ["MorphChain", "key_times"]
+__all__ = ["MorphChain", "key_times", "load_keyframes"]
+
+
+def load_keyframes(paths, max_bytes: int | None = None):
+    """(keyframes, triangles, pairs) of two or more mesh files (OBJ, OFF, PLY) of one
+    triangulation: each consecutive two read and checked as a pair (MeshPair.load, so a
+    MeshError names the files); keyframes [(n, 2)], triangles (m, 3), pairs [MeshPair]."""
+    paths = [str(path) for path in paths]
+    if len(paths) < 2:
+        raise UsageError(f"a chain needs at least 2 keyframe files, got {len(paths)}")
+    limit = {} if max_bytes is None else {"max_bytes": max_bytes}
+    pairs = [MeshPair.load(paths[k], paths[k + 1], **limit) for k in range(len(paths) - 1)]
+    return [pairs[0].source] + [pair.target for pair in pairs], pairs[0].triangles, pairs
 
 
 def key_times(durations, count: int) -> np.ndarray:
