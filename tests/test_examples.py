@@ -11,7 +11,7 @@ from gpumorph.errors import RenderError
 from gpumorph.render import create_context
 
 EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
-NAMES = ("coherent_vs_naive", "twisted_ring", "no_morph_exists", "vortex_4k")
+NAMES = ("coherent_vs_naive", "twisted_ring", "no_morph_exists", "vortex_4k", "chain")
 # The cyclic colormap has lightness 0.75 and grey is 200: only the highlight colour (black) and
 # the markers drawn in it are this dark.
 DARK = 40
@@ -155,3 +155,23 @@ def test_vortex_mp4(tmp_path, capsys, device, gl):
         assert all(frame[r, c].min() < 230 for r, c in probes)
     rm, cm = (r0 + r1) // 2, (c0 + c1) // 2
     assert np.abs(first[rm - 2 : rm + 3, cm - 2 : cm + 3] - last[rm - 2 : rm + 3, cm - 2 : cm + 3]).max() > 40
+
+
+def test_chain_winds_on_across_its_keyframe(tmp_path, capsys, device, gl):
+    module = load("chain")
+    folder = tmp_path / "frames"
+    args = ["-o", str(folder / "chain_####.png"), "--count", "5", "--hold", "1", "--size", "64x64",
+            "--triangles", "1500", "--device", device]
+    assert module.main(args) == 0
+    out = capsys.readouterr().out
+    # the second segment's turn adds to the first's: two turns at K2, not one again
+    turns = [float(x) for x in re.search(r"largest cumulative turn (\S+), (\S+), (\S+) turns", out).groups()]
+    assert turns[0] == 0.0 and turns[1] == pytest.approx(1.0, abs=0.05) and turns[2] == pytest.approx(2.0, abs=0.05)
+    assert float(re.search(r"passed within (\S+) of the diameter", out).group(1)) < 1e-6
+    assert "0 degenerate triangle-frames in 8 frames" in out and "rendered 8 frames (64x64)" in out
+    names = sorted(p.name for p in folder.iterdir())
+    assert len(names) == 8
+    # a held keyframe is the same picture twice; K2 (two colour cycles) differs from K1 (one)
+    frame = [(folder / name).read_bytes() for name in names]
+    assert frame[0] == frame[1] and frame[3] == frame[4] and frame[6] == frame[7]
+    assert frame[4] != frame[7]
