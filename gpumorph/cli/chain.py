@@ -10,7 +10,8 @@ import os
 import re
 import warnings
 
-from gpumorph.cli.arguments import morph_options_from, resolve_device, solver_options_from
+from gpumorph.cli.arguments import morph_options_from, render_settings_from, resolve_device, solver_options_from
+from gpumorph.cli.memory import check_job_memory
 from gpumorph.cli.output import pair_findings, warn_findings
 from gpumorph.errors import PairWarning, RenderError, UsageError
 from gpumorph.export.timeline import FrameTimeline
@@ -124,6 +125,10 @@ def chain_morph(args, load_pair, build_morph):
     if args.example:
         raise UsageError("give either keyframe files or --example NAME, not both")
     keyframes, triangles, pairs = load_keyframes(paths, getattr(args, "max_input", DEFAULT_MAX_INPUT_BYTES))
+    # K - 1 Morphs: estimated as one of (K - 1) m triangles (the buffers drawn are counted as many
+    # times over, a small part beside the morphs)
+    check_job_memory(args, resolve_device(args.device), len(pairs) * pairs[0].n_triangles,
+                     len(pairs) * pairs[0].n_vertices, settings=render_settings_from(args))
     durations = parse_durations(args.durations) if args.durations is not None else None
     options = morph_options_from(args, pairs[0])  # --root, --anchor checked before any work
 
