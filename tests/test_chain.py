@@ -239,6 +239,16 @@ def test_a_chain_on_farm_workers_writes_the_one_process_files(tmp_path, keyframe
     assert {path.name: path.read_bytes() for path in sorted(farmed.glob("f_*.png"))} == frames
 
 
+def test_cli_help_says_how_many_frames_and_bad_holds_are_one_line(capsys):
+    with pytest.raises(SystemExit):
+        main(["render", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--count 10 --hold 2 with 3 keyframes writes 10 + 2*3 = 16 frames" in text
+    assert main(["render", "a.obj", "b.obj", "c.obj", "-o", "f.png", "--hold=-1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--hold" in err and "at least 0" in err
+
+
 def test_cli_dry_run_plans_the_timeline(tmp_path, keyframe_files, capsys):
     import json
 

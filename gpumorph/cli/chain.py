@@ -13,6 +13,7 @@ import warnings
 from gpumorph.cli.arguments import morph_options_from, render_settings_from, resolve_device, solver_options_from
 from gpumorph.cli.memory import check_job_memory
 from gpumorph.cli.output import pair_findings, warn_findings
+from gpumorph.cli.values import non_negative_int
 from gpumorph.errors import PairWarning, RenderError, UsageError
 from gpumorph.export.timeline import FrameTimeline
 from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES
@@ -48,16 +49,6 @@ def parse_durations(text: str) -> list[float]:
     return values
 
 
-def _hold(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise UsageError(f"--hold {text!r} is not a whole number") from None
-    if value < 0:
-        raise UsageError(f"--hold {value} must be at least 0")
-    return value
-
-
 def add_chain_arguments(group) -> None:
     """--durations, --pingpong and --hold of `gpumorph render` (an argparse parser or group)."""
     group.add_argument("--durations", default=None, metavar="D1,D2,...",
@@ -67,7 +58,7 @@ def add_chain_arguments(group) -> None:
                             "in velocity there)")
     group.add_argument("--pingpong", action="store_true",
                        help="after the last keyframe, run back to the first (the last frame is not repeated)")
-    group.add_argument("--hold", type=_hold, default=0, metavar="H",
+    group.add_argument("--hold", type=non_negative_int, default=0, metavar="H",
                        help=f"H extra copies of the frame at each keyframe (default 0). {FRAME_COUNT_HELP}")
 
 

@@ -61,7 +61,8 @@ class MorphChain:
     ease-in-out) comes to rest at every keyframe, so the motion passes through a keyframe without
     a jump in velocity (linear keeps each segment's own constant pace, and velocity jumps there).
     morph_options: Morph's keyword arguments (angles, weights, anchor, device, solver, root,
-    solver_options), the same for every segment.
+    solver_options), the same for every segment. names: what errors call the keyframes
+    (default "keyframe k"; the command line gives their file names).
 
     Attributes: segments (the Morphs), key_times (K,), triangles, device, keyframe_angles
     (K, m): each triangle's cumulative rotation at each keyframe (0 at the first, then the sum
@@ -73,15 +74,14 @@ class MorphChain:
     accuracy); angles_at(t) is the cumulative angle of each triangle at t, continuous in t.
     """
 
-    def __init__(self, keyframes, triangles, durations=None, ease="linear", **morph_options):
+    def __init__(self, keyframes, triangles, durations=None, ease="linear", *, names=None, **morph_options):
         keyframes = list(keyframes)
         if len(keyframes) < 2:
             raise UsageError(f"a chain needs at least 2 keyframes, got {len(keyframes)}")
         self.key_times = key_times(durations, len(keyframes))
         self.ease = ease
         self._ease = Ease(ease)
-        names = morph_options.pop("names", None) or [f"keyframe {k}" for k in range(len(keyframes))]
-        self.names = list(names)
+        self.names = [str(name) for name in names] if names else [f"keyframe {k}" for k in range(len(keyframes))]
         pairs = []
         for k in range(len(keyframes) - 1):
             try:
