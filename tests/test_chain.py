@@ -127,6 +127,24 @@ def test_frames_depend_only_on_their_block(there_and_back):
     assert chain.info is not None and chain.info["converged"]
 
 
+def test_multigrid_segments_start_from_their_key_frames_and_chunks_match(turn, host_device_name):
+    """The CUDA default (amg, key frames within each segment), here on the host device."""
+    chain = MorphChain([turn.source, turn.target, turn.source], turn.triangles, device=host_device_name,
+                       solver="amg")
+    assert chain.key_frames and chain.key_seconds == 0.0
+    timeline = FrameTimeline(41, chain.key_times, "smoothstep", hold=1)
+    whole = {k: V.numpy().copy() for k, V in chain.frame_sequence(timeline, batch=4)}
+    assert chain.key_seconds > 0.0  # each segment solved its key frames once, for this sequence
+    part = {k: V.numpy().copy() for k, V in chain.frame_sequence(timeline, indices=[9, 10, 21, 30], batch=4)}
+    for k, V in part.items():
+        np.testing.assert_array_equal(V, whole[k])
+    d = diameter(turn.source, turn.target)
+    keys = [k for k in timeline.keyframe_frames]
+    for k, K in zip(keys[::2], (turn.source, turn.target, turn.source)):
+        assert np.abs(whole[k] - K).max() <= 1e-6 * d
+    assert chain.info["converged"]
+
+
 def test_keyframe_errors_name_the_keyframe(turn):
     folded = turn.target.copy()
     folded[[1, 2]] = folded[[2, 1]]
