@@ -24,6 +24,7 @@ from gpumorph.cli.arguments import (
     solver_options_from,
 )
 from gpumorph.cli.encode import encode_options_from
+from gpumorph.cli.chain import chain_morph, chain_source, chain_timeline, warn_segments
 from gpumorph.cli.output import (
     emit_json,
     format_check,
@@ -167,13 +168,24 @@ def cmd_render(args) -> int:
     # in a dry run too
     render_settings_from(args)
     encode_options_from(args)
+    timeline = chain_timeline(args)  # keyframe chains, --hold, --pingpong (cli/chain.py), or None
+    if timeline is not None:
+        args.timeline, args.count = timeline, len(timeline)
     check_render_output(args)
-    pair = load_pair(args)
     on_farm = bool(args.workers or args.scheduler)
-    texture = texturing_from(args, pair)  # images read here: a bad one is exit 2 before any work
-    if texture is not None and on_farm:
-        raise UsageError("--texture renders in one process: the render farm (--workers, --scheduler) "
-                         "does not take it")
+    if timeline is not None:
+        make_morph, pairs = chain_morph(args, load_pair, build_morph)
+        texture = None
+        if getattr(args, "texture", None):
+            if len(pairs) > 1:
+                raise UsageError("--texture takes a pair (a .npz, two mesh files or --example), not a keyframe chain")
+            texture = _texture_for(args, pairs[0], on_farm)
+        if args.dry_run:
+            return run_dry_run(args, _farm_chunks(args) if on_farm else None)
+        return (run_farm(args, pairs if len(pairs) > 1 else pairs[0]) if on_farm
+                else run_render(args, make_morph, texture))
+    pair = load_pair(args)
+    texture = _texture_for(args, pair, on_farm)
     if args.dry_run:
         return run_dry_run(args, _farm_chunks(args) if on_farm else None)
     if on_farm:
@@ -188,6 +200,16 @@ def cmd_render(args) -> int:
     return run_render(args, make_morph, texture)
 
 
+def _texture_for(args, pair, on_farm: bool):
+    """The Texturing of the --texture options for ``pair``, or None; images are read here, so a
+    bad one is exit 2 before any work; the farm does not take textures."""
+    texture = texturing_from(args, pair)
+    if texture is not None and on_farm:
+        raise UsageError("--texture renders in one process: the render farm (--workers, --scheduler) "
+                         "does not take it")
+    return texture
+
+
 def run_dry_run(args, extra: dict | None = None) -> int:
     """``gpumorph render ... --dry-run``: check the options, print the plan as JSON; return 0."""
     render_settings_from(args)  # bad options are usage errors in a dry run too
@@ -197,7 +219,8 @@ def run_dry_run(args, extra: dict | None = None) -> int:
 def _farm_chunks(args) -> dict:
     """What a dry run adds to the plan on a farm: {"chunks": the frames of each task}."""
     farm.check_output(args.output)
-    plan = plan_frames(args.output, args.count, args.frames, ease=args.ease, overwrite=args.overwrite)
+    plan = plan_frames(args.output, args.count, args.frames, ease=args.ease, overwrite=args.overwrite,
+                       times=getattr(args, "timeline", None))
     return {"chunks": farm.chunk_frames([item["frame"] for item in plan if item["action"] == "render"],
                                         args.chunk_size)}
 
@@ -244,6 +267,7 @@ def run_render(args, morph, texture=None) -> int:
             frames=getattr(args, "frames", None),
             overwrite=getattr(args, "overwrite", False),
             allow_unconverged=getattr(args, "allow_unconverged", False),
+            times=getattr(args, "timeline", None),
             progress=progress,
             on_frame=on_frame,
             texture=texture,
@@ -256,10 +280,12 @@ def run_render(args, morph, texture=None) -> int:
     return _render_and_report(args, render)
 
 
-def run_farm(args, pair: MeshPair) -> int:
-    """``gpumorph render ... --workers N | --scheduler ADDRESS``: render, report, the exit code."""
+def run_farm(args, pair) -> int:
+    """``gpumorph render ... --workers N | --scheduler ADDRESS``: render, report, the exit code.
+    pair: the MeshPair, or a keyframe chain's segment pairs (a list, see cli/chain.py)."""
     farm.check_output(args.output)
-    options = morph_options_from(args, pair)
+    pairs = pair if isinstance(pair, list) else [pair]
+    options = morph_options_from(args, pairs[0])
     device = args.device
     if device == "auto" and (args.tol is not None or args.max_iter is not None):
         # a local cluster's auto device is this host's; a scheduler's workers pick their own
@@ -268,12 +294,18 @@ def run_farm(args, pair: MeshPair) -> int:
     farm.require_distributed()
     settings = render_settings_from(args)
     # the workers build the Morphs; the pair's findings need no solver, so the client has them
-    _warn_findings(args, check(pair, angles=args.angles, device=host_device(), root=args.root))
+    reports = [check(each, angles=args.angles, device=host_device(), root=args.root) for each in pairs]
+    if len(pairs) > 1:
+        warn_segments(args, reports, args.pair)
+    else:
+        _warn_findings(args, reports[0])
+    timeline = getattr(args, "timeline", None)
 
     def render(on_frame, progress):
         job = {key: getattr(args, key) for key in ("count", "frames", "workers", "scheduler", "chunk_size", "retries",
                                                    "device", "gl_device", "ease", "overwrite", "allow_unconverged")}
-        return farm.render_farm(pair_source(args), args.output, morph_options=options, on_frame=on_frame,
-                                progress=progress, **job, **{key: settings[key] for key in farm.RENDER_OPTIONS})
+        return farm.render_farm(chain_source(args) or pair_source(args), args.output, morph_options=options,
+                                on_frame=on_frame, progress=progress, timeline=timeline.job() if timeline else None,
+                                **job, **{key: settings[key] for key in farm.RENDER_OPTIONS})
 
     return _render_and_report(args, render, "workers", "chunks")

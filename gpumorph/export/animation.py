@@ -31,7 +31,7 @@ from gpumorph.render import (
     fit_view,
 )
 
-__all__ = ["fit_frames", "make_renderer", "render_animation", "render_items", "render_settings"]
+__all__ = ["fit_frames", "frame_colouring", "make_renderer", "render_animation", "render_items", "render_settings"]
 
 
 def fit_frames(box, size) -> tuple[float, float, float, float]:
@@ -114,6 +114,13 @@ def _solved_items(morph, items, times, cache, allow_unconverged: bool):
         yield item, V, info
 
 
+def frame_colouring(morph, t: float) -> dict:
+    """The renderer's colour arguments of frame t: a keyframe chain's cumulative angles at t
+    (``morph.angles_at(t)``, drawn as they are); none for a Morph, coloured by t * a_T."""
+    angles_at = getattr(morph, "angles_at", None)
+    return {} if angles_at is None else {"angles": angles_at(float(t))}
+
+
 def _collect(inflight, keep: int, collect_one) -> None:
     """Collect the oldest frames of the renderer's pipeline until at most `keep` are in it."""
     while len(inflight) > keep:
@@ -153,7 +160,7 @@ def render_items(morph, renderer, items, *, on_record, cache=None, workers: int 
                 if isinstance(V, Exception):
                     raise V
                 # drawn and read back while the next frame is solved (the renderer's pipeline)
-                renderer.submit(V, float(item["t"]))
+                renderer.submit(V, float(item["t"]), **frame_colouring(morph, item["t"]))
                 inflight.append((item, started, info))
             except UsageError:
                 raise
@@ -189,7 +196,7 @@ def _render_video(morph, renderer, kind, output, todo, settings, cache, finished
                 if info is not None:  # unconverged: say which frame
                     raise RenderError(f"frame {item['frame']}: {V}")
                 raise V
-            renderer.submit(V, float(item["t"]), yuv420)
+            renderer.submit(V, float(item["t"]), yuv420, **frame_colouring(morph, item["t"]))
             inflight.append((item, started, info))
             started = time.perf_counter()
             _collect(inflight, renderer.PIPELINE_DEPTH - 1, collect_one)
@@ -238,6 +245,7 @@ def render_animation(
     texture=None,
     encode_jobs=1,
     encoder: str = "x264",
+    times=None,
 ) -> dict:
     """Render ``count`` frames of ``morph`` to ``output`` and return a summary dict.
 
@@ -260,6 +268,8 @@ def render_animation(
     default such a frame fails (a video fails as a whole).
     encode_jobs, encoder: an MP4 encoded in segments by up to N ffmpeg processes ("auto": see
     :func:`auto_jobs`), joined without re-encoding; x264 or nvenc (see :mod:`export.chunked`).
+    times: every frame's t (a sequence, e.g. a keyframe chain's FrameTimeline) in place of the
+    ``count`` frames at ``ease(k / (count - 1))``; count is then its length.
     on_frame: called with a :func:`frame_record` dict for each finished frame (skipped ones too).
     ctx: a moderngl context to draw with; None makes one (``gl_backend``, ``gl_device``).
     texture: a :class:`~gpumorph.render.Texturing` (images, per-vertex UVs): textured frames.
@@ -274,7 +284,7 @@ def render_animation(
                                background=background, gl_backend=gl_backend, preset=preset or DEFAULT_PRESET,
                                texture=texture)
     settings.update(encode_settings(output, encode_jobs, encoder))
-    run = start_run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame)
+    run = start_run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame, times=times)
     view = settings["view"]
     gl_renderer, used_samples = None, 0
     if run.todo:
