@@ -1,6 +1,7 @@
 """Renderer tests on Mesa llvmpipe, through EGL and through OSMesa (and on CUDA where present)."""
 import importlib.resources
 import math
+import re
 
 import moderngl
 import numpy as np
@@ -69,7 +70,14 @@ def test_every_shader_compiles_from_the_installed_package(ctx):
     package = importlib.resources.files("gpumorph.shaders")
     shipped = {entry.name for entry in package.iterdir() if entry.name.endswith(".glsl")}
     used = {name for stages in PROGRAMS.values() for name in stages.values()}
-    assert used == shipped, "every shipped .glsl file belongs to a program, and every program's file ships"
+    parts = {part for name in shipped for part in re.findall(r'^#include "(.+)"', package.joinpath(name).read_text(), re.M)}
+    assert used | parts == shipped, "every shipped .glsl file is a program's stage or a part they include"
+    assert not parts & used and parts  # colormap_lookup.glsl, shared by the colouring stages
+    for name in used:
+        assert "#include" not in shaders.load_shader(name)
+    assert shaders.load_shader("fill_fragment.glsl").count("vec3 lookup(") == shaders.load_shader(
+        "texture_fragment.glsl").count(
+        "vec3 lookup(") == 1
     with ctx:
         for name in PROGRAMS:
             program = render.compile_program(ctx, name)
@@ -530,3 +538,22 @@ def test_transparent_edges_have_straight_alpha(ctx):
     edge = (alpha > 64) & (alpha < 255)
     assert edge.sum() > 20
     np.testing.assert_allclose(image[edge][:, :3].astype(float), np.broadcast_to(colour, (edge.sum(), 3)), atol=6)
+
+
+def test_shader_includes_that_loop_or_are_missing_are_named(tmp_path, monkeypatch):
+    import importlib
+
+    folder = tmp_path / "fake"
+    folder.mkdir()
+    (folder / "a.glsl").write_text('#version 430 core\n#include "b.glsl"\nvoid main() {}\n')
+    (folder / "b.glsl").write_text('#include "a.glsl"\n')
+    (folder / "c.glsl").write_text('#include "gone.glsl"\n')
+    monkeypatch.setattr(importlib.resources, "files", lambda package: folder)
+    shaders.load_shader.cache_clear()
+    try:
+        with pytest.raises(RenderError, match=r"a\.glsl includes itself \(through a\.glsl -> b\.glsl\)"):
+            shaders.load_shader("a.glsl")
+        with pytest.raises(RenderError, match=r"gone\.glsl \(included by c\.glsl\) is missing"):
+            shaders.load_shader("c.glsl")
+    finally:
+        shaders.load_shader.cache_clear()
