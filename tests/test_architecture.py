@@ -9,7 +9,7 @@ PACKAGE = ROOT / "gpumorph"
 # Stages in the order data flows; a module may import its own stage and those before it.
 # errors, devices, kernels and shaders are for everyone.
 STAGES = ["errors", "devices", "easing", "kernels", "shaders", "mesh", "topology", "gallery", "shapes", "solve", "morph",
-          "render", "export", "farm", "cli"]
+          "render", "plots", "export", "farm", "cli"]
 MAX_LINES = 400
 
 
