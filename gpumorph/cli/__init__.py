@@ -20,6 +20,8 @@ from gpumorph.cli.arguments import (
 )
 from gpumorph.cli.commands import cmd_check, cmd_example, cmd_interpolate, cmd_render, run_dry_run, run_farm, run_render
 from gpumorph.cli.pair import add_pair_command
+from gpumorph.cli.plots import add_check_plot_arguments, add_contact_sheet_argument
+from gpumorph.cli.report import add_report_command
 from gpumorph.cli.output import report_error, show_startup_messages, warnings_to_stderr
 from gpumorph.cli.values import MAX_EXAMPLE_TRIANGLES, example_triangles, non_negative_int
 from gpumorph.errors import RenderError, UsageError
@@ -58,6 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--strict", action="store_true",
                        help="exit 1 when there is a finding: angles not coherent, inverted target triangles, "
                             "degenerate triangles in a sampled frame")
+    add_check_plot_arguments(check)
     add_verbose_argument(check)
     check.set_defaults(run=cmd_check)
 
@@ -85,12 +88,14 @@ def build_parser() -> argparse.ArgumentParser:
     example.set_defaults(run=cmd_example)
 
     add_pair_command(sub)
+    add_report_command(sub)
 
     render = sub.add_parser("render", help="render the morph to PNG frames, MP4 or GIF")
     add_pair_arguments(render)
     add_morph_arguments(render)
     add_render_arguments(render)
     add_farm_arguments(render)
+    add_contact_sheet_argument(render)
     add_verbose_argument(render)
     render.set_defaults(run=cmd_render)
     return parser

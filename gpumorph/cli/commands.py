@@ -32,6 +32,8 @@ from gpumorph.cli.output import (
     report_outcome,
     warn_findings,
 )
+from gpumorph.cli.plots import check_contact_sheet, check_plot_output, contact_sheet_of, write_check_plot, \
+    write_contact_sheet
 from gpumorph.cli.values import parse_times
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import (
@@ -81,6 +83,7 @@ def build_morph(args, pair: MeshPair):
 
 
 def cmd_check(args) -> int:
+    check_plot_output(args)  # before any work
     pair = load_pair(args)
     check_root(args.root, pair)
     device = resolve_device(args.device)
@@ -93,6 +96,7 @@ def cmd_check(args) -> int:
     except ValueError as error:
         raise UsageError(str(error)) from None
     print(json.dumps(report, indent=1) if args.json else format_check(report))
+    write_check_plot(args, pair, report)
     return 1 if (args.strict and pair_findings(report)) else 0
 
 
@@ -165,6 +169,7 @@ def cmd_render(args) -> int:
     # in a dry run too
     render_settings_from(args)
     check_render_output(args)
+    check_contact_sheet(args)
     pair = load_pair(args)
     on_farm = bool(args.workers or args.scheduler)
     if args.dry_run:
@@ -224,9 +229,10 @@ def run_render(args, morph) -> int:
         return run_dry_run(args)
     settings = render_settings_from(args)
     check_render_output(args)
+    sheet = contact_sheet_of(args)
 
     def render(on_frame, progress):
-        return render_animation(
+        summary = render_animation(
             morph,
             args.output,
             count=args.count,
@@ -240,7 +246,10 @@ def run_render(args, morph) -> int:
             **{key: settings[key] for key in ("size", "samples", "view", "fps", "quality", "colormap",
                                               "wireframe", "highlight_degenerate", "background", "gl_backend",
                                               "preset")},
+            contact_sheet=sheet,
         )
+        write_contact_sheet(sheet)
+        return summary
 
     return _render_and_report(args, render)
 

@@ -231,6 +231,7 @@ def render_animation(
     ctx=None,
     preset: str = None,
     allow_unconverged: bool = False,
+    contact_sheet=None,
 ) -> dict:
     """Render ``count`` frames of ``morph`` to ``output`` and return a summary dict.
 
@@ -252,6 +253,7 @@ def render_animation(
     allow_unconverged: write frames whose solve missed its tolerance (``morph.info``); by
     default such a frame fails (a video fails as a whole).
     on_frame: called with a :func:`frame_record` dict for each finished frame (skipped ones too).
+    contact_sheet: an export.ContactSheet: gets the frames this run renders (write it after).
     ctx: a moderngl context to draw with; None makes one (``gl_backend``, ``gl_device``).
     progress: a tqdm bar on stderr; None shows it when stderr is a terminal.
 
@@ -265,6 +267,8 @@ def render_animation(
     run = start_run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame)
     view = settings["view"]
     gl_renderer, used_samples = None, 0
+    if contact_sheet is not None:
+        contact_sheet.choose(run.todo)
     if run.todo:
         # a place that cannot take the output is a usage error before any work
         check_output_path(run.template, make_folders=True)
@@ -278,11 +282,11 @@ def render_animation(
                                       indices=view_frames(run.count))
             view = fit_frames(box, settings["size"])
         gl_renderer, used_samples = _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress,
-                                                 allow_unconverged)
+                                                 allow_unconverged, contact_sheet)
     return run.summary(settings, view, used_samples, gl_renderer)
 
 
-def _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress, allow_unconverged):
+def _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress, allow_unconverged, sheet=None):
     from tqdm import tqdm
 
     own_context = ctx is None
@@ -302,6 +306,7 @@ def _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress, al
         if folder:
             os.makedirs(folder, exist_ok=True)
         renderer = make_renderer(ctx, morph, settings, view)
+        renderer = sheet.watch(renderer) if sheet is not None else renderer
         with tqdm(total=len(run.todo), unit="frame", file=sys.stderr, disable=not show, leave=False) as bar:
 
             def finished(record):

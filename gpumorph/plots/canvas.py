@@ -61,6 +61,7 @@ class Chart:
     def __init__(self, draw: ImageDraw.ImageDraw, box, xlim, ylim, *, title: str = "", xlabel: str = "",
                  ylabel: str = ""):
         self.draw = draw
+        self._points = []  # pixel positions of the lines drawn (where a legend would hide them)
         left, top, right, bottom = box
         # room for the tick labels (left, bottom), the title (top) and the axis labels
         self.box = (left + 62, top + 26, right - 12, bottom - 44)
@@ -101,6 +102,11 @@ class Chart:
     def line(self, xs, ys, color, width: int = 3) -> None:
         px, py = self.to_pixels(xs, ys)
         points = [(float(a), float(b)) for a, b in zip(px, py) if math.isfinite(a) and math.isfinite(b)]
+        if len(points) > 1:  # a legend must not hide the segments between the points either
+            P = np.array(points)
+            f = np.linspace(0, len(P) - 1, 8 * len(P))
+            self._points.extend(zip(np.interp(f, np.arange(len(P)), P[:, 0]), np.interp(f, np.arange(len(P)), P[:, 1])))
+        self._points.extend(points)
         if len(points) > 1:
             self.draw.line(points, fill=color, width=width, joint="curve")
         elif points:
@@ -116,13 +122,29 @@ class Chart:
         for x in range(int(bx0), int(bx1), 2 * dash):
             self.draw.line([(x, py), (min(x + dash, bx1), py)], fill=color)
 
-    def legend(self, entries, corner: str = "upper right") -> None:
-        """Entries (label, colour) as short lines with their labels in a corner of the axes."""
+    def legend(self, entries, corner: str = "best") -> None:
+        """Entries (label, colour) as short lines with their labels in a corner of the axes
+        ("upper right", ..., or "best": the corner that hides the fewest points of the lines)."""
         bx0, by0, bx1, by1 = self.box
         width = max(text_width(label, 13) for label, _ in entries) + 44
         height = 20 * len(entries) + 8
-        x = bx1 - width - 8 if "right" in corner else bx0 + 8
-        y = by0 + 8 if "upper" in corner else by1 - height - 8
+
+        def place(name):
+            x = bx1 - width - 8 if "right" in name else bx0 + 8
+            y = by0 + 8 if "upper" in name else by1 - height - 8
+            return x, y
+
+        if corner == "best":
+            points = np.array(self._points).reshape(-1, 2)
+
+            def hidden(name):
+                x, y = place(name)
+                inside = ((points[:, 0] >= x - 4) & (points[:, 0] <= x + width + 4) & (points[:, 1] >= y - 4)
+                          & (points[:, 1] <= y + height + 4))
+                return int(inside.sum())
+
+            corner = min(("upper right", "upper left", "lower right", "lower left"), key=hidden)
+        x, y = place(corner)
         self.draw.rectangle([x, y, x + width, y + height], fill=BACKGROUND, outline=GRID)
         for i, (label, color) in enumerate(entries):
             row = y + 14 + 20 * i

@@ -1,0 +1,68 @@
+"""The data of ``gpumorph report``: per sampled frame of a Morph, the smallest triangle area
+ratio (signed area at t over the source area, min over triangles), the number of degenerate
+triangles (signed area <= 0) and the largest rotation of a triangle, measured."""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["DEFAULT_SAMPLES", "morph_curves", "sample_times", "summarize"]
+
+DEFAULT_SAMPLES = 65  # t = 0, 1/64, ..., 1
+
+
+def sample_times(count: int) -> np.ndarray:
+    """t = k / (count - 1), k = 0 .. count - 1 (count >= 2)."""
+    return np.linspace(0.0, 1.0, int(count))
+
+
+def _edges(X: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """(m, 2, 2): columns v1 - v0 and v2 - v0 of each triangle."""
+    return np.stack([X[F[:, 1]] - X[F[:, 0]], X[F[:, 2]] - X[F[:, 0]]], axis=-1)
+
+
+def morph_curves(morph, count: int = DEFAULT_SAMPLES) -> dict:
+    """Over ``count`` frames t = k / (count - 1) of ``morph`` (solved by morph.frame_sequence):
+    {"t", "smallest_area_ratio" (per frame), "smallest_triangle" (where), "degenerate" (number of
+    triangles with signed area <= 0), "largest_rotation" (radians, per frame)}.
+
+    The rotation of a triangle at t is that of the polar decomposition of the linear map taking
+    its source edges to its edges at t, unwrapped from frame to frame (each step taken within
+    pi), so it counts whole turns; a degenerate triangle's rotation is whatever its map gives."""
+    times = sample_times(count)
+    F = np.asarray(morph.triangles, dtype=np.int64)
+    source = np.abs(morph.source_areas)
+    source = np.where(source > 0, source, 1.0)
+    inverse = np.linalg.inv(_edges(np.asarray(morph.pair.source, dtype=np.float64), F))
+    ratio_min, where, degenerate, rotation = [], [], [], []
+    turned, previous = np.zeros(len(F)), None
+    for _, V in morph.frame_sequence(times):
+        areas = morph.signed_areas(V)
+        ratio = areas / source
+        worst = int(np.argmin(ratio))
+        ratio_min.append(float(ratio[worst]))
+        where.append(worst)
+        degenerate.append(int(np.count_nonzero(areas <= 0)))
+        J = _edges(V.numpy().astype(np.float64), F) @ inverse
+        angle = np.arctan2(J[:, 1, 0] - J[:, 0, 1], J[:, 0, 0] + J[:, 1, 1])
+        if previous is None:
+            turned = angle.copy()
+        else:
+            turned += np.angle(np.exp(1j * (angle - previous)))
+        previous = angle
+        rotation.append(float(np.max(np.abs(turned))))
+    return {"t": times, "smallest_area_ratio": np.array(ratio_min), "smallest_triangle": np.array(where),
+            "degenerate": np.array(degenerate), "largest_rotation": np.array(rotation)}
+
+
+def summarize(curves: dict) -> dict:
+    """{"smallest_area_ratio", "t" (its frame's t), "triangle" (its triangle), "degenerate_frames"
+    (frames with a degenerate triangle), "frames", "largest_rotation" (over all frames)}."""
+    k = int(np.argmin(curves["smallest_area_ratio"]))
+    return {
+        "smallest_area_ratio": float(curves["smallest_area_ratio"][k]),
+        "t": float(curves["t"][k]),
+        "triangle": int(curves["smallest_triangle"][k]),
+        "degenerate_frames": int(np.count_nonzero(curves["degenerate"])),
+        "frames": int(len(curves["t"])),
+        "largest_rotation": float(np.max(curves["largest_rotation"])),
+    }
