@@ -59,12 +59,12 @@ class Chart:
     (widened to round ticks) onto it, with a title, axis labels, ticks and a light grid."""
 
     def __init__(self, draw: ImageDraw.ImageDraw, box, xlim, ylim, *, title: str = "", xlabel: str = "",
-                 ylabel: str = ""):
+                 ylabel: str = "", legend_below: bool = False):
         self.draw = draw
         self._points = []  # pixel positions of the lines drawn (where a legend would hide them)
         left, top, right, bottom = box
         # room for the tick labels (left, bottom), the title (top) and the axis labels
-        self.box = (left + 62, top + 26, right - 12, bottom - 44)
+        self.box = (left + 62, top + 26, right - 12, bottom - (70 if legend_below else 44))
         lo, hi = float(ylim[0]), float(ylim[1])
         if not hi > lo:
             lo, hi = lo - 0.5, hi + 0.5
@@ -124,8 +124,18 @@ class Chart:
 
     def legend(self, entries, corner: str = "best") -> None:
         """Entries (label, colour) as short lines with their labels in a corner of the axes
-        ("upper right", ..., or "best": the corner that hides the fewest points of the lines)."""
+        ("upper right", ..., "best": the corner that hides the fewest points of the lines, or
+        "below": in a row under the x axis's label, outside the axes: legend_below makes room)."""
         bx0, by0, bx1, by1 = self.box
+        if corner == "below":
+            widths = [text_width(label, 13) + 60 for label, _ in entries]
+            x = (bx0 + bx1) / 2 - sum(widths) / 2
+            row = by1 + 54
+            for (label, color), w in zip(entries, widths):
+                self.draw.line([(x, row), (x + 24, row)], fill=color, width=3)
+                self.draw.text((x + 30, row - 8), label, fill=TEXT, font=font(13))
+                x += w
+            return
         width = max(text_width(label, 13) for label, _ in entries) + 44
         height = 20 * len(entries) + 8
 

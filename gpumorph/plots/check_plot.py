@@ -147,13 +147,13 @@ def check_plot(pair, report: dict, size=DEFAULT_SIZE, title: str | None = None) 
         Xp = panel.to_pixels(X)
         positions.append(Xp)
         fill_triangles(image, Xp, F, COLORS["mesh"])
+        if len(F) <= EDGE_LIMIT and triangle_pixel_areas(Xp, F).mean() >= EDGE_MIN_AREA:
+            edges = _unique_edges(F)
+            draw_segments(image, Xp[edges[:, 0]], Xp[edges[:, 1]], COLORS["edge"])
         if loop:
             _highlight(image, Xp, F, loop, COLORS["loop"])
         _highlight(image, Xp, F, violations, COLORS["violation"])
         _highlight(image, Xp, F, inverted, COLORS["inverted"])
-        if len(F) <= EDGE_LIMIT and triangle_pixel_areas(Xp, F).mean() >= EDGE_MIN_AREA:
-            edges = _unique_edges(F)
-            draw_segments(image, Xp[edges[:, 0]], Xp[edges[:, 1]], COLORS["edge"])
     from PIL import Image, ImageDraw
 
     picture = Image.fromarray(image)

@@ -44,9 +44,9 @@ def report_plot(curves_by_mode: dict, size=DEFAULT_SIZE, title: str = "") -> np.
     turns = np.concatenate([c["largest_rotation"] for c in curves_by_mode.values()]) / (2 * math.pi)
     left = Chart(draw, (0, top, half, height), (0, 1), (min(ratios.min(), 0.0), max(ratios.max(), 1.0)),
                  title="smallest triangle area ratio (signed area at t / source area)", xlabel="t",
-                 ylabel="area ratio")
+                 ylabel="area ratio", legend_below=True)
     right = Chart(draw, (half, top, width, height), (0, 1), (0.0, max(turns.max(), 0.5)),
-                  title="largest rotation of a triangle (measured)", xlabel="t", ylabel="turns")
+                  title="largest rotation of a triangle (measured)", xlabel="t", ylabel="turns", legend_below=True)
     left.hline(0.0, ZERO)
     entries = []
     for mode, curves in curves_by_mode.items():
@@ -55,6 +55,6 @@ def report_plot(curves_by_mode: dict, size=DEFAULT_SIZE, title: str = "") -> np.
         right.line(curves["t"], curves["largest_rotation"] / (2 * math.pi), color)
         s = summarize(curves)
         entries.append((f"{mode} ({s['degenerate_frames']} of {s['frames']} frames degenerate)", color))
-    left.legend(entries)
-    right.legend([(mode, MODE_COLORS.get(mode, TEXT)) for mode in curves_by_mode])
+    left.legend(entries, "below")
+    right.legend([(mode, MODE_COLORS.get(mode, TEXT)) for mode in curves_by_mode], "below")
     return np.asarray(image)
