@@ -13,7 +13,7 @@ import numpy as np
 from gpumorph.plots.canvas import BACKGROUND, TEXT, font, new_image, text_width
 from gpumorph.plots.raster import Panel, draw_segments, fill_dots, fill_triangles, triangle_pixel_areas
 
-__all__ = ["COLORS", "DEFAULT_SIZE", "CheckPlot", "check_labels", "check_plot", "drawn_loop"]
+__all__ = ["COLORS", "DEFAULT_SIZE", "CheckPlot", "check_labels", "check_plot", "drawn_loop", "winding"]
 
 COLORS = {
     "mesh": (214, 221, 233),
@@ -25,7 +25,7 @@ COLORS = {
 }
 DEFAULT_SIZE = (1400, 760)
 EDGE_LIMIT = 60_000  # mesh edges are drawn for at most this many triangles ...
-EDGE_MIN_AREA = 40.0  # ... whose mean area is at least this many square pixels
+EDGE_MIN_HEIGHT = 5.0  # ... of median height (twice the area over the longest edge) at least this, in pixels
 DOT_AREA = 6.0  # highlighted triangles smaller than this (square pixels) also get a dot
 _TITLE, _LINE, _MARGIN = 34, 20, 16
 SHOWN_LOOPS = 3
@@ -43,6 +43,12 @@ class CheckPlot:
     loop: list | None = None
     violations: list = field(default_factory=list)
     inverted: list = field(default_factory=list)
+
+
+def winding(value: float) -> str:
+    """A winding number as the plot writes it: +1, -2, 0 (never -0)."""
+    value = round(float(value), 6) + 0.0
+    return "0" if value == 0 else f"{value:+g}"
 
 
 def drawn_loop(report: dict) -> tuple[int, dict] | None:
@@ -67,7 +73,7 @@ def check_labels(report: dict) -> list[str]:
     for i, loop in enumerate(report.get("loops", [])[:SHOWN_LOOPS]):
         a, b = loop["edge"]
         line = (f"loop {i + 1} through dual edge ({a}, {b}), {len(loop['triangles'])} triangles: winding "
-                f"{loop['winding_source']:+g} -> {loop['winding_target']:+g}")
+                f"{winding(loop['winding_source'])} -> {winding(loop['winding_target'])}")
         if loop["winding_differs"]:
             line += " (differs)"
         if drawn is not None and drawn[0] == i:
@@ -75,8 +81,8 @@ def check_labels(report: dict) -> list[str]:
         lines.append(line)
     if drawn is not None and drawn[0] >= SHOWN_LOOPS:
         loop = drawn[1]
-        lines.append(f"loop {drawn[0] + 1}, drawn in orange: winding {loop['winding_source']:+g} -> "
-                     f"{loop['winding_target']:+g} (differs)")
+        lines.append(f"loop {drawn[0] + 1}, drawn in orange: winding {winding(loop['winding_source'])} -> "
+                     f"{winding(loop['winding_target'])} (differs)")
     if report.get("winding_differs"):
         lines.append("a dual loop winds differently in source and target: no morph without degenerate "
                      "triangles exists")
@@ -110,6 +116,12 @@ def _panels(pair, size, top: int, bottom: int) -> tuple[list[Panel], bool]:
         panels.append(Panel(float(c[0]), float(c[1]), _MARGIN + panel_w * (i + 0.5) + _MARGIN * i,
                             top + panel_h / 2, float(shared if same else own[i])))
     return panels, same
+
+
+def _heights(Xp: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Each triangle's smallest height in pixels: twice its area over its longest edge."""
+    longest = np.max([np.linalg.norm(Xp[F[:, (c + 1) % 3]] - Xp[F[:, c]], axis=1) for c in range(3)], axis=0)
+    return 2 * triangle_pixel_areas(Xp, F) / np.where(longest > 0, longest, np.inf)
 
 
 def _unique_edges(F: np.ndarray) -> np.ndarray:
@@ -147,7 +159,7 @@ def check_plot(pair, report: dict, size=DEFAULT_SIZE, title: str | None = None) 
         Xp = panel.to_pixels(X)
         positions.append(Xp)
         fill_triangles(image, Xp, F, COLORS["mesh"])
-        if len(F) <= EDGE_LIMIT and triangle_pixel_areas(Xp, F).mean() >= EDGE_MIN_AREA:
+        if len(F) <= EDGE_LIMIT and np.median(_heights(Xp, F)) >= EDGE_MIN_HEIGHT:
             edges = _unique_edges(F)
             draw_segments(image, Xp[edges[:, 0]], Xp[edges[:, 1]], COLORS["edge"])
         if loop:
@@ -161,11 +173,12 @@ def check_plot(pair, report: dict, size=DEFAULT_SIZE, title: str | None = None) 
     for i, (panel, Xp) in enumerate(zip(panels, positions)):
         name = ("source", "target")[i]
         if drawn:
-            name += f"   (loop {drawn[0] + 1} winds {drawn[1]['winding_' + name]:+g})"
+            name += f"   (loop {drawn[0] + 1} winds {winding(drawn[1]['winding_' + name])})"
         if loop:
             path = Xp[F[loop]].mean(axis=1)
             points = [tuple(map(float, p)) for p in np.vstack([path, path[:1]])]
-            draw.line(points, fill=COLORS["path"], width=2, joint="curve")
+            thin = np.median(_heights(Xp, F[loop])) < 6  # small triangles: a fine path, or it hides them
+            draw.line(points, fill=COLORS["path"], width=1 if thin else 2, joint="curve")
         draw.text((panel.x0 - text_width(name, 16) / 2, 8), name, fill=TEXT, font=font(16))
     if title:
         draw.text((width - _MARGIN - text_width(title, 13), 10), title, fill=(110, 110, 120), font=font(13))
