@@ -11,7 +11,7 @@ from gpumorph.errors import RenderError
 from gpumorph.render import create_context
 
 EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
-NAMES = ("coherent_vs_naive", "twisted_ring", "no_morph_exists", "vortex_4k")
+NAMES = ("coherent_vs_naive", "twisted_ring", "no_morph_exists", "vortex_4k", "plots")
 # The cyclic colormap has lightness 0.75 and grey is 200: only the highlight colour (black) and
 # the markers drawn in it are this dark.
 DARK = 40
@@ -155,3 +155,17 @@ def test_vortex_mp4(tmp_path, capsys, device, gl):
         assert all(frame[r, c].min() < 230 for r, c in probes)
     rm, cm = (r0 + r1) // 2, (c0 + c1) // 2
     assert np.abs(first[rm - 2 : rm + 3, cm - 2 : cm + 3] - last[rm - 2 : rm + 3, cm - 2 : cm + 3]).max() > 40
+
+
+def test_plots_example(tmp_path, capsys, device, gl):
+    module = load("plots")
+    args = ["-o", str(tmp_path), "--triangles", "400", "--report-samples", "9", "--count", "5", "--size", "96x64",
+            "--device", device]
+    assert module.main(args) == 0
+    out = capsys.readouterr().out
+    assert "winding -1 -> -2 (differs); drawn in orange" in out
+    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.strip().startswith(("coherent", "naive"))}
+    assert float(rows["coherent"][1]) > 0 > float(rows["naive"][1])  # the smallest area ratios
+    assert "ring.gif (5 frames)" in out and "sheet.png: 5 tiles" in out
+    for name in ("check.png", "report.png", "sheet.png"):
+        assert iio.imread(tmp_path / name).ndim == 3

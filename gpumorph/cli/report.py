@@ -11,11 +11,10 @@ from gpumorph.cli.plots import add_plot_arguments, check_plot_output, plot_size,
 from gpumorph.cli.values import positive_float, positive_int
 from gpumorph.errors import UsageError
 from gpumorph.morph import ANGLE_MODES, WEIGHT_MODES
+from gpumorph.plots import DEFAULT_SAMPLES
 from gpumorph.solve import SOLVERS
 
 __all__ = ["add_report_command", "cmd_report"]
-
-DEFAULT_SAMPLES = 65
 
 
 def _samples(text: str) -> int:
@@ -53,8 +52,7 @@ def add_report_command(sub) -> None:
 
 def cmd_report(args) -> int:
     from gpumorph.cli.commands import build_morph
-    from gpumorph.plots.curves import morph_curves
-    from gpumorph.plots.report_plot import report_plot, report_table
+    from gpumorph.plots import morph_curves, report_plot, report_table
 
     check_plot_output(args)  # before any work
     pair = load_pair(args)
