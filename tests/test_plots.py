@@ -255,3 +255,14 @@ def test_contact_sheet_on_the_command_line(capsys, tmp_path, gl_context):
                            (["--contact-sheet", tmp_path / "w.png", "--workers", "2"], "not with --workers")]:
         code, _, err = run(capsys, *base, "-o", tmp_path / "v.gif", *extra)
         assert code == 2 and message in err and err.count("\n") == 1, err
+
+
+def test_labels_say_how_many_violations_are_drawn_and_write_windings_plainly():
+    from gpumorph.plots import check_labels, winding
+
+    assert [winding(v) for v in (1.0, -2.0, -0.0, 0.0, 1e-9)] == ["+1", "-2", "0", "0", "0"]
+    report = {"coherent": False, "angles": "coherent", "violations": 1500, "violating_edges": [[0, 1]] * 1000,
+              "loops": [], "inverted": []}
+    assert "the triangles of the first 1000 in purple" in check_labels(report)[0]
+    report["violations"] = 1000
+    assert "; their triangles in purple" in check_labels(report)[0]
