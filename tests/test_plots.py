@@ -1,5 +1,6 @@
 """The pictures: check --plot (loops, inverted triangles, labels), report --plot and its table,
 render --contact-sheet (grid, tiles equal to the frames downscaled)."""
+import json
 import os
 
 import imageio.v3 as iio
@@ -249,6 +250,12 @@ def test_contact_sheet_on_the_command_line(capsys, tmp_path, gl_context):
     assert os.path.exists(sheet)
     code, _, err = run(capsys, *base, "-o", tmp_path / "f_#.png", "--contact-sheet", tmp_path / "again.png")
     assert code == 0 and "no frame was rendered in this run" in err and not os.path.exists(tmp_path / "again.png")
+    code, _, err = run(capsys, *base, "-o", tmp_path / "j.gif", "--contact-sheet", tmp_path / "j.png",
+                       "--log-format", "json")
+    records = [json.loads(line) for line in err.splitlines()]  # a JSON log stays JSON lines
+    assert {"event": "contact_sheet", "path": str(tmp_path / "j.png"), "tiles": 5, "rendered": 5} in records
+    code, out, _ = run(capsys, *base, "-o", tmp_path / "d.gif", "--contact-sheet", tmp_path / "d.png", "--dry-run")
+    assert code == 0 and json.loads(out)["render"] == 5 and not os.path.exists(tmp_path / "d.png")
     for extra, message in [(["--contact-sheet", sheet], "exists: --overwrite replaces it"),
                            (["--contact-sheet", tmp_path / "s.jpg"], "written as a .png file"),
                            (["--contact-sheet", tmp_path / "no" / "s.png"], "s.png"),

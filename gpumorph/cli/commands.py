@@ -248,7 +248,7 @@ def run_render(args, morph) -> int:
                                               "preset")},
             contact_sheet=sheet,
         )
-        write_contact_sheet(sheet)
+        write_contact_sheet(sheet, getattr(args, "log_format", "human"))
         return summary
 
     return _render_and_report(args, render)

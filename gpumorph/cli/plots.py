@@ -7,6 +7,7 @@ import os
 import sys
 
 from gpumorph.cli.arguments import check_new_file
+from gpumorph.cli.output import emit_json
 from gpumorph.cli.values import parse_size
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import replaced_atomically
@@ -45,10 +46,10 @@ def plot_size(args) -> tuple[int, int]:
     return width, height
 
 
-def _check_png(option: str, path: str, overwrite: bool) -> None:
+def _check_png(option: str, path: str, overwrite: bool, touch: bool = True) -> None:
     if not path.lower().endswith(".png"):
         raise UsageError(f"{option} {path!r}: the picture is written as a .png file")
-    check_new_file(path, overwrite)
+    check_new_file(path, overwrite, touch=touch)
 
 
 def check_plot_output(args) -> None:
@@ -91,7 +92,7 @@ def check_contact_sheet(args) -> None:
         return
     if getattr(args, "workers", None) or getattr(args, "scheduler", None):
         raise UsageError("--contact-sheet is made by a render in one process, not with --workers or --scheduler")
-    _check_png("--contact-sheet", path, args.overwrite)
+    _check_png("--contact-sheet", path, args.overwrite, touch=not getattr(args, "dry_run", False))
 
 
 def contact_sheet_of(args) -> ContactSheet | None:
@@ -99,15 +100,19 @@ def contact_sheet_of(args) -> ContactSheet | None:
     return ContactSheet(path) if path else None
 
 
-def write_contact_sheet(sheet: ContactSheet | None) -> None:
-    """Write the sheet after the render and say what it holds (on stderr)."""
+def write_contact_sheet(sheet: ContactSheet | None, log_format: str = "human") -> None:
+    """Write the sheet after the render and say what it holds (on stderr; with the json log
+    format as ``{"event": "contact_sheet", "path": ..., "tiles": ..., "rendered": ...}``)."""
     if sheet is None:
         return
     try:
         written = sheet.write()
     except OSError as error:
         raise RenderError(f"writing {sheet.path}: {error.strerror or error}") from None
-    if written:
+    if log_format == "json":
+        emit_json({"event": "contact_sheet", "path": sheet.path if written else None, "tiles": len(sheet.tiles),
+                   "rendered": sheet.rendered})
+    elif written:
         print(f"wrote {sheet.path}: contact sheet of {len(sheet.tiles)} of the {sheet.rendered} frame(s) rendered "
               f"in this run", file=sys.stderr)
     else:
