@@ -9,8 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from PIL import Image, ImageDraw
 
-from gpumorph.plots.canvas import BACKGROUND, TEXT, font, new_image, text_width
+from gpumorph.plots.canvas import BACKGROUND, TEXT, font, text_width
 from gpumorph.plots.raster import Panel, draw_segments, fill_dots, fill_triangles, triangle_pixel_areas
 
 __all__ = ["COLORS", "DEFAULT_SIZE", "CheckPlot", "check_labels", "check_plot", "drawn_loop", "winding"]
@@ -168,8 +169,6 @@ def check_plot(pair, report: dict, size=DEFAULT_SIZE, title: str | None = None) 
             _highlight(image, Xp, F, loop, COLORS["loop"])
         _highlight(image, Xp, F, violations, COLORS["violation"])
         _highlight(image, Xp, F, inverted, COLORS["inverted"])
-    from PIL import Image, ImageDraw
-
     picture = Image.fromarray(image)
     draw = ImageDraw.Draw(picture)
     for i, (panel, Xp) in enumerate(zip(panels, positions)):
