@@ -9,6 +9,7 @@ import pytest
 
 from gpumorph import Morph, gallery
 from gpumorph.cli import main
+from gpumorph.devices import host_device
 from gpumorph.export import render_animation
 from gpumorph.export.contact_sheet import ContactSheet, downscale
 from gpumorph.mesh import MeshPair
@@ -17,6 +18,7 @@ from gpumorph.plots import COLORS, check_plot
 from gpumorph.plots.curves import morph_curves
 from gpumorph.plots.report_plot import MODE_COLORS, report_plot, report_table
 
+HOST = host_device()  # Warp's CPU device where it compiles kernels, else cuda:0
 HIGHLIGHTS = [COLORS[key] for key in ("loop", "path", "violation", "inverted")]
 
 
@@ -39,7 +41,7 @@ def is_one_of(colours, palette):
 @pytest.fixture(scope="module")
 def curl():
     pair = gallery.example("curl", 500)
-    return pair, check(pair, angles="coherent", device="cpu")
+    return pair, check(pair, angles="coherent", device=HOST)
 
 
 def centroids(pair, X, tris):
@@ -83,7 +85,7 @@ def _with_reflected_patch(pair, radius=0.15):
 
 def test_inverted_target_triangles_are_red_in_the_target_panel():
     pair = _with_reflected_patch(gallery.example("rigid", 800))
-    report = check(pair, device="cpu")
+    report = check(pair, device=HOST)
     assert report["inverted"]
     plot = check_plot(pair, report, size=(900, 500))
     assert plot.inverted == report["inverted"]
@@ -96,7 +98,7 @@ def test_inverted_target_triangles_are_red_in_the_target_panel():
 
 def test_a_clean_pair_has_no_highlight():
     pair = gallery.example("spiral", 400)
-    report = check(pair, device="cpu")
+    report = check(pair, device=HOST)
     plot = check_plot(pair, report, size=(800, 480))
     assert plot.loop is None and not plot.violations and not plot.inverted
     assert not is_one_of(plot.image, HIGHLIGHTS).any()
@@ -106,7 +108,7 @@ def test_a_clean_pair_has_no_highlight():
 
 def test_check_plot_on_the_command_line(capsys, tmp_path):
     out = tmp_path / "check.png"
-    args = ["check", "--example", "curl", "--example-size", "500", "--device", "cpu", "--sample-frames", "0"]
+    args = ["check", "--example", "curl", "--example-size", "500", "--device", HOST, "--sample-frames", "0"]
     code, stdout, err = run(capsys, *args, "--plot", out, "--plot-size", "900x500")
     assert code == 0 and "NOT coherent" in stdout
     assert err.strip() == (f"wrote {out}: 498 triangles, dual loop of 166 triangles drawn, 6 triangle(s) of "
@@ -127,7 +129,7 @@ def test_check_plot_on_the_command_line(capsys, tmp_path):
 @pytest.fixture(scope="module")
 def ring_curves():
     pair = gallery.example("ring", 300)
-    morphs = {mode: Morph(pair, angles=mode, device="cpu") for mode in ("coherent", "naive")}
+    morphs = {mode: Morph(pair, angles=mode, device=HOST) for mode in ("coherent", "naive")}
     return pair, morphs, {mode: morph_curves(m, 17) for mode, m in morphs.items()}
 
 
@@ -167,11 +169,12 @@ def test_report_prints_a_true_table(capsys, tmp_path, ring_curves):
     path = tmp_path / "ring.npz"
     pair.save(path)
     out = tmp_path / "report.png"
-    code, stdout, err = run(capsys, "report", path, "--device", "cpu", "--samples", "17", "--plot", out,
+    code, stdout, err = run(capsys, "report", path, "--device", HOST, "--samples", "17", "--plot", out,
                             "--plot-size", "900x420")
     assert code == 0 and iio.imread(out).shape[:2] == (420, 900)
     lines = stdout.strip().splitlines()
-    assert lines[0] == f"ring.npz: {pair.n_triangles} triangles, 17 sampled frames (t = k/16), uniform weights, direct solver"
+    assert lines[0] == (f"ring.npz: {pair.n_triangles} triangles, 17 sampled frames (t = k/16), uniform weights, "
+                        f"{morphs['coherent'].solver.name} solver")
     assert lines[1:] == report_table(curves)
     for line in lines[2:]:
         mode, ratio, t, triangle, frames, _, total = line.split()[:7]
@@ -189,7 +192,7 @@ def test_report_prints_a_true_table(capsys, tmp_path, ring_curves):
 
 @pytest.fixture(scope="module")
 def small_morph():
-    return Morph(gallery.example("ring", 200), device="cpu")
+    return Morph(gallery.example("ring", 200), device=HOST)
 
 
 def _tile(sheet_image, sheet, frame):
@@ -203,7 +206,7 @@ def test_contact_sheet_tiles_are_the_png_frames_downscaled(tmp_path, small_morph
     sheet = ContactSheet(tmp_path / "sheet.png", tile_width=96)
     summary = render_animation(small_morph, str(tmp_path / "f_##.png"), count=30, frames="3-27", size=(192, 128),
                                samples=0, ctx=ctx, contact_sheet=sheet)
-    assert summary["frames"] == 25 and sheet.rendered == 25
+    assert summary["frames"] == 25 and sheet.rendered == sheet.planned == 25
     chosen = [item["frame"] for item in sheet.chosen]
     assert len(chosen) == 16 and chosen[0] == 3 and chosen[-1] == 27 and sorted(sheet.tiles) == chosen
     assert sheet.write()
@@ -242,7 +245,7 @@ def test_contact_sheet_of_a_video(tmp_path, small_morph, gl_context, kind):
 
 def test_contact_sheet_on_the_command_line(capsys, tmp_path, gl_context):
     gl_context("egl")
-    base = ["render", "--example", "ring", "--example-size", "200", "--device", "cpu", "--size", "160x96",
+    base = ["render", "--example", "ring", "--example-size", "200", "--device", HOST, "--size", "160x96",
             "--samples", "0", "--gl-backend", "egl", "--count", "5"]
     sheet = tmp_path / "sheet.png"
     code, _, err = run(capsys, *base, "-o", tmp_path / "f_#.png", "--contact-sheet", sheet)
@@ -273,3 +276,33 @@ def test_labels_say_how_many_violations_are_drawn_and_write_windings_plainly():
     assert "the triangles of the first 1000 in purple" in check_labels(report)[0]
     report["violations"] = 1000
     assert "; their triangles in purple" in check_labels(report)[0]
+
+
+class _FakeRenderer:
+    """Returns, for each frame submitted, an image filled with round(100 t) (what collect reads back)."""
+
+    size = (8, 4)
+
+    def __init__(self):
+        self.queue = []
+
+    def submit(self, V, t, yuv420=False):
+        self.queue.append(np.full((4, 8, 3), round(100 * t), dtype=np.uint8))
+
+    def collect(self):
+        return self.queue.pop(0)
+
+
+def test_contact_sheet_tiles_keep_their_frames_when_a_frame_fails_before_drawing(tmp_path):
+    items = [{"frame": k, "t": k / 4} for k in range(5)]
+    sheet = ContactSheet(tmp_path / "s.png", tile_width=4)
+    sheet.choose(items)
+    renderer = sheet.watch(_FakeRenderer())
+    assert renderer.size == (8, 4)  # the rest of the renderer shows through
+    for k in (0, 2, 3):  # frames 1 and 4 fail before they are submitted
+        renderer.submit(None, items[k]["t"])
+        assert renderer.collect()[0, 0, 0] == round(25 * k)
+    assert sorted(sheet.tiles) == [0, 2, 3] and sheet.rendered == 3 and sheet.planned == 5
+    for k in (0, 2, 3):
+        t, tile = sheet.tiles[k]
+        assert t == k / 4 and tile.shape == (2, 4, 3) and np.all(tile == round(25 * k))

@@ -57,7 +57,8 @@ class ContactSheet:
 
     render_animation(..., contact_sheet=sheet) calls :meth:`choose` with the frames it will
     render and :meth:`watch` with its renderer; :attr:`chosen` are then the frames (entries of
-    plan_frames) the sheet shows, :attr:`tiles` {frame: (t, tile image)} those it got."""
+    plan_frames) the sheet shows, :attr:`tiles` {frame: (t, tile image)} those it got (a frame
+    that failed before it was read back has none), :attr:`rendered` the frames read back."""
 
     def __init__(self, path, max_tiles: int = MAX_TILES, tile_width: int = TILE_WIDTH):
         self.path = os.fspath(path)
@@ -65,7 +66,8 @@ class ContactSheet:
         self.tile_width = int(tile_width)
         self.chosen = []
         self._items = []
-        self.rendered = 0
+        self.planned = 0  # frames the run was to render
+        self.rendered = 0  # frames the renderer read back
         self.tiles = {}
         self.layout = {}  # frame: (x, y) of its tile's top-left corner in the sheet, set by write()
 
@@ -73,7 +75,7 @@ class ContactSheet:
         """Pick up to max_tiles of ``items`` (the frames to render), evenly, first and last among them."""
         items = list(items)
         self._items = items
-        self.rendered = len(items)
+        self.planned, self.rendered, self.tiles = len(items), 0, {}
         if not items:
             self.chosen = []
             return
@@ -87,7 +89,9 @@ class ContactSheet:
         return tap
 
     def add(self, item, image, size=None) -> None:
-        """Keep frame ``item``'s ``image`` (YUV 4:2:0 bytes where 1-D, of ``size``) if chosen."""
+        """Count frame ``item`` rendered; keep its ``image`` (YUV 4:2:0 bytes where 1-D, of
+        ``size``) if chosen."""
+        self.rendered += 1
         if item["frame"] not in {chosen["frame"] for chosen in self.chosen}:
             return
         if image.ndim == 1:
