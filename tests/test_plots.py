@@ -70,6 +70,7 @@ def test_the_check_plot_fills_the_loop_and_writes_its_winding_numbers(curl):
         assert len(far) > 50 and not is_one_of(colour_at(plot.image, far), HIGHLIGHTS).any()
     assert any("winding -1 -> -2 (differs); drawn in orange" in line for line in plot.labels)
     assert any("no morph without degenerate triangles exists" in line for line in plot.labels)
+    assert plot.labels[-1] == "both panels at the same scale" and plot.panels[0].scale == plot.panels[1].scale
     # the labels are written: the text rows under the panels are not all background
     text_rows = plot.image[int(max(source[:, 1].max(), target[:, 1].max())) + 4:]
     assert (text_rows != 255).any(axis=-1).sum() > 500
@@ -104,6 +105,10 @@ def test_a_clean_pair_has_no_highlight():
     assert not is_one_of(plot.image, HIGHLIGHTS).any()
     assert plot.labels[:2] == ["coherent: every dual edge has |a(T) - a(T')| < pi", "no inverted target triangle"]
     assert is_one_of(plot.image, [COLORS["mesh"]]).sum() > 1000
+    # a bar and the spiral it rolls into: at one scale the spiral would be tiny, so each is fitted
+    ratio = plot.panels[1].scale / plot.panels[0].scale
+    assert ratio > 2 and plot.labels[-1] == (f"each panel fitted to its mesh (target drawn {ratio:.3g} times the "
+                                             "scale of the source)")
 
 
 def test_check_plot_on_the_command_line(capsys, tmp_path):

@@ -70,8 +70,8 @@ def check_labels(report: dict) -> list[str]:
     else:
         listed = len(report.get("violating_edges", []))  # the report lists the first 1000
         which = "their triangles" if listed >= report["violations"] else f"the triangles of the first {listed}"
-        lines.append(f"NOT coherent ({report['angles']} angles): {report['violations']} dual edge(s) with "
-                     f"|a(T) - a(T')| >= pi; {which} in purple")
+        lines.append(f"NOT coherent: {report['violations']} dual edge(s) with |a(T) - a(T')| >= pi under the "
+                     f"{report['angles']} angle assignment; {which} in purple")
     drawn = drawn_loop(report)
     for i, loop in enumerate(report.get("loops", [])[:SHOWN_LOOPS]):
         a, b = loop["edge"]
