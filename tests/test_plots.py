@@ -224,6 +224,16 @@ def test_contact_sheet_tiles_are_the_png_frames_downscaled(tmp_path, small_morph
         expected = downscale(frame_png, 96)
         assert expected.shape == (64, 96, 3)
         assert np.array_equal(_tile(image, sheet, frame), expected)
+    # frames 0-29 where 3-27 are there: those chosen among them are read from their files
+    mixed = ContactSheet(tmp_path / "mixed.png", tile_width=96)
+    render_animation(small_morph, str(tmp_path / "f_##.png"), count=30, size=(192, 128), samples=0, ctx=ctx,
+                     contact_sheet=mixed)
+    assert mixed.requested == 30 and mixed.planned == mixed.rendered == 5  # 0-2 and 28-29
+    assert mixed.write() and len(mixed.tiles) == 16 and {0, 29} <= set(mixed.tiles)
+    assert mixed.read == sum(3 <= frame <= 27 for frame in mixed.tiles) > 10
+    image = iio.imread(tmp_path / "mixed.png")
+    for frame in mixed.tiles:
+        assert np.array_equal(_tile(image, mixed, frame), downscale(iio.imread(tmp_path / f"f_{frame:02d}.png"), 96))
     # a few frames: fewer tiles and columns
     few = ContactSheet(tmp_path / "few.png", tile_width=96)
     render_animation(small_morph, str(tmp_path / "g_##.png"), count=30, frames="0,10,20", size=(192, 128),
@@ -254,14 +264,18 @@ def test_contact_sheet_on_the_command_line(capsys, tmp_path, gl_context):
             "--samples", "0", "--gl-backend", "egl", "--count", "5"]
     sheet = tmp_path / "sheet.png"
     code, _, err = run(capsys, *base, "-o", tmp_path / "f_#.png", "--contact-sheet", sheet)
-    assert code == 0 and f"wrote {sheet}: contact sheet of 5 of the 5 frame(s) rendered in this run" in err
-    assert os.path.exists(sheet)
-    code, _, err = run(capsys, *base, "-o", tmp_path / "f_#.png", "--contact-sheet", tmp_path / "again.png")
-    assert code == 0 and "no frame was rendered in this run" in err and not os.path.exists(tmp_path / "again.png")
+    assert code == 0 and f"wrote {sheet}: contact sheet of 5 of the 5 frame(s) requested (5 rendered in this run)" in err
+    # a re-run renders nothing (the frames are there): the sheet is made from the frame files
+    again = tmp_path / "again.png"
+    code, _, err = run(capsys, *base, "-o", tmp_path / "f_#.png", "--contact-sheet", again)
+    assert code == 0 and (f"wrote {again}: contact sheet of 5 of the 5 frame(s) requested (0 rendered in this run, "
+                          "5 read from the frame files there)") in err
+    assert np.array_equal(iio.imread(again), iio.imread(sheet))
     code, _, err = run(capsys, *base, "-o", tmp_path / "j.gif", "--contact-sheet", tmp_path / "j.png",
                        "--log-format", "json")
     records = [json.loads(line) for line in err.splitlines()]  # a JSON log stays JSON lines
-    assert {"event": "contact_sheet", "path": str(tmp_path / "j.png"), "tiles": 5, "rendered": 5} in records
+    assert {"event": "contact_sheet", "path": str(tmp_path / "j.png"), "tiles": 5, "requested": 5, "rendered": 5,
+            "read": 0} in records
     code, out, _ = run(capsys, *base, "-o", tmp_path / "d.gif", "--contact-sheet", tmp_path / "d.png", "--dry-run")
     assert code == 0 and json.loads(out)["render"] == 5 and not os.path.exists(tmp_path / "d.png")
     for extra, message in [(["--contact-sheet", sheet], "exists: --overwrite replaces it"),

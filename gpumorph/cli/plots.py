@@ -35,8 +35,9 @@ def add_check_plot_arguments(parser: argparse.ArgumentParser) -> None:
 def add_contact_sheet_argument(parser: argparse.ArgumentParser) -> None:
     """``render``'s --contact-sheet."""
     parser.add_argument("--contact-sheet", metavar="FILE.png", default=None,
-                        help="after the render, write a grid of up to 4x4 of the frames this run rendered (chosen "
-                             "evenly, downscaled, labelled with frame and t) to this PNG; --overwrite replaces it")
+                        help="after the render, write a grid of up to 4x4 of the frames asked for (chosen evenly, "
+                             "downscaled, labelled with frame and t; PNG frames that were there are read from their "
+                             "files) to this PNG; --overwrite replaces it")
 
 
 def plot_size(args) -> tuple[int, int]:
@@ -102,7 +103,7 @@ def contact_sheet_of(args) -> ContactSheet | None:
 
 def write_contact_sheet(sheet: ContactSheet | None, log_format: str = "human") -> None:
     """Write the sheet after the render and say what it holds (on stderr; with the json log
-    format as ``{"event": "contact_sheet", "path": ..., "tiles": ..., "rendered": ...}``)."""
+    format as ``{"event": "contact_sheet", "path", "tiles", "requested", "rendered", "read"}``)."""
     if sheet is None:
         return
     try:
@@ -111,9 +112,13 @@ def write_contact_sheet(sheet: ContactSheet | None, log_format: str = "human") -
         raise RenderError(f"writing {sheet.path}: {error.strerror or error}") from None
     if log_format == "json":
         emit_json({"event": "contact_sheet", "path": sheet.path if written else None, "tiles": len(sheet.tiles),
-                   "rendered": sheet.rendered})
+                   "requested": sheet.requested, "rendered": sheet.rendered, "read": sheet.read})
     elif written:
-        print(f"wrote {sheet.path}: contact sheet of {len(sheet.tiles)} of the {sheet.rendered} frame(s) rendered "
-              f"in this run", file=sys.stderr)
+        where = f"{len(sheet.tiles) - sheet.read} rendered in this run"
+        if sheet.read:
+            where += f", {sheet.read} read from the frame files there"
+        print(f"wrote {sheet.path}: contact sheet of {len(sheet.tiles)} of the {sheet.requested} frame(s) requested "
+              f"({where})", file=sys.stderr)
     else:
-        print(f"gpumorph: no frame was rendered in this run: {sheet.path} was not written", file=sys.stderr)
+        print(f"gpumorph: no frame was rendered or found for the contact sheet: {sheet.path} was not written",
+              file=sys.stderr)

@@ -253,7 +253,7 @@ def render_animation(
     allow_unconverged: write frames whose solve missed its tolerance (``morph.info``); by
     default such a frame fails (a video fails as a whole).
     on_frame: called with a :func:`frame_record` dict for each finished frame (skipped ones too).
-    contact_sheet: an export.ContactSheet: gets the frames this run renders (write it after).
+    contact_sheet: an export.ContactSheet: gets the frames requested and those rendered (write it after).
     ctx: a moderngl context to draw with; None makes one (``gl_backend``, ``gl_device``).
     progress: a tqdm bar on stderr; None shows it when stderr is a terminal.
 
@@ -268,7 +268,7 @@ def render_animation(
     view = settings["view"]
     gl_renderer, used_samples = None, 0
     if contact_sheet is not None:
-        contact_sheet.choose(run.todo)
+        contact_sheet.choose(run.plan)
     if run.todo:
         # a place that cannot take the output is a usage error before any work
         check_output_path(run.template, make_folders=True)

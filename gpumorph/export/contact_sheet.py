@@ -1,8 +1,9 @@
-"""Contact sheets: a grid of up to 4 x 4 frames of one render, chosen evenly from the frames that
-run renders (skipped frames are not among them), each downscaled and labelled with its frame
-number and t, written as one PNG after the render. The frames are taken as the renderer reads
-them back (RGB, RGBA, or an MP4's YUV 4:2:0 bytes, turned back into RGB here), so a tile is the
-frame that was written, downscaled (for an MP4: before the encoder's loss)."""
+"""Contact sheets: a grid of up to 4 x 4 frames of one render, chosen evenly from the frames it
+was asked for, each downscaled and labelled with its frame number and t, written as one PNG
+after the render. Rendered frames are taken as the renderer reads them back (RGB, RGBA, or an
+MP4's YUV 4:2:0 bytes, turned back into RGB here), so a tile is the frame that was written,
+downscaled (for an MP4: before the encoder's loss); PNG frames skipped because they exist are
+read from their files."""
 from __future__ import annotations
 
 import math
@@ -55,10 +56,13 @@ def downscale(image: np.ndarray, width: int) -> np.ndarray:
 class ContactSheet:
     """The contact sheet of one render, written to ``path`` by :meth:`write`.
 
-    render_animation(..., contact_sheet=sheet) calls :meth:`choose` with the frames it will
-    render and :meth:`watch` with its renderer; :attr:`chosen` are then the frames (entries of
-    plan_frames) the sheet shows, :attr:`tiles` {frame: (t, tile image)} those it got (a frame
-    that failed before it was read back has none), :attr:`rendered` the frames read back."""
+    render_animation(..., contact_sheet=sheet) calls :meth:`choose` with the frames requested
+    (entries of plan_frames, to render or to skip) and :meth:`watch` with its renderer.
+    :attr:`chosen`: the frames the sheet shows; :attr:`tiles` {frame: (t, tile image)} those it
+    has: frames rendered in this run (a frame that failed before it was read back has none) and,
+    from :meth:`write`, frames skipped because their PNG file was there, read from it.
+    :attr:`planned`: the frames to render; :attr:`rendered`: those read back; :attr:`read`: the
+    tiles read from files."""
 
     def __init__(self, path, max_tiles: int = MAX_TILES, tile_width: int = TILE_WIDTH):
         self.path = os.fspath(path)
@@ -66,16 +70,15 @@ class ContactSheet:
         self.tile_width = int(tile_width)
         self.chosen = []
         self._items = []
-        self.planned = 0  # frames the run was to render
-        self.rendered = 0  # frames the renderer read back
+        self.requested = self.planned = self.rendered = self.read = 0
         self.tiles = {}
-        self.layout = {}  # frame: (x, y) of its tile's top-left corner in the sheet, set by write()
+        self.layout = {}  # frame: (x, y) of its tile's top-left corner in the sheet, set by image()
 
     def choose(self, items) -> None:
-        """Pick up to max_tiles of ``items`` (the frames to render), evenly, first and last among them."""
+        """Pick up to max_tiles of ``items`` (the frames requested), evenly, first and last among them."""
         items = list(items)
-        self._items = items
-        self.planned, self.rendered, self.tiles = len(items), 0, {}
+        self._items = [item for item in items if item.get("action", "render") == "render"]
+        self.requested, self.planned, self.rendered, self.read, self.tiles = len(items), len(self._items), 0, 0, {}
         if not items:
             self.chosen = []
             return
@@ -97,6 +100,15 @@ class ContactSheet:
         if image.ndim == 1:
             image = yuv420_to_rgb(image, size)
         self.tiles[item["frame"]] = (float(item["t"]), downscale(image, self.tile_width))
+
+    def read_skipped(self) -> None:
+        """Tiles of the chosen frames that were skipped, from their PNG files (those still there)."""
+        import imageio.v3 as iio
+
+        for item in self.chosen:
+            if item.get("action") == "skip" and item["frame"] not in self.tiles and os.path.isfile(item["path"]):
+                self.tiles[item["frame"]] = (float(item["t"]), downscale(iio.imread(item["path"]), self.tile_width))
+                self.read += 1
 
     def image(self) -> np.ndarray | None:
         """The sheet (H, W, 3) uint8 of the tiles got, in frame order, row by row; None without tiles."""
@@ -126,6 +138,7 @@ class ContactSheet:
         """Write the sheet to :attr:`path` atomically; False (nothing written) without tiles."""
         import imageio.v3 as iio
 
+        self.read_skipped()
         image = self.image()
         if image is None:
             return False
