@@ -1,4 +1,4 @@
-"""The `gpumorph` command: check, interpolate, example, render.
+"""The `gpumorph` command: check, interpolate, example, pair, report, render.
 
 Exit codes: 0 ok, 1 failed work, 2 bad usage or bad input (one line, no traceback).
 ``arguments`` holds the options and what they mean, ``commands`` the commands, ``output``

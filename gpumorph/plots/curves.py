@@ -15,9 +15,28 @@ def sample_times(count: int) -> np.ndarray:
     return np.linspace(0.0, 1.0, int(count))
 
 
-def _edges(X: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """(m, 2, 2): columns v1 - v0 and v2 - v0 of each triangle."""
-    return np.stack([X[F[:, 1]] - X[F[:, 0]], X[F[:, 2]] - X[F[:, 0]]], axis=-1)
+def _edges(X: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(e1x, e1y, e2x, e2y): the edges v1 - v0 and v2 - v0 of each triangle."""
+    v0 = X[F[:, 0]]
+    e1, e2 = X[F[:, 1]] - v0, X[F[:, 2]] - v0
+    return e1[:, 0], e1[:, 1], e2[:, 0], e2[:, 1]
+
+
+def _rotations(X: np.ndarray, F: np.ndarray, inverse) -> np.ndarray:
+    """The rotation angle, in (-pi, pi], of the polar decomposition of J = E(X) E(P)^-1 per
+    triangle (E: the edge columns; ``inverse`` the entries (a, b, c, d) of E(P)^-1 by rows)."""
+    e1x, e1y, e2x, e2y = _edges(X, F)
+    a, b, c, d = inverse
+    j00, j01 = e1x * a + e2x * c, e1x * b + e2x * d
+    j10, j11 = e1y * a + e2y * c, e1y * b + e2y * d
+    return np.arctan2(j10 - j01, j00 + j11)
+
+
+def _inverse(X: np.ndarray, F: np.ndarray):
+    e1x, e1y, e2x, e2y = _edges(X, F)
+    det = e1x * e2y - e2x * e1y
+    det = np.where(det != 0, det, 1.0)
+    return e2y / det, -e2x / det, -e1y / det, e1x / det
 
 
 def morph_curves(morph, count: int = DEFAULT_SAMPLES) -> dict:
@@ -32,7 +51,7 @@ def morph_curves(morph, count: int = DEFAULT_SAMPLES) -> dict:
     F = np.asarray(morph.triangles, dtype=np.int64)
     source = np.abs(morph.source_areas)
     source = np.where(source > 0, source, 1.0)
-    inverse = np.linalg.inv(_edges(np.asarray(morph.pair.source, dtype=np.float64), F))
+    inverse = _inverse(np.asarray(morph.pair.source, dtype=np.float64), F)
     ratio_min, where, degenerate, rotation = [], [], [], []
     turned, previous = np.zeros(len(F)), None
     for _, V in morph.frame_sequence(times):
@@ -42,12 +61,11 @@ def morph_curves(morph, count: int = DEFAULT_SAMPLES) -> dict:
         ratio_min.append(float(ratio[worst]))
         where.append(worst)
         degenerate.append(int(np.count_nonzero(areas <= 0)))
-        J = _edges(V.numpy().astype(np.float64), F) @ inverse
-        angle = np.arctan2(J[:, 1, 0] - J[:, 0, 1], J[:, 0, 0] + J[:, 1, 1])
+        angle = _rotations(V.numpy().astype(np.float64), F, inverse)
         if previous is None:
             turned = angle.copy()
-        else:
-            turned += np.angle(np.exp(1j * (angle - previous)))
+        else:  # each step taken within pi
+            turned += np.remainder(angle - previous + np.pi, 2 * np.pi) - np.pi
         previous = angle
         rotation.append(float(np.max(np.abs(turned))))
     return {"t": times, "smallest_area_ratio": np.array(ratio_min), "smallest_triangle": np.array(where),
