@@ -35,6 +35,8 @@ from gpumorph.cli.output import (
     warn_findings,
 )
 from gpumorph.cli.texture import texturing_from
+from gpumorph.cli.plots import check_contact_sheet, check_plot_output, contact_sheet_of, write_check_plot, \
+    write_contact_sheet
 from gpumorph.cli.values import parse_times
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import (
@@ -84,6 +86,7 @@ def build_morph(args, pair: MeshPair):
 
 
 def cmd_check(args) -> int:
+    check_plot_output(args)  # before any work
     pair = load_pair(args)
     check_root(args.root, pair)
     device = resolve_device(args.device)
@@ -96,6 +99,7 @@ def cmd_check(args) -> int:
     except ValueError as error:
         raise UsageError(str(error)) from None
     print(json.dumps(report, indent=1) if args.json else format_check(report))
+    write_check_plot(args, pair, report)
     return 1 if (args.strict and pair_findings(report)) else 0
 
 
@@ -172,6 +176,7 @@ def cmd_render(args) -> int:
     if timeline is not None:
         args.timeline, args.count = timeline, len(timeline)
     check_render_output(args)
+    check_contact_sheet(args)
     on_farm = bool(args.workers or args.scheduler)
     if timeline is not None:
         make_morph, pairs = chain_morph(args, load_pair, build_morph)
@@ -256,9 +261,10 @@ def run_render(args, morph, texture=None) -> int:
     settings = render_settings_from(args)
     encoding = encode_options_from(args)
     check_render_output(args)
+    sheet = contact_sheet_of(args)
 
     def render(on_frame, progress):
-        return render_animation(
+        summary = render_animation(
             morph,
             args.output,
             count=args.count,
@@ -275,7 +281,10 @@ def run_render(args, morph, texture=None) -> int:
                                               "wireframe", "highlight_degenerate", "background", "gl_backend",
                                               "preset")},
             **encoding,
+            contact_sheet=sheet,
         )
+        write_contact_sheet(sheet, getattr(args, "log_format", "human"))
+        return summary
 
     return _render_and_report(args, render)
 

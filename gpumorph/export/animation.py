@@ -246,6 +246,7 @@ def render_animation(
     encode_jobs=1,
     encoder: str = "x264",
     times=None,
+    contact_sheet=None,
 ) -> dict:
     """Render ``count`` frames of ``morph`` to ``output`` and return a summary dict.
 
@@ -271,6 +272,7 @@ def render_animation(
     times: every frame's t (a sequence, e.g. a keyframe chain's FrameTimeline) in place of the
     ``count`` frames at ``ease(k / (count - 1))``; count is then its length.
     on_frame: called with a :func:`frame_record` dict for each finished frame (skipped ones too).
+    contact_sheet: an export.ContactSheet: gets the frames requested and those rendered (write it after).
     ctx: a moderngl context to draw with; None makes one (``gl_backend``, ``gl_device``).
     texture: a :class:`~gpumorph.render.Texturing` (images, per-vertex UVs): textured frames.
     progress: a tqdm bar on stderr; None shows it when stderr is a terminal.
@@ -287,6 +289,8 @@ def render_animation(
     run = start_run(output, count, frames, ease=ease, overwrite=overwrite, on_frame=on_frame, times=times)
     view = settings["view"]
     gl_renderer, used_samples = None, 0
+    if contact_sheet is not None:
+        contact_sheet.choose(run.plan)
     if run.todo:
         # a place that cannot take the output is a usage error before any work
         check_output_path(run.template, make_folders=True)
@@ -300,11 +304,11 @@ def render_animation(
                                       indices=view_frames(run.count))
             view = fit_frames(box, settings["size"])
         gl_renderer, used_samples = _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress,
-                                                 allow_unconverged)
+                                                 allow_unconverged, contact_sheet)
     return run.summary(settings, view, used_samples, gl_renderer)
 
 
-def _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress, allow_unconverged):
+def _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress, allow_unconverged, sheet=None):
     from tqdm import tqdm
 
     own_context = ctx is None
@@ -324,6 +328,7 @@ def _render_todo(morph, run, settings, view, cache, ctx, gl_device, progress, al
         if folder:
             os.makedirs(folder, exist_ok=True)
         renderer = make_renderer(ctx, morph, settings, view)
+        renderer = sheet.watch(renderer) if sheet is not None else renderer
         with tqdm(total=len(run.todo), unit="frame", file=sys.stderr, disable=not show, leave=False) as bar:
 
             def finished(record):
