@@ -95,6 +95,14 @@ def _bfs_tree(graph: DualGraph, roots: np.ndarray) -> np.ndarray:
     """Predecessor of each triangle in a breadth-first forest from `roots` (roots point to
     themselves). One BFS from a virtual node joined to every root covers all components."""
     m = graph.n_triangles
+    if len(roots) == 1:  # one component: a plain BFS from its root (the same tree)
+        _, pred = csgraph.breadth_first_order(graph._matrix, int(roots[0]), directed=False,
+                                              return_predecessors=True)
+        pred = pred.astype(np.int64)
+        pred[roots] = roots
+        if np.any(pred < 0):
+            raise RuntimeError("BFS did not reach every triangle")
+        return pred
     hub = sp.coo_matrix(
         (np.ones(len(roots), dtype=np.int8), (np.full(len(roots), m), roots)), shape=(m + 1, m + 1)
     )
