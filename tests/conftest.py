@@ -69,3 +69,32 @@ def _shared_gl_context(backend: str = "egl"):
 def gl_context():
     """gl_context(backend) -> a shared moderngl context (skips where the backend is missing)."""
     return _shared_gl_context
+
+
+def _with_reflected_patch(pair, radius=0.15):
+    """The pair with the target positions of an interior patch mirrored: inverted target triangles."""
+    import numpy as np
+
+    from gpumorph.mesh import MeshPair
+
+    centre = pair.source.mean(axis=0)
+    ids = np.flatnonzero(np.linalg.norm(pair.source - centre, axis=1) < radius * np.ptp(pair.source[:, 0]))
+    Q = pair.target.copy()
+    Q[ids, 0] = 2 * Q[ids, 0].mean() - Q[ids, 0]
+    return MeshPair(pair.source, Q, pair.triangles)
+
+
+@pytest.fixture
+def reflected_patch():
+    """reflected_patch(pair, radius=0.15): the pair with an interior patch of its target mirrored,
+    so that the target has inverted triangles."""
+    return _with_reflected_patch
+
+
+@pytest.fixture
+def egl_ctx(gl_context):
+    """The shared EGL context (skips where EGL is missing), checked error-free after the test."""
+    context = gl_context("egl")
+    yield context
+    with context:
+        assert context.error == "GL_NO_ERROR"

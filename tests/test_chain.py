@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from gpumorph import MeshPair, Morph, MorphChain, gallery
+from gpumorph import Morph, MorphChain, gallery
 from gpumorph.cli import main
 from gpumorph.errors import MeshError, UsageError
 from gpumorph.export import FrameTimes

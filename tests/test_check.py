@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from gpumorph import MeshPair, gallery
+from gpumorph import gallery
 from gpumorph.cli import main
 from gpumorph.cli.output import format_check, pair_findings
 from gpumorph.morph import check
@@ -20,13 +20,6 @@ def run(capsys, *argv):
     return code, captured.out, captured.err
 
 
-def _with_reflected_patch(pair, radius=0.15):
-    """The pair with the target positions of an interior patch mirrored: inverted target triangles."""
-    centre = pair.source.mean(axis=0)
-    ids = np.flatnonzero(np.linalg.norm(pair.source - centre, axis=1) < radius * np.ptp(pair.source[:, 0]))
-    Q = pair.target.copy()
-    Q[ids, 0] = 2 * Q[ids, 0].mean() - Q[ids, 0]
-    return MeshPair(pair.source, Q, pair.triangles)
 
 
 def test_a_coherent_pair_is_said_to_keep_its_triangles_only_after_sampling(capsys, tmp_path):
@@ -64,8 +57,8 @@ def test_loops_that_wind_the_same_never_claim_that_no_morph_exists():
     assert any("may degenerate" in line for line in pair_findings(report))
 
 
-def test_inverted_target_triangles_are_listed_and_no_sampled_frame_is_called_clean(capsys, tmp_path):
-    pair = _with_reflected_patch(gallery.vortex(2000, layout="grid", twist=np.pi))
+def test_inverted_target_triangles_are_listed_and_no_sampled_frame_is_called_clean(capsys, tmp_path, reflected_patch):
+    pair = reflected_patch(gallery.vortex(2000, layout="grid", twist=np.pi))
     path = tmp_path / "reflected.npz"
     pair.save(path)
     code, out, _ = run(capsys, "check", str(path), "--device", "cpu", "--json")
@@ -95,7 +88,7 @@ def test_interpolate_and_render_warn_as_check_does_and_strict_writes_nothing(cap
     gallery.example("curl", 800).save(path)
     out_npz = tmp_path / "v.npz"
     code, _, err = run(capsys, "interpolate", str(path), "--device", "cpu", "-o", str(out_npz))
-    assert code == 0 and out_npz.exists() and f"warning: " in err and NO_MORPH in err
+    assert code == 0 and out_npz.exists() and "warning: " in err and NO_MORPH in err
     strict_npz = tmp_path / "strict.npz"
     code, _, err = run(capsys, "interpolate", str(path), "--device", "cpu", "-o", str(strict_npz), "--strict")
     assert code == 1 and not strict_npz.exists() and "--strict" in err

@@ -26,11 +26,8 @@ from gpumorph.export import (
 from gpumorph.morph import sequence
 
 @pytest.fixture
-def ctx(gl_context):
-    context = gl_context("egl")
-    yield context
-    with context:
-        assert context.error == "GL_NO_ERROR"
+def ctx(egl_ctx):
+    return egl_ctx
 
 
 class LinearMorph:

@@ -12,7 +12,6 @@ from gpumorph.cli import main
 from gpumorph.devices import host_device
 from gpumorph.export import render_animation
 from gpumorph.export.contact_sheet import ContactSheet, downscale
-from gpumorph.mesh import MeshPair
 from gpumorph.morph import check, degenerate_frames
 from gpumorph.plots import COLORS, check_plot
 from gpumorph.plots.curves import morph_curves
@@ -76,16 +75,10 @@ def test_the_check_plot_fills_the_loop_and_writes_its_winding_numbers(curl):
     assert (text_rows != 255).any(axis=-1).sum() > 500
 
 
-def _with_reflected_patch(pair, radius=0.15):
-    centre = pair.source.mean(axis=0)
-    ids = np.flatnonzero(np.linalg.norm(pair.source - centre, axis=1) < radius * np.ptp(pair.source[:, 0]))
-    Q = pair.target.copy()
-    Q[ids, 0] = 2 * Q[ids, 0].mean() - Q[ids, 0]
-    return MeshPair(pair.source, Q, pair.triangles)
 
 
-def test_inverted_target_triangles_are_red_in_the_target_panel():
-    pair = _with_reflected_patch(gallery.example("rigid", 800))
+def test_inverted_target_triangles_are_red_in_the_target_panel(reflected_patch):
+    pair = reflected_patch(gallery.example("rigid", 800))
     report = check(pair, device=HOST)
     assert report["inverted"]
     plot = check_plot(pair, report, size=(900, 500))

@@ -16,11 +16,8 @@ SIZE = (120, 90)  # 50 pixels per unit: the 64x48 images (32 texels per unit) ar
 
 
 @pytest.fixture
-def ctx(gl_context):
-    context = gl_context("egl")
-    yield context
-    with context:
-        assert context.error == "GL_NO_ERROR"
+def ctx(egl_ctx):
+    return egl_ctx
 
 
 def jittered_grid(nx=6, ny=5, extent=(1.0, 0.75), seed=3):
