@@ -257,11 +257,11 @@ def test_contact_sheet_on_the_command_line(capsys, tmp_path, gl_context):
             "--samples", "0", "--gl-backend", "egl", "--count", "5"]
     sheet = tmp_path / "sheet.png"
     code, _, err = run(capsys, *base, "-o", tmp_path / "f_#.png", "--contact-sheet", sheet)
-    assert code == 0 and f"wrote {sheet}: contact sheet of 5 of the 5 frame(s) requested (5 rendered in this run)" in err
+    assert code == 0 and f"wrote {sheet}: contact sheet, 5 tile(s) of the 5 frame(s) requested (5 from frames rendered in this run)" in err
     # a re-run renders nothing (the frames are there): the sheet is made from the frame files
     again = tmp_path / "again.png"
     code, _, err = run(capsys, *base, "-o", tmp_path / "f_#.png", "--contact-sheet", again)
-    assert code == 0 and (f"wrote {again}: contact sheet of 5 of the 5 frame(s) requested (0 rendered in this run, "
+    assert code == 0 and (f"wrote {again}: contact sheet, 5 tile(s) of the 5 frame(s) requested (0 from frames rendered in this run, "
                           "5 read from the frame files there)") in err
     assert np.array_equal(iio.imread(again), iio.imread(sheet))
     code, _, err = run(capsys, *base, "-o", tmp_path / "j.gif", "--contact-sheet", tmp_path / "j.png",

@@ -114,11 +114,11 @@ def write_contact_sheet(sheet: ContactSheet | None, log_format: str = "human") -
         emit_json({"event": "contact_sheet", "path": sheet.path if written else None, "tiles": len(sheet.tiles),
                    "requested": sheet.requested, "rendered": sheet.rendered, "read": sheet.read})
     elif written:
-        where = f"{len(sheet.tiles) - sheet.read} rendered in this run"
+        where = f"{len(sheet.tiles) - sheet.read} from frames rendered in this run"
         if sheet.read:
             where += f", {sheet.read} read from the frame files there"
-        print(f"wrote {sheet.path}: contact sheet of {len(sheet.tiles)} of the {sheet.requested} frame(s) requested "
-              f"({where})", file=sys.stderr)
+        print(f"wrote {sheet.path}: contact sheet, {len(sheet.tiles)} tile(s) of the {sheet.requested} frame(s) "
+              f"requested ({where})", file=sys.stderr)
     else:
         print(f"gpumorph: no frame was rendered or found for the contact sheet: {sheet.path} was not written",
               file=sys.stderr)
