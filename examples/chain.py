@@ -16,7 +16,6 @@ between the two segments.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
 import numpy as np
@@ -24,17 +23,16 @@ import numpy as np
 
 def parse_args(argv):
     from gpumorph.cli.arguments import add_script_arguments
+    from gpumorph.cli.scripts import parse_script_args, script_parser
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("-o", "--output", default="frames/chain_####.png",
-                        help="frames/chain_####.png, out.gif or out.mp4 (default frames/chain_####.png)")
-    parser.add_argument("--triangles", type=int, default=3000, help="approximate triangle count (default 3000)")
+    parser = script_parser(__doc__, output="frames/chain_####.png", triangles=3000,
+                           output_help="frames/chain_####.png, out.gif or out.mp4 (default frames/chain_####.png)")
     parser.add_argument("--durations", default="1,1", help="time shares of the two segments (default 1,1)")
     parser.add_argument("--hold", type=int, default=0, help="extra frames at each keyframe (default 0)")
     parser.add_argument("--pingpong", action="store_true", help="run back to the first keyframe")
     parser.add_argument("--ease", default="smoothstep", help="ease within each segment (default smoothstep)")
     add_script_arguments(parser, size="360x360", count=25, fps=12.0, samples=True, wireframe=True)
-    return parser.parse_args(argv)
+    return parse_script_args(parser, argv)
 
 
 def keyframes(triangles: int):
@@ -57,10 +55,6 @@ def keyframes(triangles: int):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from gpumorph.devices import init_quiet
-
-    # Warp greets on stdout at init; keep stdout for this script's results.
-    init_quiet()
     from gpumorph import MorphChain
     from gpumorph.cli.chain import parse_durations
     from gpumorph.export import FrameTimeline, render_animation, summary_line

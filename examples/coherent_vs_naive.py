@@ -20,7 +20,6 @@ triangle-frames (folded triangles summed over the strip's frames, and over a fin
 """
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
@@ -35,11 +34,11 @@ GAP_COLOR = (215, 215, 215)
 
 def parse_args(argv):
     from gpumorph.cli.arguments import add_script_arguments
+    from gpumorph.cli.scripts import parse_script_args, script_parser
     from gpumorph.cli.values import size_argument
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("-o", "--output", default="coherent_vs_naive.png", help="the PNG to write")
-    parser.add_argument("--triangles", type=int, default=2000, help="approximate triangle count (default 2000)")
+    parser = script_parser(__doc__, output="coherent_vs_naive.png", triangles=2000,
+                           output_help="the PNG to write")
     parser.add_argument("--turns", type=float, default=3.0, help="turns of the spiral (default 3)")
     parser.add_argument("--count", type=int, default=6, help="snapshots per row, t from 0 to 1 (default 6)")
     parser.add_argument("--tile", default="320x320", type=size_argument,
@@ -47,7 +46,7 @@ def parse_args(argv):
     parser.add_argument("--check-count", type=int, default=101,
                         help="frames sampled for the finer count of degenerate triangles (default 101)")
     add_script_arguments(parser, size=None, count=None, fps=None, samples=True, wireframe=False)
-    args = parser.parse_args(argv)
+    args = parse_script_args(parser, argv)
     if args.count < 2:
         parser.error("--count must be at least 2 (t = 0 and t = 1)")
     if args.check_count < 1 or args.triangles < 1:
@@ -80,10 +79,6 @@ def draw_rings(image, centers, radius, thickness, color):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from gpumorph.devices import init_quiet
-
-    # Warp greets on stdout at init; keep stdout for this script's results.
-    init_quiet()
     from gpumorph import Morph, gallery
     from gpumorph.export import write_png
     from gpumorph.render import DEFAULT_HIGHLIGHT_COLOR, Renderer, create_context, fit_view

@@ -18,7 +18,6 @@ the dual edge where the angles disagree circled in black.
 """
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
@@ -32,12 +31,12 @@ GAP_COLOR = (215, 215, 215)
 
 def parse_args(argv):
     from gpumorph.cli.arguments import add_script_arguments
+    from gpumorph.cli.scripts import parse_script_args, script_parser
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("-o", "--output", default="no_morph_exists.png", help="the PNG to write")
-    parser.add_argument("--triangles", type=int, default=2000, help="approximate triangle count (default 2000)")
+    parser = script_parser(__doc__, output="no_morph_exists.png", triangles=2000,
+                           output_help="the PNG to write")
     add_script_arguments(parser, size="960x480", count=None, fps=None, samples=True, wireframe=False)
-    args = parser.parse_args(argv)
+    args = parse_script_args(parser, argv)
     if args.size[0] < 3:
         parser.error("--size must be at least 3 pixels wide (two panels and a gap)")
     return args
@@ -86,10 +85,6 @@ def panel(ctx, pair, V, loop, violating_edge, size, samples):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from gpumorph.devices import init_quiet
-
-    # Warp greets on stdout at init; keep stdout for this script's results.
-    init_quiet()
     from gpumorph import gallery
     from gpumorph.export import write_png
     from gpumorph.morph import check

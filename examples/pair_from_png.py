@@ -19,7 +19,6 @@ The same from the command line:
 """
 from __future__ import annotations
 
-import argparse
 import os
 import pathlib
 import sys
@@ -31,16 +30,14 @@ SUPERSAMPLE = 4
 
 def parse_args(argv):
     from gpumorph.cli.arguments import add_script_arguments
+    from gpumorph.cli.scripts import parse_script_args, script_parser
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("-o", "--output", default="ring_to_star.mp4",
-                        help="out.mp4, out.gif or frames/ring_####.png (default ring_to_star.mp4)")
+    parser = script_parser(__doc__, output="ring_to_star.mp4", triangles=4000,
+                           output_help="out.mp4, out.gif or frames/ring_####.png (default ring_to_star.mp4)")
     parser.add_argument("--outlines", default=None, help="folder for the two PNG files (default: the output's)")
     parser.add_argument("--pixels", type=int, default=256, help="side of the square silhouettes (default 256)")
-    parser.add_argument("--triangles", type=int, default=4000, help="approximate triangle count (default 4000)")
     add_script_arguments(parser, size="480x480", count=24, fps=24.0, samples=False, wireframe=True)
-    args = parser.parse_args(argv)
-    return args
+    return parse_script_args(parser, argv)
 
 
 def paint(inside, pixels: int) -> np.ndarray:
@@ -72,11 +69,7 @@ def star(x, y, points: int = 5):
 def main(argv=None) -> int:
     args = parse_args(argv)
     import imageio.v3 as iio
-    from gpumorph.devices import init_quiet
-
-    init_quiet()  # Warp greets on stdout at init; keep stdout for this script's results
-    from gpumorph import Morph
-    from gpumorph.export import render_animation, summary_line
+    from gpumorph.cli.scripts import morph_and_render
     from gpumorph.shapes import compatible_pair
 
     output = pathlib.Path(args.output)
@@ -89,12 +82,7 @@ def main(argv=None) -> int:
         files.append(path)
     pair = compatible_pair(*files, triangles=args.triangles)
     print(f"{pair.notes[-1]}; silhouettes in {os.fspath(folder)}")
-    morph = Morph(pair, device=args.device)
-    print(f"{morph.report['violations']} incoherent dual edges, {len(morph.report['inverted'])} inverted triangles")
-    summary = render_animation(morph, args.output, count=args.count, size=args.size, fps=args.fps,
-                               wireframe=args.wireframe, gl_backend=args.gl_backend, progress=False)
-    print(summary_line(summary))
-    return 0
+    return morph_and_render(pair, args)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,6 @@ The same from the command line:
 """
 from __future__ import annotations
 
-import argparse
 import os
 import pathlib
 import sys
@@ -39,15 +38,13 @@ POSES = {
 
 def parse_args(argv):
     from gpumorph.cli.arguments import add_script_arguments
+    from gpumorph.cli.scripts import parse_script_args, script_parser
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("-o", "--output", default="character.mp4",
-                        help="out.mp4, out.gif or frames/character_####.png (default character.mp4)")
+    parser = script_parser(__doc__, output="character.mp4", triangles=4000,
+                           output_help="out.mp4, out.gif or frames/character_####.png (default character.mp4)")
     parser.add_argument("--outlines", default=None, help="folder for the two SVG files (default: the output's)")
-    parser.add_argument("--triangles", type=int, default=4000, help="approximate triangle count (default 4000)")
     add_script_arguments(parser, size="480x480", count=24, fps=24.0, samples=False, wireframe=True)
-    args = parser.parse_args(argv)
-    return args
+    return parse_script_args(parser, argv)
 
 
 def outline(limbs, nodes: int = NODES) -> np.ndarray:
@@ -96,11 +93,7 @@ def write_poses(folder: pathlib.Path) -> tuple[list, list]:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from gpumorph.devices import init_quiet
-
-    init_quiet()  # Warp greets on stdout at init; keep stdout for this script's results
-    from gpumorph import Morph
-    from gpumorph.export import render_animation, summary_line
+    from gpumorph.cli.scripts import morph_and_render
     from gpumorph.shapes import compatible_pair
 
     output = pathlib.Path(args.output)
@@ -108,12 +101,7 @@ def main(argv=None) -> int:
     (a, b), landmarks = write_poses(folder)
     pair = compatible_pair(a, b, triangles=args.triangles, match=landmarks, path_id="body")
     print(f"{pair.notes[-1]}; outlines in {os.fspath(folder)}")
-    morph = Morph(pair, device=args.device)
-    print(f"{morph.report['violations']} incoherent dual edges, {len(morph.report['inverted'])} inverted triangles")
-    summary = render_animation(morph, args.output, count=args.count, size=args.size, fps=args.fps,
-                               wireframe=args.wireframe, gl_backend=args.gl_backend, progress=False)
-    print(summary_line(summary))
-    return 0
+    return morph_and_render(pair, args)
 
 
 if __name__ == "__main__":

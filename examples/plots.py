@@ -17,20 +17,19 @@ contact sheet, the pictures of ``gpumorph check --plot``, ``gpumorph report --pl
 """
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
 
 def parse_args(argv):
     from gpumorph.cli.arguments import add_script_arguments
+    from gpumorph.cli.scripts import parse_script_args, script_parser
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("-o", "--output", default="pictures", help="the folder to write the pictures to")
-    parser.add_argument("--triangles", type=int, default=2000, help="approximate triangle count (default 2000)")
+    parser = script_parser(__doc__, output="pictures", triangles=2000,
+                           output_help="the folder to write the pictures to")
     parser.add_argument("--report-samples", type=int, default=65, help="sampled frames of the report (default 65)")
     add_script_arguments(parser, size="480x360", count=16, fps=12.0, samples=True, wireframe=False)
-    args = parser.parse_args(argv)
+    args = parse_script_args(parser, argv)
     if args.report_samples < 2:
         parser.error("--report-samples must be at least 2")
     return args
@@ -38,9 +37,6 @@ def parse_args(argv):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from gpumorph.devices import init_quiet
-
-    init_quiet()  # Warp greets on stdout at init; keep stdout for this script's results
     import imageio.v3 as iio
 
     from gpumorph import Morph, gallery

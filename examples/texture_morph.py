@@ -16,7 +16,6 @@ The output is PNG frames (``frames/texture_####.png``), an MP4 or a GIF, by exte
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
 import numpy as np
@@ -50,12 +49,11 @@ def rings(size: int = 256) -> np.ndarray:
 
 def parse_args(argv):
     from gpumorph.cli.arguments import add_script_arguments
+    from gpumorph.cli.scripts import parse_script_args, script_parser
     from gpumorph.cli.values import ease_argument, unit_float
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("-o", "--output", default="frames/texture_####.png",
-                        help="frames/texture_####.png (default), out.mp4 or out.gif")
-    parser.add_argument("--triangles", type=int, default=6000, help="approximate triangle count (default 6000)")
+    parser = script_parser(__doc__, output="frames/texture_####.png", triangles=6000,
+                           output_help="frames/texture_####.png (default), out.mp4 or out.gif")
     parser.add_argument("--twist", type=float, default=1.5, help="turns of the vortex's centre (default 1.5)")
     parser.add_argument("--target-image", action="store_true",
                         help="dissolve into a second picture (rings) on the target square")
@@ -64,17 +62,14 @@ def parse_args(argv):
     parser.add_argument("--tint", type=unit_float, default=0.0, metavar="X",
                         help="mix X of the rotation-angle colour in (default 0)")
     add_script_arguments(parser, size="360x360", count=12, fps=12.0, samples=True, wireframe=True)
-    return parser.parse_args(argv)
+    return parse_script_args(parser, argv)
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from gpumorph.devices import init_quiet
-
-    # Warp greets on stdout at init; keep stdout for this script's results.
-    init_quiet()
     from gpumorph import Morph, gallery
     from gpumorph.export import render_animation, summary_line
+    from gpumorph.cli.scripts import script_render_options
     from gpumorph.render import Texturing, fit_uv
 
     pair = gallery.vortex(triangles=args.triangles, twist=2.0 * np.pi * args.twist)
@@ -88,9 +83,7 @@ def main(argv=None) -> int:
     what = f"dissolving into rings ({args.dissolve})" if args.target_image else "one picture"
     print(f"vortex: {pair.n_triangles} triangles, centre turned {args.twist:g} times; "
           f"a {image.shape[1]}x{image.shape[0]} picture, {what}")
-    summary = render_animation(morph, args.output, count=args.count, size=args.size, samples=args.samples,
-                               fps=args.fps, wireframe=args.wireframe, gl_backend=args.gl_backend,
-                               texture=texture, progress=False)
+    summary = render_animation(morph, args.output, texture=texture, progress=False, **script_render_options(args))
     print(summary_line(summary))
     return 0
 

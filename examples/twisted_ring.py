@@ -17,7 +17,6 @@ The output is a looping GIF, an MP4, or a PNG sequence (``frames/ring_####.png``
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
 import numpy as np
@@ -25,25 +24,20 @@ import numpy as np
 
 def parse_args(argv):
     from gpumorph.cli.arguments import add_script_arguments
+    from gpumorph.cli.scripts import parse_script_args, script_parser
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("-o", "--output", default="twisted_ring.gif",
-                        help="out.gif, out.mp4 or frames/ring_####.png (default twisted_ring.gif)")
-    parser.add_argument("--triangles", type=int, default=3000, help="approximate triangle count (default 3000)")
+    parser = script_parser(__doc__, output="twisted_ring.gif", triangles=3000,
+                           output_help="out.gif, out.mp4 or frames/ring_####.png (default twisted_ring.gif)")
     parser.add_argument("--turns", type=float, default=1.5, help="turns of the inner rim (default 1.5)")
     add_script_arguments(parser, size="360x360", count=24, fps=12.0, samples=True, wireframe=True)
-    args = parser.parse_args(argv)
-    return args
+    return parse_script_args(parser, argv)
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from gpumorph.devices import init_quiet
-
-    # Warp greets on stdout at init; keep stdout for this script's results.
-    init_quiet()
     from gpumorph import Morph, gallery
     from gpumorph.export import frame_times, render_animation, summary_line
+    from gpumorph.cli.scripts import script_render_options
 
     pair = gallery.ring(triangles=args.triangles, turns=args.turns)
     # The BFS takes its root's angle in (-pi, pi] and builds the rest from it: rooted on the inner
@@ -56,8 +50,7 @@ def main(argv=None) -> int:
     print(f"ring: {pair.n_triangles} triangles; rotation angles {turns.min():.2f} .. {turns.max():.2f} turns "
           f"(outer rim .. inner rim); {morph.report['violations']} incoherent dual edges; "
           f"{folded} degenerate triangle-frames in {args.count} frames")
-    summary = render_animation(morph, args.output, count=args.count, size=args.size, samples=args.samples,
-                               fps=args.fps, wireframe=args.wireframe, gl_backend=args.gl_backend, progress=False)
+    summary = render_animation(morph, args.output, progress=False, **script_render_options(args))
     print(summary_line(summary))
     return 0
 

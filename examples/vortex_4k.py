@@ -17,7 +17,6 @@ triangles on a GPU:
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
@@ -26,27 +25,21 @@ import numpy as np
 
 def parse_args(argv):
     from gpumorph.cli.arguments import add_script_arguments
+    from gpumorph.cli.scripts import parse_script_args, script_parser
     from gpumorph.solve import SOLVERS
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("-o", "--output", default="vortex.mp4",
-                        help="out.mp4, out.gif or frames/vortex_####.png (default vortex.mp4)")
-    parser.add_argument("--triangles", type=int, default=5000, help="approximate triangle count (default 5000)")
+    parser = script_parser(__doc__, output="vortex.mp4", triangles=5000,
+                           output_help="out.mp4, out.gif or frames/vortex_####.png (default vortex.mp4)")
     parser.add_argument("--twist", type=float, default=1.5, help="turns at the centre (default 1.5, i.e. 3*pi)")
     parser.add_argument("--ease", choices=("linear", "smoothstep"), default="smoothstep",
                         help="time easing (default smoothstep: start and end at rest)")
     parser.add_argument("--solver", choices=SOLVERS, default="auto", help="linear solver (default auto)")
     add_script_arguments(parser, size="640x360", count=24, fps=24.0, samples=True, wireframe=True)
-    args = parser.parse_args(argv)
-    return args
+    return parse_script_args(parser, argv)
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from gpumorph.devices import init_quiet
-
-    # Warp greets on stdout at init; keep stdout for this script's results.
-    init_quiet()
     from gpumorph import Morph, gallery
     from gpumorph.export import render_animation, summary_line
 
