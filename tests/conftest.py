@@ -98,3 +98,13 @@ def egl_ctx(gl_context):
     yield context
     with context:
         assert context.error == "GL_NO_ERROR"
+
+
+@pytest.fixture(scope="session")
+def pair_npz(tmp_path_factory):
+    """The built-in spiral of about 300 triangles, saved as a .npz pair once per run."""
+    from gpumorph import gallery
+
+    path = tmp_path_factory.mktemp("pair") / "spiral.npz"
+    gallery.example("spiral", 300).save(path)
+    return path

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gpumorph import SolverWarning, export, farm, gallery
+from gpumorph import SolverWarning, export, farm
 from gpumorph.cli import main
 from gpumorph.errors import UsageError
 from gpumorph.export import animation, format_frames, parse_frames, remove_stale_temporaries, write_png
@@ -168,13 +168,6 @@ def test_stale_temporaries_of_dead_processes_go(tmp_path):
 
 
 # --- the command line: plans, exit codes, logs -------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def pair_npz(tmp_path_factory):
-    path = tmp_path_factory.mktemp("pair") / "spiral.npz"
-    gallery.example("spiral", 300).save(path)
-    return path
 
 
 def render_args(pair_npz, output, *extra):

@@ -35,13 +35,6 @@ def error_lines(result) -> list[str]:
     return [line for line in result.stderr.splitlines() if line.strip() and "CUDA" not in line]
 
 
-@pytest.fixture(scope="module")
-def pair_npz(tmp_path_factory):
-    path = tmp_path_factory.mktemp("pair") / "spiral.npz"
-    gallery.example("spiral", 300).save(path)
-    return path
-
-
 def render(pair_npz, output, *extra):
     return ["render", pair_npz, "-o", output, "--size", "32x24", "--device", "cpu", *extra]
 

@@ -171,12 +171,7 @@ class ChunkedVideoWriter:
         for started in self._segments:  # a failed encoder stops the run at once
             self._check(started)
         segment = self._segments[-1]
-        while True:
-            try:
-                segment.frames.put(image, timeout=0.5)
-                break
-            except queue.Full:
-                self._check(segment)
+        self._put(segment, image)
         self._written += 1
         if self._written == segment.end:
             self._put_end(segment)
@@ -242,9 +237,14 @@ class ChunkedVideoWriter:
             self._slots.release()
 
     def _put_end(self, segment: _Segment) -> None:
+        self._put(segment, None)
+
+    def _put(self, segment: _Segment, item) -> None:
+        """Queue ``item`` (a frame, or None: the end) for ``segment``'s feeder, checking its
+        encoder while the queue is full."""
         while True:
             try:
-                segment.frames.put(None, timeout=0.5)
+                segment.frames.put(item, timeout=0.5)
                 return
             except queue.Full:
                 self._check(segment)

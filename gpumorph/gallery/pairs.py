@@ -3,15 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gpumorph.gallery.grids import (
-    DEFAULT_TRIANGLES,
-    SHEAR_MARGIN,
-    count_triangles,
-    grid_quads,
-    outer_rim_first,
-    rotate,
-    split_quads,
-)
+from gpumorph.gallery.grids import DEFAULT_TRIANGLES, SHEAR_MARGIN, count_triangles, grid_quads, outer_rim_first
+from gpumorph.gallery.grids import rotate, split_quads
 from gpumorph.mesh import MeshPair
 
 

@@ -48,28 +48,27 @@ def check_embedding(P: np.ndarray, F: np.ndarray, halves: HalfEdges, flipped: bo
         _raise_bowtie(F, int(np.argmax(out_degree > 1)), int((out_degree > 1).sum()))
     on_boundary = out_degree > 0
     turns = _fan_turns(P, F)
-    bad = (turns != 1) & ~on_boundary
-    if bad.any():
-        v = int(np.argmax(bad))
-        _raise_if_bowtie(F, v, int(bad.sum()))
-        raise MeshError(
-            f"the source overlaps itself at vertex {v}: its triangles wind {int(turns[v])} times "
-            f"around it ({int(bad.sum())} such vertices)"
-        )
+    _refuse_vertices(F, (turns != 1) & ~on_boundary,
+                     lambda v: f"the source overlaps itself at vertex {v}: its triangles wind {int(turns[v])} times "
+                               "around it")
     # Angle sums where the fan is open: at most 2 pi, and the sectors of the boundary contacts.
     corner_on_boundary = on_boundary[F]
     near = np.flatnonzero(corner_on_boundary[:, 0] | corner_on_boundary[:, 1] | corner_on_boundary[:, 2])
     sums = np.bincount(F[near].ravel(), _corner_angles(P, F[near], area2[near]).ravel(), minlength=n)
-    bad = on_boundary & (sums > TWO_PI + _ANGLE_TOLERANCE)
-    if bad.any():
-        v = int(np.argmax(bad))
-        _raise_if_bowtie(F, v, int(bad.sum()))
-        raise MeshError(
-            f"the source overlaps itself at boundary vertex {v}: the angles of its triangles there "
-            f"sum to {sums[v] / np.pi:.6g} pi, more than 2 pi ({int(bad.sum())} such vertices)"
-        )
+    _refuse_vertices(F, on_boundary & (sums > TWO_PI + _ANGLE_TOLERANCE),
+                     lambda v: f"the source overlaps itself at boundary vertex {v}: the angles of its triangles "
+                               f"there sum to {sums[v] / np.pi:.6g} pi, more than 2 pi")
     _check_boundary(P, tail, head, sums)
     _check_parts(P, F, halves, tail, head)
+
+
+def _refuse_vertices(F: np.ndarray, bad: np.ndarray, describe) -> None:
+    """MeshError for the first vertex of ``bad`` (a bowtie's own message where it is one):
+    ``describe(v)`` and the count of such vertices."""
+    if bad.any():
+        v, count = int(np.argmax(bad)), int(bad.sum())
+        _raise_if_bowtie(F, v, count)
+        raise MeshError(f"{describe(v)} ({count} such vertices)")
 
 
 def _boundary(halves: HalfEdges, flipped: bool) -> tuple[np.ndarray, np.ndarray]:

@@ -43,13 +43,8 @@ def validate_pair(source, target, triangles):
         )
     F = np.array(F, dtype=np.int64, order="C")
 
-    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
-    if repeated.any():
-        t = int(np.argmax(repeated))
-        raise MeshError(
-            f"triangle {t} is degenerate: it repeats a vertex {tuple(F[t].tolist())} "
-            f"({int(repeated.sum())} such triangles)"
-        )
+    _refuse_triangles((F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0]),
+                      lambda t: f"triangle {t} is degenerate: it repeats a vertex {tuple(F[t].tolist())}")
 
     same = _repeated_triangles(F, n)
     if same is not None:
@@ -66,13 +61,8 @@ def validate_pair(source, target, triangles):
     a, b, c = Ps[F[:, 0]], Ps[F[:, 1]], Ps[F[:, 2]]
     area2 = _cross(b - a, c - a)
     longest2 = np.maximum.reduce([_norm2(b - a), _norm2(c - b), _norm2(a - c)])
-    flat = np.abs(area2) <= DEGENERATE_RATIO * longest2
-    if flat.any():
-        t = int(np.argmax(flat))
-        raise MeshError(
-            f"triangle {t} has zero area in the source (vertices {tuple(F[t].tolist())}) "
-            f"({int(flat.sum())} such triangles)"
-        )
+    _refuse_triangles(np.abs(area2) <= DEGENERATE_RATIO * longest2,
+                      lambda t: f"triangle {t} has zero area in the source (vertices {tuple(F[t].tolist())})")
 
     halves = HalfEdges(F, n)
     halves.check_manifold()
@@ -111,6 +101,12 @@ def validate_pair(source, target, triangles):
             f"(signed area <= 0), e.g. triangle {int(inverted[0])}"
         )
     return P, Q, F, notes, inverted
+
+
+def _refuse_triangles(bad: np.ndarray, describe) -> None:
+    """MeshError for the first triangle of ``bad``: ``describe(t)`` and the count of such triangles."""
+    if bad.any():
+        raise MeshError(f"{describe(int(np.argmax(bad)))} ({int(bad.sum())} such triangles)")
 
 
 def _repeated_triangles(F: np.ndarray, n: int):

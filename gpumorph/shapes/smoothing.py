@@ -105,6 +105,22 @@ def neighbour_mean(X: np.ndarray, neighbours) -> np.ndarray:
     return mean / np.maximum(degree, 1)[:, None]
 
 
+def kept_moves(X: np.ndarray, proposal: np.ndarray, F: np.ndarray, stars: Stars, moved: np.ndarray,
+               limit: np.ndarray) -> np.ndarray:
+    """The vertices of ``moved`` whose move to ``proposal`` keeps every vertex's smallest
+    triangle quality at least ``limit`` and every triangle upright: moves that break this
+    are taken back until none does (at most 12 rounds, else none is kept)."""
+    for _ in range(12):
+        Y = np.where(moved[:, None], proposal, X)
+        after = stars.minimum(meshops.quality(Y, F)[stars.tri])
+        worse = moved & ((after < limit) | ~(after > 0))
+        if not worse.any():
+            return moved
+        moved &= ~worse
+    moved[:] = False
+    return moved
+
+
 def optimise(X: np.ndarray, F: np.ndarray, movable: np.ndarray, *, sweeps: int = 5, floor: float = np.inf,
              targets=()) -> np.ndarray:
     """Move each movable vertex to the best of several tries (part of the way toward the
@@ -128,17 +144,7 @@ def optimise(X: np.ndarray, F: np.ndarray, movable: np.ndarray, *, sweeps: int =
                 better = movable & (q > best_q * (1 + 1e-9))
                 best_q = np.where(better, q, best_q)
                 best[better] = C[better]
-        moved = movable & (best_q > before * (1 + 1e-9))
-        limit = np.minimum(before, floor)
-        for _ in range(12):
-            Y = np.where(moved[:, None], best, X)
-            after = stars.minimum(meshops.quality(Y, F)[stars.tri])
-            worse = moved & ((after < limit) | ~(after > 0))
-            if not worse.any():
-                break
-            moved &= ~worse
-        else:
-            moved[:] = False
+        moved = kept_moves(X, best, F, stars, movable & (best_q > before * (1 + 1e-9)), np.minimum(before, floor))
         if moved.sum() <= SETTLED * movable.sum():
             X = np.where(moved[:, None], best, X)
             break
@@ -206,16 +212,7 @@ def smooth_toward(X: np.ndarray, F: np.ndarray, movable: np.ndarray, target: np.
     for _ in range(steps):
         before = np.minimum(stars.minimum(meshops.quality(X, F)[stars.tri]), floor)
         step = X + STEPS[0] * (target - X)
-        moved = movable.copy()
-        for _ in range(12):
-            Y = np.where(moved[:, None], step, X)
-            after = stars.minimum(meshops.quality(Y, F)[stars.tri])
-            worse = moved & ((after < before) | ~(after > 0))
-            if not worse.any():
-                break
-            moved &= ~worse
-        else:
-            moved[:] = False
+        moved = kept_moves(X, step, F, stars, movable.copy(), before)
         if not moved.any():
             break
         X = np.where(moved[:, None], step, X)
