@@ -471,22 +471,24 @@ def test_obj_indented_lines_and_uneven_vertex_records(tmp_path):
     np.testing.assert_array_equal(pair.triangles, [[0, 1, 2]])
 
 
-def test_obj_index_errors(tmp_path):
-    src = tmp_path / "s.obj"
-    src.write_text("v 0 0\nv 1 0\nv 0 1\nf 1 2 3\nf 1 2 9\n")
-    with pytest.raises(MeshError, match=rf"{esc(src)} line 5: face 1 refers to vertex 9, but the file has 3 vert"):
-        MeshPair.load(src, src)
-    src.write_text("v 0 0\nv 1 0\nv 0 1\nf 0 1 2\n")
-    with pytest.raises(MeshError, match=r"line 4: face 0 refers to vertex 0, but OBJ indices start at 1"):
-        MeshPair.load(src, src)
-    src.write_text("v 0 0\nv 1 0\nf -3 1 2\n")
-    with pytest.raises(MeshError, match=r"line 3: face 0 refers to vertex -3"):
-        MeshPair.load(src, src)
-    src.write_text("v 0 0\nv 1 0\nv 0 1\nf 1 2 x\n")
-    with pytest.raises(MeshError, match=r"line 4: face 0: cannot read vertex index 'x'"):
-        MeshPair.load(src, src)
-    src.write_text("v 0 0\nv 1 zero\nv 0 1\nf 1 2 3\n")
-    with pytest.raises(MeshError, match=r"line 2, vertex 1: cannot read 'zero' as a number"):
+# (file name, its text, the error after "FILE" or "FILE line L")
+BAD_TEXT_FILES = [
+    ("s.obj", "v 0 0\nv 1 0\nv 0 1\nf 1 2 3\nf 1 2 9\n", " line 5: face 1 refers to vertex 9, but the file has 3 vert"),
+    ("s.obj", "v 0 0\nv 1 0\nv 0 1\nf 0 1 2\n", " line 4: face 0 refers to vertex 0, but OBJ indices start at 1"),
+    ("s.obj", "v 0 0\nv 1 0\nf -3 1 2\n", " line 3: face 0 refers to vertex -3"),
+    ("s.obj", "v 0 0\nv 1 0\nv 0 1\nf 1 2 x\n", " line 4: face 0: cannot read vertex index 'x'"),
+    ("s.obj", "v 0 0\nv 1 zero\nv 0 1\nf 1 2 3\n", ": line 2, vertex 1: cannot read 'zero' as a number"),
+    ("s.off", "OFF\n3 1 0\n0 0 0\n1 x 0\n0 1 0\n3 0 1 2\n", ": vertex 1: cannot read 'x' as a number"),
+    ("s.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2.5\n", ": face 0: cannot read vertex index '2.5'"),
+    ("s.off", "OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n", ": the file ends early"),
+]
+
+
+@pytest.mark.parametrize("name, text, error", BAD_TEXT_FILES)
+def test_bad_mesh_files_name_the_file_and_the_place(tmp_path, name, text, error):
+    src = tmp_path / name
+    src.write_text(text)
+    with pytest.raises(MeshError, match=esc(str(src)) + re.escape(error)):
         MeshPair.load(src, src)
 
 
@@ -581,43 +583,33 @@ def test_ply_ascii_with_extra_properties(tmp_path):
     np.testing.assert_array_equal(pair.triangles, [[0, 1, 2], [0, 2, 3]])
 
 
-def z_files(tmp_path):
-    """(format, path) of one square per format whose vertex 2 has z = 0.5."""
-    obj = tmp_path / "z.obj"
-    obj.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0.5\nv 0 1 0\nf 1 2 3\nf 1 3 4\n")
-    off = tmp_path / "z.off"
-    off.write_text("OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0.5\n0 1 0\n3 0 1 2\n3 0 2 3\n")
-    ply = tmp_path / "z.ply"
-    ply.write_text(PLY_ASCII_SQUARE.format(z=0.5, face="3 0 2 3 1"))
-    plyb = tmp_path / "zb.ply"
-    plyb.write_bytes(ply_binary([(0, 0, 0), (1, 0, 0), (1, 1, 0.5), (0, 1, 0)], [(0, 1, 2), (0, 2, 3)]))
-    return [obj, off, ply, plyb]
+def bad_files(tmp_path, kind):
+    """One mesh per format (OBJ, OFF, ASCII and binary PLY): a square whose vertex 2 has
+    z = 0.5 ("z"), or a mesh whose face 1 is a quad ("quad")."""
+    if kind == "z":
+        contents = ["v 0 0 0\nv 1 0 0\nv 1 1 0.5\nv 0 1 0\nf 1 2 3\nf 1 3 4\n",
+                    "OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0.5\n0 1 0\n3 0 1 2\n3 0 2 3\n",
+                    PLY_ASCII_SQUARE.format(z=0.5, face="3 0 2 3 1"),
+                    ply_binary([(0, 0, 0), (1, 0, 0), (1, 1, 0.5), (0, 1, 0)], [(0, 1, 2), (0, 2, 3)])]
+    else:
+        contents = ["v 0 0\nv 1 0\nv 1 1\nv 0 1\nv 2 0\nf 2 5 3\nf 1 2 3 4\n",
+                    "OFF\n5 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n2 0 0\n3 1 4 2\n4 0 1 2 3\n",
+                    PLY_ASCII_SQUARE.format(z=0, face="4 0 1 2 3 0"),
+                    ply_binary(SQUARE3 + [(2, 0, 0)], [(1, 4, 2), (0, 1, 2, 3), (0, 1, 2)])]
+    paths = []
+    for name, content in zip((f"{kind}.obj", f"{kind}.off", f"{kind}.ply", f"{kind}b.ply"), contents):
+        path = tmp_path / name
+        path.write_bytes(content if isinstance(content, bytes) else content.encode())
+        paths.append(path)
+    return paths
 
 
+@pytest.mark.parametrize("kind, error", [("z", r": vertex 2 has z = 0\.5"),
+                                         ("quad", r".*face 1 has 4 vertices; only triangles")])
 @pytest.mark.parametrize("k", range(4))
-def test_nonzero_z_is_rejected(tmp_path, k):
-    path = z_files(tmp_path)[k]
-    with pytest.raises(MeshError, match=rf"{esc(path)}: vertex 2 has z = 0\.5"):
-        MeshPair.load(path, path)
-
-
-def quad_files(tmp_path):
-    """One mesh per format whose face 1 is a quad."""
-    obj = tmp_path / "q.obj"
-    obj.write_text("v 0 0\nv 1 0\nv 1 1\nv 0 1\nv 2 0\nf 2 5 3\nf 1 2 3 4\n")
-    off = tmp_path / "q.off"
-    off.write_text("OFF\n5 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n2 0 0\n3 1 4 2\n4 0 1 2 3\n")
-    ply = tmp_path / "q.ply"
-    ply.write_text(PLY_ASCII_SQUARE.format(z=0, face="4 0 1 2 3 0"))
-    plyb = tmp_path / "qb.ply"
-    plyb.write_bytes(ply_binary(SQUARE3 + [(2, 0, 0)], [(1, 4, 2), (0, 1, 2, 3), (0, 1, 2)]))
-    return [obj, off, ply, plyb]
-
-
-@pytest.mark.parametrize("k", range(4))
-def test_quads_are_rejected(tmp_path, k):
-    path = quad_files(tmp_path)[k]
-    with pytest.raises(MeshError, match=rf"{esc(path)}.*face 1 has 4 vertices; only triangles"):
+def test_nonzero_z_and_quads_are_rejected_in_every_format(tmp_path, kind, error, k):
+    path = bad_files(tmp_path, kind)[k]
+    with pytest.raises(MeshError, match=esc(path) + error):
         MeshPair.load(path, path)
 
 
@@ -649,23 +641,6 @@ def test_off_2d_vertices(tmp_path):
     src = tmp_path / "s.off"
     src.write_text("OFF\n3 1 0\n0 0\n1 0\n0 1\n3 0 1 2\n")
     np.testing.assert_array_equal(MeshPair.load(src, src).source, [[0, 0], [1, 0], [0, 1]])
-
-
-def test_off_bad_number(tmp_path):
-    src = tmp_path / "s.off"
-    src.write_text("OFF\n3 1 0\n0 0 0\n1 x 0\n0 1 0\n3 0 1 2\n")
-    with pytest.raises(MeshError, match=rf"{esc(src)}: vertex 1: cannot read 'x' as a number"):
-        MeshPair.load(src, src)
-    src.write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2.5\n")
-    with pytest.raises(MeshError, match=rf"{esc(src)}: face 0: cannot read vertex index '2.5'"):
-        MeshPair.load(src, src)
-
-
-def test_off_that_ends_early(tmp_path):
-    src = tmp_path / "s.off"
-    src.write_text("OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n")
-    with pytest.raises(MeshError, match=rf"{esc(src)}: the file ends early"):
-        MeshPair.load(src, src)
 
 
 def test_ply_binary_that_ends_early(tmp_path):

@@ -16,14 +16,9 @@ from gpumorph.plots.raster import Panel, draw_segments, fill_dots, fill_triangle
 
 __all__ = ["COLORS", "DEFAULT_SIZE", "CheckPlot", "check_labels", "check_plot", "drawn_loop", "winding"]
 
-COLORS = {
-    "mesh": (214, 221, 233),
-    "edge": (150, 160, 178),
-    "loop": (255, 163, 26),
-    "path": (150, 20, 20),
-    "violation": (128, 60, 200),
-    "inverted": (225, 20, 50),
-}
+# sRGB, 0-255: the mesh lightly, the drawn loop's triangles and path, violating dual edges, inverted triangles
+COLORS = {"mesh": (214, 221, 233), "edge": (150, 160, 178), "loop": (255, 163, 26), "path": (150, 20, 20),
+          "violation": (128, 60, 200), "inverted": (225, 20, 50)}
 DEFAULT_SIZE = (1400, 760)
 EDGE_LIMIT = 60_000  # mesh edges are drawn for at most this many triangles ...
 EDGE_MIN_HEIGHT = 5.0  # ... of median height (twice the area over the longest edge) at least this, in pixels
