@@ -1,6 +1,7 @@
 """Warp kernels of the iterative solvers: CSR products with one scalar matrix and vec2
 unknowns (x and y share the normal matrix, so one pass over the matrix serves both), the
-vector updates of preconditioned CG, and per-component translation.
+vector updates of preconditioned CG, and the deterministic reductions (the translation of
+frames and their initial guesses are in frame_kernels.py).
 
 Batches: `batch` frames are solved together, stored interleaved (entry `row * batch + f` is
 vertex `row` of frame `f`), so one pass over a matrix row serves every frame of the batch and
@@ -375,71 +376,6 @@ def cg_step_p(
     f = i - (i / batch) * batch
     beta = cw_div(rz_new[f], rz_old[f])
     p[i] = z[i] + cw_mul(beta, p[i])
-
-
-@wp.kernel
-def piece_sums(
-    x: wp.array(dtype=wp.vec2d), order: wp.array(dtype=wp.int32), piece_offsets: wp.array(dtype=wp.int32),
-    batch: int, out: wp.array(dtype=wp.vec2d),
-):
-    """out[p * batch + f] = sum of x[order[j] * batch + f] over piece p of the vertices sorted
-    by component (pieces never straddle two components): the first, ordered half of
-    component sums without atomics."""
-    tid = wp.tid()
-    p = tid / batch
-    f = tid - p * batch
-    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
-    for j in range(piece_offsets[p], piece_offsets[p + 1]):
-        acc += x[order[j] * batch + f]
-    out[tid] = acc
-
-
-@wp.kernel
-def component_totals(
-    pieces: wp.array(dtype=wp.vec2d), component_pieces: wp.array(dtype=wp.int32), n_components: int,
-    batch: int, sums: wp.array(dtype=wp.vec2d),
-):
-    """sums[f * n_components + c] = the ordered sum of component c's piece sums for frame f."""
-    tid = wp.tid()
-    c = tid / batch
-    f = tid - c * batch
-    acc = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
-    for p in range(component_pieces[c], component_pieces[c + 1]):
-        acc += pieces[p * batch + f]
-    sums[f * n_components + c] = acc
-
-
-@wp.kernel
-def extract_frame(
-    x: wp.array(dtype=wp.vec2d), f: int, batch: int, labels: wp.array(dtype=wp.int32),
-    shifts: wp.array(dtype=wp.vec2d), out: wp.array(dtype=wp.vec2d),
-):
-    """out[row] = x[row * batch + f] + shifts[labels[row]]: one frame of a batch, translated."""
-    row = wp.tid()
-    out[row] = x[row * batch + f] + shifts[labels[row]]
-
-
-@wp.kernel
-def place_frame(
-    x: wp.array(dtype=wp.vec2d), f: int, batch: int, labels: wp.array(dtype=wp.int32),
-    scale: wp.float64, shifts: wp.array(dtype=wp.vec2d), out: wp.array(dtype=wp.vec2d),
-):
-    """out[row] = scale * x[row * batch + f] + shifts[labels[row]]: one frame of a batch of
-    unit-scale solutions, in the pair's own coordinates."""
-    row = wp.tid()
-    out[row] = scale * x[row * batch + f] + shifts[labels[row]]
-
-
-@wp.kernel
-def combine4(
-    c: wp.vec4d,
-    x0: wp.array(dtype=wp.vec2d), x1: wp.array(dtype=wp.vec2d), x2: wp.array(dtype=wp.vec2d),
-    x3: wp.array(dtype=wp.vec2d), f: int, batch: int, out: wp.array(dtype=wp.vec2d),
-):
-    """out[row * batch + f] = c0 x0 + c1 x1 + c2 x2 + c3 x3: an initial guess interpolated from
-    key frames or extrapolated from earlier frames."""
-    i = wp.tid()
-    out[i * batch + f] = c[0] * x0[i] + c[1] * x1[i] + c[2] * x2[i] + c[3] * x3[i]
 
 
 @wp.kernel

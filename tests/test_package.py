@@ -35,7 +35,7 @@ def wheel_names(tmp_path_factory):
 def test_wheel_holds_kernels_and_shaders(wheel_names):
     names = wheel_names
     assert "gpumorph/kernels/morph_kernels.py" in names
-    assert "gpumorph/kernels/solver_kernels.py" in names
+    assert "gpumorph/kernels/solver_kernels.py" in names and "gpumorph/kernels/frame_kernels.py" in names
     shaders = [n for n in names if n.startswith("gpumorph/shaders/") and n.endswith(".glsl")]
     assert len(shaders) >= 3
     assert any(n.endswith("entry_points.txt") for n in names)
@@ -95,7 +95,7 @@ def test_render_with_explicit_view_matches_independent_rasterization(tmp_path, s
     assert iou >= 0.97, iou
 
 
-@pytest.mark.parametrize("name", ["morph_kernels", "solver_kernels", "interop"])
+@pytest.mark.parametrize("name", ["morph_kernels", "solver_kernels", "frame_kernels", "interop"])
 def test_kernels_compile_for_hopper_without_a_gpu(tmp_path, name):
     """Every kernel module (all declared overloads) compiles to sm_90 code with Warp's bundled
     NVRTC, so a CUDA-only compile error shows on CPU machines too, not first on the GPU."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from gpumorph.kernels import solver_kernels as SK
+from gpumorph.kernels import frame_kernels as FK
 from gpumorph.morph.guesses import KEY_FIRST_CHECK, History, KeyFrames
 from gpumorph.solve import DeviceDot, SolveInfo
 
@@ -116,7 +116,7 @@ class FrameBatch:
                 guesses = [keys.weights(t) for t in times] if cold else [self.history.extrapolation(t) for t in times]
                 if all(g is not None for g in guesses):
                     for f, (coeffs, arrays) in enumerate(guesses):
-                        wp.launch(SK.combine4, dim=n, inputs=[wp.vec4d(*coeffs), *arrays, f, k, self.guess], device=d)
+                        wp.launch(FK.combine4, dim=n, inputs=[wp.vec4d(*coeffs), *arrays, f, k, self.guess], device=d)
                     guess = self.guess
                 if cold:
                     first_check = KEY_FIRST_CHECK
@@ -139,9 +139,9 @@ class FrameBatch:
                 self.dot.weighted_sum(X, mask, sums)
             totals = np.stack([sums.numpy() for sums in self.component_sums], axis=1)  # (k, n_comp, 2)
         else:  # many components: ordered sums over pieces, then over each component's pieces
-            wp.launch(SK.piece_sums, dim=len(self.pieces), inputs=[X, tr.order, tr.piece_offsets, k, self.pieces],
+            wp.launch(FK.piece_sums, dim=len(self.pieces), inputs=[X, tr.order, tr.piece_offsets, k, self.pieces],
                       device=d)
-            wp.launch(SK.component_totals, dim=n_comp * k,
+            wp.launch(FK.component_totals, dim=n_comp * k,
                       inputs=[self.pieces, tr.first_pieces, n_comp, k, self.sums], device=d)
             totals = self.sums.numpy().reshape(k, n_comp, 2)
         means = totals / tr.counts[None, :, None]
@@ -151,6 +151,6 @@ class FrameBatch:
             anchor = X[a * k : (a + 1) * k].numpy()
         for f, t in enumerate(times):
             shifts = wp.array(tr.placed(t, means[f], None if anchor is None else anchor[f]), dtype=wp.vec2d, device=d)
-            wp.launch(SK.place_frame, dim=n, inputs=[X, f, k, tr.labels_device, wp.float64(tr.scale), shifts,
+            wp.launch(FK.place_frame, dim=n, inputs=[X, f, k, tr.labels_device, wp.float64(tr.scale), shifts,
                                                      self.outputs[f]], device=d)
         return self.outputs, info

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from gpumorph.kernels import solver_kernels as SK
+from gpumorph.kernels import frame_kernels as FK
 
 # Key frames: at most this rotation (radians, the largest |a_T|) between neighbouring keys, so
 # that the cubic interpolation of the keys starts each solve close to its solution.
@@ -78,6 +78,6 @@ class History:
         if any(h[0] == t for h in self._entries):
             return
         buffer = self._spare.pop() if len(self._entries) < 3 else self._entries.pop(0)[1]
-        wp.launch(SK.extract_frame, dim=self.n, inputs=[X, frame, batch, self.labels, self.zero_shifts, buffer],
+        wp.launch(FK.extract_frame, dim=self.n, inputs=[X, frame, batch, self.labels, self.zero_shifts, buffer],
                   device=self.device)
         self._entries.append((t, buffer))

@@ -12,7 +12,7 @@ from gpumorph import topology
 from gpumorph.devices import default_device, init_quiet
 from gpumorph.errors import SolverWarning
 from gpumorph.kernels import morph_kernels as MK
-from gpumorph.kernels import solver_kernels as SK
+from gpumorph.kernels import frame_kernels as FK
 from gpumorph.mesh import MeshPair
 from gpumorph.morph.batch import FrameBatch, Translation
 from gpumorph.morph.guesses import History, KeyFrames, key_intervals
@@ -218,7 +218,7 @@ class Morph:
             self._record(info, times)
             for f, j in enumerate(js):
                 arrays[j] = wp.zeros(n, dtype=wp.vec2d, device=d)
-                wp.launch(SK.extract_frame, dim=n, inputs=[X, f, size, tr.labels_device, tr.zero_shifts, arrays[j]],
+                wp.launch(FK.extract_frame, dim=n, inputs=[X, f, size, tr.labels_device, tr.zero_shifts, arrays[j]],
                           device=d)
         wp.synchronize_device(d)
         self.key_seconds += time.perf_counter() - start
