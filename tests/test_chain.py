@@ -293,3 +293,13 @@ def test_texture_takes_a_timed_pair_and_refuses_a_chain(tmp_path, keyframe_files
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "not a keyframe chain" in err
     assert not (tmp_path / "chain").exists() or not list((tmp_path / "chain").iterdir())
+
+
+def test_a_long_timeline_holds_no_array_of_its_frames():
+    """As FrameTimes: a farm task of a long keyframe job pays for its own frames only."""
+    huge = FrameTimeline(10**15, [0.0, 0.5, 1.0], "smoothstep", hold=2, pingpong=True)
+    assert len(huge) == timeline_length(10**15, 3, 2, True)
+    assert huge[0] == huge[2] == 0.0 and huge[-1] == 0.0 and huge[-3] == 0.0
+    assert huge[(10**15 - 1) // 2 + 2 + 1] == 0.5  # keyframe 1 (after keyframe 0's two copies)
+    assert huge[10**15 + 2 * 3 - 1] == 1.0  # the last keyframe's last copy, where the way back starts
+    assert 0.0 < huge[10**15 // 4] < 0.5

@@ -56,26 +56,39 @@ class FrameTimeline(Sequence):
             raise UsageError(f"count {count}: the segment from keyframe {j} to {j + 1} is too short to get a frame "
                              "step; give more frames or longer durations")
         self.key_positions = stops  # frame of the pass at each keyframe
-        path = np.arange(count, dtype=np.int64)
-        if self.pingpong:
-            path = np.concatenate([path, np.arange(count - 2, -1, -1, dtype=np.int64)])
-        if hold:
-            at_key = np.isin(path, stops)
-            path = np.repeat(path, np.where(at_key, hold + 1, 1))
-        self._path = path  # position in the pass of each frame
-        self._pass_times = self._times_of_pass()
+        # Nothing here is sized by the frame count (a farm task of a long job pays for its own
+        # frames): a frame's place in the pass and its t are computed when asked for.
+        self._forward = count + hold * K  # frames of the pass forward, holds included
+        self._length = self._forward + ((count - 1) + hold * (K - 1) if self.pingpong else 0)
 
-    def _times_of_pass(self) -> np.ndarray:
+    def _positions(self, frames: np.ndarray) -> np.ndarray:
+        """The place in the pass (0..count-1) of each frame index (0 <= k < len)."""
+        frames = np.asarray(frames, dtype=np.int64)
+        back = frames >= self._forward
+        # the way back is the way forward to the last but one position, run backwards
+        index = np.where(back, self._length - 1 - frames, frames)
+        stops = self.key_positions
+        positions = np.empty_like(index)
+        for leg, count_stops in ((~back, len(stops)), (back, len(stops) - 1)):
+            k = index[leg]
+            starts = stops[:count_stops] + self.hold * np.arange(count_stops)  # a keyframe's first frame
+            j = np.searchsorted(starts + self.hold, k, side="left")  # keyframes whose copies all lie before k
+            inside = (j < count_stops) & (k >= starts[np.minimum(j, count_stops - 1)])
+            positions[leg] = np.where(inside, stops[np.minimum(j, count_stops - 1)], k - self.hold * j)
+        return positions
+
+    def _pass_times(self, positions: np.ndarray) -> np.ndarray:
+        """The t of each place in the pass."""
         T, stops = self.key_times, self.key_positions
-        times = np.empty(self.count)
-        for j in range(len(T) - 1):
-            first, last = int(stops[j]), int(stops[j + 1])
-            step = 1.0 / (last - first)
-            s = np.arange(last - first + 1, dtype=np.float64) * step
-            s[-1] = 1.0
-            s = s if self.ease == "linear" else self._ease(s)
-            times[first : last + 1] = T[j] + s * (T[j + 1] - T[j])  # 0 + s * 1.0 is s: a pair's FrameTimes
-        times[stops] = T
+        j = np.clip(np.searchsorted(stops, positions, side="right") - 1, 0, len(T) - 2)
+        first, last = stops[j], stops[j + 1]
+        s = (positions - first).astype(np.float64) * (1.0 / (last - first))
+        s[positions == last] = 1.0
+        s = s if self.ease == "linear" else self._ease(s)
+        times = T[j] + s * (T[j + 1] - T[j])  # 0 + s * 1.0 is s: a pair's FrameTimes
+        at_key = np.searchsorted(stops, positions)
+        exact = (at_key < len(stops)) & (stops[np.minimum(at_key, len(stops) - 1)] == positions)
+        times[exact] = T[at_key[exact]]
         return times
 
     def job(self) -> dict:
@@ -87,20 +100,24 @@ class FrameTimeline(Sequence):
     @property
     def keyframe_frames(self) -> list[int]:
         """The frames drawn at a keyframe, holds included, in order."""
-        return [int(k) for k in np.flatnonzero(np.isin(self._path, self.key_positions))]
+        first = self.key_positions + self.hold * np.arange(len(self.key_positions))
+        frames = [int(f) + c for f in first for c in range(self.hold + 1)]
+        if self.pingpong:  # the way back: the same frames mirrored, less the turning keyframe's
+            frames += [self._length - 1 - f for f in reversed(frames[: -(self.hold + 1)])]
+        return frames
 
     def __len__(self) -> int:
-        return len(self._path)
+        return self._length
 
     def __getitem__(self, index):
         if isinstance(index, slice):
-            return self._pass_times[self._path[index]]
+            return self._pass_times(self._positions(np.arange(*index.indices(len(self)), dtype=np.int64)))
         k = operator.index(index)
         if k < 0:
             k += len(self)
         if not 0 <= k < len(self):
             raise IndexError(f"frame {index} is outside 0-{len(self) - 1}")
-        return float(self._pass_times[self._path[k]])
+        return float(self._pass_times(self._positions(np.array([k])))[0])
 
     def __array__(self, dtype=None, copy=None):
         values = self[:]
