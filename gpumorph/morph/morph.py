@@ -47,7 +47,7 @@ class Morph:
     device: a Warp device ('cpu', 'cuda:0'; None picks cuda:0 when present);
     solver: 'auto' (direct on the CPU, amg on CUDA), 'direct', 'cg' or 'amg'; root: the BFS
     root triangle; solver_options: keyword arguments of the iterative solvers (tol, max_iter,
-    check_every, graph; sweeps, strength and drop for amg, see gpumorph.solve.WarpPCG and
+    check_every, graph; sweeps, strength, drop and hierarchy for amg, see gpumorph.solve.WarpPCG and
     AMGPreconditioner).
     key_frames (attribute, iterative solvers, default True for amg): long sequences start from
     key frames (see frame_sequence).

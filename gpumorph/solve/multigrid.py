@@ -10,8 +10,12 @@ import scipy.sparse as sp
 import warp as wp
 
 from gpumorph.kernels import solver_kernels as K
+from gpumorph.kernels import hierarchy_kernels as HK
+from gpumorph.solve.device_hierarchy import DeviceLevelData, device_aggregation_hierarchy, diagonal
 from gpumorph.solve.hierarchy import DROP, STRENGTH, Level, aggregation_hierarchy
-from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR
+from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR, narrowed
+
+HIERARCHIES = ("auto", "host", "device")
 
 # Levels from COARSE_LEVEL down (a small share of the rows) get COARSE_SWEEPS smoothing sweeps
 # each way: a weak coarse correction is what made the iterations grow with the mesh, and those
@@ -19,17 +23,34 @@ from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR
 COARSE_LEVEL, COARSE_SWEEPS = 2, 4
 
 
+def symmetric_theta(strength) -> float | None:
+    """The threshold of pyamg's symmetric strength measure `strength` names, or None for
+    another measure."""
+    name, options = (strength, {}) if isinstance(strength, str) else strength
+    if name != "symmetric" or set(options) - {"theta"}:
+        return None
+    return float(options.get("theta", 0.0))
+
+
 class DeviceLevel:
     """Level l of the cycle on the device: its matrix A, prolongation P and restriction R, the
     damped Jacobi weights 4 / (3 rho(D^-1 A)) / a_ii, its size; shared by every batch size."""
 
-    def __init__(self, level: Level, device, scalar):
+    def __init__(self, level: Level | DeviceLevelData, device, scalar):
         self.size = level.A.shape[0]
         # damping 4/(3 rho) keeps Jacobi a smoother for the high frequencies
-        self.omega_inv_diag = wp.array((4.0 / (3.0 * level.rho)) / level.A.diagonal(), dtype=scalar, device=device)
-        self.A = DeviceCSR(level.A, device, scalar)
-        self.P = DeviceCSR(level.P, device, scalar)
-        self.R = DeviceCSR(level.R, device, scalar)
+        if isinstance(level, DeviceLevelData):
+            weights = wp.empty(self.size, dtype=wp.float64, device=device)
+            wp.launch(HK.jacobi_weights, dim=self.size, inputs=[diagonal(level.A), 4.0 / (3.0 * level.rho), weights],
+                      device=device)
+            self.omega_inv_diag = weights if scalar == wp.float64 else narrowed(weights)
+            self.A, self.P, self.R = (DeviceCSR.from_device(M, scalar) for M in (level.A, level.P, level.R))
+        else:
+            self.omega_inv_diag = wp.array((4.0 / (3.0 * level.rho)) / level.A.diagonal(), dtype=scalar,
+                                           device=device)
+            self.A = DeviceCSR(level.A, device, scalar)
+            self.P = DeviceCSR(level.P, device, scalar)
+            self.R = DeviceCSR(level.R, device, scalar)
 
 
 class _Work:
@@ -52,10 +73,14 @@ class AMGPreconditioner:
     strength: pyamg's strength-of-connection measure, a name ('symmetric', 'classical',
     'evolution') or (name, options); default STRENGTH. drop: the coarse operators' entries under
     drop sqrt(a_ii a_jj) are lumped onto the diagonal (default DROP; 0 keeps them exact).
+    hierarchy: where the hierarchy is built: 'host' (`aggregation_hierarchy`, pyamg's parts:
+    the reference), 'device' (`device_aggregation_hierarchy`, Warp kernels on `device`; the
+    symmetric strength measure only) or 'auto' (default: 'device' on CUDA with the symmetric
+    measure, else 'host'). `self.hierarchy` says which was used.
     """
 
     def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400, precision: str = "float32",
-                 batch: int = 1, sweeps: int = 1, strength=STRENGTH, drop: float = DROP):
+                 batch: int = 1, sweeps: int = 1, strength=STRENGTH, drop: float = DROP, hierarchy: str = "auto"):
         if importlib.util.find_spec("pyamg") is None:  # pragma: no cover - pyamg is a dependency
             raise ImportError("the 'amg' solver needs pyamg: pip install pyamg")
         if precision not in ("float32", "float64"):
@@ -66,7 +91,18 @@ class AMGPreconditioner:
         self.coarse_sweeps = max(self.sweeps, COARSE_SWEEPS)
         self.device = device
         self.strength = strength
-        levels, coarse = aggregation_hierarchy(A, strength, max_coarse, drop=drop)
+        if hierarchy not in HIERARCHIES:
+            raise ValueError(f"hierarchy must be one of {', '.join(HIERARCHIES)}, got {hierarchy!r}")
+        theta = symmetric_theta(strength)
+        if hierarchy == "device" and theta is None:
+            raise ValueError(f"the device-built hierarchy takes the symmetric strength measure only, got {strength!r}")
+        if hierarchy == "auto":
+            hierarchy = "device" if wp.get_device(device).is_cuda and theta is not None else "host"
+        self.hierarchy = hierarchy
+        if hierarchy == "device":
+            levels, coarse = device_aggregation_hierarchy(A, device, theta, max_coarse, drop=drop)
+        else:
+            levels, coarse = aggregation_hierarchy(A, strength, max_coarse, drop=drop)
         if not levels:
             # one level: the preconditioner is the dense inverse itself, and rounding it to float32
             # ruins it for ill-conditioned matrices (slivers), at no saving on a mesh this small
