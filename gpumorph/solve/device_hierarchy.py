@@ -79,6 +79,22 @@ def _offsets(counts: wp.array) -> tuple[wp.array, int]:
     return offsets, int(offsets[len(counts):].numpy()[0])
 
 
+def sort_within_rows(keys: wp.array, order: wp.array, starts: wp.array, count: int) -> None:
+    """Sort keys[:count] (with order) stably within the rows starts[i]:starts[i + 1]: cub's
+    segmented sort on CUDA; numpy on the CPU, where the arrays are host memory (Warp's CPU
+    segmented sort takes seconds for a million entries)."""
+    if not count:
+        return
+    rows = len(starts) - 1
+    if keys.device.is_cuda:
+        wp.utils.segmented_sort_pairs(keys, order, count, starts[:rows], starts[1:])
+        return
+    k, o = keys.numpy()[:count], order.numpy()[:count]
+    row = np.repeat(np.arange(rows, dtype=np.int64), np.diff(starts.numpy()))
+    permutation = np.lexsort((k, row))  # stable: equal keys keep their order
+    k[:], o[:] = k[permutation], o[permutation]
+
+
 def diagonal(A: DeviceMatrix) -> wp.array:
     out = wp.empty(A.shape[0], dtype=wp.float64, device=A.device)
     wp.launch(K.diagonal_of, dim=A.shape[0], inputs=[*A.args, out], device=A.device)
@@ -106,8 +122,7 @@ def multiply(A: DeviceMatrix, B: DeviceMatrix, chunk: int = PRODUCT_CHUNK) -> De
         order = wp.empty(2 * max(total, 1), dtype=wp.int32, device=d)
         products = wp.empty(max(total, 1), dtype=wp.float64, device=d)
         wp.launch(K.product_expand, dim=rows, inputs=[*A.args, *B.args, row0, starts, keys, order, products], device=d)
-        if total:
-            wp.utils.segmented_sort_pairs(keys, order, total, starts[:rows], starts[1:])
+        sort_within_rows(keys, order, starts, total)
         local = row_counts[row0:row1]
         wp.launch(K.product_unique, dim=rows, inputs=[starts, keys, local], device=d)
         offsets, size = _offsets(local)
@@ -148,12 +163,12 @@ def transpose(A: DeviceMatrix) -> DeviceMatrix:
     keys = wp.empty(2 * max(nnz, 1), dtype=wp.int32, device=d)
     order = wp.empty(2 * max(nnz, 1), dtype=wp.int32, device=d)
     wp.launch(K.transpose_scatter, dim=nnz, inputs=[A.columns, rows, offsets, cursor, keys, order], device=d)
-    if nnz:
-        wp.utils.segmented_sort_pairs(keys, order, nnz, offsets[:m], offsets[1:])
+    sort_within_rows(keys, order, offsets, nnz)
     values = wp.empty(nnz, dtype=wp.float64, device=d)
     wp.launch(K.gather, dim=nnz, inputs=[A.values, order, values], device=d)
     columns = wp.empty(nnz, dtype=wp.int32, device=d)
-    wp.copy(columns, keys, 0, 0, nnz) if nnz else None
+    if nnz:
+        wp.copy(columns, keys, 0, 0, nnz)
     return DeviceMatrix(offsets, columns, values, (m, n))
 
 

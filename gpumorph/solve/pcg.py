@@ -87,7 +87,10 @@ class WarpPCG:
         self.iterations = 0
         size = n * batch
         self.x = wp.zeros(size, dtype=wp.vec2d, device=d)
-        self._r, self._z, self._p, self._ap, self._b = (wp.zeros(size, dtype=wp.vec2d, device=d) for _ in range(5))
+        self._r, self._z, self._p = (wp.zeros(size, dtype=wp.vec2d, device=d) for _ in range(3))
+        # one buffer holds b (dead once the first residual is formed), z = M^-1 r (dead once p
+        # is updated) and A p (written next, dead once x and r are): two vectors fewer
+        self._ap = self._b = self._z
         # rz, p.Ap, rz_new, b.b: one vec2d per frame each
         self._scalars = [wp.zeros(batch, dtype=wp.vec2d, device=d) for _ in range(4)]
         self._dot = DeviceDot(n, d, batch)
