@@ -15,12 +15,16 @@
 #   encode   issue 16: bench_encode.py at 1M triangles, 4K, 120 frames (encoder-alone ceiling
 #            against the whole export for PNG and four x264 presets; chunked medium with
 #            --encode-jobs 1-16), then tests/test_chunked_encode.py
+#   setup    issue 16: the device-built multigrid hierarchy's tests on CUDA, then bench_setup.py
+#            (set-up pieces, export frame, iterations, device memory; host- and device-built
+#            hierarchies) at 1M triangles, grid and polar, and at 4M, grid
+#   scale16  issue 16: bench_setup.py at 16M triangles, the grid, device-built hierarchy only
 # Each part writes OUTDIR/<name>.txt and a line in OUTDIR/perf.txt. A machine taken back
 # mid-run returns nothing: where that happens, run the parts in separate calls.
 set -uo pipefail
 out=${1:?usage: gpu_perf.sh OUTDIR [SECONDS] [PARTS]}
 deadline=${2:-560}
-parts=",${3:-morph,render,sweeps,tests,scaling,polar,cli,encode},"
+parts=",${3:-morph,render,sweeps,tests,scaling,polar,cli,encode,setup},"
 here=$(cd "$(dirname "$0")" && pwd)
 tests=$(cd "$here/../tests" && pwd)
 mkdir -p "$out"
@@ -82,4 +86,20 @@ if want encode; then
   (cd /tmp && timeout "$(clip 60)" python3 -m pytest "$tests/test_chunked_encode.py" -q -p no:cacheprovider -rfs \
       2>&1 | tail -6) > "$out/pytest_encode.txt"
   echo "pytest (chunked encode): $(tail -1 "$out/pytest_encode.txt")" | tee -a "$out/perf.txt"
+fi
+if want setup; then
+  (cd /tmp && timeout "$(clip 150)" python3 -m pytest "$tests/test_device_hierarchy.py" -q -p no:cacheprovider \
+      -k "not cpu" -rfs 2>&1 | tail -8) > "$out/pytest_hierarchy.txt"
+  echo "pytest (device hierarchy, CUDA): $(tail -1 "$out/pytest_hierarchy.txt")" | tee -a "$out/perf.txt"
+  timeout "$(clip 200)" python3 "$here/bench_setup.py" --sizes 1000000 --layouts grid,polar --device cuda:0 \
+      > "$out/bench_setup_1m.txt" 2>&1
+  echo "bench_setup 1M: exit $?" | tee -a "$out/perf.txt"
+  timeout "$(clip 200)" python3 "$here/bench_setup.py" --sizes 4000000 --layouts grid --device cuda:0 \
+      --hierarchies device,host > "$out/bench_setup_4m.txt" 2>&1
+  echo "bench_setup 4M: exit $?" | tee -a "$out/perf.txt"
+fi
+if want scale16; then
+  timeout "$(left)" python3 "$here/bench_setup.py" --sizes 16000000 --layouts grid --device cuda:0 \
+      --hierarchies device > "$out/bench_setup_16m.txt" 2>&1
+  echo "bench_setup 16M: exit $?" | tee -a "$out/perf.txt"
 fi
