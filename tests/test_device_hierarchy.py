@@ -10,6 +10,7 @@ from gpumorph import Morph, gallery
 from gpumorph.devices import host_device
 from gpumorph.solve import AMGPreconditioner, aggregation_hierarchy, jacobi_spectral_radius
 from gpumorph.solve import device_hierarchy as H
+from gpumorph.solve import device_sparse as DS
 from gpumorph.solve.hierarchy import STRENGTH, lump_weak_entries, strength_matrix
 
 PAIRS = [("vortex", 4000), ("ring", 4000), ("spiral", 4000), ("curl", 4000)]
@@ -44,10 +45,10 @@ def test_products_and_transposes_equal_scipys(device):
     keep[5] = 0
     A = (sp.diags(keep) @ A).tocsr()  # row 5 empty
     A.eliminate_zeros()
-    dA, dB = H.DeviceMatrix.from_scipy(A, device), H.DeviceMatrix.from_scipy(B, device)
-    for chunk in (H.PRODUCT_CHUNK, 40):  # one piece, and rows in many chunks
-        assert_same_matrix(H.multiply(dA, dB, chunk=chunk), A @ B, rtol=1e-14)
-    transposed = H.transpose(dA)
+    dA, dB = DS.DeviceMatrix.from_scipy(A, device), DS.DeviceMatrix.from_scipy(B, device)
+    for chunk in (DS.PRODUCT_CHUNK, 40):  # one piece, and rows in many chunks
+        assert_same_matrix(DS.multiply(dA, dB, chunk=chunk), A @ B, rtol=1e-14)
+    transposed = DS.transpose(dA)
     assert_same_matrix(transposed, A.T.tocsr(), rtol=0)
     assert transposed.shape == (200, 300)
 
@@ -59,8 +60,8 @@ def graph_distances(S, sources):
 @pytest.mark.parametrize("name,triangles", PAIRS)
 def test_aggregates_are_pyamgs_standard_aggregation(device, name, triangles):
     A = pinned_matrix(name, triangles)
-    M = H.DeviceMatrix.from_scipy(A, device)
-    strong, degree = H.strength(M, H.diagonal(M), STRENGTH[1]["theta"])
+    M = DS.DeviceMatrix.from_scipy(A, device)
+    strong, degree = H.strength(M, DS.diagonal(M), STRENGTH[1]["theta"])
     S = strength_matrix(A, None, STRENGTH).tocsr()
     S.setdiag(0)
     S.eliminate_zeros()
@@ -87,8 +88,8 @@ def test_hashed_priorities_still_give_distance_2_aggregates(device, name, triang
     """With the ordered rounds cut short, the set is still a maximal distance-2 independent set
     and every aggregated node is within two steps of its aggregate's root."""
     A = pinned_matrix(name, triangles)
-    M = H.DeviceMatrix.from_scipy(A, device)
-    strong, degree = H.strength(M, H.diagonal(M), 0.1)
+    M = DS.DeviceMatrix.from_scipy(A, device)
+    strong, degree = H.strength(M, DS.diagonal(M), 0.1)
     state, _ = H.independent_set(M, strong, degree, seed=3, ordered_rounds=2)
     state = state.numpy()
     S = strength_matrix(A, None, ("symmetric", {"theta": 0.1})).tocsr()
@@ -111,11 +112,11 @@ def test_hashed_priorities_still_give_distance_2_aggregates(device, name, triang
 def test_lumping_and_spectral_radius_equal_the_hosts(device):
     levels, _ = aggregation_hierarchy(pinned_matrix("spiral", 6000), drop=0)
     for level in levels[1:]:  # coarse operators, exact (drop 0): the lumping has work to do
-        M = H.DeviceMatrix.from_scipy(level.A, device)
+        M = DS.DeviceMatrix.from_scipy(level.A, device)
         for drop in (1e-4, 1e-2):
-            assert_same_matrix(H.lump_weak_entries(M, H.diagonal(M), drop), lump_weak_entries(level.A, drop),
+            assert_same_matrix(DS.lump_weak_entries(M, DS.diagonal(M), drop), lump_weak_entries(level.A, drop),
                                rtol=1e-15)
-        rho = H.spectral_radius(M, H.diagonal(M))
+        rho = DS.spectral_radius(M, DS.diagonal(M))
         assert rho == pytest.approx(jacobi_spectral_radius(level.A), rel=1e-12)
 
 
@@ -129,7 +130,7 @@ def test_the_device_hierarchy_is_the_hosts(device, name, triangles):
         assert mine.rho == pytest.approx(theirs.rho, rel=1e-12)
         for a, b in ((mine.A, theirs.A), (mine.P, theirs.P), (mine.R, theirs.R)):
             assert_same_matrix(a, b, rtol=1e-10)
-    assert_same_matrix(H.DeviceMatrix.from_scipy(coarse, "cpu"), host_coarse, rtol=1e-10)
+    assert_same_matrix(DS.DeviceMatrix.from_scipy(coarse, "cpu"), host_coarse, rtol=1e-10)
     again, _ = H.device_aggregation_hierarchy(A, device)
     for first, second in zip(built, again):  # deterministic, bit for bit
         np.testing.assert_array_equal(first.P.values.numpy(), second.P.values.numpy())

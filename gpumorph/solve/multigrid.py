@@ -10,8 +10,9 @@ import scipy.sparse as sp
 import warp as wp
 
 from gpumorph.kernels import solver_kernels as K
-from gpumorph.kernels import hierarchy_kernels as HK
-from gpumorph.solve.device_hierarchy import DeviceLevelData, device_aggregation_hierarchy, diagonal
+from gpumorph.kernels import sparse_kernels as SK
+from gpumorph.solve.device_hierarchy import DeviceLevelData, device_aggregation_hierarchy
+from gpumorph.solve.device_sparse import diagonal
 from gpumorph.solve.hierarchy import DROP, STRENGTH, Level, aggregation_hierarchy
 from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR, narrowed
 
@@ -41,7 +42,7 @@ class DeviceLevel:
         # damping 4/(3 rho) keeps Jacobi a smoother for the high frequencies
         if isinstance(level, DeviceLevelData):
             weights = wp.empty(self.size, dtype=wp.float64, device=device)
-            wp.launch(HK.jacobi_weights, dim=self.size, inputs=[diagonal(level.A), 4.0 / (3.0 * level.rho), weights],
+            wp.launch(SK.jacobi_weights, dim=self.size, inputs=[diagonal(level.A), 4.0 / (3.0 * level.rho), weights],
                       device=device)
             self.omega_inv_diag = weights if scalar == wp.float64 else narrowed(weights)
             self.A, self.P, self.R = (DeviceCSR.from_device(M, scalar) for M in (level.A, level.P, level.R))

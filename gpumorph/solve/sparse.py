@@ -5,7 +5,7 @@ import numpy as np
 import scipy.sparse as sp
 import warp as wp
 
-from gpumorph.kernels import hierarchy_kernels as HK
+from gpumorph.kernels import sparse_kernels as SK
 
 # Matrices with at least this many entries a row on average are multiplied, in single-frame
 # multigrid cycles, by blocks of WIDE_BLOCK threads a row (kernel wide_rows): one thread
@@ -28,7 +28,7 @@ class DeviceCSR:
 
     @classmethod
     def from_device(cls, matrix, dtype=wp.float64) -> "DeviceCSR":
-        """A device_hierarchy.DeviceMatrix in this layout: its arrays shared, its values narrowed
+        """A device_sparse.DeviceMatrix in this layout: its arrays shared, its values narrowed
         to float32 where dtype says so."""
         out = cls.__new__(cls)
         out.shape = matrix.shape
@@ -46,5 +46,5 @@ class DeviceCSR:
 def narrowed(values: wp.array) -> wp.array:
     """A float32 copy of float64 device values."""
     out = wp.empty(len(values), dtype=wp.float32, device=values.device)
-    wp.launch(HK.narrow, dim=len(values), inputs=[values, out], device=values.device)
+    wp.launch(SK.narrow, dim=len(values), inputs=[values, out], device=values.device)
     return out
