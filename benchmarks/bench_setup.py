@@ -69,7 +69,8 @@ def run(pair, device: str, hierarchy: str, frames: int) -> tuple[dict, np.ndarra
     profile = cProfile.Profile()
     start = time.perf_counter()
     profile.enable()
-    morph = Morph(pair, device=device, solver="amg", solver_options={"hierarchy": hierarchy})
+    options = {"hierarchy": "device", "aggregation": "device"} if hierarchy == "mis" else {"hierarchy": hierarchy}
+    morph = Morph(pair, device=device, solver="amg", solver_options=options)
     built = time.perf_counter()
     morph.key_frames_for(120, 8)
     wp.synchronize_device(device)
@@ -92,7 +93,8 @@ def run(pair, device: str, hierarchy: str, frames: int) -> tuple[dict, np.ndarra
     last = np.stack([V.numpy().copy() for _, V in morph.frame_sequence(times[-8:], batch=8)])
     pre = morph.solver.preconditioner
     after = pool_bytes(device)
-    row = {"hierarchy": pre.hierarchy, "setup_s": setup, "keys_s": keys, "frame_ms": frame_ms,
+    row = {"hierarchy": "mis" if hierarchy == "mis" else pre.hierarchy, "setup_s": setup, "keys_s": keys,
+           "frame_ms": frame_ms,
            "iterations": float(np.mean(iterations)), "levels": pre.sizes, **pieces_of(profile),
            # the morph's device memory while it exports, and the pool's peak so far in this process
            "device_bytes": None if after is None else after[0] - before[0],
@@ -106,7 +108,9 @@ def main(argv=None) -> None:
     parser.add_argument("--sizes", default="200000", help="approximate triangle counts (default 200000)")
     parser.add_argument("--layouts", default="grid,polar", help="the vortex's layouts (default grid,polar)")
     parser.add_argument("--device", default=None, help="default cuda:0 where present, else cpu")
-    parser.add_argument("--hierarchies", default="host,device", help="default host,device")
+    parser.add_argument("--hierarchies", default="host,device",
+                        help="host, device (pyamg's aggregation pass on the host) and mis (the device's "
+                             "own independent-set aggregation); default host,device")
     parser.add_argument("--frames", type=int, default=40, help="export frames timed (default 40)")
     args = parser.parse_args(argv)
     init_quiet()
@@ -122,8 +126,9 @@ def main(argv=None) -> None:
             pair_s = time.perf_counter() - t0
             X = np.concatenate([pair.source, pair.target])
             diameter = float(np.linalg.norm(X.max(0) - X.min(0)))
-            Morph(gallery.vortex(4000, layout=layout), device=d, solver="amg",
-                  solver_options={"hierarchy": args.hierarchies.split(",")[-1]})  # kernels compiled
+            small = gallery.vortex(20000, layout=layout)
+            for hierarchy in args.hierarchies.split(","):  # kernels compiled, graphs captured once
+                run(small, d, hierarchy, args.frames)
             rows, frames = {}, {}
             for hierarchy in args.hierarchies.split(","):
                 rows[hierarchy], frames[hierarchy] = run(pair, d, hierarchy, args.frames)

@@ -77,11 +77,15 @@ class AMGPreconditioner:
     hierarchy: where the hierarchy is built: 'host' (`aggregation_hierarchy`, pyamg's parts:
     the reference), 'device' (`device_aggregation_hierarchy`, Warp kernels on `device`; the
     symmetric strength measure only) or 'auto' (default: 'device' on CUDA with the symmetric
-    measure, else 'host'). `self.hierarchy` says which was used.
+    measure, else 'host'). `self.hierarchy` says which was used. aggregation: how the
+    device-built hierarchy aggregates: 'host' (default: pyamg's greedy pass on the strength
+    graph, the host build's aggregates) or 'device' (a parallel distance-2 independent set of
+    hashed priorities: larger aggregates, more iterations; see device_hierarchy.aggregate).
     """
 
     def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400, precision: str = "float32",
-                 batch: int = 1, sweeps: int = 1, strength=STRENGTH, drop: float = DROP, hierarchy: str = "auto"):
+                 batch: int = 1, sweeps: int = 1, strength=STRENGTH, drop: float = DROP, hierarchy: str = "auto",
+                 aggregation: str = "host"):
         if importlib.util.find_spec("pyamg") is None:  # pragma: no cover - pyamg is a dependency
             raise ImportError("the 'amg' solver needs pyamg: pip install pyamg")
         if precision not in ("float32", "float64"):
@@ -92,6 +96,8 @@ class AMGPreconditioner:
         self.coarse_sweeps = max(self.sweeps, COARSE_SWEEPS)
         self.device = device
         self.strength = strength
+        if aggregation not in ("host", "device"):
+            raise ValueError(f"aggregation must be 'host' or 'device', got {aggregation!r}")
         if hierarchy not in HIERARCHIES:
             raise ValueError(f"hierarchy must be one of {', '.join(HIERARCHIES)}, got {hierarchy!r}")
         theta = symmetric_theta(strength)
@@ -101,7 +107,8 @@ class AMGPreconditioner:
             hierarchy = "device" if wp.get_device(device).is_cuda and theta is not None else "host"
         self.hierarchy = hierarchy
         if hierarchy == "device":
-            levels, coarse = device_aggregation_hierarchy(A, device, theta, max_coarse, drop=drop)
+            levels, coarse = device_aggregation_hierarchy(A, device, theta, max_coarse, drop=drop,
+                                                          aggregation=aggregation)
         else:
             levels, coarse = aggregation_hierarchy(A, strength, max_coarse, drop=drop)
         if not levels:

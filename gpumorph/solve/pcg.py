@@ -50,15 +50,16 @@ class WarpPCG:
     (its SolveInfo says which); check_every: iterations between residual readbacks (host
     synchronisations) until an iteration count is known; on CUDA each block of iterations is
     captured once as a CUDA graph and replayed; sweeps, strength, drop: the multigrid's
-    smoothing sweeps, strength measure and coarse-level lumping, and where its hierarchy is
-    built (see AMGPreconditioner).
+    smoothing sweeps, strength measure and coarse-level lumping, where its hierarchy is built
+    and how it aggregates there (see AMGPreconditioner).
     """
 
     iterative = True  # starts from a guess: earlier frames or key frames help
 
     def __init__(self, system: NormalSystem, device, preconditioner="jacobi", tol: float | None = None,
                  max_iter: int | None = None, check_every: int | None = None, graph: bool = True, batch: int = 1,
-                 sweeps: int = 1, strength=STRENGTH, drop: float = DROP, hierarchy: str = "auto"):
+                 sweeps: int = 1, strength=STRENGTH, drop: float = DROP, hierarchy: str = "auto",
+                 aggregation: str = "host"):
         self.system = system
         self.device = wp.get_device(device)
         d = self.device
@@ -72,7 +73,7 @@ class WarpPCG:
                 self.preconditioner = JacobiPreconditioner(A, d, batch)
             else:
                 self.preconditioner = AMGPreconditioner(A, d, batch=batch, sweeps=sweeps, strength=strength,
-                                                        drop=drop, hierarchy=hierarchy)
+                                                        drop=drop, hierarchy=hierarchy, aggregation=aggregation)
         else:
             kind = "jacobi" if isinstance(preconditioner, JacobiPreconditioner) else "amg"
             self.preconditioner = preconditioner.with_batch(batch)
