@@ -74,3 +74,24 @@ def combine4(
     key frames or extrapolated from earlier frames."""
     i = wp.tid()
     out[i * batch + f] = c[0] * x0[i] + c[1] * x1[i] + c[2] * x2[i] + c[3] * x3[i]
+
+
+@wp.kernel
+def extract_key(
+    x: wp.array(dtype=wp.vec2d), f: int, batch: int, labels: wp.array(dtype=wp.int32),
+    shifts: wp.array(dtype=wp.vec2d), out: wp.array(dtype=wp.vec2f),
+):
+    """extract_frame into float32: a key frame, kept only as a starting guess."""
+    row = wp.tid()
+    out[row] = wp.vec2f(x[row * batch + f] + shifts[labels[row]])
+
+
+@wp.kernel
+def combine4_keys(
+    c: wp.vec4d,
+    x0: wp.array(dtype=wp.vec2f), x1: wp.array(dtype=wp.vec2f), x2: wp.array(dtype=wp.vec2f),
+    x3: wp.array(dtype=wp.vec2f), f: int, batch: int, out: wp.array(dtype=wp.vec2d),
+):
+    """combine4 of float32 key frames."""
+    i = wp.tid()
+    out[i * batch + f] = c[0] * wp.vec2d(x0[i]) + c[1] * wp.vec2d(x1[i]) + c[2] * wp.vec2d(x2[i]) + c[3] * wp.vec2d(x3[i])

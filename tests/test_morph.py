@@ -371,9 +371,10 @@ def test_key_frames_cut_iterations_and_keep_accuracy(device):
     assert iterations[True] <= 0.7 * iterations[False], iterations
     ends = morph.key_frames_for(len(times), 4)
     gauge = morph.system.gauge[morph.system.labels]
-    for j, X in ((0, pair.source), (16, pair.target)):  # the keys are at the morph's unit scale
+    for j, X in ((0, pair.source), (16, pair.target)):  # the keys are at the morph's unit scale, in float32
+        assert ends.arrays[j].dtype == wp.vec2f
         np.testing.assert_allclose(ends.arrays[j].numpy() * morph.scale, X - X[gauge], rtol=0,
-                                   atol=1e-14 * diameter(pair))
+                                   atol=1e-7 * diameter(pair))
 
 
 def test_short_sequences_and_direct_solves_use_no_key_frames():

@@ -193,21 +193,23 @@ class Morph:
             return None
         if size not in self._keys:
             device = wp.get_device(self.device)
-            if device.is_cuda and (K + 1) * self.pair.n_vertices * 16 > device.free_memory / 8:
+            if device.is_cuda and (K + 1) * self.pair.n_vertices * 8 > device.free_memory / 8:
                 return None
             self._keys[size] = self._solve_keys(K, size)
         return self._keys[size]
 
     def _solve_keys(self, K: int, size: int) -> KeyFrames:
         """Key frames at t = j / K: t = 0 and 1 exactly (the source and the target, each
-        component's gauge vertex at 0), the others solved `size` at a time from zero."""
+        component's gauge vertex at 0), the others solved `size` at a time from zero. Kept in
+        float32 (half the memory: they are only starting guesses, whose rounding, 6e-8 of the
+        mesh at unit scale, is far below what CG then removes)."""
         start = time.perf_counter()
         d, n = self.device, self.pair.n_vertices
         ts = np.linspace(0.0, 1.0, K + 1)
         gauge = self.system.gauge[self.system.labels]
         arrays = [None] * (K + 1)
         for j, X in ((0, self.translation.source), (K, self.translation.target)):
-            arrays[j] = wp.array(X - X[gauge], dtype=wp.vec2d, device=d)
+            arrays[j] = wp.array((X - X[gauge]).astype(np.float32), dtype=wp.vec2f, device=d)
         batch = self._batch(size)
         interior = list(range(1, K))
         tr = self.translation
@@ -217,8 +219,8 @@ class Morph:
             X, info = batch.solve_gauge(times + [times[-1]] * (size - len(js)), cold=True)
             self._record(info, times)
             for f, j in enumerate(js):
-                arrays[j] = wp.zeros(n, dtype=wp.vec2d, device=d)
-                wp.launch(FK.extract_frame, dim=n, inputs=[X, f, size, tr.labels_device, tr.zero_shifts, arrays[j]],
+                arrays[j] = wp.zeros(n, dtype=wp.vec2f, device=d)
+                wp.launch(FK.extract_key, dim=n, inputs=[X, f, size, tr.labels_device, tr.zero_shifts, arrays[j]],
                           device=d)
         wp.synchronize_device(d)
         self.key_seconds += time.perf_counter() - start
