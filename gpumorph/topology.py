@@ -65,12 +65,13 @@ class DualGraph:
         return self.shared[k]
 
 
-def dual_graph(triangles: np.ndarray) -> DualGraph:
+def dual_graph(triangles: np.ndarray, halves=None) -> DualGraph:
     """Build the dual graph of (m, 3) triangles (edges shared by more than two triangles
-    raise MeshError)."""
+    raise MeshError). halves: their HalfEdges where already sorted (MeshPair.take_halfedges)."""
     F = np.asarray(triangles, dtype=np.int64)
     m = len(F)
-    halves = edge_structure(F)
+    if halves is None:
+        halves = edge_structure(F)
     edges, tri_a, tri_b = halves.adjacency()
     interior = tri_b >= 0
     pairs = np.stack([tri_a[interior], tri_b[interior]], axis=1)

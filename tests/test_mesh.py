@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import io
+import pickle
 import re
 import struct
 import zipfile
@@ -9,6 +10,7 @@ import zipfile
 import numpy as np
 import pytest
 
+from gpumorph import gallery, topology
 from gpumorph.mesh import MeshError, MeshPair, edge_triangle_adjacency
 
 
@@ -1188,3 +1190,19 @@ def test_sizes_that_round_alike_are_given_in_bytes(tmp_path):
     zip_members(path, {"source.npy": head, "target.npy": head, "triangles.npy": head})
     with pytest.raises(MeshError, match=r"'source' would inflate to 2147483648 bytes, over the 2147483647 bytes"):
         MeshPair.load(path, max_bytes=2**31 - 1)
+
+
+def test_the_dual_graph_reuses_validations_half_edges_only_while_they_describe_the_triangles():
+    pair = gallery.example("ring", 3000)
+    assert not pair.triangles.flags.writeable  # the sorted half-edges describe these triangles
+    halves = pair.take_halfedges()
+    assert halves is not None and pair.take_halfedges() is None  # given once
+    reused, fresh = topology.dual_graph(pair.triangles, halves), topology.dual_graph(pair.triangles)
+    for name in ("pairs", "shared", "labels", "roots", "edges", "edge_of"):
+        np.testing.assert_array_equal(getattr(reused, name), getattr(fresh, name))
+    clockwise = MeshPair(pair.source, pair.target, pair.triangles[:, [0, 2, 1]])
+    assert clockwise.take_halfedges() is None  # flipped by validation: sorted before the flip
+    replaced = MeshPair(pair.source, pair.target, pair.triangles)
+    replaced.triangles = replaced.triangles.copy()
+    assert replaced.take_halfedges() is None
+    assert pickle.loads(pickle.dumps(replaced))._halves == (None, None)

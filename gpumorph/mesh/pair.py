@@ -47,13 +47,28 @@ class MeshPair:
     """
 
     def __init__(self, source, target, triangles, *, name: str | None = None):
-        P, Q, F, notes, inverted = validate_pair(source, target, triangles)
+        P, Q, F, notes, inverted, halves = validate_pair(source, target, triangles)
         self.source: np.ndarray = P
         self.target: np.ndarray = Q
+        # read-only: the half-edges sorted by validation describe these triangles
+        F.flags.writeable = False
         self.triangles: np.ndarray = F
+        self._halves = (F, halves)
         self.name = name
         self.notes: list[str] = notes
         self.inverted: np.ndarray = inverted
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_halves"] = (None, None)  # not worth pickling (farm workers sort their own)
+        return state
+
+    def take_halfedges(self):
+        """The triangles' HalfEdges as validation sorted them (mesh.halfedges), once, or None
+        (already taken, the triangles replaced since, or flipped by validation)."""
+        F, halves = getattr(self, "_halves", (None, None))
+        self._halves = (None, None)
+        return halves if F is self.triangles else None
 
     @property
     def n_vertices(self) -> int:

@@ -13,7 +13,9 @@ _ONE_KEY_VERTICES = 2_000_000
 
 
 def validate_pair(source, target, triangles):
-    """Check and normalise one pair; returns (P, Q, F, notes, inverted). See MeshPair."""
+    """Check and normalise one pair; returns (P, Q, F, notes, inverted, halves). See MeshPair.
+    halves: the HalfEdges of F that the checks sorted (the dual graph reuses them), or None
+    where F was flipped after they were built."""
     P = as_points(source, "source")
     Q = as_points(target, "target")
     F = as_triangles(triangles)
@@ -100,7 +102,7 @@ def validate_pair(source, target, triangles):
             f"{len(inverted)} of {m} triangles are inverted or degenerate in the target "
             f"(signed area <= 0), e.g. triangle {int(inverted[0])}"
         )
-    return P, Q, F, notes, inverted
+    return P, Q, F, notes, inverted, (None if n_cw == m else halves)
 
 
 def _refuse_triangles(bad: np.ndarray, describe) -> None:

@@ -84,7 +84,7 @@ class Morph:
         polar = Polar(pair, d, (self.center, self.scale))
         self._F, self._S, self._G = polar.F, polar.S, polar.G
         self.angle0, self.source_areas = polar.angle0, polar.source_areas * self.scale**2
-        self.graph = topology.dual_graph(F)
+        self.graph = topology.dual_graph(F, pair.take_halfedges())
         self.angles, bfs_pred = topology.assign_angles(self.angle0, self.graph, angles, root)
         self._angles = wp.array(self.angles, dtype=wp.float64, device=d)
         weight = np.ones(m) if weights == "uniform" else self.source_areas
