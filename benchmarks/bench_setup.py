@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import datetime
+import json
 import platform
 import pstats
 import time
@@ -112,6 +113,7 @@ def main(argv=None) -> None:
                         help="host, device (pyamg's aggregation pass on the host) and mis (the device's "
                              "own independent-set aggregation); default host,device")
     parser.add_argument("--frames", type=int, default=40, help="export frames timed (default 40)")
+    parser.add_argument("--json", help="also write the rows to this JSON file")
     args = parser.parse_args(argv)
     init_quiet()
     d = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
@@ -119,6 +121,7 @@ def main(argv=None) -> None:
     print(f"{'layout':>6} {'triangles':>10} {'hier':>6} {'pair s':>7} {'setup s':>8} {'keys s':>7} "
           + " ".join(f"{p:>6}" for p in ("polar", "dual", "bfs", "L", "pinned", "hier", "upload", "ends"))
           + f" {'frame ms':>9} {'iters':>6} {'dev MB':>7} {'peak MB':>8} {'diff':>8} {'x host':>7}  levels")
+    table = []
     for layout in args.layouts.split(","):
         for size in (int(s) for s in args.sizes.split(",")):
             t0 = time.perf_counter()
@@ -126,7 +129,7 @@ def main(argv=None) -> None:
             pair_s = time.perf_counter() - t0
             X = np.concatenate([pair.source, pair.target])
             diameter = float(np.linalg.norm(X.max(0) - X.min(0)))
-            small = gallery.vortex(20000, layout=layout)
+            small = gallery.vortex(min(size, 20000), layout=layout)
             for hierarchy in args.hierarchies.split(","):  # kernels compiled, graphs captured once
                 run(small, d, hierarchy, args.frames)
             rows, frames = {}, {}
@@ -137,6 +140,8 @@ def main(argv=None) -> None:
                 diff = float(np.abs(frames[hierarchy] - first).max() / diameter)
                 ratio = rows["host"]["hier"] / row["hier"] if "host" in rows and row.get("hier") else float("nan")
                 mb = [float("nan") if row[k] is None else row[k] / 1e6 for k in ("device_bytes", "peak_bytes")]
+                table.append({"layout": layout, "triangles": pair.n_triangles, "pair_s": pair_s, **row,
+                              "diff_rel_diameter": diff, "host_ratio": ratio})
                 print(f"{layout:>6} {pair.n_triangles:>10} {row['hierarchy']:>6} {pair_s:>7.2f} {row['setup_s']:>8.2f} "
                       f"{row['keys_s']:>7.2f} "
                       + " ".join(f"{row.get(p, float('nan')):>6.2f}"
@@ -144,6 +149,9 @@ def main(argv=None) -> None:
                       + f" {row['frame_ms']:>9.2f} {row['iterations']:>6.1f} "
                       f"{mb[0]:>7.0f} {mb[1]:>8.0f} {diff:>8.1e} "
                       f"{ratio:>7.2f}  {row['levels']}", flush=True)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(table, f, indent=1)
 
 
 if __name__ == "__main__":

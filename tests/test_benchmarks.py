@@ -1,0 +1,37 @@
+"""The benchmark scripts the GPU machine runs: each runs to its end at a small size (a crash
+there costs device minutes), and prints the rows it promises."""
+import importlib.util
+import json
+import pathlib
+import subprocess
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_bench_setup_measures_each_hierarchy(host_device, tmp_path, capsys):
+    out = tmp_path / "rows.json"
+    load("bench_setup").main(["--sizes", "3000", "--layouts", "grid", "--device", host_device,
+                              "--hierarchies", "host,device,mis", "--json", str(out)])
+    printed = [line for line in capsys.readouterr().out.splitlines() if line.startswith("  grid")]
+    rows = json.loads(out.read_text())
+    assert len(printed) == 3 and [row["hierarchy"] for row in rows] == ["host", "device", "mis"]
+    host, device, mis = rows
+    assert host["levels"] == device["levels"] != mis["levels"]  # pyamg's aggregates, or the device's own
+    assert device["diff_rel_diameter"] < 1e-9 and mis["diff_rel_diameter"] < 1e-5
+    for row in rows:
+        assert row["setup_s"] > row["keys_s"] > 0 and row["frame_ms"] > 0 and row["iterations"] >= 1
+        assert row["hier"] > 0 and row["dual"] > 0
+
+
+@pytest.mark.parametrize("script", ["gpu_perf.sh", "gpu_smoke.sh"])
+def test_gpu_scripts_parse(script):
+    assert subprocess.run(["bash", "-n", str(ROOT / "benchmarks" / script)]).returncode == 0
