@@ -85,8 +85,14 @@ class WarpPCG:
         self.tol = tol if tol is not None else DEFAULT_TOLERANCE[kind]
         self.max_iter = max_iter or max(100, 10 * n)
         self.check_every = check_every or (16 if kind == "jacobi" else 4)
+        self._use_graph = graph and d.is_cuda
+        self._allocate(batch)
+
+    def _allocate(self, batch: int) -> None:
+        """The vectors, scalars and reductions of `batch` frames (the matrices are shared)."""
+        d, self.batch = self.device, batch
         self.iterations = 0
-        size = n * batch
+        size = self.n * batch
         self.x = wp.zeros(size, dtype=wp.vec2d, device=d)
         self._r, self._z, self._p = (wp.zeros(size, dtype=wp.vec2d, device=d) for _ in range(3))
         # one buffer holds b (dead once the first residual is formed), z = M^-1 r (dead once p
@@ -94,15 +100,17 @@ class WarpPCG:
         self._ap = self._b = self._z
         # rz, p.Ap, rz_new, b.b: one vec2d per frame each
         self._scalars = [wp.zeros(batch, dtype=wp.vec2d, device=d) for _ in range(4)]
-        self._dot = DeviceDot(n, d, batch)
-        self._use_graph = graph and d.is_cuda
+        self._dot = DeviceDot(self.n, d, batch)
         self._graphs = {}
         self._expected = 0  # the previous solve's iteration count: run that many before checking
 
     def with_batch(self, batch: int) -> "WarpPCG":
-        """A solver for `batch` frames at once sharing this one's matrices and hierarchy."""
-        return WarpPCG(self.system, self.device, self.preconditioner, self.tol, self.max_iter,
-                       self.check_every, self._use_graph, batch)
+        """A solver for `batch` frames at once sharing this one's matrices and hierarchy (the
+        normal matrix is not copied: one device copy serves every batch size)."""
+        other = copy.copy(self)
+        other.preconditioner = self.preconditioner.with_batch(batch)
+        other._allocate(batch)
+        return other
 
     def _iterations(self, count: int):
         d, size, k = self.device, self.n * self.batch, self.batch
