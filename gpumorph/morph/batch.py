@@ -90,7 +90,9 @@ class FrameBatch:
         self.solver = solver if size == 1 else solver.with_batch(size)
         self._rhs_into, self.translation, self.history = rhs, translation, history
         self.rhs = wp.zeros(n * size, dtype=wp.vec2d, device=device)
-        self.guess = wp.zeros(n * size, dtype=wp.vec2d, device=device)
+        # an iterative solver's guess is written straight into its own iterate (no copy, and
+        # n * size vectors fewer); the direct solver takes none
+        self.guess = self.solver.x if self.solver.iterative else None
         self.outputs = [wp.zeros(n, dtype=wp.vec2d, device=device) for _ in range(size)]
         tr = translation
         self.sums = wp.zeros(size * tr.n_components, dtype=wp.vec2d, device=device)

@@ -151,7 +151,7 @@ class WarpPCG:
         d, size, k = self.device, self.n * self.batch, self.batch
         b = self._b
         wp.launch(K.scale_rows, dim=size, inputs=[self.free_mask, rhs, b, k], device=d)
-        if guess is not None:
+        if guess is not None and guess is not self.x:  # FrameBatch writes its guesses into x itself
             wp.copy(self.x, guess)
         r, z, p = self._r, self._z, self._p
         rz, _, rz_new, bb = self._scalars
