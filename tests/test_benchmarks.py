@@ -35,3 +35,10 @@ def test_bench_setup_measures_each_hierarchy(host_device, tmp_path, capsys):
 @pytest.mark.parametrize("script", ["gpu_perf.sh", "gpu_smoke.sh"])
 def test_gpu_scripts_parse(script):
     assert subprocess.run(["bash", "-n", str(ROOT / "benchmarks" / script)]).returncode == 0
+
+
+def test_count_arrays_counts_the_morphs_device_arrays(host_device, capsys):
+    result = load("count_arrays").main(["--triangles", "3000", "--device", host_device])
+    # at least the four CG vectors of a block of 8 (16 B a vertex each) and the L matrix
+    assert result["bytes_per_triangle"] > 4 * 8 * 16 * 0.5 and result["arrays"] > 20
+    assert "B a triangle" in capsys.readouterr().out
