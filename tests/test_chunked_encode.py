@@ -30,6 +30,7 @@ from gpumorph.export.chunked import (
     segment_length,
 )
 from gpumorph.export.encoders import ffmpeg_executable, nvenc_unavailable_reason, require_encoder
+from gpumorph.export.mp4boxes import avc_configuration
 
 SIZE = (96, 64)  # width, height
 
@@ -145,6 +146,7 @@ def test_the_chunked_mp4_has_every_frame_once_in_order_at_k_over_fps(tmp_path):
     meta = iio.immeta(path, plugin="FFMPEG")
     assert meta["codec"] == "h264" and meta["fps"] == pytest.approx(fps)
     assert meta["duration"] == pytest.approx(count / fps, abs=0.011)  # ffmpeg prints 1/100 s
+    assert avc_configuration(path) is not None  # the check before the join could read it
 
 
 def test_timestamps_stay_exact_over_many_segments_at_an_awkward_rate(tmp_path):
@@ -203,6 +205,44 @@ def test_a_failing_encoder_is_one_render_error_and_leaves_nothing(tmp_path):
         writer.close()
     assert "\n" not in str(caught.value)
     writer.close(discard=True)  # what the render loop does after an error
+    assert os.listdir(tmp_path) == []
+    assert not ffmpeg_children()
+
+
+def test_the_decoder_configuration_tells_other_encoder_settings_apart(tmp_path):
+    def make(name, *options):
+        path = tmp_path / name
+        subprocess.run([ffmpeg_executable(), "-y", "-v", "error", "-f", "lavfi", "-i",
+                        "testsrc=size=64x48:rate=10:duration=0.5", "-c:v", "libx264", "-pix_fmt", "yuv420p",
+                        *options, str(path)], check=True)
+        return avc_configuration(path)
+
+    same, again = make("a.mp4"), make("b.mp4")
+    assert same is not None and same == again
+    assert make("c.mp4", "-profile:v", "baseline") != same
+    assert make("d.mp4", "-preset", "ultrafast") != same
+    (tmp_path / "e.mp4").write_bytes(b"not an mp4")
+    assert avc_configuration(tmp_path / "e.mp4") is None
+
+
+def test_segments_of_other_h264_parameters_are_refused_before_the_join(tmp_path, monkeypatch):
+    import gpumorph.export.chunked as chunked
+
+    real = chunked.avc_configuration
+    monkeypatch.setattr(chunked, "avc_configuration",
+                        lambda path: real(path) + (b"" if path.endswith(chunked_first[0]) else b"x"))
+    path = tmp_path / "mixed.mp4"
+    writer = ChunkedVideoWriter(path, 24, 8, frames=12, jobs=2)
+    chunked_first = []
+    for k in range(12):
+        writer.write(k, pattern(k))
+        if not chunked_first and writer._segments:
+            chunked_first.append(os.path.basename(writer._segments[0].path))
+    with pytest.raises(RenderError, match=r"mixed\.mp4: the segment of frames 6-11 was encoded with other H\.264 "
+                                          r"parameters .*--encode-jobs 1") as caught:
+        writer.close()
+    assert "\n" not in str(caught.value)
+    writer.close(discard=True)
     assert os.listdir(tmp_path) == []
     assert not ffmpeg_children()
 

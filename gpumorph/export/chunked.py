@@ -34,6 +34,7 @@ import numpy as np
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export.encoders import encoder_command, ffmpeg_executable, require_encoder
 from gpumorph.export.files import open_temporary, remove_quietly, remove_stale_temporaries
+from gpumorph.export.mp4boxes import avc_configuration
 from gpumorph.export.video import DEFAULT_PRESET, DEFAULT_QUALITY, VideoWriter, check_fps
 
 __all__ = ["CHUNK_MEMORY_BYTES", "ChunkedVideoWriter", "auto_jobs", "encode_settings", "open_video_writer",
@@ -295,6 +296,15 @@ class ChunkedVideoWriter:
         self._stop()  # the segments and the list: nothing of them stays
 
     def _join(self) -> None:
+        # a join without re-encoding plays only if every segment has the same decoder
+        # configuration (profile, level, SPS, PPS): the same settings give it, and this checks
+        configurations = [avc_configuration(segment.path) for segment in self._segments]
+        if len(set(configurations)) > 1:
+            first = next(i for i, c in enumerate(configurations) if c != configurations[0])
+            segment = self._segments[first]
+            raise RenderError(f"writing {self._final}: the segment of frames {segment.start}-{segment.end - 1} was "
+                              f"encoded with other H.264 parameters than the first, so the segments cannot be "
+                              f"joined without re-encoding; use --encode-jobs 1")
         handle, listing = open_temporary(self._final)
         self._temporaries.append(listing)
         with handle:
