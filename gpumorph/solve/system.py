@@ -42,8 +42,10 @@ class NormalSystem:
         # entered both ways) and the diagonal, summed per vertex first (no 3x3 blocks: fewer
         # entries for the sparse assembly to sort)
         a, b = [0, 1, 2], [1, 2, 0]
-        off = (w[:, None] * np.einsum("mkd,mkd->mk", G[:, a], G[:, b])).ravel()
-        diagonal = np.bincount(F.ravel(), (w[:, None] * np.einsum("mad,mad->ma", G, G)).ravel(), n_vertices)
+        # g_k . g_(k+1) and g_k . g_k from the x and y columns (no gathered copies of G)
+        gx, gy = G[:, :, 0], G[:, :, 1]
+        off = (w[:, None] * (gx * np.roll(gx, -1, axis=1) + gy * np.roll(gy, -1, axis=1))).ravel()
+        diagonal = np.bincount(F.ravel(), (w[:, None] * (gx * gx + gy * gy)).ravel(), n_vertices)
         if edges is not None:
             L = _assemble_by_edges(n_vertices, edges, edge_of, off, diagonal)
         else:
