@@ -160,10 +160,12 @@ def test_iterations_and_accuracy_match_the_host_built_hierarchy(device, name, tr
         assert np.abs(frame - direct.vertices(t)).max() <= 1e-6 * diameter(pair)
 
 
-def test_auto_builds_on_cuda_and_the_host_elsewhere(device):
+def test_auto_builds_where_it_says_and_only_the_symmetric_measure_on_the_device(device):
+    from gpumorph.solve.multigrid import AUTO_HIERARCHY
+
     A = pinned_matrix("ring", 3000)
     auto = AMGPreconditioner(A, device)
-    assert auto.hierarchy == ("device" if device.startswith("cuda") else "host")
+    assert auto.hierarchy == (AUTO_HIERARCHY if device.startswith("cuda") else "host")
     assert AMGPreconditioner(A, device, strength="evolution").hierarchy == "host"
     with pytest.raises(ValueError, match="symmetric strength measure only"):
         AMGPreconditioner(A, device, strength="evolution", hierarchy="device")

@@ -17,6 +17,10 @@ from gpumorph.solve.hierarchy import DROP, STRENGTH, Level, aggregation_hierarch
 from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR, narrowed
 
 HIERARCHIES = ("auto", "host", "device")
+# What 'auto' builds on CUDA (with the symmetric strength measure). 'host' until the device
+# build has run its tests and benchmarks on a GPU (tests/test_device_hierarchy.py on cuda:0,
+# benchmarks/bench_setup.py): it has been checked on Warp's CPU device only.
+AUTO_HIERARCHY = "host"
 
 # Levels from COARSE_LEVEL down (a small share of the rows) get COARSE_SWEEPS smoothing sweeps
 # each way: a weak coarse correction is what made the iterations grow with the mesh, and those
@@ -76,8 +80,9 @@ class AMGPreconditioner:
     drop sqrt(a_ii a_jj) are lumped onto the diagonal (default DROP; 0 keeps them exact).
     hierarchy: where the hierarchy is built: 'host' (`aggregation_hierarchy`, pyamg's parts:
     the reference), 'device' (`device_aggregation_hierarchy`, Warp kernels on `device`; the
-    symmetric strength measure only) or 'auto' (default: 'device' on CUDA with the symmetric
-    measure, else 'host'). `self.hierarchy` says which was used. aggregation: how the
+    symmetric strength measure only) or 'auto' (default: 'host' for now; the device build
+    becomes the CUDA default once it has been checked and timed on a GPU, see AUTO_HIERARCHY).
+    `self.hierarchy` says which was used. aggregation: how the
     device-built hierarchy aggregates: 'host' (default: pyamg's greedy pass on the strength
     graph, the host build's aggregates) or 'device' (a parallel distance-2 independent set of
     hashed priorities: larger aggregates, more iterations; see device_hierarchy.aggregate).
@@ -104,7 +109,7 @@ class AMGPreconditioner:
         if hierarchy == "device" and theta is None:
             raise ValueError(f"the device-built hierarchy takes the symmetric strength measure only, got {strength!r}")
         if hierarchy == "auto":
-            hierarchy = "device" if wp.get_device(device).is_cuda and theta is not None else "host"
+            hierarchy = AUTO_HIERARCHY if wp.get_device(device).is_cuda and theta is not None else "host"
         self.hierarchy = hierarchy
         if hierarchy == "device":
             levels, coarse = device_aggregation_hierarchy(A, device, theta, max_coarse, drop=drop,
