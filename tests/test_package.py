@@ -95,7 +95,8 @@ def test_render_with_explicit_view_matches_independent_rasterization(tmp_path, s
     assert iou >= 0.97, iou
 
 
-@pytest.mark.parametrize("name", ["morph_kernels", "solver_kernels", "frame_kernels", "interop"])
+@pytest.mark.parametrize("name", ["morph_kernels", "solver_kernels", "frame_kernels", "interop", "sparse_kernels",
+                                  "aggregation_kernels"])
 def test_kernels_compile_for_hopper_without_a_gpu(tmp_path, name):
     """Every kernel module (all declared overloads) compiles to sm_90 code with Warp's bundled
     NVRTC, so a CUDA-only compile error shows on CPU machines too, not first on the GPU."""

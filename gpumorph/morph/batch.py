@@ -118,9 +118,7 @@ class FrameBatch:
                 guesses = [keys.weights(t) for t in times] if cold else [self.history.extrapolation(t) for t in times]
                 if all(g is not None for g in guesses):
                     for f, (coeffs, arrays) in enumerate(guesses):
-                        # key frames are float32 (Morph._solve_keys), the history float64
-                        kernel = FK.combine4_keys if arrays[0].dtype == wp.vec2f else FK.combine4
-                        wp.launch(kernel, dim=n, inputs=[wp.vec4d(*coeffs), *arrays, f, k, self.guess], device=d)
+                        wp.launch(FK.combine4, dim=n, inputs=[wp.vec4d(*coeffs), *arrays, f, k, self.guess], device=d)
                     guess = self.guess
                 if cold:
                     first_check = KEY_FIRST_CHECK
