@@ -36,11 +36,12 @@ def _top_level_box(path, wanted: bytes) -> bytes | None:
                 return None
             size, kind = struct.unpack(">I4s", header)
             skip = size - 8
-            if size == 1:
-                size = struct.unpack(">Q", f.read(8))[0]
+            if size == 1:  # a 64-bit size follows: part of the box's header
+                header += f.read(8)
+                size = struct.unpack(">Q", header[8:16])[0] if len(header) == 16 else 0
                 skip = size - 16
             elif size == 0:
-                return f.read() if kind == wanted else None
+                return header + f.read() if kind == wanted else None  # the box runs to the end
             if size < 8 or skip < 0:
                 return None
             if kind == wanted:
