@@ -171,3 +171,7 @@ def test_auto_builds_where_it_says_and_only_the_symmetric_measure_on_the_device(
         AMGPreconditioner(A, device, strength="evolution", hierarchy="device")
     with pytest.raises(ValueError, match="hierarchy must be one of"):
         AMGPreconditioner(A, device, hierarchy="gpu")
+    with pytest.raises(ValueError, match="pass hierarchy='device' too"):  # not silently ignored
+        AMGPreconditioner(A, device, hierarchy="host", aggregation="device")
+    with pytest.raises(ValueError, match="aggregation must be 'host' or 'device'"):
+        AMGPreconditioner(A, device, hierarchy="device", aggregation="gpu")

@@ -28,19 +28,21 @@ from gpumorph.kernels import aggregation_kernels as K
 from gpumorph.kernels import sparse_kernels as SK
 from gpumorph.solve.device_sparse import DeviceMatrix, diagonal, lump_weak_entries, multiply, offsets_of, \
     spectral_radius, transpose
-from gpumorph.solve.hierarchy import DROP
+from gpumorph.solve.hierarchy import DROP, improved_candidate
 
 # Rounds of the independent-set search between checks for its end.
 CHECK_ROUNDS = 8
 
 
 class DeviceLevelData(NamedTuple):
-    """One level but the coarsest, on the device: A, P, R = P^T and rho(D^-1 A)."""
+    """One level but the coarsest, on the device: A, P, R = P^T, rho(D^-1 A) and the damped
+    Jacobi weights 4 / (3 rho) / a_ii (float64), which smoothed P and then smooth the cycle."""
 
     A: DeviceMatrix
     P: DeviceMatrix
     R: DeviceMatrix
     rho: float
+    weights: wp.array
 
 
 def strength(A: DeviceMatrix, diag: wp.array, theta: float) -> tuple[wp.array, wp.array]:
@@ -70,6 +72,7 @@ def independent_set(A: DeviceMatrix, strong: wp.array, degree: wp.array, seed: i
     reach2 = wp.empty(n, dtype=wp.int64, device=d)
     undecided = wp.zeros(1, dtype=wp.int32, device=d)
     wp.launch(K.mis_start, dim=n, inputs=[degree, -1 if ordered_rounds > 0 else seed, state, keys], device=d)
+
     def block(seed_now: int) -> None:
         for _ in range(CHECK_ROUNDS):
             wp.launch(K.neighbour_max, dim=n, inputs=[A.offsets, A.columns, strong, keys, reach1], device=d)
@@ -167,16 +170,6 @@ def tentative(aggregates: wp.array, n_aggregates: int, candidate: wp.array) -> t
     return DeviceMatrix(offsets, columns[:nnz], values[:nnz], (n, n_aggregates)), norms, t
 
 
-def improved_candidate(A: sp.csr_matrix) -> np.ndarray:
-    """The constant improved by four symmetric Gauss-Seidel sweeps on A x = 0 (pyamg's, on the
-    host), as aggregation_hierarchy does on the finest level."""
-    from pyamg.relaxation.utils import relaxation_as_linear_operator
-
-    improve = ("block_gauss_seidel", {"sweep": "symmetric", "iterations": 4})
-    B = np.ones((A.shape[0], 1))
-    return np.asarray(relaxation_as_linear_operator(improve, A, np.zeros((A.shape[0], 1))) @ B).ravel()
-
-
 def device_aggregation_hierarchy(A: sp.csr_matrix, device, theta: float = 0.1, max_coarse: int = 400,
                                  max_levels: int = 10, drop: float = DROP, aggregation: str = "host"):
     """aggregation_hierarchy's smoothed aggregation, built on `device` (see the module's note),
@@ -185,7 +178,7 @@ def device_aggregation_hierarchy(A: sp.csr_matrix, device, theta: float = 0.1, m
     Returns ([DeviceLevelData(A, P, R = P^T, rho) for every level but the coarsest], the
     coarsest A as a host CSR matrix)."""
     A = sp.csr_matrix(A, dtype=np.float64)
-    candidate = wp.array(improved_candidate(A) if A.shape[0] > max_coarse else np.ones(A.shape[0]),
+    candidate = wp.array(improved_candidate(A).ravel() if A.shape[0] > max_coarse else np.ones(A.shape[0]),
                          dtype=wp.float64, device=device)
     M = DeviceMatrix.from_scipy(A, device)
     levels = []
@@ -205,7 +198,7 @@ def device_aggregation_hierarchy(A: sp.csr_matrix, device, theta: float = 0.1, m
                   device=device)
         P = DeviceMatrix(AT.offsets, AT.columns, P_values, AT.shape)
         R = transpose(P)
-        levels.append(DeviceLevelData(M, P, R, rho))
+        levels.append(DeviceLevelData(M, P, R, rho, weights))
         coarse = multiply(R, multiply(M, P))
         M = lump_weak_entries(coarse, diagonal(coarse), drop)
     return levels, M.to_scipy()

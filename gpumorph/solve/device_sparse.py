@@ -11,6 +11,7 @@ import scipy.sparse as sp
 import warp as wp
 
 from gpumorph.kernels import sparse_kernels as K
+from gpumorph.solve.hierarchy import largest_ritz_value, lanczos_start
 
 # Products a_ik b_kj expanded at once by a sparse product; more rows are done in chunks.
 PRODUCT_CHUNK = 1 << 25
@@ -110,8 +111,7 @@ def multiply(A: DeviceMatrix, B: DeviceMatrix, chunk: int = PRODUCT_CHUNK) -> De
     offsets, nnz = offsets_of(row_counts)
     if len(pieces) == 1:
         columns, values, _ = pieces[0]
-        return DeviceMatrix(offsets, columns[:nnz] if nnz else columns[:0], values[:nnz] if nnz else values[:0],
-                            (n, B.shape[1]))
+        return DeviceMatrix(offsets, columns[:nnz], values[:nnz], (n, B.shape[1]))
     columns = wp.empty(nnz, dtype=wp.int32, device=d)
     values = wp.empty(nnz, dtype=wp.float64, device=d)
     at = 0
@@ -181,8 +181,7 @@ def spectral_radius(A: DeviceMatrix, diag: wp.array, steps: int = 20) -> float:
     n = A.shape[0]
     scale = wp.array(1.0 / np.sqrt(diag.numpy()), dtype=wp.float64, device=d)
     steps = max(1, min(steps, n))
-    start = np.random.default_rng(20031).standard_normal(n)
-    q = wp.array(start / np.linalg.norm(start), dtype=wp.float64, device=d)
+    q = wp.array(lanczos_start(n), dtype=wp.float64, device=d)
     previous = wp.zeros(n, dtype=wp.float64, device=d)
     w = wp.empty(n, dtype=wp.float64, device=d)
     chunk = max(256, -(-n // 4096))
@@ -198,6 +197,4 @@ def spectral_radius(A: DeviceMatrix, diag: wp.array, steps: int = 20) -> float:
             break
         beta.append(norm)
         wp.launch(K.lanczos_next, dim=n, inputs=[w, norm, q, previous], device=d)
-    k = len(alpha)
-    T = np.diag(alpha) + np.diag(beta[: k - 1], 1) + np.diag(beta[: k - 1], -1)
-    return float(np.linalg.eigvalsh(T)[-1])
+    return largest_ritz_value(alpha, beta)

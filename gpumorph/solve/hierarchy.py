@@ -27,6 +27,21 @@ class Level(NamedTuple):
     rho: float
 
 
+def lanczos_start(n: int) -> np.ndarray:
+    """The unit start vector of the spectral-radius estimates: fixed, so the same in every
+    process (and on the host and the device)."""
+    q = np.random.default_rng(20031).standard_normal(n)
+    return q / np.linalg.norm(q)
+
+
+def largest_ritz_value(alpha: list[float], beta: list[float]) -> float:
+    """The largest eigenvalue of the Lanczos tridiagonal matrix (alpha on the diagonal, the
+    first len(alpha) - 1 betas beside it)."""
+    k = len(alpha)
+    T = np.diag(alpha) + np.diag(beta[: k - 1], 1) + np.diag(beta[: k - 1], -1)
+    return float(np.linalg.eigvalsh(T)[-1])
+
+
 def jacobi_spectral_radius(A: sp.csr_matrix, steps: int = 20) -> float:
     """The largest eigenvalue of D^-1 A (A symmetric positive definite, D its diagonal): the
     largest Ritz value after `steps` of Lanczos on the similar D^-1/2 A D^-1/2, from a fixed
@@ -36,8 +51,7 @@ def jacobi_spectral_radius(A: sp.csr_matrix, steps: int = 20) -> float:
     n = A.shape[0]
     scale = 1.0 / np.sqrt(A.diagonal())
     steps = max(1, min(steps, n))
-    q = np.random.default_rng(20031).standard_normal(n)
-    q /= np.linalg.norm(q)
+    q = lanczos_start(n)
     previous = np.zeros(n)
     alpha, beta = [], []
     for _ in range(steps):
@@ -51,9 +65,16 @@ def jacobi_spectral_radius(A: sp.csr_matrix, steps: int = 20) -> float:
             break
         beta.append(norm)
         previous, q = q, w / norm
-    k = len(alpha)
-    T = np.diag(alpha) + np.diag(beta[: k - 1], 1) + np.diag(beta[: k - 1], -1)
-    return float(np.linalg.eigvalsh(T)[-1])
+    return largest_ritz_value(alpha, beta)
+
+
+def improved_candidate(A: sp.csr_matrix) -> np.ndarray:
+    """The near-null-space candidate of the finest level: the constant improved by four
+    symmetric Gauss-Seidel sweeps on A x = 0 (pyamg's relaxation), (n, 1)."""
+    from pyamg.relaxation.utils import relaxation_as_linear_operator
+
+    improve = ("block_gauss_seidel", {"sweep": "symmetric", "iterations": 4})
+    return relaxation_as_linear_operator(improve, A, np.zeros((A.shape[0], 1))) @ np.ones((A.shape[0], 1))
 
 
 def strength_matrix(A: sp.csr_matrix, B: np.ndarray, strength):
@@ -115,7 +136,6 @@ def aggregation_hierarchy(A: sp.csr_matrix, strength=STRENGTH, max_coarse: int =
 
     Returns ([Level(A, P, R = P^T, rho) for every level but the coarsest], A_coarsest)."""
     from pyamg.aggregation import fit_candidates, standard_aggregation
-    from pyamg.relaxation.utils import relaxation_as_linear_operator
 
     A = sp.csr_matrix(A, dtype=np.float64)
     B = np.ones((A.shape[0], 1))
@@ -125,8 +145,7 @@ def aggregation_hierarchy(A: sp.csr_matrix, strength=STRENGTH, max_coarse: int =
         if not 0 < aggregates.shape[1] < A.shape[0]:
             break  # nothing left to coarsen
         if not levels:
-            improve = ("block_gauss_seidel", {"sweep": "symmetric", "iterations": 4})
-            B = relaxation_as_linear_operator(improve, A, np.zeros((A.shape[0], 1))) @ B
+            B = improved_candidate(A)
         T, B = fit_candidates(aggregates, B)
         T = sp.csr_matrix(T)
         rho = jacobi_spectral_radius(A)

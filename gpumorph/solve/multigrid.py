@@ -10,9 +10,7 @@ import scipy.sparse as sp
 import warp as wp
 
 from gpumorph.kernels import solver_kernels as K
-from gpumorph.kernels import sparse_kernels as SK
 from gpumorph.solve.device_hierarchy import DeviceLevelData, device_aggregation_hierarchy
-from gpumorph.solve.device_sparse import diagonal
 from gpumorph.solve.hierarchy import DROP, STRENGTH, Level, aggregation_hierarchy
 from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR, narrowed
 
@@ -45,10 +43,7 @@ class DeviceLevel:
         self.size = level.A.shape[0]
         # damping 4/(3 rho) keeps Jacobi a smoother for the high frequencies
         if isinstance(level, DeviceLevelData):
-            weights = wp.empty(self.size, dtype=wp.float64, device=device)
-            wp.launch(SK.jacobi_weights, dim=self.size, inputs=[diagonal(level.A), 4.0 / (3.0 * level.rho), weights],
-                      device=device)
-            self.omega_inv_diag = weights if scalar == wp.float64 else narrowed(weights)
+            self.omega_inv_diag = level.weights if scalar == wp.float64 else narrowed(level.weights)
             self.A, self.P, self.R = (DeviceCSR.from_device(M, scalar) for M in (level.A, level.P, level.R))
         else:
             self.omega_inv_diag = wp.array((4.0 / (3.0 * level.rho)) / level.A.diagonal(), dtype=scalar,
@@ -101,8 +96,6 @@ class AMGPreconditioner:
         self.coarse_sweeps = max(self.sweeps, COARSE_SWEEPS)
         self.device = device
         self.strength = strength
-        if aggregation not in ("host", "device"):
-            raise ValueError(f"aggregation must be 'host' or 'device', got {aggregation!r}")
         if hierarchy not in HIERARCHIES:
             raise ValueError(f"hierarchy must be one of {', '.join(HIERARCHIES)}, got {hierarchy!r}")
         theta = symmetric_theta(strength)
@@ -110,6 +103,10 @@ class AMGPreconditioner:
             raise ValueError(f"the device-built hierarchy takes the symmetric strength measure only, got {strength!r}")
         if hierarchy == "auto":
             hierarchy = AUTO_HIERARCHY if wp.get_device(device).is_cuda and theta is not None else "host"
+        if aggregation not in ("host", "device"):
+            raise ValueError(f"aggregation must be 'host' or 'device', got {aggregation!r}")
+        if aggregation == "device" and hierarchy != "device":
+            raise ValueError("aggregation='device' is the device-built hierarchy's: pass hierarchy='device' too")
         self.hierarchy = hierarchy
         if hierarchy == "device":
             levels, coarse = device_aggregation_hierarchy(A, device, theta, max_coarse, drop=drop,
