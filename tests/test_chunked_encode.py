@@ -31,7 +31,7 @@ from gpumorph.export.chunked import (
     segment_length,
 )
 from gpumorph.export.encoders import ffmpeg_executable, nvenc_unavailable_reason, require_encoder
-from gpumorph.export.mp4boxes import _top_level_box, avc_configuration
+from gpumorph.export.mp4boxes import top_level_box, avc_configuration
 
 SIZE = (96, 64)  # width, height
 
@@ -225,7 +225,7 @@ def test_the_decoder_configuration_tells_other_encoder_settings_apart(tmp_path):
     (tmp_path / "e.mp4").write_bytes(b"not an mp4")
     assert avc_configuration(tmp_path / "e.mp4") is None
     # the same moov with a 64-bit size, and as a last box of size 0 (to the end of the file)
-    moov = _top_level_box(tmp_path / "a.mp4", b"moov")
+    moov = top_level_box(tmp_path / "a.mp4", b"moov")
     for header in (struct.pack(">I4sQ", 1, b"moov", len(moov) + 8), struct.pack(">I4s", 0, b"moov")):
         (tmp_path / "f.mp4").write_bytes(struct.pack(">I4s", 16, b"free") + bytes(8) + header + moov[8:])
         assert avc_configuration(tmp_path / "f.mp4") == same

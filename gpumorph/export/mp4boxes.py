@@ -27,7 +27,7 @@ def _boxes(data: bytes, start: int, end: int):
         at += size
 
 
-def _top_level_box(path, wanted: bytes) -> bytes | None:
+def top_level_box(path, wanted: bytes) -> bytes | None:
     """The whole of the first top-level box `wanted` of a file (seeking past the others)."""
     with open(path, "rb") as f:
         while True:
@@ -51,7 +51,7 @@ def _top_level_box(path, wanted: bytes) -> bytes | None:
 
 def avc_configuration(path) -> bytes | None:
     """The first video track's avcC payload, or None (no H.264 track, or a file not read)."""
-    data = _top_level_box(path, b"moov")
+    data = top_level_box(path, b"moov")
     if data is None:
         return None
     spans = [(0, len(data))]
