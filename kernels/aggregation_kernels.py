@@ -43,15 +43,18 @@ def node_key(state: int, node: int, seed: int) -> wp.int64:
 @wp.kernel
 def strong_entries(offsets: wp.array(dtype=wp.int32), columns: wp.array(dtype=wp.int32),
                    values: wp.array(dtype=wp.float64), diagonal: wp.array(dtype=wp.float64),
-                   theta2: wp.float64, strong: wp.array(dtype=wp.int32), degree: wp.array(dtype=wp.int32)):
-    """pyamg's symmetric measure: a_ij strong where a_ij^2 >= theta^2 |a_ii a_jj| (j != i)."""
+                   theta2: wp.float64, negative_only: int, strong: wp.array(dtype=wp.int32),
+                   degree: wp.array(dtype=wp.int32)):
+    """pyamg's symmetric measure: a_ij strong where a_ij^2 >= theta^2 |a_ii a_jj| (j != i);
+    with negative_only, a_ij < 0 too (hierarchy.signed_strength)."""
     i = wp.tid()
     count = int(0)
     threshold = theta2 * wp.abs(diagonal[i])
     for q in range(offsets[i], offsets[i + 1]):
         j = columns[q]
         s = int(0)
-        if j != i and values[q] * values[q] >= threshold * wp.abs(diagonal[j]):
+        sign_ok = negative_only == 0 or values[q] < wp.float64(0.0)
+        if j != i and sign_ok and values[q] * values[q] >= threshold * wp.abs(diagonal[j]):
             s = 1
         strong[q] = s
         count += s

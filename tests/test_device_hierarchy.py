@@ -57,18 +57,19 @@ def graph_distances(S, sources):
     return csgraph.shortest_path(S, unweighted=True, indices=sources, directed=False)
 
 
+@pytest.mark.parametrize("measure", [STRENGTH, ("symmetric", {"theta": 0.1})], ids=lambda m: m[0])
 @pytest.mark.parametrize("name,triangles", PAIRS)
-def test_aggregates_are_pyamgs_standard_aggregation(device, name, triangles):
+def test_aggregates_are_pyamgs_standard_aggregation(device, name, triangles, measure):
     A = pinned_matrix(name, triangles)
     M = DS.DeviceMatrix.from_scipy(A, device)
-    strong, degree = H.strength(M, DS.diagonal(M), STRENGTH[1]["theta"])
-    S = strength_matrix(A, None, STRENGTH).tocsr()
+    strong, degree = H.strength(M, DS.diagonal(M), measure[1]["theta"], signed=measure[0] == "signed")
+    S = strength_matrix(A, None, measure).tocsr()
     S.setdiag(0)
     S.eliminate_zeros()
     np.testing.assert_array_equal(degree.numpy(), np.diff(S.indptr))
     from pyamg.aggregation import standard_aggregation
 
-    reference, _ = standard_aggregation(sp.csr_matrix(strength_matrix(A, None, STRENGTH)))
+    reference, _ = standard_aggregation(sp.csr_matrix(strength_matrix(A, None, measure)))
     reference = reference.tocsr()
     expected = np.full(A.shape[0], -1)
     rows = np.repeat(np.arange(A.shape[0]), np.diff(reference.indptr))
@@ -92,7 +93,7 @@ def test_hashed_priorities_still_give_distance_2_aggregates(device, name, triang
     strong, degree = H.strength(M, DS.diagonal(M), 0.1)
     state, _ = H.independent_set(M, strong, degree, seed=3, ordered_rounds=2)
     state = state.numpy()
-    S = strength_matrix(A, None, ("symmetric", {"theta": 0.1})).tocsr()
+    S = strength_matrix(A, None, STRENGTH).tocsr()
     S.setdiag(0)
     S.eliminate_zeros()
     roots = np.flatnonzero(state == 2)
@@ -160,14 +161,14 @@ def test_iterations_and_accuracy_match_the_host_built_hierarchy(device, name, tr
         assert np.abs(frame - direct.vertices(t)).max() <= 1e-6 * diameter(pair)
 
 
-def test_auto_builds_where_it_says_and_only_the_symmetric_measure_on_the_device(device):
+def test_auto_builds_where_it_says_and_only_the_signed_or_symmetric_measure_on_the_device(device):
     from gpumorph.solve.multigrid import AUTO_HIERARCHY
 
     A = pinned_matrix("ring", 3000)
     auto = AMGPreconditioner(A, device)
     assert auto.hierarchy == (AUTO_HIERARCHY if device.startswith("cuda") else "host")
     assert AMGPreconditioner(A, device, strength="evolution").hierarchy == "host"
-    with pytest.raises(ValueError, match="symmetric strength measure only"):
+    with pytest.raises(ValueError, match="signed or symmetric strength measure only"):
         AMGPreconditioner(A, device, strength="evolution", hierarchy="device")
     with pytest.raises(ValueError, match="hierarchy must be one of"):
         AMGPreconditioner(A, device, hierarchy="gpu")

@@ -4,6 +4,7 @@ import pathlib
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 import warp as wp
 
 from gpumorph import MeshPair, Morph, gallery
@@ -327,7 +328,7 @@ def test_component_pieces_cover_each_component_in_order():
 
 def test_multigrid_iterations_stay_low_on_a_graded_mesh():
     """The ring's cells shrink 16x towards the inner rim (uniform weights make its matrix
-    graded): dropping the weak couplings from the aggregation (the default strength, symmetric
+    graded): dropping the weak couplings from the aggregation (the default strength, signed
     with theta 0.1) keeps the multigrid CG at a handful of iterations; aggregating along all of
     them (theta 0) needs several times more."""
     from gpumorph.solve import STRENGTH
@@ -347,6 +348,37 @@ def test_multigrid_iterations_stay_low_on_a_graded_mesh():
     assert sum(iterations["theta 0"]) >= 2 * sum(iterations["default"]), iterations
     with pytest.raises(ValueError, match="unknown strength measure 'energy'"):
         Morph(pair, device="cpu", solver="amg", solver_options={"strength": "energy"})
+
+
+def test_the_signed_strength_never_takes_a_positive_coupling_as_strong():
+    """The default measure is pyamg's symmetric one less its positive couplings (edges between
+    obtuse triangles, as in the polar vortex's corners): the same strong pattern where every
+    coupling is negative, and none of the positive ones."""
+    from pyamg.strength import symmetric_strength_of_connection
+
+    from gpumorph.solve.hierarchy import STRENGTH, signed_strength
+
+    assert STRENGTH == ("signed", {"theta": 0.1})
+
+    def strong_pairs(S):
+        S = sp.coo_matrix(S)
+        return set(zip(S.row.tolist(), S.col.tolist()))
+
+    for layout in ("polar", "grid"):
+        A = Morph(gallery.vortex(8000, layout=layout), device="cpu", solver="direct").system.pinned_matrix()
+        C = A.tocoo()
+        positive = {(i, j) for i, j, v in zip(C.row.tolist(), C.col.tolist(), C.data) if i != j and v > 0}
+        signed = strong_pairs(signed_strength(A, 0.1))
+        symmetric = strong_pairs(symmetric_strength_of_connection(A, 0.1))
+        assert signed == symmetric - positive
+        if layout == "polar":
+            assert symmetric & positive  # the corners' obtuse triangles couple strongly and positively
+        else:
+            assert not positive
+    M = sp.csr_matrix(np.array([[2.0, -1.0, 0.9], [-1.0, 2.0, -0.05], [0.9, -0.05, 2.0]]))
+    assert strong_pairs(signed_strength(M, 0.1)) == {(0, 0), (1, 1), (2, 2), (0, 1), (1, 0)}
+    with pytest.raises(ValueError, match="non-negative theta"):
+        signed_strength(M, -0.1)
 
 
 def test_key_frames_cut_iterations_and_keep_accuracy(device):

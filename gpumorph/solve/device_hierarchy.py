@@ -45,13 +45,14 @@ class DeviceLevelData(NamedTuple):
     weights: wp.array
 
 
-def strength(A: DeviceMatrix, diag: wp.array, theta: float) -> tuple[wp.array, wp.array]:
-    """pyamg's symmetric strength of connection as a flag per entry, and each row's strong
-    off-diagonal count."""
+def strength(A: DeviceMatrix, diag: wp.array, theta: float, signed: bool = True) -> tuple[wp.array, wp.array]:
+    """The strength of connection as a flag per entry, and each row's strong off-diagonal
+    count: hierarchy.signed_strength's (signed) or pyamg's symmetric measure."""
     d = A.device
     strong = wp.empty(max(A.nnz, 1), dtype=wp.int32, device=d)
     degree = wp.empty(A.shape[0], dtype=wp.int32, device=d)
-    wp.launch(K.strong_entries, dim=A.shape[0], inputs=[*A.args, diag, float(theta) ** 2, strong, degree], device=d)
+    wp.launch(K.strong_entries, dim=A.shape[0],
+              inputs=[*A.args, diag, float(theta) * float(theta), int(bool(signed)), strong, degree], device=d)
     return strong, degree
 
 
@@ -171,9 +172,11 @@ def tentative(aggregates: wp.array, n_aggregates: int, candidate: wp.array) -> t
 
 
 def device_aggregation_hierarchy(A: sp.csr_matrix, device, theta: float = 0.1, max_coarse: int = 400,
-                                 max_levels: int = 10, drop: float = DROP, aggregation: str = "host"):
+                                 max_levels: int = 10, drop: float = DROP, aggregation: str = "host",
+                                 signed: bool = True):
     """aggregation_hierarchy's smoothed aggregation, built on `device` (see the module's note),
-    with the aggregates of `aggregate(..., where=aggregation)`.
+    with the strength measure ('signed' or pyamg's 'symmetric', threshold theta) of
+    `strength(..., signed)` and the aggregates of `aggregate(..., where=aggregation)`.
 
     Returns ([DeviceLevelData(A, P, R = P^T, rho) for every level but the coarsest], the
     coarsest A as a host CSR matrix)."""
@@ -184,7 +187,7 @@ def device_aggregation_hierarchy(A: sp.csr_matrix, device, theta: float = 0.1, m
     levels = []
     while M.shape[0] > max_coarse and len(levels) < max_levels - 1:
         diag = diagonal(M)
-        strong, degree = strength(M, diag, theta)
+        strong, degree = strength(M, diag, theta, signed)
         aggregates, n_aggregates = aggregate(M, strong, degree, len(levels), aggregation)
         if not 0 < n_aggregates < M.shape[0]:
             break  # nothing left to coarsen

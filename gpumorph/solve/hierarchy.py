@@ -6,11 +6,15 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-# The strength of connection: pyamg's symmetric measure, with couplings under 0.1
-# sqrt(|a_ii a_jj|) dropped. Thin or graded triangles couple weakly across; aggregating along
-# those weak couplings (theta = 0) multiplies the iterations on such meshes, while even meshes
-# lose nothing. pyamg's evolution measure does about as well for twice the setup.
-STRENGTH = ("symmetric", {"theta": 0.1})
+# The strength of connection: the signed form of pyamg's symmetric measure (signed_strength),
+# with couplings under 0.1 sqrt(|a_ii a_jj|) dropped. Thin or graded triangles couple weakly
+# across; aggregating along those weak couplings (theta = 0) multiplies the iterations on such
+# meshes, while even meshes lose nothing. Positive couplings (edges of negative cotangent
+# weight, between obtuse triangles) are weak too: the low-energy errors of such regions change
+# sign across them, which an aggregate's one value cannot follow (the polar vortex's corners:
+# 24 -> 18 CG iterations from zero at 1M triangles; the same levels on the other gallery pairs).
+# pyamg's evolution measure does about as well for twice the setup.
+STRENGTH = ("signed", {"theta": 0.1})
 # Galerkin products R A P fill the coarse levels of anisotropic meshes with tiny entries;
 # entries under DROP sqrt(a_ii a_jj) are moved onto the diagonal (lump_weak_entries): far
 # shorter rows, the same CG iterations on every gallery pair (+-1), less setup.
@@ -77,11 +81,29 @@ def improved_candidate(A: sp.csr_matrix) -> np.ndarray:
     return relaxation_as_linear_operator(improve, A, np.zeros((A.shape[0], 1))) @ np.ones((A.shape[0], 1))
 
 
+def signed_strength(A: sp.csr_matrix, theta: float = 0.0) -> sp.csr_matrix:
+    """pyamg's symmetric strength of connection over the negative couplings only: a_ij (j != i)
+    strong where -a_ij >= theta sqrt(|a_ii a_jj|), so a positive a_ij is never strong. The
+    pattern of the strong entries and the diagonal, values |a_ij| (the pattern is what the
+    aggregation reads)."""
+    if theta < 0:
+        raise ValueError(f"expected a non-negative theta, got {theta!r}")
+    A = sp.csr_matrix(A)
+    rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+    d = np.abs(A.diagonal())
+    keep = (rows == A.indices) | ((A.data < 0) & (A.data * A.data >= theta * theta * d[rows] * d[A.indices]))
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=A.shape[0]))])
+    return sp.csr_matrix((np.abs(A.data[keep]), A.indices[keep], indptr), shape=A.shape)
+
+
 def strength_matrix(A: sp.csr_matrix, B: np.ndarray, strength):
-    """pyamg's strength-of-connection matrix for `strength`: a name or (name, options)."""
+    """The strength-of-connection matrix for `strength`, a name or (name, options): 'signed'
+    (signed_strength) or one of pyamg's measures ('symmetric', 'classical', 'evolution')."""
     from pyamg import strength as measures
 
     name, options = (strength, {}) if isinstance(strength, str) else strength
+    if name == "signed":
+        return signed_strength(A, **options)
     if name == "symmetric":
         return measures.symmetric_strength_of_connection(A, **options)
     if name == "classical":
@@ -96,7 +118,7 @@ def strength_matrix(A: sp.csr_matrix, B: np.ndarray, strength):
             return measures.evolution_strength_of_connection(A, B, **options)
         finally:
             np.random.set_state(state)
-    raise ValueError(f"unknown strength measure {name!r}: expected symmetric, classical or evolution")
+    raise ValueError(f"unknown strength measure {name!r}: expected signed, symmetric, classical or evolution")
 
 
 def lump_weak_entries(A: sp.csr_matrix, drop: float) -> sp.csr_matrix:

@@ -15,7 +15,7 @@ from gpumorph.solve.hierarchy import DROP, STRENGTH, Level, aggregation_hierarch
 from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR, narrowed
 
 HIERARCHIES = ("auto", "host", "device")
-# What 'auto' builds on CUDA (with the symmetric strength measure). 'host' until the device
+# What 'auto' builds on CUDA (with the signed or symmetric strength measure). 'host' until the device
 # build has run its tests and benchmarks on a GPU (tests/test_device_hierarchy.py on cuda:0,
 # benchmarks/bench_setup.py): it has been checked on Warp's CPU device only.
 AUTO_HIERARCHY = "host"
@@ -26,13 +26,13 @@ AUTO_HIERARCHY = "host"
 COARSE_LEVEL, COARSE_SWEEPS = 2, 4
 
 
-def symmetric_theta(strength) -> float | None:
-    """The threshold of pyamg's symmetric strength measure `strength` names, or None for
-    another measure."""
+def device_strength(strength) -> tuple[float, bool] | None:
+    """(theta, signed) of a strength measure the device build takes ('signed' or pyamg's
+    'symmetric', with at most a theta option), or None for another measure."""
     name, options = (strength, {}) if isinstance(strength, str) else strength
-    if name != "symmetric" or set(options) - {"theta"}:
+    if name not in ("signed", "symmetric") or set(options) - {"theta"}:
         return None
-    return float(options.get("theta", 0.0))
+    return float(options.get("theta", 0.0)), name == "signed"
 
 
 class DeviceLevel:
@@ -70,12 +70,13 @@ class AMGPreconditioner:
     batch: frames per application (interleaved vectors, see kernels/solver_kernels.py).
     sweeps: damped Jacobi sweeps before and after each coarse correction on the two finest
     levels (default 1); the coarser levels take COARSE_SWEEPS (or `sweeps` if more).
-    strength: pyamg's strength-of-connection measure, a name ('symmetric', 'classical',
-    'evolution') or (name, options); default STRENGTH. drop: the coarse operators' entries under
+    strength: the strength-of-connection measure, a name ('signed', see
+    hierarchy.signed_strength, or one of pyamg's: 'symmetric', 'classical', 'evolution') or
+    (name, options); default STRENGTH, signed with theta 0.1. drop: the coarse operators' entries under
     drop sqrt(a_ii a_jj) are lumped onto the diagonal (default DROP; 0 keeps them exact).
     hierarchy: where the hierarchy is built: 'host' (`aggregation_hierarchy`, pyamg's parts:
     the reference), 'device' (`device_aggregation_hierarchy`, Warp kernels on `device`; the
-    symmetric strength measure only) or 'auto' (default: 'host' for now; the device build
+    signed and symmetric strength measures only) or 'auto' (default: 'host' for now; the device build
     becomes the CUDA default once it has been checked and timed on a GPU, see AUTO_HIERARCHY).
     `self.hierarchy` says which was used. aggregation: how the
     device-built hierarchy aggregates: 'host' (default: pyamg's greedy pass on the strength
@@ -98,19 +99,21 @@ class AMGPreconditioner:
         self.strength = strength
         if hierarchy not in HIERARCHIES:
             raise ValueError(f"hierarchy must be one of {', '.join(HIERARCHIES)}, got {hierarchy!r}")
-        theta = symmetric_theta(strength)
-        if hierarchy == "device" and theta is None:
-            raise ValueError(f"the device-built hierarchy takes the symmetric strength measure only, got {strength!r}")
+        measure = device_strength(strength)
+        if hierarchy == "device" and measure is None:
+            raise ValueError("the device-built hierarchy takes the signed or symmetric strength measure only, "
+                             f"got {strength!r}")
         if hierarchy == "auto":
-            hierarchy = AUTO_HIERARCHY if wp.get_device(device).is_cuda and theta is not None else "host"
+            hierarchy = AUTO_HIERARCHY if wp.get_device(device).is_cuda and measure is not None else "host"
         if aggregation not in ("host", "device"):
             raise ValueError(f"aggregation must be 'host' or 'device', got {aggregation!r}")
         if aggregation == "device" and hierarchy != "device":
             raise ValueError("aggregation='device' is the device-built hierarchy's: pass hierarchy='device' too")
         self.hierarchy = hierarchy
         if hierarchy == "device":
+            theta, signed = measure
             levels, coarse = device_aggregation_hierarchy(A, device, theta, max_coarse, drop=drop,
-                                                          aggregation=aggregation)
+                                                          aggregation=aggregation, signed=signed)
         else:
             levels, coarse = aggregation_hierarchy(A, strength, max_coarse, drop=drop)
         if not levels:
