@@ -382,7 +382,7 @@ def test_the_signed_strength_never_takes_a_positive_coupling_as_strong():
 
 
 def test_key_frames_cut_iterations_and_keep_accuracy(device):
-    """A long multigrid sequence starts each block from the cubic interpolation of key frames:
+    """A long multigrid sequence starts each block from the interpolation of key frames:
     fewer iterations than from zero, the same accuracy, t = 0 and 1 keys exact."""
     pair = gallery.vortex(3000, layout="grid")  # 3 pi: K = 16 key intervals
     times = np.linspace(0.0, 1.0, 40)
@@ -403,10 +403,36 @@ def test_key_frames_cut_iterations_and_keep_accuracy(device):
     assert iterations[True] <= 0.7 * iterations[False], iterations
     ends = morph.key_frames_for(len(times), 4)
     gauge = morph.system.gauge[morph.system.labels]
+    assert ends.keys.dtype == wp.vec2f and ends.keys.shape == (17, pair.n_vertices)
     for j, X in ((0, pair.source), (16, pair.target)):  # the keys are at the morph's unit scale, in float32
-        assert ends.arrays[j].dtype == wp.vec2f
-        np.testing.assert_allclose(ends.arrays[j].numpy() * morph.scale, X - X[gauge], rtol=0,
+        np.testing.assert_allclose(ends.keys.numpy()[j] * morph.scale, X - X[gauge], rtol=0,
                                    atol=1e-7 * diameter(pair))
+
+
+@pytest.mark.parametrize("K", [4, 16])
+def test_a_guess_from_the_keys_is_their_interpolating_polynomial(device, K):
+    """KeyFrames interpolates the KEY_POINTS keys nearest t (all K + 1 when fewer): a polynomial
+    in t of one degree less is reproduced to the keys' float32 rounding, at interior points, at
+    the ends and between; more than one key interval outside [0, 1] the guess is zero."""
+    from gpumorph.morph.guesses import KEY_POINTS, KeyFrames
+
+    points = min(KEY_POINTS, K + 1)
+    rng = np.random.default_rng(5)
+    coefficients = rng.uniform(-1.0, 1.0, (points, 3, 2))  # degree points - 1, three vertices
+    poly = lambda t: sum(c * t ** p for p, c in enumerate(coefficients))  # noqa: E731
+    ts = np.linspace(0.0, 1.0, K + 1)
+    keys = KeyFrames(ts, wp.array(np.stack([poly(t) for t in ts]).astype(np.float32), dtype=wp.vec2f, device=device))
+    out = wp.zeros(3 * 2, dtype=wp.vec2d, device=device)
+    for t in [0.0, 0.013, 0.31, 0.5, 0.77, 0.999, 1.0, 1.0 + 0.5 / K]:
+        c, first = keys.weights(t)
+        assert len(c) == points and 0 <= first <= K + 1 - points
+        keys.guess_into(t, out, 1, 2)  # frame 1 of a batch of 2
+        np.testing.assert_allclose(out.numpy()[1::2], poly(t), rtol=0, atol=2e-6)
+    assert keys.weights(0.53)[1] == (min(max(int(0.53 * K) - points // 2 + 1, 0), K + 1 - points))
+    keys.guess_into(1.0 + 1.5 / K, out, 0, 2)
+    assert not out.numpy()[0::2].any()
+    with pytest.raises(ValueError, match="key times"):
+        KeyFrames(ts[:-1], keys.keys)
 
 
 def test_short_sequences_and_direct_solves_use_no_key_frames():

@@ -114,14 +114,16 @@ class FrameBatch:
             if cold and keys is None:
                 self.guess.zero_()
                 guess = self.guess
+            elif cold:
+                for f, t in enumerate(times):
+                    keys.guess_into(t, self.guess, f, k)
+                guess, first_check = self.guess, KEY_FIRST_CHECK
             else:
-                guesses = [keys.weights(t) for t in times] if cold else [self.history.extrapolation(t) for t in times]
+                guesses = [self.history.extrapolation(t) for t in times]
                 if all(g is not None for g in guesses):
                     for f, (coeffs, arrays) in enumerate(guesses):
                         wp.launch(FK.combine4, dim=n, inputs=[wp.vec4d(*coeffs), *arrays, f, k, self.guess], device=d)
                     guess = self.guess
-                if cold:
-                    first_check = KEY_FIRST_CHECK
         X, info = self.solver.solve(self.rhs, guess=guess, adaptive=not cold, first_check=first_check)
         if self.solver.iterative and not cold:
             for f in range(max(0, k - 3), k):

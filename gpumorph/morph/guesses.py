@@ -8,9 +8,13 @@ import warp as wp
 from gpumorph.kernels import frame_kernels as FK
 
 # Key frames: at most this rotation (radians, the largest |a_T|) between neighbouring keys, so
-# that the cubic interpolation of the keys starts each solve close to its solution.
+# that the interpolation of the keys starts each solve close to its solution.
 KEY_ROTATION = 0.6
 MIN_KEY_INTERVALS, MAX_KEY_INTERVALS = 4, 64
+# The keys each guess interpolates (the nearest, all K + 1 if fewer): V(t) is analytic in t,
+# and on the polar vortex (200k triangles, K = 16) the guesses' largest relative residuals are
+# 4.7e-3 from 4 keys (cubic), 8.7e-4 from 6 and 1.9e-4 from 8 (BENCHMARKS.md).
+KEY_POINTS = 8  # at most FK.MAX_KEYS
 KEY_FIRST_CHECK = 2  # iterations before the first convergence check of a solve from the keys
 
 
@@ -28,21 +32,33 @@ def key_intervals(angles: np.ndarray) -> int:
 
 class KeyFrames:
     """Solutions (gauge space, untranslated) at the evenly spaced times ts = j / K, j = 0..K,
-    and the cubic Lagrange interpolation of the four nearest as an initial guess."""
+    the rows of one (K + 1, n) float32 array, and the Lagrange interpolation of the KEY_POINTS
+    nearest as an initial guess."""
 
-    def __init__(self, ts: np.ndarray, arrays: list):
-        self.ts, self.arrays = ts, arrays
+    def __init__(self, ts: np.ndarray, keys: wp.array):
+        if keys.shape[0] != len(ts):
+            raise ValueError(f"{len(ts)} key times for {keys.shape[0]} key frames")
+        self.ts, self.keys = ts, keys
 
-    def weights(self, t: float):
-        """(coefficients, the four arrays) of the guess at t; coefficients zero (a zero start)
-        more than one key interval outside [0, 1]."""
+    def weights(self, t: float) -> tuple[tuple[float, ...], int]:
+        """(coefficients, the first key's index) of the guess at t: the Lagrange weights of the
+        KEY_POINTS keys nearest t (centred on t's interval where the ends allow); zeros (a zero
+        start) more than one key interval outside [0, 1]."""
         K = len(self.ts) - 1
         h = 1.0 / K
-        lo = int(np.clip(np.floor(t / h) - 1, 0, K - 3))
-        arrays = tuple(self.arrays[i] for i in range(lo, lo + 4))
+        points = min(KEY_POINTS, K + 1)
+        first = int(np.clip(np.floor(t / h) - (points // 2 - 1), 0, K + 1 - points))
         if not -h <= t <= 1.0 + h:
-            return (0.0, 0.0, 0.0, 0.0), arrays
-        return tuple(lagrange_weights(t, self.ts[lo : lo + 4])), arrays
+            return (0.0,) * points, first
+        return tuple(lagrange_weights(t, self.ts[first : first + points])), first
+
+    def guess_into(self, t: float, out: wp.array, frame: int, batch: int) -> None:
+        """Write the guess at t into frame `frame` of the interleaved float64 array `out`."""
+        coefficients, first = self.weights(t)
+        padded = list(coefficients) + [0.0] * (FK.MAX_KEYS - len(coefficients))
+        wp.launch(FK.interpolate_keys, dim=self.keys.shape[1],
+                  inputs=[self.keys, first, len(coefficients), FK.vec8d(*padded), frame, batch, out],
+                  device=out.device)
 
 
 class History:

@@ -207,9 +207,9 @@ class Morph:
         d, n = self.device, self.pair.n_vertices
         ts = np.linspace(0.0, 1.0, K + 1)
         gauge = self.system.gauge[self.system.labels]
-        arrays = [None] * (K + 1)
+        keys = wp.zeros((K + 1, n), dtype=wp.vec2f, device=d)
         for j, X in ((0, self.translation.source), (K, self.translation.target)):
-            arrays[j] = wp.array((X - X[gauge]).astype(np.float32), dtype=wp.vec2f, device=d)
+            wp.copy(keys[j], wp.array((X - X[gauge]).astype(np.float32), dtype=wp.vec2f, device=d))
         batch = self._batch(size)
         interior = list(range(1, K))
         tr = self.translation
@@ -219,12 +219,11 @@ class Morph:
             X, info = batch.solve_gauge(times + [times[-1]] * (size - len(js)), cold=True)
             self._record(info, times)
             for f, j in enumerate(js):
-                arrays[j] = wp.zeros(n, dtype=wp.vec2f, device=d)
-                wp.launch(FK.extract_key, dim=n, inputs=[X, f, size, tr.labels_device, tr.zero_shifts, arrays[j]],
+                wp.launch(FK.extract_key, dim=n, inputs=[X, f, size, tr.labels_device, tr.zero_shifts, keys[j]],
                           device=d)
         wp.synchronize_device(d)
         self.key_seconds += time.perf_counter() - start
-        return KeyFrames(ts, arrays)
+        return KeyFrames(ts, keys)
 
     def frame_sequence(self, times, indices=None, batch: int | None = None):
         """Yield (k, V) for each frame index k in `indices` (default: all, in order) of the
