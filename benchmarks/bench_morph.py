@@ -22,6 +22,8 @@ import warp as wp
 
 from gpumorph import Morph, gallery
 from gpumorph.devices import init_quiet
+from gpumorph.kernels import frame_kernels as FK
+from gpumorph.morph import guesses as G
 
 
 def timed(fn, device):
@@ -120,6 +122,10 @@ def main(argv=None):
                         "built-in example")
     parser.add_argument("--tol", type=float, default=None, help="iterative solvers' relative tolerance")
     parser.add_argument("--sweeps", type=int, default=None, help="multigrid smoothing sweeps each way (default 1)")
+    parser.add_argument("--strength", default=None, metavar="NAME[:THETA]",
+                        help="the multigrid's strength of connection, e.g. signed:0.1 (the default) or symmetric:0.1")
+    parser.add_argument("--key-points", type=int, default=None, metavar="N",
+                        help=f"the key frames each guess interpolates (default {G.KEY_POINTS}; at most {FK.MAX_KEYS})")
     parser.add_argument("--batches", default="", help="also time whole sequences solved this many frames "
                         "at a time, e.g. 4,8 (iterative solvers)")
     parser.add_argument("--json", help="also write the rows to this JSON file")
@@ -136,13 +142,22 @@ def main(argv=None):
     init_quiet()
     devices = args.devices.split(",") if args.devices else ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
     solvers = args.solvers.split(",")
-    options = {k: v for k, v in (("tol", args.tol), ("sweeps", args.sweeps)) if v} or None
-    if args.sweeps and "cg" in solvers:
-        parser.error("--sweeps is for the amg solver only")
+    strength = None
+    if args.strength:
+        name, _, theta = args.strength.partition(":")
+        strength = (name, {"theta": float(theta)}) if theta else name
+    options = {k: v for k, v in (("tol", args.tol), ("sweeps", args.sweeps), ("strength", strength)) if v} or None
+    if (args.sweeps or strength) and "cg" in solvers:
+        parser.error("--sweeps and --strength are for the amg solver only")
+    if args.key_points is not None:
+        if not 1 <= args.key_points <= FK.MAX_KEYS:
+            parser.error(f"--key-points must be between 1 and {FK.MAX_KEYS}")
+        G.KEY_POINTS = args.key_points
     times = np.linspace(0.0, 1.0, args.frames)
     rows = []
     print(f"# gpumorph bench_morph  {datetime.date.today()}  {platform.node()}  "
-          f"{', '.join(wp.get_device(d).name for d in devices)}  vortex layout: {args.layout}")
+          f"{', '.join(wp.get_device(d).name for d in devices)}  vortex layout: {args.layout}  "
+          f"strength: {strength or 'default'}  key points: {G.KEY_POINTS}")
     header = (f"{'triangles':>10} {'device':>7} {'solver':>7} {'setup s':>8} {'rhs ms':>8} {'solve ms':>9} "
               f"{'frame ms':>9} {'iters':>6} {'err/diam':>9} {'x ref':>7}")
     print(header)

@@ -42,3 +42,26 @@ def test_count_arrays_counts_the_morphs_device_arrays(host_device, capsys):
     # at least the four CG vectors of a block of 8 (16 B a vertex each) and the L matrix
     assert result["bytes_per_triangle"] > 4 * 8 * 16 * 0.5 and result["arrays"] > 20
     assert "B a triangle" in capsys.readouterr().out
+
+
+def test_bench_guesses_residuals_fall_with_more_keys(tmp_path):
+    out = tmp_path / "rows.json"
+    rows = load("bench_guesses").main(["--triangles", "3000", "--points", "2,4,8", "--json", str(out)])
+    assert [row["keys"] for row in rows] == [2, 4, 8] == [row["keys"] for row in json.loads(out.read_text())]
+    residuals = [row["max_residual"] for row in rows]
+    assert residuals[0] > residuals[1] > residuals[2] > 0
+
+
+def test_bench_morph_takes_the_strength_and_the_key_points(host_device, tmp_path, capsys, monkeypatch):
+    from gpumorph.morph import guesses
+
+    monkeypatch.setattr(guesses, "KEY_POINTS", guesses.KEY_POINTS)  # restored after the script sets it
+    out = tmp_path / "rows.json"
+    load("bench_morph").main(["--sizes", "3000", "--frames", "40", "--devices", host_device, "--solvers", "amg",
+                              "--batches", "4", "--strength", "symmetric:0.1", "--key-points", "4",
+                              "--json", str(out)])
+    printed = capsys.readouterr().out
+    assert "strength: ('symmetric', {'theta': 0.1})  key points: 4" in printed
+    rows = json.loads(out.read_text())
+    assert [row["solver"] for row in rows] == ["direct", "amg", "amg b4", "amg b4k"]
+    assert all(row["error_rel_diameter"] <= 1e-6 for row in rows)
