@@ -13,7 +13,7 @@ KEY_ROTATION = 0.6
 MIN_KEY_INTERVALS, MAX_KEY_INTERVALS = 4, 64
 # The keys each guess interpolates (the nearest, all K + 1 if fewer): V(t) is analytic in t,
 # and on the polar vortex (200k triangles, K = 16) the guesses' largest relative residuals are
-# 4.7e-3 from 4 keys (cubic), 8.7e-4 from 6 and 1.9e-4 from 8 (BENCHMARKS.md).
+# 3.8e-3 from 4 keys (cubic), 7.7e-4 from 6 and 1.8e-4 from 8 (benchmarks/bench_guesses.py).
 KEY_POINTS = 8  # at most FK.MAX_KEYS
 KEY_FIRST_CHECK = 2  # iterations before the first convergence check of a solve from the keys
 
