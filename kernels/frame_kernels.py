@@ -6,6 +6,8 @@ combined from key frames or earlier frames.
 Batches are interleaved as in solver_kernels.py: entry ``row * batch + f`` is vertex ``row`` of
 frame ``f``.
 """
+from typing import Any
+
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})
@@ -64,35 +66,30 @@ def place_frame(
     out[row] = scale * x[row * batch + f] + shifts[labels[row]]
 
 
-@wp.kernel
-def combine4(
-    c: wp.vec4d,
-    x0: wp.array(dtype=wp.vec2d), x1: wp.array(dtype=wp.vec2d), x2: wp.array(dtype=wp.vec2d),
-    x3: wp.array(dtype=wp.vec2d), f: int, batch: int, out: wp.array(dtype=wp.vec2d),
-):
-    """out[row * batch + f] = c0 x0 + c1 x1 + c2 x2 + c3 x3: an initial guess extrapolated from
-    earlier frames."""
-    i = wp.tid()
-    out[i * batch + f] = c[0] * x0[i] + c[1] * x1[i] + c[2] * x2[i] + c[3] * x3[i]
-
-
-# the coefficients of an interpolation from up to MAX_KEYS key frames
+# the coefficients of a guess combined from up to MAX_KEYS key frames or earlier solutions
 MAX_KEYS = 8
 vec8d = wp.types.vector(length=MAX_KEYS, dtype=wp.float64)
 
 
 @wp.kernel
-def interpolate_keys(
-    keys: wp.array2d(dtype=wp.vec2f), first: int, count: int, c: vec8d, f: int, batch: int,
+def combine_rows(
+    rows: wp.array2d(dtype=Any), first: int, count: int, c: vec8d, f: int, batch: int,
     out: wp.array(dtype=wp.vec2d),
 ):
-    """out[row * batch + f] = sum over q < count of c[q] keys[first + q, row], in that order and
-    in float64: an initial guess interpolated from key frames (kept in float32)."""
+    """out[row * batch + f] = sum over q < count of c[q] rows[first + q, row], in that order and
+    in float64: an initial guess interpolated from key frames (float32) or extrapolated from
+    earlier solutions (float64)."""
     i = wp.tid()
     s = wp.vec2d()
     for q in range(count):
-        s += c[q] * wp.vec2d(keys[first + q, i])
+        s += c[q] * wp.vec2d(rows[first + q, i])
     out[i * batch + f] = s
+
+
+# combine_rows's overloads in use: float32 key frames, float64 earlier solutions (declared, so
+# that the module compiles both ahead of time)
+for _v in (wp.vec2f, wp.vec2d):
+    wp.overload(combine_rows, {"rows": wp.array2d(dtype=_v)})
 
 
 @wp.kernel

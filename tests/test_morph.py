@@ -231,6 +231,34 @@ def test_components_get_their_own_root_and_anchor():
     np.testing.assert_allclose(morph.angles[: a.n_triangles], ring_alone.angles, atol=1e-12)
 
 
+def test_history_extrapolates_the_last_six_solutions_and_falls_back_when_far(device):
+    """Frame by frame, a guess is the polynomial through the last HISTORY_POINTS solutions (one
+    of degree 5 is continued exactly); a time far from them, whose weights would magnify the
+    solutions' errors, takes the nearest solution alone; a remembered time, its own solution."""
+    from gpumorph.morph.guesses import HISTORY_POINTS, History
+
+    assert HISTORY_POINTS == 6
+    rng = np.random.default_rng(11)
+    coefficients = rng.uniform(-1.0, 1.0, (6, 4, 2))
+    poly = lambda t: sum(c * t ** p for p, c in enumerate(coefficients))  # noqa: E731
+    history = History(4, wp.zeros(4, dtype=wp.int32, device=device), wp.zeros(1, dtype=wp.vec2d, device=device),
+                      device)
+    out = wp.zeros(4, dtype=wp.vec2d, device=device)
+    assert not history.guess_into(0.0, out, 0, 1)  # nothing remembered yet
+    for j in range(8):  # the last two push the oldest out
+        t = j / 10
+        history.remember(t, wp.array(poly(t), dtype=wp.vec2d, device=device), 0, 1)
+    assert [round(t, 6) for t, _ in history._entries] == [0.2, 0.3, 0.4, 0.5, 0.6, 0.7]
+    assert history.guess_into(0.8, out, 0, 1)
+    np.testing.assert_allclose(out.numpy(), poly(0.8), rtol=0, atol=1e-9)
+    history.guess_into(0.4, out, 0, 1)
+    np.testing.assert_array_equal(out.numpy(), poly(0.4))
+    coefficients_far, _ = history.extrapolation(5.0)
+    assert sorted(coefficients_far) == [0.0] * 5 + [1.0]  # the nearest (t = 0.7) alone
+    history.guess_into(5.0, out, 0, 1)
+    np.testing.assert_array_equal(out.numpy(), poly(0.7))
+
+
 def test_extrapolation_outside_unit_interval():
     pair = gallery.example("rigid", 200)
     morph = Morph(pair, device="cpu")

@@ -118,12 +118,8 @@ class FrameBatch:
                 for f, t in enumerate(times):
                     keys.guess_into(t, self.guess, f, k)
                 guess, first_check = self.guess, KEY_FIRST_CHECK
-            else:
-                guesses = [self.history.extrapolation(t) for t in times]
-                if all(g is not None for g in guesses):
-                    for f, (coeffs, arrays) in enumerate(guesses):
-                        wp.launch(FK.combine4, dim=n, inputs=[wp.vec4d(*coeffs), *arrays, f, k, self.guess], device=d)
-                    guess = self.guess
+            elif all([self.history.guess_into(t, self.guess, f, k) for f, t in enumerate(times)]):
+                guess = self.guess
         X, info = self.solver.solve(self.rhs, guess=guess, adaptive=not cold, first_check=first_check)
         if self.solver.iterative and not cold:
             for f in range(max(0, k - 3), k):

@@ -16,6 +16,10 @@ MIN_KEY_INTERVALS, MAX_KEY_INTERVALS = 4, 64
 # 3.8e-3 from 4 keys (cubic), 7.7e-4 from 6 and 1.8e-4 from 8 (benchmarks/bench_guesses.py).
 KEY_POINTS = 8  # at most FK.MAX_KEYS
 KEY_FIRST_CHECK = 2  # iterations before the first convergence check of a solve from the keys
+# Earlier solutions a frame-by-frame guess extrapolates from (History): on the polar vortex
+# (200k triangles, 40 frames one at a time, bench_morph.py on the CPU machine) 3 took 11.1 CG
+# iterations a frame, 6 take 8.0.
+HISTORY_POINTS = 6  # at most FK.MAX_KEYS
 
 
 def lagrange_weights(t: float, ts) -> list[float]:
@@ -56,44 +60,63 @@ class KeyFrames:
         """Write the guess at t into frame `frame` of the interleaved float64 array `out`."""
         coefficients, first = self.weights(t)
         padded = list(coefficients) + [0.0] * (FK.MAX_KEYS - len(coefficients))
-        wp.launch(FK.interpolate_keys, dim=self.keys.shape[1],
+        wp.launch(FK.combine_rows, dim=self.keys.shape[1],
                   inputs=[self.keys, first, len(coefficients), FK.vec8d(*padded), frame, batch, out],
                   device=out.device)
 
 
 class History:
-    """The last (up to three) solutions of frame-by-frame solves (gauge space, untranslated),
-    for the extrapolated guess of the next frame."""
+    """The last (up to HISTORY_POINTS) solutions of frame-by-frame solves (gauge space,
+    untranslated), rows of one (HISTORY_POINTS, n) float64 array allocated on first use, for
+    the extrapolated guess of the next frame."""
 
     def __init__(self, n: int, labels: wp.array, zero_shifts: wp.array, device):
         self.n, self.labels, self.zero_shifts, self.device = n, labels, zero_shifts, device
-        self._entries: list[tuple[float, wp.array]] = []
-        self._spare = [wp.zeros(n, dtype=wp.vec2d, device=device) for _ in range(3)]
+        self._entries: list[tuple[float, int]] = []  # (t, row), oldest first
+        self._rows: wp.array | None = None
 
-    def extrapolation(self, t: float):
-        """The Lagrange polynomial through the remembered solutions, evaluated at t, as
-        (coefficients, arrays); the last solution alone where t is far from them; None before
-        the first solve."""
+    def extrapolation(self, t: float) -> tuple[tuple[float, ...], int] | None:
+        """(coefficients, rows in use) of the guess at t, coefficient q for row q: the Lagrange
+        polynomial through the most recent m solutions for the largest m whose weights sum to at
+        most 2^m in magnitude (an even step ahead of m evenly spaced frames sums to 2^m - 1,
+        which bounds how much the solutions' own errors grow), else the nearest solution alone
+        (a remembered t: its own solution); None before the first solve."""
         hist = self._entries
         if not hist:
             return None
+        c = [0.0] * len(hist)
         ts = [h[0] for h in hist]
-        if t in ts:
-            x = hist[ts.index(t)][1]
-            return (1.0, 0.0, 0.0, 0.0), (x,) * 4
-        gaps = np.abs(np.diff(ts)) if len(ts) > 1 else np.array([np.inf])
-        if len(hist) == 1 or abs(t - ts[-1]) > 4.0 * gaps.max():
-            x = hist[-1][1]
-            return (1.0, 0.0, 0.0, 0.0), (x,) * 4
-        coeffs = lagrange_weights(t, ts)
-        arrays = [h[1] for h in hist] + [hist[-1][1]] * (4 - len(hist))
-        return tuple(coeffs + [0.0] * (4 - len(coeffs))), tuple(arrays)
+        if t not in ts:
+            for m in range(len(hist), 1, -1):
+                weights = lagrange_weights(t, ts[-m:])
+                if sum(abs(w) for w in weights) <= 2.0 ** m:
+                    for (_, row), w in zip(hist[-m:], weights):
+                        c[row] = w
+                    return tuple(c), len(hist)
+        nearest = min(hist, key=lambda h: abs(h[0] - t))  # t itself where remembered
+        c[nearest[1]] = 1.0
+        return tuple(c), len(hist)
+
+    def guess_into(self, t: float, out: wp.array, frame: int, batch: int) -> bool:
+        """Write the guess at t into frame `frame` of the interleaved float64 array `out`;
+        False (nothing written) before the first solve."""
+        guess = self.extrapolation(t)
+        if guess is None:
+            return False
+        coefficients, count = guess
+        padded = list(coefficients) + [0.0] * (FK.MAX_KEYS - len(coefficients))
+        wp.launch(FK.combine_rows, dim=self.n, inputs=[self._rows, 0, count, FK.vec8d(*padded), frame, batch, out],
+                  device=self.device)
+        return True
 
     def remember(self, t: float, X: wp.array, frame: int, batch: int) -> None:
-        """Keep frame `frame` of the interleaved batch solution X as the solution at t."""
+        """Keep frame `frame` of the interleaved batch solution X as the solution at t (in the
+        oldest solution's row once HISTORY_POINTS are kept)."""
         if any(h[0] == t for h in self._entries):
             return
-        buffer = self._spare.pop() if len(self._entries) < 3 else self._entries.pop(0)[1]
-        wp.launch(FK.extract_frame, dim=self.n, inputs=[X, frame, batch, self.labels, self.zero_shifts, buffer],
+        if self._rows is None:
+            self._rows = wp.zeros((HISTORY_POINTS, self.n), dtype=wp.vec2d, device=self.device)
+        row = len(self._entries) if len(self._entries) < HISTORY_POINTS else self._entries.pop(0)[1]
+        wp.launch(FK.extract_frame, dim=self.n, inputs=[X, frame, batch, self.labels, self.zero_shifts, self._rows[row]],
                   device=self.device)
-        self._entries.append((t, buffer))
+        self._entries.append((t, row))
