@@ -21,9 +21,11 @@ MORPH_BYTES_PER_TRIANGLE = {
     ("cpu", "direct"): 1000,  # SuperLU's factors dominate
     ("cpu", "iterative"): 600,  # cg, amg
     ("cuda", "direct"): 1000,  # the factorization is on the host
-    ("cuda", "iterative"): 300,  # the hierarchy is built on the host (pyamg) before its upload
+    ("cuda", "iterative"): 300,  # the host's share of the set-up (128 MB measured at 1M, 160 at 4M)
 }
-CUDA_DEVICE_BYTES_PER_TRIANGLE = 1200  # the device arrays, hierarchy and frame blocks of 8
+# the device arrays, hierarchy (built on the device) and frame blocks of 8: 834-838 B a triangle
+# measured at 1M and 4M by bench_memory.py, a peak of 903 at 16M by bench_setup.py (H200)
+CUDA_DEVICE_BYTES_PER_TRIANGLE = 1000
 # the process itself: Python, numpy, Warp and its kernels, and on CUDA its context
 WARP_BYTES = {"cpu": 256 * 2**20, "cuda": 512 * 2**20}  # 204 MB and 204 + 260 MB measured
 EXAMPLE_BYTES_PER_TRIANGLE = 500  # building a built-in example (470 measured at 1M)

@@ -15,10 +15,11 @@ from gpumorph.solve.hierarchy import DROP, STRENGTH, Level, aggregation_hierarch
 from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR, narrowed
 
 HIERARCHIES = ("auto", "host", "device")
-# What 'auto' builds on CUDA (with the signed or symmetric strength measure). 'host' until the device
-# build has run its tests and benchmarks on a GPU (tests/test_device_hierarchy.py on cuda:0,
-# benchmarks/bench_setup.py): it has been checked on Warp's CPU device only.
-AUTO_HIERARCHY = "host"
+# What 'auto' builds on CUDA (with the signed or symmetric strength measure): the device build,
+# whose tests pass on cuda:0 and which builds the hierarchy 1.5-2.8x faster than the host at 1M
+# and 4M triangles, with the same levels and the same frame bits across processes
+# (BENCHMARKS.md, eighth session). On the CPU device 'auto' builds on the host.
+AUTO_HIERARCHY = "device"
 
 # Levels from COARSE_LEVEL down (a small share of the rows) get COARSE_SWEEPS smoothing sweeps
 # each way: a weak coarse correction is what made the iterations grow with the mesh, and those
@@ -76,8 +77,8 @@ class AMGPreconditioner:
     drop sqrt(a_ii a_jj) are lumped onto the diagonal (default DROP; 0 keeps them exact).
     hierarchy: where the hierarchy is built: 'host' (`aggregation_hierarchy`, pyamg's parts:
     the reference), 'device' (`device_aggregation_hierarchy`, Warp kernels on `device`; the
-    signed and symmetric strength measures only) or 'auto' (default: 'host' for now; the device build
-    becomes the CUDA default once it has been checked and timed on a GPU, see AUTO_HIERARCHY).
+    signed and symmetric strength measures only) or 'auto' (default: 'device' on CUDA, 'host' on the CPU
+    device and for the measures the device build does not take; see AUTO_HIERARCHY).
     `self.hierarchy` says which was used. aggregation: how the
     device-built hierarchy aggregates: 'host' (default: pyamg's greedy pass on the strength
     graph, the host build's aggregates) or 'device' (a parallel distance-2 independent set of
