@@ -8,11 +8,15 @@ import pytest
 
 from gpumorph import Morph, MorphChain, gallery
 from gpumorph.cli import main
+from gpumorph.devices import host_device
 from gpumorph.errors import MeshError, UsageError
 from gpumorph.export import FrameTimes
 from gpumorph.export.timeline import FrameTimeline, timeline_length
 from gpumorph.morph import key_times
 from gpumorph.render import Renderer
+
+# the CLI tests' device: Warp's CPU device, or cuda:0 where the CPU cannot compile kernels
+HOST = host_device()
 
 TWO_PI = 2.0 * np.pi
 
@@ -213,7 +217,7 @@ def keyframe_files(tmp_path_factory, turn):
 
 
 def render_args(*args):
-    return ["render", *map(str, args), "--size", "64x48", "--gl-backend", "egl", "--device", "cpu",
+    return ["render", *map(str, args), "--size", "64x48", "--gl-backend", "egl", "--device", HOST,
             "--samples", "0"]
 
 

@@ -6,10 +6,14 @@ import pytest
 
 from gpumorph import Morph, gallery
 from gpumorph.cli import main
+from gpumorph.devices import host_device
 from gpumorph.errors import MeshError, UsageError
 from gpumorph.export import render_animation
 from gpumorph.mesh import MeshPair, read_obj_uv
 from gpumorph.render import Renderer, Texturing, fit_uv, pixel_uv, premultiply, uv_for
+
+# the CLI tests' device: Warp's CPU device, or cuda:0 where the CPU cannot compile kernels
+HOST = host_device()
 
 VIEW = (-1.2, 1.2, -0.9, 0.9)
 SIZE = (120, 90)  # 50 pixels per unit: the 64x48 images (32 texels per unit) are magnified 1.5625 times
@@ -409,7 +413,7 @@ def obj_pair_with_vt(tmp_path):
 
 def render_args(out, *extra):
     return ["render", *map(str, extra), "-o", str(out), "--count", "2", "--size", "96x72", "--samples", "0",
-            "--device", "cpu", "--gl-backend", "egl", "--no-highlight-degenerate"]
+            "--device", HOST, "--gl-backend", "egl", "--no-highlight-degenerate"]
 
 
 def test_cli_uses_obj_vt(obj_pair_with_vt, tmp_path, capsys):
@@ -448,7 +452,7 @@ def test_cli_pixels_uv_on_a_pair_made_from_png(tmp_path, capsys):
     save_pair(pair, tmp_path / "pair.npz")
     # the view is the image's rectangle in its pixel coordinates, one output pixel per texel
     args = ["render", str(tmp_path / "pair.npz"), "-o", str(tmp_path / "f_#.png"), "--count", "2", "--size", "64x48",
-            "--samples", "0", "--view", "0,64,0,48", "--device", "cpu", "--no-highlight-degenerate",
+            "--samples", "0", "--view", "0,64,0,48", "--device", HOST, "--no-highlight-degenerate",
             "--texture", str(tmp_path / "a.png"), "--uv", "pixels", "--anisotropy", "1"]
     assert main(args) == 0
     frame = iio.imread(tmp_path / "f_0.png").astype(int)
