@@ -133,7 +133,11 @@ def main(argv=None) -> None:
             for hierarchy in args.hierarchies.split(","):  # kernels compiled, graphs captured once
                 run(small, d, hierarchy, args.frames)
             rows, frames = {}, {}
+            # a Morph takes the half-edges that validation sorted (MeshPair.take_halfedges): hand
+            # each row the same, or every row after the first pays for sorting them again
+            halves = pair._halves
             for hierarchy in args.hierarchies.split(","):
+                pair._halves = halves
                 rows[hierarchy], frames[hierarchy] = run(pair, d, hierarchy, args.frames)
             first = next(iter(frames.values()))
             for hierarchy, row in rows.items():
