@@ -23,6 +23,7 @@ from gpumorph.solve.hierarchy import (
     aggregation_hierarchy,
     jacobi_spectral_radius,
     lump_weak_entries,
+    signed_strength,
     strength_matrix,
 )
 from gpumorph.solve.info import SolveInfo
@@ -38,7 +39,7 @@ __all__ = [
     "COARSE_LEVEL", "COARSE_SWEEPS", "DEFAULT_TOLERANCE", "DIRECT_TOLERANCE", "DROP", "SOLVERS", "STRENGTH",
     "WIDE_BLOCK", "WIDE_ROWS", "AMGPreconditioner", "DeviceCSR", "DeviceDot", "DeviceLevel", "DirectSolver",
     "JacobiPreconditioner", "Level", "NormalSystem", "SolveInfo", "WarpPCG", "aggregation_hierarchy",
-    "jacobi_spectral_radius", "lump_weak_entries", "make_solver", "strength_matrix",
+    "jacobi_spectral_radius", "lump_weak_entries", "make_solver", "signed_strength", "strength_matrix",
 ]
 
 
