@@ -201,8 +201,10 @@ class Morph:
     def _solve_keys(self, K: int, size: int) -> KeyFrames:
         """Key frames at t = j / K: t = 0 and 1 exactly (the source and the target, each
         component's gauge vertex at 0), the others solved `size` at a time from zero. Kept in
-        float32 (half the memory: they are only starting guesses, whose rounding, 6e-8 of the
-        mesh at unit scale, is far below what CG then removes)."""
+        float32, for half the memory. The rounding dominates a guess's residual on fine even
+        meshes (the grid at 1M: 1.7e-3 of ||b|| against 3.3e-6 from float64 keys), but it is
+        rough, and the first smoothing sweeps remove it. Float64 keys saved 0.8 iterations a
+        block on the grid at 200k and none on the polar mesh (BENCHMARKS.md)."""
         start = time.perf_counter()
         d, n = self.device, self.pair.n_vertices
         ts = np.linspace(0.0, 1.0, K + 1)
