@@ -117,6 +117,6 @@ class History:
         if self._rows is None:
             self._rows = wp.zeros((HISTORY_POINTS, self.n), dtype=wp.vec2d, device=self.device)
         row = len(self._entries) if len(self._entries) < HISTORY_POINTS else self._entries.pop(0)[1]
-        wp.launch(FK.extract_frame, dim=self.n, inputs=[X, frame, batch, self.labels, self.zero_shifts, self._rows[row]],
-                  device=self.device)
+        wp.launch(FK.extract_frame, dim=self.n,
+                  inputs=[X, frame, batch, self.labels, self.zero_shifts, self._rows[row]], device=self.device)
         self._entries.append((t, row))
