@@ -124,6 +124,8 @@ def main(argv=None):
     parser.add_argument("--sweeps", type=int, default=None, help="multigrid smoothing sweeps each way (default 1)")
     parser.add_argument("--strength", default=None, metavar="NAME[:THETA]",
                         help="the multigrid's strength of connection, e.g. signed:0.1 (the default) or symmetric:0.1")
+    parser.add_argument("--max-coarse", type=int, default=None, metavar="ROWS",
+                        help="the multigrid's coarsest level: at most this many rows (default 400)")
     parser.add_argument("--key-points", type=int, default=None, metavar="N",
                         help=f"the key frames each guess interpolates (default {G.KEY_POINTS}; at most {FK.MAX_KEYS})")
     parser.add_argument("--batches", default="", help="also time whole sequences solved this many frames "
@@ -146,9 +148,10 @@ def main(argv=None):
     if args.strength:
         name, _, theta = args.strength.partition(":")
         strength = (name, {"theta": float(theta)}) if theta else name
-    options = {k: v for k, v in (("tol", args.tol), ("sweeps", args.sweeps), ("strength", strength)) if v} or None
-    if (args.sweeps or strength) and "cg" in solvers:
-        parser.error("--sweeps and --strength are for the amg solver only")
+    options = {k: v for k, v in (("tol", args.tol), ("sweeps", args.sweeps), ("strength", strength),
+                                 ("max_coarse", args.max_coarse)) if v} or None
+    if (args.sweeps or strength or args.max_coarse) and "cg" in solvers:
+        parser.error("--sweeps, --strength and --max-coarse are for the amg solver only")
     if args.key_points is not None:
         if not 1 <= args.key_points <= FK.MAX_KEYS:
             parser.error(f"--key-points must be between 1 and {FK.MAX_KEYS}")

@@ -58,7 +58,7 @@ def test_bench_morph_takes_the_strength_and_the_key_points(host_device, tmp_path
     monkeypatch.setattr(guesses, "KEY_POINTS", guesses.KEY_POINTS)  # restored after the script sets it
     out = tmp_path / "rows.json"
     load("bench_morph").main(["--sizes", "3000", "--frames", "40", "--devices", host_device, "--solvers", "amg",
-                              "--batches", "4", "--strength", "symmetric:0.1", "--key-points", "4",
+                              "--batches", "4", "--strength", "symmetric:0.1", "--key-points", "4", "--max-coarse", "200",
                               "--json", str(out)])
     printed = capsys.readouterr().out
     assert "strength: ('symmetric', {'theta': 0.1})  key points: 4" in printed

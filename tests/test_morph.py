@@ -409,6 +409,27 @@ def test_the_signed_strength_never_takes_a_positive_coupling_as_strong():
         signed_strength(M, -0.1)
 
 
+def test_a_larger_coarsest_level_drops_levels_and_keeps_the_solution(device, monkeypatch):
+    """max_coarse sets where coarsening stops: a larger coarsest level (its inverse by Cholesky
+    above PINV_ROWS rows) means fewer levels and the same frames to the tolerance."""
+    from gpumorph.solve import multigrid
+
+    monkeypatch.setattr(multigrid, "PINV_ROWS", 300)  # the Cholesky inverse, at a test's size
+    pair = gallery.vortex(12000)
+    direct = Morph(pair, device=device, solver="direct")
+    small = Morph(pair, device=device, solver="amg")
+    large = Morph(pair, device=device, solver="amg", solver_options={"max_coarse": 1500})
+    assert large.solver.preconditioner.levels < small.solver.preconditioner.levels
+    assert multigrid.PINV_ROWS < large.solver.preconditioner.sizes[-1] <= 1500
+    for morph in (small, large):
+        V = morph.vertices(0.4)
+        assert np.abs(V - direct.vertices(0.4)).max() <= 1e-6 * diameter(pair)
+    C = np.array([[2.0, 1.0], [1.0, 2.0]])
+    np.testing.assert_allclose(multigrid.coarse_inverse(C) @ C, np.eye(2), atol=1e-14)
+    with pytest.raises(ValueError, match="max_coarse must be at least 1"):
+        Morph(pair, device=device, solver="amg", solver_options={"max_coarse": 0})
+
+
 def test_key_frames_cut_iterations_and_keep_accuracy(device):
     """A long multigrid sequence starts each block from the interpolation of key frames:
     fewer iterations than from zero, the same accuracy, t = 0 and 1 keys exact."""

@@ -15,6 +15,11 @@ from gpumorph.solve.hierarchy import DROP, STRENGTH, Level, aggregation_hierarch
 from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR, narrowed
 
 HIERARCHIES = ("auto", "host", "device")
+# Levels are coarsened until at most this many rows remain, then solved by a dense inverse.
+# Larger values drop the smallest levels (fewer launches a cycle; on the polar vortex at 1M,
+# 2,500 gives 5 levels instead of 7 and the same 18 iterations from zero, ad hoc with scipy's
+# CG and the same cycle), for a larger dense inverse. Not timed on a GPU.
+MAX_COARSE = 400
 # What 'auto' builds on CUDA (with the signed or symmetric strength measure): the device build,
 # whose tests pass on cuda:0 and which builds the hierarchy 1.5-2.8x faster than the host at 1M
 # and 4M triangles, with the same levels and the same frame bits across processes
@@ -34,6 +39,25 @@ def device_strength(strength) -> tuple[float, bool] | None:
     if name not in ("signed", "symmetric") or set(options) - {"theta"}:
         return None
     return float(options.get("theta", 0.0)), name == "signed"
+
+
+# Up to this many rows the coarsest level's inverse is the pseudo-inverse (an SVD); above, a
+# Cholesky inverse, several times faster (2,074 rows on the CPU machine: 0.46 s against 3.4 s).
+PINV_ROWS = 1000
+
+
+def coarse_inverse(C: np.ndarray) -> np.ndarray:
+    """The coarsest level's dense inverse: the pseudo-inverse up to PINV_ROWS rows, else by
+    Cholesky (the level is SPD, a Galerkin product of the pinned matrix), the pseudo-inverse
+    again where Cholesky fails (a numerically singular level)."""
+    if len(C) <= PINV_ROWS:
+        return np.linalg.pinv(C)
+    import scipy.linalg
+
+    try:
+        return scipy.linalg.cho_solve(scipy.linalg.cho_factor(C), np.eye(len(C)))
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(C)
 
 
 class DeviceLevel:
@@ -69,6 +93,8 @@ class AMGPreconditioner:
     precision: 'float32' (default: the cycle moves half the bytes; CG itself stays float64,
     so the solution's accuracy is unchanged, only the preconditioner is rounded) or 'float64'.
     batch: frames per application (interleaved vectors, see kernels/solver_kernels.py).
+    max_coarse: coarsen until at most this many rows remain (default MAX_COARSE), then apply
+    the dense inverse of that level (coarse_inverse).
     sweeps: damped Jacobi sweeps before and after each coarse correction on the two finest
     levels (default 1); the coarser levels take COARSE_SWEEPS (or `sweeps` if more).
     strength: the strength-of-connection measure, a name ('signed', see
@@ -85,7 +111,7 @@ class AMGPreconditioner:
     hashed priorities: larger aggregates, more iterations; see device_hierarchy.aggregate).
     """
 
-    def __init__(self, A: sp.csr_matrix, device, max_coarse: int = 400, precision: str = "float32",
+    def __init__(self, A: sp.csr_matrix, device, max_coarse: int = MAX_COARSE, precision: str = "float32",
                  batch: int = 1, sweeps: int = 1, strength=STRENGTH, drop: float = DROP, hierarchy: str = "auto",
                  aggregation: str = "host"):
         if importlib.util.find_spec("pyamg") is None:  # pragma: no cover - pyamg is a dependency
@@ -94,6 +120,9 @@ class AMGPreconditioner:
             raise ValueError(f"precision must be 'float32' or 'float64', got {precision!r}")
         if int(sweeps) < 1:
             raise ValueError(f"sweeps must be at least 1, got {sweeps!r}")
+        if int(max_coarse) < 1:
+            raise ValueError(f"max_coarse must be at least 1, got {max_coarse!r}")
+        max_coarse = int(max_coarse)
         self.sweeps = int(sweeps)
         self.coarse_sweeps = max(self.sweeps, COARSE_SWEEPS)
         self.device = device
@@ -126,7 +155,7 @@ class AMGPreconditioner:
         self.device_levels = [DeviceLevel(level, device, self._scalar) for level in levels]
         self.levels = len(levels) + 1
         self.sizes = [level.size for level in self.device_levels] + [coarse.shape[0]]
-        self._coarse_inverse = wp.array(np.linalg.pinv(coarse.toarray()), dtype=self._scalar, device=device)
+        self._coarse_inverse = wp.array(coarse_inverse(coarse.toarray()), dtype=self._scalar, device=device)
         self._unused = wp.zeros(1, dtype=self._scalar, device=device)  # for the weights wide_rows does not read
         self._convert = precision == "float32"
         self._allocate(batch)

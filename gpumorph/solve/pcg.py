@@ -11,7 +11,7 @@ import warp as wp
 from gpumorph.kernels import solver_kernels as K
 from gpumorph.solve.hierarchy import DROP, STRENGTH
 from gpumorph.solve.info import SolveInfo
-from gpumorph.solve.multigrid import AMGPreconditioner
+from gpumorph.solve.multigrid import MAX_COARSE, AMGPreconditioner
 from gpumorph.solve.reductions import DeviceDot
 from gpumorph.solve.sparse import DeviceCSR
 from gpumorph.solve.system import NormalSystem
@@ -49,9 +49,10 @@ class WarpPCG:
     DEFAULT_TOLERANCE); max_iter: the iterations after which a solve stops, converged or not
     (its SolveInfo says which); check_every: iterations between residual readbacks (host
     synchronisations) until an iteration count is known; on CUDA each block of iterations is
-    captured once as a CUDA graph and replayed; sweeps, strength, drop: the multigrid's
-    smoothing sweeps, strength measure and coarse-level lumping, where its hierarchy is built
-    and how it aggregates there (see AMGPreconditioner).
+    captured once as a CUDA graph and replayed; sweeps, strength, drop, hierarchy,
+    aggregation, max_coarse: the multigrid's smoothing sweeps, strength measure and coarse-level
+    lumping, where its hierarchy is built and how it aggregates there, and the size of its
+    coarsest level (see AMGPreconditioner).
     """
 
     iterative = True  # starts from a guess: earlier frames or key frames help
@@ -59,7 +60,7 @@ class WarpPCG:
     def __init__(self, system: NormalSystem, device, preconditioner="jacobi", tol: float | None = None,
                  max_iter: int | None = None, check_every: int | None = None, graph: bool = True, batch: int = 1,
                  sweeps: int = 1, strength=STRENGTH, drop: float = DROP, hierarchy: str = "auto",
-                 aggregation: str = "host"):
+                 aggregation: str = "host", max_coarse: int = MAX_COARSE):
         self.system = system
         self.device = wp.get_device(device)
         d = self.device
@@ -73,7 +74,8 @@ class WarpPCG:
                 self.preconditioner = JacobiPreconditioner(A, d, batch)
             else:
                 self.preconditioner = AMGPreconditioner(A, d, batch=batch, sweeps=sweeps, strength=strength,
-                                                        drop=drop, hierarchy=hierarchy, aggregation=aggregation)
+                                                        drop=drop, hierarchy=hierarchy, aggregation=aggregation,
+                                                        max_coarse=max_coarse)
         else:
             kind = "jacobi" if isinstance(preconditioner, JacobiPreconditioner) else "amg"
             self.preconditioner = preconditioner.with_batch(batch)
