@@ -19,6 +19,8 @@
 #            (set-up pieces, export frame, iterations, device memory; host- and device-built
 #            hierarchies) at 1M triangles, grid and polar, and at 4M, grid
 #   scale16  issue 16: bench_setup.py at 16M triangles, the grid, device-built hierarchy only
+#   coarse   issue 16: the polar part's rows with a coarsest level of up to 2,500 rows (two
+#            levels fewer at 1M), then the default's per-kernel times
 # Each part writes OUTDIR/<name>.txt and a line in OUTDIR/perf.txt. A machine taken back
 # mid-run returns nothing: where that happens, run the parts in separate calls.
 set -uo pipefail
@@ -97,6 +99,14 @@ if want setup; then
   timeout "$(clip 200)" python3 "$here/bench_setup.py" --sizes 4000000 --layouts grid --device cuda:0 \
       --hierarchies device,host > "$out/bench_setup_4m.txt" 2>&1
   echo "bench_setup 4M: exit $?" | tee -a "$out/perf.txt"
+fi
+if want coarse; then
+  timeout "$(clip 150)" python3 "$here/bench_morph.py" --sizes 1000000 --frames 40 --devices cuda:0 --solvers amg \
+      --batches 8 --layout polar --max-coarse 2500 --reference-max 0 > "$out/bench_morph_1m_polar_coarse.txt" 2>&1
+  echo "bench_morph 1M polar, max_coarse 2500: exit $?" | tee -a "$out/perf.txt"
+  timeout "$(clip 150)" python3 "$here/bench_morph.py" --sizes 1000000 --frames 40 --devices cuda:0 --solvers amg \
+      --batches 8 --layout polar --kernel-timing --reference-max 0 > "$out/bench_morph_1m_polar_kernels.txt" 2>&1
+  echo "bench_morph 1M polar, per-kernel times: exit $?" | tee -a "$out/perf.txt"
 fi
 if want scale16; then
   timeout "$(left)" python3 "$here/bench_setup.py" --sizes 16000000 --layouts grid --device cuda:0 \
