@@ -56,24 +56,18 @@ def main(argv=None):
           f"{pair.n_triangles} triangles, K = {K}, {args.frames} frames")
     print(f"{'keys':>5} {'max residual':>13} {'median':>10}")
     rows = []
-    default = G.KEY_POINTS
-    try:
-        for points in (int(p) for p in args.points.split(",")):
-            if not 1 <= points <= FK.MAX_KEYS:
-                parser.error(f"--points: each between 1 and {FK.MAX_KEYS}")
-            G.KEY_POINTS = points
-            frames_keys = G.KeyFrames(ts, np.zeros((K + 1, 1)))
-            residuals = []
-            for t, b in zip(frames, right):
-                coefficients, first = frames_keys.weights(float(t))
-                x0 = sum(c * keys[first + q] for q, c in enumerate(coefficients))
-                residuals.append(np.max(np.linalg.norm(b - A @ x0, axis=0) / np.linalg.norm(b, axis=0)))
-            row = {"triangles": pair.n_triangles, "layout": args.layout, "K": K, "keys": min(points, K + 1),
-                   "max_residual": float(np.max(residuals)), "median_residual": float(np.median(residuals))}
-            rows.append(row)
-            print(f"{row['keys']:>5} {row['max_residual']:>13.2e} {row['median_residual']:>10.2e}")
-    finally:
-        G.KEY_POINTS = default
+    for points in (int(p) for p in args.points.split(",")):
+        if not 1 <= points <= FK.MAX_KEYS:
+            parser.error(f"--points: each between 1 and {FK.MAX_KEYS}")
+        residuals = []
+        for t, b in zip(frames, right):
+            coefficients, first = G.key_weights(float(t), ts, points)
+            x0 = sum(c * keys[first + q] for q, c in enumerate(coefficients))
+            residuals.append(np.max(np.linalg.norm(b - A @ x0, axis=0) / np.linalg.norm(b, axis=0)))
+        row = {"triangles": pair.n_triangles, "layout": args.layout, "K": K, "keys": min(points, K + 1),
+               "max_residual": float(np.max(residuals)), "median_residual": float(np.median(residuals))}
+        rows.append(row)
+        print(f"{row['keys']:>5} {row['max_residual']:>13.2e} {row['median_residual']:>10.2e}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)

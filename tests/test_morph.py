@@ -244,16 +244,17 @@ def test_history_extrapolates_the_last_six_solutions_and_falls_back_when_far(dev
     history = History(4, wp.zeros(4, dtype=wp.int32, device=device), wp.zeros(1, dtype=wp.vec2d, device=device),
                       device)
     out = wp.zeros(4, dtype=wp.vec2d, device=device)
-    assert not history.guess_into(0.0, out, 0, 1)  # nothing remembered yet
+    assert len(history) == 0 and history.extrapolation(0.0) is None  # nothing remembered yet
     for j in range(8):  # the last two push the oldest out
         t = j / 10
         history.remember(t, wp.array(poly(t), dtype=wp.vec2d, device=device), 0, 1)
     assert [round(t, 6) for t, _ in history._entries] == [0.2, 0.3, 0.4, 0.5, 0.6, 0.7]
-    assert history.guess_into(0.8, out, 0, 1)
+    assert len(history) == 6
+    history.guess_into(0.8, out, 0, 1)
     np.testing.assert_allclose(out.numpy(), poly(0.8), rtol=0, atol=1e-9)
     history.guess_into(0.4, out, 0, 1)
     np.testing.assert_array_equal(out.numpy(), poly(0.4))
-    coefficients_far, _ = history.extrapolation(5.0)
+    coefficients_far = history.extrapolation(5.0)
     assert sorted(coefficients_far) == [0.0] * 5 + [1.0]  # the nearest (t = 0.7) alone
     history.guess_into(5.0, out, 0, 1)
     np.testing.assert_array_equal(out.numpy(), poly(0.7))
@@ -463,7 +464,7 @@ def test_a_guess_from_the_keys_is_their_interpolating_polynomial(device, K):
     """KeyFrames interpolates the KEY_POINTS keys nearest t (all K + 1 when fewer): a polynomial
     in t of one degree less is reproduced to the keys' float32 rounding, at interior points, at
     the ends and between; more than one key interval outside [0, 1] the guess is zero."""
-    from gpumorph.morph.guesses import KEY_POINTS, KeyFrames
+    from gpumorph.morph.guesses import KEY_POINTS, KeyFrames, key_weights
 
     points = min(KEY_POINTS, K + 1)
     rng = np.random.default_rng(5)
@@ -473,11 +474,16 @@ def test_a_guess_from_the_keys_is_their_interpolating_polynomial(device, K):
     keys = KeyFrames(ts, wp.array(np.stack([poly(t) for t in ts]).astype(np.float32), dtype=wp.vec2f, device=device))
     out = wp.zeros(3 * 2, dtype=wp.vec2d, device=device)
     for t in [0.0, 0.013, 0.31, 0.5, 0.77, 0.999, 1.0, 1.0 + 0.5 / K]:
-        c, first = keys.weights(t)
+        c, first = key_weights(t, ts)
         assert len(c) == points and 0 <= first <= K + 1 - points
         keys.guess_into(t, out, 1, 2)  # frame 1 of a batch of 2
         np.testing.assert_allclose(out.numpy()[1::2], poly(t), rtol=0, atol=2e-6)
-    assert keys.weights(0.53)[1] == (min(max(int(0.53 * K) - points // 2 + 1, 0), K + 1 - points))
+    # t = 0.53 lies in interval 8 of 16: keys 5..12 around it; with K = 4, all five keys
+    assert key_weights(0.53, ts)[1] == {16: 5, 4: 0}[K]
+    linear, first = key_weights(0.53, ts, points=2)  # the interval's two ends, linearly
+    (want, want_first) = {16: ((0.52, 0.48), 8), 4: ((0.88, 0.12), 2)}[K]
+    assert first == want_first
+    np.testing.assert_allclose(linear, want, rtol=0, atol=1e-12)
     keys.guess_into(1.0 + 1.5 / K, out, 0, 2)
     assert not out.numpy()[0::2].any()
     with pytest.raises(ValueError, match="key times"):

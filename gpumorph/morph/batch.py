@@ -6,7 +6,7 @@ import numpy as np
 import warp as wp
 
 from gpumorph.kernels import frame_kernels as FK
-from gpumorph.morph.guesses import KEY_FIRST_CHECK, History, KeyFrames
+from gpumorph.morph.guesses import HISTORY_POINTS, KEY_FIRST_CHECK, History, KeyFrames
 from gpumorph.solve import DeviceDot, SolveInfo
 
 MASKED_COMPONENTS = 16  # up to this many components, a weighted sum each; beyond, pieces (component_pieces)
@@ -118,11 +118,13 @@ class FrameBatch:
                 for f, t in enumerate(times):
                     keys.guess_into(t, self.guess, f, k)
                 guess, first_check = self.guess, KEY_FIRST_CHECK
-            elif all([self.history.guess_into(t, self.guess, f, k) for f, t in enumerate(times)]):
+            elif len(self.history):  # extrapolated from the last solutions (after the first)
+                for f, t in enumerate(times):
+                    self.history.guess_into(t, self.guess, f, k)
                 guess = self.guess
         X, info = self.solver.solve(self.rhs, guess=guess, adaptive=not cold, first_check=first_check)
         if self.solver.iterative and not cold:
-            for f in range(max(0, k - 3), k):
+            for f in range(max(0, k - HISTORY_POINTS), k):
                 self.history.remember(times[f], X, f, k)
         return X, info
 

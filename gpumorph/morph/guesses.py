@@ -27,6 +27,28 @@ def lagrange_weights(t: float, ts) -> list[float]:
     return [float(np.prod([(t - tj) / (ti - tj) for tj in ts if tj != ti])) for ti in ts]
 
 
+def key_weights(t: float, ts: np.ndarray, points: int | None = None) -> tuple[tuple[float, ...], int]:
+    """(coefficients, the first key's index) of the guess at t from keys at the evenly spaced
+    times ts: the Lagrange weights of the `points` (default KEY_POINTS, at most len(ts)) keys
+    nearest t, centred on t's interval where the ends allow; zeros (a zero start) more than one
+    key interval outside [0, 1]."""
+    K = len(ts) - 1
+    h = 1.0 / K
+    points = min(KEY_POINTS if points is None else points, K + 1)
+    first = int(np.clip(np.floor(t / h) - (points // 2 - 1), 0, K + 1 - points))
+    if not -h <= t <= 1.0 + h:
+        return (0.0,) * points, first
+    return tuple(lagrange_weights(t, ts[first : first + points])), first
+
+
+def combine_into(rows: wp.array, first: int, coefficients, out: wp.array, frame: int, batch: int) -> None:
+    """Frame `frame` of the interleaved float64 array `out` = the sum of coefficient q times
+    row first + q of `rows` (at most FK.MAX_KEYS of them)."""
+    padded = list(coefficients) + [0.0] * (FK.MAX_KEYS - len(coefficients))
+    wp.launch(FK.combine_rows, dim=rows.shape[1],
+              inputs=[rows, first, len(coefficients), FK.vec8d(*padded), frame, batch, out], device=out.device)
+
+
 def key_intervals(angles: np.ndarray) -> int:
     """K, the number of intervals between key frames: the largest rotation |a_T| in steps of at
     most KEY_ROTATION radians, within [MIN_KEY_INTERVALS, MAX_KEY_INTERVALS]."""
@@ -44,25 +66,11 @@ class KeyFrames:
             raise ValueError(f"{len(ts)} key times for {keys.shape[0]} key frames")
         self.ts, self.keys = ts, keys
 
-    def weights(self, t: float) -> tuple[tuple[float, ...], int]:
-        """(coefficients, the first key's index) of the guess at t: the Lagrange weights of the
-        KEY_POINTS keys nearest t (centred on t's interval where the ends allow); zeros (a zero
-        start) more than one key interval outside [0, 1]."""
-        K = len(self.ts) - 1
-        h = 1.0 / K
-        points = min(KEY_POINTS, K + 1)
-        first = int(np.clip(np.floor(t / h) - (points // 2 - 1), 0, K + 1 - points))
-        if not -h <= t <= 1.0 + h:
-            return (0.0,) * points, first
-        return tuple(lagrange_weights(t, self.ts[first : first + points])), first
-
     def guess_into(self, t: float, out: wp.array, frame: int, batch: int) -> None:
-        """Write the guess at t into frame `frame` of the interleaved float64 array `out`."""
-        coefficients, first = self.weights(t)
-        padded = list(coefficients) + [0.0] * (FK.MAX_KEYS - len(coefficients))
-        wp.launch(FK.combine_rows, dim=self.keys.shape[1],
-                  inputs=[self.keys, first, len(coefficients), FK.vec8d(*padded), frame, batch, out],
-                  device=out.device)
+        """Write the guess at t (key_weights) into frame `frame` of the interleaved float64
+        array `out`."""
+        coefficients, first = key_weights(t, self.ts)
+        combine_into(self.keys, first, coefficients, out, frame, batch)
 
 
 class History:
@@ -75,12 +83,16 @@ class History:
         self._entries: list[tuple[float, int]] = []  # (t, row), oldest first
         self._rows: wp.array | None = None
 
-    def extrapolation(self, t: float) -> tuple[tuple[float, ...], int] | None:
-        """(coefficients, rows in use) of the guess at t, coefficient q for row q: the Lagrange
-        polynomial through the most recent m solutions for the largest m whose weights sum to at
-        most 2^m in magnitude (an even step ahead of m evenly spaced frames sums to 2^m - 1,
-        which bounds how much the solutions' own errors grow), else the nearest solution alone
-        (a remembered t: its own solution); None before the first solve."""
+    def __len__(self) -> int:
+        """How many solutions are remembered."""
+        return len(self._entries)
+
+    def extrapolation(self, t: float) -> tuple[float, ...] | None:
+        """The coefficients of the guess at t, coefficient q for row q: the Lagrange polynomial
+        through the most recent m solutions for the largest m whose weights sum to at most 2^m
+        in magnitude (an even step ahead of m evenly spaced frames sums to 2^m - 1, which bounds
+        how much the solutions' own errors grow), else the nearest solution alone (a remembered
+        t: its own solution); None before the first solve."""
         hist = self._entries
         if not hist:
             return None
@@ -92,22 +104,15 @@ class History:
                 if sum(abs(w) for w in weights) <= 2.0 ** m:
                     for (_, row), w in zip(hist[-m:], weights):
                         c[row] = w
-                    return tuple(c), len(hist)
+                    return tuple(c)
         nearest = min(hist, key=lambda h: abs(h[0] - t))  # t itself where remembered
         c[nearest[1]] = 1.0
-        return tuple(c), len(hist)
+        return tuple(c)
 
-    def guess_into(self, t: float, out: wp.array, frame: int, batch: int) -> bool:
-        """Write the guess at t into frame `frame` of the interleaved float64 array `out`;
-        False (nothing written) before the first solve."""
-        guess = self.extrapolation(t)
-        if guess is None:
-            return False
-        coefficients, count = guess
-        padded = list(coefficients) + [0.0] * (FK.MAX_KEYS - len(coefficients))
-        wp.launch(FK.combine_rows, dim=self.n, inputs=[self._rows, 0, count, FK.vec8d(*padded), frame, batch, out],
-                  device=self.device)
-        return True
+    def guess_into(self, t: float, out: wp.array, frame: int, batch: int) -> None:
+        """Write the guess at t into frame `frame` of the interleaved float64 array `out` (after
+        the first solve)."""
+        combine_into(self._rows, 0, self.extrapolation(t), out, frame, batch)
 
     def remember(self, t: float, X: wp.array, frame: int, batch: int) -> None:
         """Keep frame `frame` of the interleaved batch solution X as the solution at t (in the

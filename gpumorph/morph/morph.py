@@ -236,8 +236,9 @@ class Morph:
         default 8 on CUDA, 1 on the CPU), so every bit of a frame depends only on its block and
         on len(times): a farm chunk and a one-process run give identical frames. With an
         iterative solver a block starts from zero, or, with multigrid in a sequence of at least
-        2 (K - 1) frames (K = key_intervals()), from the interpolation of the 8 nearest of K + 1 key frames
-        at t = j / K, solved once (`key_frames = False` turns them off).
+        2 (K - 1) frames (K = key_intervals()), from the interpolation of the KEY_POINTS (8)
+        nearest of K + 1 key frames at t = j / K, solved once (`key_frames = False` turns them
+        off).
         `times` is any sequence of floats (len and indexing): only the blocks asked for are read.
         """
         count = len(times)

@@ -12,7 +12,8 @@ import scipy.sparse as sp
 # meshes, while even meshes lose nothing. Positive couplings (edges of negative cotangent
 # weight, between obtuse triangles) are weak too: the low-energy errors of such regions change
 # sign across them, which an aggregate's one value cannot follow (the polar vortex's corners:
-# 24 -> 18 CG iterations from zero at 1M triangles; the same levels on the other gallery pairs).
+# 24 -> 18 CG iterations from zero at 1M triangles, scipy's CG with the same cycle; 21.7 -> 16.4
+# in bench_morph.py at 200k; the same levels on the other gallery pairs).
 # pyamg's evolution measure does about as well for twice the setup.
 STRENGTH = ("signed", {"theta": 0.1})
 # Galerkin products R A P fill the coarse levels of anisotropic meshes with tiny entries;

@@ -99,12 +99,13 @@ class AMGPreconditioner:
     levels (default 1); the coarser levels take COARSE_SWEEPS (or `sweeps` if more).
     strength: the strength-of-connection measure, a name ('signed', see
     hierarchy.signed_strength, or one of pyamg's: 'symmetric', 'classical', 'evolution') or
-    (name, options); default STRENGTH, signed with theta 0.1. drop: the coarse operators' entries under
-    drop sqrt(a_ii a_jj) are lumped onto the diagonal (default DROP; 0 keeps them exact).
-    hierarchy: where the hierarchy is built: 'host' (`aggregation_hierarchy`, pyamg's parts:
-    the reference), 'device' (`device_aggregation_hierarchy`, Warp kernels on `device`; the
-    signed and symmetric strength measures only) or 'auto' (default: 'device' on CUDA, 'host' on the CPU
-    device and for the measures the device build does not take; see AUTO_HIERARCHY).
+    (name, options); default STRENGTH, signed with theta 0.1. drop: the coarse operators'
+    entries under drop sqrt(a_ii a_jj) are lumped onto the diagonal (default DROP; 0 keeps them
+    exact). hierarchy: where the hierarchy is built: 'host' (`aggregation_hierarchy`, pyamg's
+    parts: the reference), 'device' (`device_aggregation_hierarchy`, Warp kernels on `device`;
+    the signed and symmetric strength measures only) or 'auto' (default: 'device' on CUDA,
+    'host' on the CPU device and for the measures the device build does not take; see
+    AUTO_HIERARCHY).
     `self.hierarchy` says which was used. aggregation: how the
     device-built hierarchy aggregates: 'host' (default: pyamg's greedy pass on the strength
     graph, the host build's aggregates) or 'device' (a parallel distance-2 independent set of
