@@ -160,7 +160,7 @@ def main(argv=None):
     rows = []
     print(f"# gpumorph bench_morph  {datetime.date.today()}  {platform.node()}  "
           f"{', '.join(wp.get_device(d).name for d in devices)}  vortex layout: {args.layout}  "
-          f"strength: {strength or 'default'}  key points: {G.KEY_POINTS}")
+          f"strength: {strength or 'default'}  key points: {G.KEY_POINTS}  max coarse: {args.max_coarse or 'default'}")
     header = (f"{'triangles':>10} {'device':>7} {'solver':>7} {'setup s':>8} {'rhs ms':>8} {'solve ms':>9} "
               f"{'frame ms':>9} {'iters':>6} {'err/diam':>9} {'x ref':>7}")
     print(header)

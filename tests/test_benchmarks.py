@@ -52,7 +52,7 @@ def test_bench_guesses_residuals_fall_with_more_keys(tmp_path):
     assert residuals[0] > residuals[1] > residuals[2] > 0
 
 
-def test_bench_morph_takes_the_strength_and_the_key_points(host_device, tmp_path, capsys, monkeypatch):
+def test_bench_morph_takes_the_strength_the_key_points_and_the_coarsest_level(host_device, tmp_path, capsys, monkeypatch):
     from gpumorph.morph import guesses
 
     monkeypatch.setattr(guesses, "KEY_POINTS", guesses.KEY_POINTS)  # restored after the script sets it
@@ -61,7 +61,7 @@ def test_bench_morph_takes_the_strength_and_the_key_points(host_device, tmp_path
                               "--batches", "4", "--strength", "symmetric:0.1", "--key-points", "4", "--max-coarse", "200",
                               "--json", str(out)])
     printed = capsys.readouterr().out
-    assert "strength: ('symmetric', {'theta': 0.1})  key points: 4" in printed
+    assert "strength: ('symmetric', {'theta': 0.1})  key points: 4  max coarse: 200" in printed
     rows = json.loads(out.read_text())
     assert [row["solver"] for row in rows] == ["direct", "amg", "amg b4", "amg b4k"]
     assert all(row["error_rel_diameter"] <= 1e-6 for row in rows)

@@ -84,6 +84,26 @@ def test_aggregates_are_pyamgs_standard_aggregation(device, name, triangles, mea
     np.testing.assert_array_equal(aggregates.numpy(), expected)
 
 
+def test_the_device_strength_drops_the_positive_couplings_the_host_drops(device):
+    """The polar vortex at 8k triangles has positive couplings the symmetric measure takes as
+    strong (its corners' obtuse triangles): the device's signed flags are the host's, and differ
+    from the symmetric ones exactly there."""
+    A = pinned_matrix("vortex", 8000)
+    M = DS.DeviceMatrix.from_scipy(A, device)
+    degrees = {}
+    for name in ("signed", "symmetric"):
+        strong, degree = H.strength(M, DS.diagonal(M), 0.1, signed=name == "signed")
+        S = strength_matrix(A, None, (name, {"theta": 0.1})).tocsr()
+        S.setdiag(0)
+        S.eliminate_zeros()
+        np.testing.assert_array_equal(degree.numpy(), np.diff(S.indptr))
+        flags = strong.numpy()[: A.nnz].astype(bool)
+        rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+        assert set(zip(rows[flags].tolist(), A.indices[flags].tolist())) == set(zip(*S.nonzero()))
+        degrees[name] = degree.numpy()
+    assert np.all(degrees["signed"] <= degrees["symmetric"]) and degrees["signed"].sum() < degrees["symmetric"].sum()
+
+
 @pytest.mark.parametrize("name,triangles", [("spiral", 4000), ("vortex", 4000)])
 def test_hashed_priorities_still_give_distance_2_aggregates(device, name, triangles):
     """With the ordered rounds cut short, the set is still a maximal distance-2 independent set
