@@ -21,6 +21,10 @@
 #   scale16  issue 16: bench_setup.py at 16M triangles, the grid, device-built hierarchy only
 #   coarse   issue 16: the polar part's rows with a coarsest level of up to 2,500 rows (two
 #            levels fewer at 1M), then the default's per-kernel times
+#   profile  issue 16: where the set-up goes at 1M triangles on CUDA, grid and polar
+#            (profile_setup.py: cProfile of Morph and of the key frames)
+#   png      issue 16: bench_render.py at 1M triangles, 4K, 120 frames, PNG only: the stages of
+#            a frame and the whole export
 # Each part writes OUTDIR/<name>.txt and a line in OUTDIR/perf.txt. A machine taken back
 # mid-run returns nothing: where that happens, run the parts in separate calls.
 set -uo pipefail
@@ -107,6 +111,18 @@ if want coarse; then
   timeout "$(clip 150)" python3 "$here/bench_morph.py" --sizes 1000000 --frames 40 --devices cuda:0 --solvers amg \
       --batches 8 --layout polar --kernel-timing --reference-max 0 > "$out/bench_morph_1m_polar_kernels.txt" 2>&1
   echo "bench_morph 1M polar, per-kernel times: exit $?" | tee -a "$out/perf.txt"
+fi
+if want profile; then
+  for layout in grid polar; do
+    timeout "$(clip 90)" python3 "$here/profile_setup.py" --triangles 1000000 --layout $layout --device cuda:0 \
+        --top 60 > "$out/profile_setup_1m_$layout.txt" 2>&1
+    echo "profile_setup 1M $layout: exit $? ($(head -1 "$out/profile_setup_1m_$layout.txt"))" | tee -a "$out/perf.txt"
+  done
+fi
+if want png; then
+  timeout "$(clip 200)" python3 "$here/bench_render.py" --triangles 1000000 --size 4k --samples 4 --frames 120 \
+      --device cuda:0 --no-reference 2>&1 | grep -v WARNING > "$out/bench_render_png.txt"
+  echo "bench_render PNG: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
 fi
 if want scale16; then
   timeout "$(left)" python3 "$here/bench_setup.py" --sizes 16000000 --layouts grid --device cuda:0 \
