@@ -38,6 +38,7 @@ class DualGraph:
     edges: np.ndarray = field(repr=False, default=None)
     edge_of: np.ndarray = field(repr=False, default=None)
     _keys: np.ndarray = field(repr=False, default=None)
+    _tree0: np.ndarray = field(repr=False, default=None)  # BFS predecessors from triangle 0 (one component)
 
     @property
     def n_components(self) -> int:
@@ -83,13 +84,32 @@ def dual_graph(triangles: np.ndarray, halves=None) -> DualGraph:
     indptr = np.concatenate([[0], np.cumsum(np.bincount(pairs[:, 0], minlength=m))])
     upper = sp.csr_matrix((np.ones(len(pairs), dtype=np.int8), pairs[:, 1], indptr), shape=(m, m))
     matrix = (upper + upper.T.tocsr()).tocsr()
-    _, labels = csgraph.connected_components(matrix, directed=False)
-    labels = labels.astype(np.int64)
-    # connected_components numbers components by first appearance, so each root is the
-    # lowest triangle index of its component.
-    roots = np.full(labels.max() + 1 if m else 0, -1, dtype=np.int64)
-    roots[labels[::-1]] = np.arange(m - 1, -1, -1)
-    return DualGraph(m, pairs, shared, labels, roots, matrix, edges=edges, edge_of=halves.edge_ids())
+    tree = None
+    if m:
+        # most meshes are one piece: one breadth-first search from triangle 0 shows it (and is
+        # the angles' tree for the default root), at a third of a components pass's cost. The
+        # matrix is symmetric, so the directed search is the undirected one, bit for bit.
+        tree = _search(matrix, 0)
+    if tree is not None and np.all(tree >= 0):
+        labels, roots = np.zeros(m, dtype=np.int64), np.zeros(1, dtype=np.int64)
+    else:
+        tree = None
+        _, labels = csgraph.connected_components(matrix, directed=False)
+        labels = labels.astype(np.int64)
+        # connected_components numbers components by first appearance, so each root is the
+        # lowest triangle index of its component.
+        roots = np.full(labels.max() + 1 if m else 0, -1, dtype=np.int64)
+        roots[labels[::-1]] = np.arange(m - 1, -1, -1)
+    return DualGraph(m, pairs, shared, labels, roots, matrix, edges=edges, edge_of=halves.edge_ids(), _tree0=tree)
+
+
+def _search(matrix: sp.csr_matrix, root: int) -> np.ndarray:
+    """Breadth-first predecessors from `root` in a symmetric matrix's graph (int64; the root
+    points to itself, unreached nodes are negative)."""
+    _, pred = csgraph.breadth_first_order(matrix, root, directed=True, return_predecessors=True)
+    pred = pred.astype(np.int64)
+    pred[root] = root
+    return pred
 
 
 def _bfs_tree(graph: DualGraph, roots: np.ndarray) -> np.ndarray:
@@ -97,10 +117,9 @@ def _bfs_tree(graph: DualGraph, roots: np.ndarray) -> np.ndarray:
     themselves). One BFS from a virtual node joined to every root covers all components."""
     m = graph.n_triangles
     if len(roots) == 1:  # one component: a plain BFS from its root (the same tree)
-        _, pred = csgraph.breadth_first_order(graph._matrix, int(roots[0]), directed=False,
-                                              return_predecessors=True)
-        pred = pred.astype(np.int64)
-        pred[roots] = roots
+        if roots[0] == 0 and graph._tree0 is not None:
+            return graph._tree0.copy()
+        pred = _search(graph._matrix, int(roots[0]))
         if np.any(pred < 0):
             raise RuntimeError("BFS did not reach every triangle")
         return pred
@@ -110,7 +129,7 @@ def _bfs_tree(graph: DualGraph, roots: np.ndarray) -> np.ndarray:
     base = graph._matrix
     big = sp.bmat([[base, None], [None, sp.csr_matrix((1, 1), dtype=np.int8)]], format="csr")
     big = (big + hub + hub.T).tocsr()
-    _, pred = csgraph.breadth_first_order(big, m, directed=False, return_predecessors=True)
+    _, pred = csgraph.breadth_first_order(big, m, directed=True, return_predecessors=True)  # symmetric
     pred = pred[:m].astype(np.int64)
     pred[roots] = roots
     if np.any(pred < 0):

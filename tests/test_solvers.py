@@ -3,6 +3,7 @@ the default tolerances keep the promised accuracy."""
 import warnings
 
 import numpy as np
+import scipy.sparse as sp
 import pytest
 import warp as wp
 
@@ -73,6 +74,26 @@ def test_no_explicit_zeros_reach_a_factorization():
     L = morph.system.L
     assert L.nnz > 0 and np.count_nonzero(L.data == 0.0) == 0
     assert np.count_nonzero(morph.system.reduced_matrix().data == 0.0) == 0
+
+
+def test_the_pinned_matrix_is_identity_on_the_gauge_and_l_elsewhere():
+    """The pinned matrix, built by editing L's gauge rows and columns, is D L D + (I - D) bit
+    for bit, with one gauge vertex per component (two components here)."""
+    a, b = gallery.example("spiral", 300), gallery.example("rigid", 300)
+    offset = b.source.max(axis=0) - a.source.min(axis=0) + 1.0
+    both = gpumorph.MeshPair(np.vstack([a.source + offset, b.source]), np.vstack([a.target + offset, b.target]),
+                             np.vstack([a.triangles, b.triangles + a.n_vertices]))
+    system = Morph(both, device="cpu", solver="direct").system
+    assert system.n_components == 2
+    A, D = system.pinned_matrix(), sp.diags(system.free.astype(np.float64))
+    expected = (D @ system.L @ D + sp.diags((~system.free).astype(np.float64))).tocsr()
+    expected.eliminate_zeros()
+    expected.sort_indices()
+    assert A.has_sorted_indices and np.count_nonzero(A.data == 0.0) == 0
+    for part in ("indptr", "indices", "data"):
+        assert np.array_equal(getattr(A, part), getattr(expected, part))
+    gauge = system.gauge
+    assert np.all(A[gauge].toarray() == np.eye(A.shape[0])[gauge])
 
 
 def test_direct_solver_takes_no_iterative_options():

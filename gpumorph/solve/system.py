@@ -72,6 +72,30 @@ class NormalSystem:
 
     def pinned_matrix(self) -> sp.csr_matrix:
         """L with gauge rows and columns replaced by the identity: SPD, same solution."""
+        L, gauge = self.L, self.gauge
+        indptr, indices = L.indptr, L.indices
+        # only the gauge rows and columns change: zero them in a copy (their columns through
+        # the rows of their neighbours, L being symmetric with sorted rows), put 1 on their
+        # diagonals, drop the zeros. The same matrix as D L D + (I - D), bit for bit.
+        data = L.data.copy()
+        for g in gauge:
+            start, end = indptr[g], indptr[g + 1]
+            row = indices[start:end]
+            diagonal = start + np.searchsorted(row, g)
+            if diagonal >= end or indices[diagonal] != g:  # no diagonal entry: the general route
+                return self._pinned_by_products()
+            for r in row:
+                if r != g:
+                    position = indptr[r] + np.searchsorted(indices[indptr[r]:indptr[r + 1]], g)
+                    data[position] = 0.0
+            data[start:end] = 0.0
+            data[diagonal] = 1.0
+        A = sp.csr_matrix((data, indices.copy(), indptr.copy()), shape=L.shape)
+        A.eliminate_zeros()
+        A.has_sorted_indices = True
+        return A
+
+    def _pinned_by_products(self) -> sp.csr_matrix:
         D = sp.diags(self.free.astype(np.float64))
         A = (D @ self.L @ D + sp.diags((~self.free).astype(np.float64))).tocsr()
         A.eliminate_zeros()
