@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.arrays import as_points, as_triangles
+from gpumorph.mesh.arrays import as_points, as_triangles, column_bounds
 from gpumorph.mesh.embedding import DEGENERATE_RATIO, check_embedding
 from gpumorph.mesh.halfedges import HalfEdges
 
@@ -151,7 +151,8 @@ def unit_scaled(X: np.ndarray) -> np.ndarray:
 
 def bbox_diagonal(X: np.ndarray) -> float:
     """The diagonal of the bounding box of the points X (n, 2)."""
-    return float(np.hypot(*(X.max(axis=0) - X.min(axis=0))))
+    lo, hi = column_bounds(X)
+    return float(np.hypot(*(hi - lo)))
 
 
 def _cross(u: np.ndarray, w: np.ndarray) -> np.ndarray:

@@ -14,6 +14,7 @@ from gpumorph.errors import SolverWarning
 from gpumorph.kernels import morph_kernels as MK
 from gpumorph.kernels import frame_kernels as FK
 from gpumorph.mesh import MeshPair
+from gpumorph.mesh.arrays import column_bounds
 from gpumorph.morph.batch import FrameBatch, Translation
 from gpumorph.morph.guesses import History, KeyFrames, key_intervals
 from gpumorph.morph.polar import ANGLE_MODES, WEIGHT_MODES, Polar, check_mode, make_report, thinnest_triangle, unit_frame
@@ -138,8 +139,8 @@ class Morph:
         ENDPOINT_TOLERANCE a SolverWarning names the thinnest triangle. No frame counts as
         solved after it (info None, no history)."""
         P, Q = self.pair.source, self.pair.target
-        X = np.vstack([P, Q])
-        diameter = max(float(np.linalg.norm(X.max(axis=0) - X.min(axis=0))), 1e-300)
+        (lo_p, hi_p), (lo_q, hi_q) = column_bounds(P), column_bounds(Q)
+        diameter = max(float(np.linalg.norm(np.maximum(hi_p, hi_q) - np.minimum(lo_p, lo_q))), 1e-300)
         error = 0.0
         for t, goal in ((0.0, P), (1.0, Q)):
             V = self.solve_block([t], cold=True)[0].numpy()

@@ -13,6 +13,7 @@ import numpy as np
 import warp as wp
 
 from gpumorph.errors import UsageError
+from gpumorph.mesh.arrays import column_bounds
 
 __all__ = [
     "FRAME_CACHE_BYTES",
@@ -131,7 +132,7 @@ def vertex_bounds(V) -> tuple[float, float, float, float]:
     V = np.asarray(V)
     if len(V) == 0:
         return (np.inf, -np.inf, np.inf, -np.inf)
-    lo, hi = V.min(axis=0), V.max(axis=0)
+    lo, hi = column_bounds(V)
     return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
 
 

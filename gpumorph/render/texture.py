@@ -19,6 +19,7 @@ import numpy as np
 
 from gpumorph.easing import Ease
 from gpumorph.errors import UsageError
+from gpumorph.mesh.arrays import column_bounds
 
 __all__ = ["DEFAULT_ANISOTROPY", "UV_FITS", "Texturing", "as_rgba8", "fit_uv", "load_image", "pixel_uv", "premultiply",
            "uv_for"]
@@ -107,7 +108,7 @@ def fit_uv(points) -> np.ndarray:
     """UVs that map the bounding box of ``points`` (n, 2) onto the whole image (each axis on
     its own: a box of another aspect than the image's stretches the picture)."""
     points = _points(points)
-    low, high = points.min(axis=0), points.max(axis=0)
+    low, high = column_bounds(points)
     extent = high - low
     if not (extent > 0).all():
         raise UsageError("the positions span no area (zero width or height): no image rectangle to fit")
