@@ -38,7 +38,7 @@ class DualGraph:
     edges: np.ndarray = field(repr=False, default=None)
     edge_of: np.ndarray = field(repr=False, default=None)
     _keys: np.ndarray = field(repr=False, default=None)
-    _tree0: np.ndarray = field(repr=False, default=None)  # BFS predecessors from triangle 0 (one component)
+    _tree0: tuple = field(repr=False, default=None)  # (order, pred) of a BFS from triangle 0 (one component)
 
     @property
     def n_components(self) -> int:
@@ -90,7 +90,7 @@ def dual_graph(triangles: np.ndarray, halves=None) -> DualGraph:
         # the angles' tree for the default root), at a third of a components pass's cost. The
         # matrix is symmetric, so the directed search is the undirected one, bit for bit.
         tree = _search(matrix, 0)
-    if tree is not None and np.all(tree >= 0):
+    if tree is not None and len(tree[0]) == m:
         labels, roots = np.zeros(m, dtype=np.int64), np.zeros(1, dtype=np.int64)
     else:
         tree = None
@@ -103,38 +103,39 @@ def dual_graph(triangles: np.ndarray, halves=None) -> DualGraph:
     return DualGraph(m, pairs, shared, labels, roots, matrix, edges=edges, edge_of=halves.edge_ids(), _tree0=tree)
 
 
-def _search(matrix: sp.csr_matrix, root: int) -> np.ndarray:
-    """Breadth-first predecessors from `root` in a symmetric matrix's graph (int64; the root
-    points to itself, unreached nodes are negative)."""
-    _, pred = csgraph.breadth_first_order(matrix, root, directed=True, return_predecessors=True)
+def _search(matrix: sp.csr_matrix, root: int) -> tuple[np.ndarray, np.ndarray]:
+    """(order, pred): a breadth-first search from `root` in a symmetric matrix's graph, the
+    nodes reached in the order visited and every node's predecessor (int64; the root points to
+    itself, unreached nodes are negative)."""
+    order, pred = csgraph.breadth_first_order(matrix, root, directed=True, return_predecessors=True)
     pred = pred.astype(np.int64)
     pred[root] = root
-    return pred
+    return order.astype(np.int64), pred
 
 
-def _bfs_tree(graph: DualGraph, roots: np.ndarray) -> np.ndarray:
-    """Predecessor of each triangle in a breadth-first forest from `roots` (roots point to
-    themselves). One BFS from a virtual node joined to every root covers all components."""
+def _bfs_tree(graph: DualGraph, roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(order, pred): a breadth-first forest from `roots`, every triangle in the order visited
+    (the roots first, then level by level) and its predecessor (roots point to themselves).
+    One BFS from a virtual node joined to every root covers all components."""
     m = graph.n_triangles
     if len(roots) == 1:  # one component: a plain BFS from its root (the same tree)
         if roots[0] == 0 and graph._tree0 is not None:
-            return graph._tree0.copy()
-        pred = _search(graph._matrix, int(roots[0]))
-        if np.any(pred < 0):
-            raise RuntimeError("BFS did not reach every triangle")
-        return pred
-    hub = sp.coo_matrix(
-        (np.ones(len(roots), dtype=np.int8), (np.full(len(roots), m), roots)), shape=(m + 1, m + 1)
-    )
-    base = graph._matrix
-    big = sp.bmat([[base, None], [None, sp.csr_matrix((1, 1), dtype=np.int8)]], format="csr")
-    big = (big + hub + hub.T).tocsr()
-    _, pred = csgraph.breadth_first_order(big, m, directed=True, return_predecessors=True)  # symmetric
-    pred = pred[:m].astype(np.int64)
-    pred[roots] = roots
-    if np.any(pred < 0):
+            order, pred = graph._tree0
+            return order, pred.copy()
+        order, pred = _search(graph._matrix, int(roots[0]))
+    else:
+        hub = sp.coo_matrix(
+            (np.ones(len(roots), dtype=np.int8), (np.full(len(roots), m), roots)), shape=(m + 1, m + 1)
+        )
+        base = graph._matrix
+        big = sp.bmat([[base, None], [None, sp.csr_matrix((1, 1), dtype=np.int8)]], format="csr")
+        big = (big + hub + hub.T).tocsr()
+        order, pred = csgraph.breadth_first_order(big, m, directed=True, return_predecessors=True)  # symmetric
+        order, pred = order[1:].astype(np.int64), pred[:m].astype(np.int64)  # the hub left out
+        pred[roots] = roots
+    if len(order) != m or np.any(pred < 0):
         raise RuntimeError("BFS did not reach every triangle")
-    return pred
+    return order, pred
 
 
 def _sum_to_root(values: np.ndarray, pred: np.ndarray) -> np.ndarray:
@@ -151,6 +152,44 @@ def _sum_to_root(values: np.ndarray, pred: np.ndarray) -> np.ndarray:
         anc = nxt
 
 
+# breadth-first levels summed one numpy step each, up to this many; deeper trees (long strips)
+# finish by pointer jumping
+MAX_LEVEL_STEPS = 20_000
+
+
+def _sum_down_levels(values: np.ndarray, order: np.ndarray, pred: np.ndarray, n_roots: int) -> np.ndarray:
+    """_sum_to_root of integer `values` for a breadth-first forest, level by level.
+
+    In visiting order the nodes come level by level and a node's predecessor comes before it,
+    at non-decreasing positions. So each next level ends where the predecessors' positions
+    leave the current one, and one vectorised step adds the predecessors' sums to it: O(m)
+    work in all and one step a level, against log2(depth) passes over every node. Integer
+    sums: the same values as pointer jumping, in any order."""
+    m = len(order)
+    position = np.empty(m, dtype=np.int64)
+    position[order] = np.arange(m, dtype=np.int64)
+    before = position[pred[order]]  # the predecessor's position, for each position
+    before[:n_roots] = -1
+    acc = values[order].astype(np.int64)
+    high, steps = n_roots, 0
+    while high < m and steps < MAX_LEVEL_STEPS:
+        nxt = int(np.searchsorted(before, high, side="left"))  # the first node of a later level
+        acc[high:nxt] += acc[before[high:nxt]]
+        high, steps = nxt, steps + 1
+    if high < m:
+        # a deep tree: the rest by pointer jumping below one root of value 0, each node whose
+        # predecessor is summed already starting from that sum
+        parent = before[high:]
+        attached = parent < high
+        rest = acc[high:]
+        rest[attached] += acc[parent[attached]]
+        below = np.where(attached, 0, parent - high + 1)
+        acc[high:] = _sum_to_root(np.concatenate([[0], rest]), np.concatenate([[0], below]))[1:]
+    out = np.empty(m, dtype=np.int64)
+    out[order] = acc
+    return out
+
+
 def assign_angles(
     angle0: np.ndarray, graph: DualGraph, mode: str = "coherent", root: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -165,7 +204,7 @@ def assign_angles(
     if not 0 <= root < graph.n_triangles:
         raise ValueError(f"root triangle {root} is out of range (0..{graph.n_triangles - 1})")
     roots[graph.labels[root]] = root
-    pred = _bfs_tree(graph, roots)
+    order, pred = _bfs_tree(graph, roots)
     if mode == "naive":
         return a0.copy(), pred
     if mode != "coherent":
@@ -173,7 +212,7 @@ def assign_angles(
     # k[v] = k[pred v] + round((a0[pred v] - a0[v]) / 2 pi): integers, so no rounding drift.
     step = np.rint((a0[pred] - a0) / TWO_PI).astype(np.int64)
     step[roots] = 0
-    k = _sum_to_root(step, pred)
+    k = _sum_down_levels(step, order, pred, len(roots))
     return a0 + TWO_PI * k, pred
 
 

@@ -98,6 +98,33 @@ def test_coherent_angles_do_not_depend_on_root(device):
         np.testing.assert_allclose(shift, 2 * np.pi * k, atol=1e-9)
 
 
+@pytest.mark.parametrize("cap", [0, 1, 7, None])
+def test_sums_down_the_bfs_levels_equal_pointer_jumping(monkeypatch, cap):
+    """The angles' offsets summed level by level (and, past MAX_LEVEL_STEPS levels, by pointer
+    jumping below the summed ones) equal the plain pointer jumping, with one and two components
+    and roots other than the lowest triangle."""
+    from gpumorph import topology
+
+    if cap is not None:
+        monkeypatch.setattr(topology, "MAX_LEVEL_STEPS", cap)
+    a, b = gallery.example("spiral", 600), gallery.example("rigid", 300)
+    offset = b.source.max(axis=0) - a.source.min(axis=0) + 1.0
+    both = MeshPair(np.vstack([a.source + offset, b.source]), np.vstack([a.target + offset, b.target]),
+                    np.vstack([a.triangles, b.triangles + a.n_vertices]))
+    rng = np.random.default_rng(3)
+    for pair in (a, both):
+        graph = topology.dual_graph(pair.triangles)
+        for roots in (graph.roots, graph.roots + 5):
+            order, pred = topology._bfs_tree(graph, roots)
+            assert sorted(order.tolist()) == list(range(pair.n_triangles))
+            assert np.all(pred[roots] == roots)
+            step = rng.integers(-3, 4, pair.n_triangles)
+            step[roots] = 0
+            levels = topology._sum_down_levels(step, order, pred, len(roots))
+            assert np.array_equal(levels, topology._sum_to_root(step, pred))
+            assert np.any(levels != 0)
+
+
 def _degenerate_frames(morph, frames=101):
     return sum(int((morph.signed_areas(morph.vertices(t)) <= 0).sum()) for t in np.linspace(0, 1, frames))
 
