@@ -93,6 +93,13 @@ for _v in (wp.vec2f, wp.vec2d):
 
 
 @wp.kernel
+def count_up(values: wp.array(dtype=wp.int32)):
+    """values[i] = i (the payload of an index sort)."""
+    i = wp.tid()
+    values[i] = i
+
+
+@wp.kernel
 def extract_key(
     x: wp.array(dtype=wp.vec2d), f: int, batch: int, labels: wp.array(dtype=wp.int32),
     shifts: wp.array(dtype=wp.vec2d), out: wp.array(dtype=wp.vec2f),

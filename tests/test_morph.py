@@ -125,6 +125,16 @@ def test_sums_down_the_bfs_levels_equal_pointer_jumping(monkeypatch, cap):
             assert np.any(levels != 0)
 
 
+def test_corners_by_vertex_are_a_stable_sort_of_the_triangles(device):
+    """The RHS gather's corner order, sorted on the device: numpy's stable argsort."""
+    from gpumorph.morph.morph import corners_by_vertex
+
+    F = gallery.example("ring", 3000).triangles
+    corners = corners_by_vertex(F, device)
+    assert corners.device == wp.get_device(device) and corners.shape == (F.size,)
+    assert np.array_equal(corners.numpy(), np.argsort(F.ravel(), kind="stable"))
+
+
 def _degenerate_frames(morph, frames=101):
     return sum(int((morph.signed_areas(morph.vertices(t)) <= 0).sum()) for t in np.linspace(0, 1, frames))
 

@@ -40,6 +40,21 @@ def parse_anchor(anchor: str, n_vertices: int) -> int | None:
     raise ValueError(f"unknown anchor {anchor!r}: expected 'centroid' or 'vertex:K'")
 
 
+def corners_by_vertex(F: np.ndarray, device) -> wp.array:
+    """The corners 3 t + l of triangles F (m, 3), grouped by vertex, in increasing order within
+    each vertex (a stable sort by F.ravel()): wp.array int32 on `device`, by Warp's stable radix
+    sort there (on CUDA, milliseconds where numpy's stable argsort takes about a second at 16M
+    triangles)."""
+    flat = F.ravel().astype(np.int32)
+    count = len(flat)
+    keys = wp.empty(2 * count, dtype=wp.int32, device=device)  # radix_sort_pairs works in the second half
+    values = wp.empty(2 * count, dtype=wp.int32, device=device)
+    wp.copy(keys, wp.array(flat, dtype=wp.int32, device=device), count=count)
+    wp.launch(FK.count_up, dim=count, inputs=[values], device=device)
+    wp.utils.radix_sort_pairs(keys, values, count)
+    return wp.clone(values[:count])  # not a view: the sort's scratch halves are freed
+
+
 class Morph:
     """As-rigid-as-possible interpolation of a MeshPair with coherent (or naive) angles.
 
@@ -98,9 +113,8 @@ class Morph:
         self._rhs = wp.zeros(n, dtype=wp.vec2d, device=d)
         self._affines = wp.zeros(m, dtype=wp.mat22d, device=d)
         # the corners (3 T + l) at each vertex, grouped by vertex, for the RHS gather
-        corners = np.argsort(F.ravel(), kind="stable").astype(np.int32)
+        self._corners = corners_by_vertex(F, d)
         offsets = np.concatenate([[0], np.cumsum(np.bincount(F.ravel(), minlength=n))]).astype(np.int32)
-        self._corners = wp.array(corners, dtype=wp.int32, device=d)
         self._corner_offsets = wp.array(offsets, dtype=wp.int32, device=d)
         self._areas = wp.zeros(m, dtype=wp.float64, device=d)
         # iterative solves of single frames start from the last frames' solutions
