@@ -22,7 +22,10 @@
 #   coarse   issue 16: the polar part's rows with a coarsest level of up to 2,500 rows (two
 #            levels fewer at 1M), then the default's per-kernel times
 #   profile  issue 16: where the set-up goes at 1M triangles on CUDA, grid and polar
-#            (profile_setup.py: cProfile of Morph and of the key frames)
+#            (profile_setup.py: cProfile of Morph and of the key frames), then what its solves
+#            cost first and warm (bench_endpoints.py: the endpoint check, blocks of 2 and 8)
+#   presets  issue 16: bench_encode.py's ceiling and export rows for x264 fast, veryfast and
+#            ultrafast at 1M triangles and 4K (the eighth session measured medium only)
 #   png      issue 16: bench_render.py at 1M triangles, 4K, 120 frames, PNG only: the stages of
 #            a frame and the whole export
 # Each part writes OUTDIR/<name>.txt and a line in OUTDIR/perf.txt. A machine taken back
@@ -118,6 +121,14 @@ if want profile; then
         --top 60 > "$out/profile_setup_1m_$layout.txt" 2>&1
     echo "profile_setup 1M $layout: exit $? ($(head -1 "$out/profile_setup_1m_$layout.txt"))" | tee -a "$out/perf.txt"
   done
+  timeout "$(clip 120)" python3 "$here/bench_endpoints.py" --triangles 1000000 --layouts grid,polar --device cuda:0 \
+      > "$out/bench_endpoints_1m.txt" 2>&1
+  echo "bench_endpoints 1M: exit $?" | tee -a "$out/perf.txt"
+fi
+if want presets; then
+  timeout "$(clip 150)" python3 "$here/bench_encode.py" --size 4k --frames 120 --triangles 1000000 --samples 4 \
+      --device cuda:0 --presets fast,veryfast,ultrafast --jobs 1 --no-png 2>&1 | grep -v WARNING > "$out/bench_encode_presets.txt"
+  echo "bench_encode presets: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
 fi
 if want png; then
   timeout "$(clip 200)" python3 "$here/bench_render.py" --triangles 1000000 --size 4k --samples 4 --frames 120 \

@@ -65,3 +65,16 @@ def test_bench_morph_takes_the_strength_the_key_points_and_the_coarsest_level(ho
     rows = json.loads(out.read_text())
     assert [row["solver"] for row in rows] == ["direct", "amg", "amg b4", "amg b4k"]
     assert all(row["error_rel_diameter"] <= 1e-6 for row in rows)
+
+
+def test_bench_endpoints_times_the_setups_solves(host_device, tmp_path, capsys):
+    out = tmp_path / "rows.json"
+    rows = load("bench_endpoints").main(["--triangles", "3000", "--layouts", "grid", "--device", host_device,
+                                         "--json", str(out)])
+    assert [row["layout"] for row in json.loads(out.read_text())] == ["grid"]
+    row = rows[0]
+    assert row["setup_s"] > row["ends_again_s"] > 0 and row["keys"] > 2 and row["keys_again_s"] > 0
+    # a cold solve's iterations depend on its frames alone: the block's are at least the one frame's
+    assert row["block2_iterations"] >= row["one_iterations"] >= 1
+    assert row["block8_iterations"] == row["block2_iterations"]  # t = 0 and t = 1, repeated
+    assert "bench_endpoints" in capsys.readouterr().out
