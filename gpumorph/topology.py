@@ -2,8 +2,9 @@
 Algorithm 1) and the dual loops whose winding numbers show why a coherent choice can fail.
 
 Everything here is vectorised numpy/scipy: the breadth-first order comes from
-scipy.sparse.csgraph and the angle offsets are summed down the BFS tree by pointer jumping,
-so a million triangles take seconds, with no recursion and no Python loop over triangles.
+scipy.sparse.csgraph and the angle offsets are summed down the BFS tree one level at a time
+(pointer jumping for what lies below MAX_LEVEL_STEPS levels), so a million triangles take a
+fraction of a second, with no recursion and no Python loop over triangles.
 """
 from __future__ import annotations
 
