@@ -1206,3 +1206,17 @@ def test_the_dual_graph_reuses_validations_half_edges_only_while_they_describe_t
     replaced.triangles = replaced.triangles.copy()
     assert replaced.take_halfedges() is None
     assert pickle.loads(pickle.dumps(replaced))._halves == (None, None)
+
+
+def test_column_bounds_are_numpys_bounds_along_the_first_axis():
+    from gpumorph.mesh.arrays import column_bounds
+
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(1001, 2)) * [1e-3, 1e6]
+    for points in (X, X[::3], np.asfortranarray(X), X[:1]):
+        lo, hi = column_bounds(points)
+        assert np.array_equal(lo, points.min(axis=0)) and np.array_equal(hi, points.max(axis=0))
+    Y = X.copy()
+    Y[7, 1] = np.nan
+    lo, hi = column_bounds(Y)
+    assert lo[0] == X[:, 0].min() and np.isnan(lo[1]) and np.isnan(hi[1])
