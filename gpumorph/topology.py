@@ -39,7 +39,7 @@ class DualGraph:
     edges: np.ndarray = field(repr=False, default=None)
     edge_of: np.ndarray = field(repr=False, default=None)
     _keys: np.ndarray = field(repr=False, default=None)
-    _tree0: tuple = field(repr=False, default=None)  # (order, pred) of a BFS from triangle 0 (one component)
+    _tree0: tuple = field(repr=False, default=None)  # (order, pred) of the BFS from triangle 0, until used
 
     @property
     def n_components(self) -> int:
@@ -85,12 +85,10 @@ def dual_graph(triangles: np.ndarray, halves=None) -> DualGraph:
     indptr = np.concatenate([[0], np.cumsum(np.bincount(pairs[:, 0], minlength=m))])
     upper = sp.csr_matrix((np.ones(len(pairs), dtype=np.int8), pairs[:, 1], indptr), shape=(m, m))
     matrix = (upper + upper.T.tocsr()).tocsr()
-    tree = None
-    if m:
-        # most meshes are one piece: one breadth-first search from triangle 0 shows it (and is
-        # the angles' tree for the default root), at a third of a components pass's cost. The
-        # matrix is symmetric, so the directed search is the undirected one, bit for bit.
-        tree = _search(matrix, 0)
+    # most meshes are one piece: one breadth-first search from triangle 0 shows it (and is the
+    # angles' tree for the default root), at a third of a components pass's cost. The matrix is
+    # symmetric, so the directed search is the undirected one, bit for bit.
+    tree = _search(matrix, 0) if m else None
     if tree is not None and len(tree[0]) == m:
         labels, roots = np.zeros(m, dtype=np.int64), np.zeros(1, dtype=np.int64)
     else:
@@ -121,8 +119,8 @@ def _bfs_tree(graph: DualGraph, roots: np.ndarray) -> tuple[np.ndarray, np.ndarr
     m = graph.n_triangles
     if len(roots) == 1:  # one component: a plain BFS from its root (the same tree)
         if roots[0] == 0 and graph._tree0 is not None:
-            order, pred = graph._tree0
-            return order, pred.copy()
+            tree, graph._tree0 = graph._tree0, None  # dual_graph's search, taken (not kept twice)
+            return tree
         order, pred = _search(graph._matrix, int(roots[0]))
     else:
         hub = sp.coo_matrix(

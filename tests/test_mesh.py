@@ -1216,6 +1216,8 @@ def test_column_bounds_are_numpys_bounds_along_the_first_axis():
     for points in (X, X[::3], np.asfortranarray(X), X[:1]):
         lo, hi = column_bounds(points)
         assert np.array_equal(lo, points.min(axis=0)) and np.array_equal(hi, points.max(axis=0))
+    lo, hi = column_bounds(X[:400], X[400:], X[:0])  # over several arrays (an empty one among them)
+    assert np.array_equal(lo, X.min(axis=0)) and np.array_equal(hi, X.max(axis=0))
     Y = X.copy()
     Y[7, 1] = np.nan
     lo, hi = column_bounds(Y)

@@ -76,14 +76,14 @@ def test_no_explicit_zeros_reach_a_factorization():
     assert np.count_nonzero(morph.system.reduced_matrix().data == 0.0) == 0
 
 
-def test_the_pinned_matrix_is_identity_on_the_gauge_and_l_elsewhere():
+def test_the_pinned_matrix_is_identity_on_the_gauge_and_l_elsewhere(host_device):
     """The pinned matrix, built by editing L's gauge rows and columns, is D L D + (I - D) bit
     for bit, with one gauge vertex per component (two components here)."""
     a, b = gallery.example("spiral", 300), gallery.example("rigid", 300)
     offset = b.source.max(axis=0) - a.source.min(axis=0) + 1.0
     both = gpumorph.MeshPair(np.vstack([a.source + offset, b.source]), np.vstack([a.target + offset, b.target]),
                              np.vstack([a.triangles, b.triangles + a.n_vertices]))
-    system = Morph(both, device="cpu", solver="direct").system
+    system = Morph(both, device=host_device, solver="direct").system
     assert system.n_components == 2
     A, D = system.pinned_matrix(), sp.diags(system.free.astype(np.float64))
     expected = (D @ system.L @ D + sp.diags((~system.free).astype(np.float64))).tocsr()

@@ -6,13 +6,15 @@ import numpy as np
 from gpumorph.errors import MeshError
 
 
-def column_bounds(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi): the least and greatest entry of each column of a 2-D array X (at least one
-    row), one contiguous pass a column. numpy's X.min(axis=0) on (n, 2) points walks them with
-    a stride, 20-40 times slower (29 ms against under 1 ms at 500k points)."""
-    X = np.asarray(X)
-    columns = [np.ascontiguousarray(X[:, c]) for c in range(X.shape[1])]
-    return np.array([c.min() for c in columns]), np.array([c.max() for c in columns])
+def column_bounds(*arrays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi): the least and greatest entry of each column over the rows of all `arrays`
+    (2-D, the same columns, at least one row in all), one contiguous pass a column. numpy's
+    X.min(axis=0) on (n, 2) points walks them with a stride, 20-40 times slower (29 ms against
+    under 1 ms at 500k points)."""
+    arrays = [np.asarray(X) for X in arrays]
+    columns = [[np.ascontiguousarray(X[:, c]) for X in arrays if len(X)] for c in range(arrays[0].shape[1])]
+    return (np.array([min(x.min() for x in col) for col in columns]),
+            np.array([max(x.max() for x in col) for col in columns]))
 
 
 def as_points(X, which: str) -> np.ndarray:

@@ -64,8 +64,8 @@ def _grid_plan(lo: np.ndarray, hi: np.ndarray) -> list:
     level, so a pair of boxes is found at the level of the larger.
     """
     size = (hi - lo).max(axis=1)
-    origin, _ = column_bounds(lo)
-    extent = float((column_bounds(hi)[1] - origin).max())
+    origin, top = column_bounds(lo)[0], column_bounds(hi)[1]
+    extent = float((top - origin).max())
     if not extent > 0:  # every box one point: all pairs
         ids = np.arange(len(lo))
         return [(ids, ids, 0, ids + 1, np.full(len(lo), len(lo)))]
@@ -161,9 +161,8 @@ def points_in_boxes(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Itera
     (closed). A uniform grid of about one cell per point; each box looks up its rows of cells."""
     if len(points) == 0 or len(lo) == 0:
         return
-    (p_lo, p_hi), b_lo, b_hi = column_bounds(points), column_bounds(lo)[0], column_bounds(hi)[1]
-    origin = np.minimum(p_lo, b_lo)
-    extent = float((np.maximum(p_hi, b_hi) - origin).max())
+    origin, top = column_bounds(points, lo)[0], column_bounds(points, hi)[1]
+    extent = float((top - origin).max())
     if not extent > 0:
         yield np.repeat(np.arange(len(points)), len(lo)), np.tile(np.arange(len(lo)), len(points))
         return

@@ -43,8 +43,8 @@ def parse_anchor(anchor: str, n_vertices: int) -> int | None:
 def corners_by_vertex(F: np.ndarray, device) -> wp.array:
     """The corners 3 t + l of triangles F (m, 3), grouped by vertex, in increasing order within
     each vertex (a stable sort by F.ravel()): wp.array int32 on `device`, by Warp's stable radix
-    sort there (on CUDA, milliseconds where numpy's stable argsort takes about a second at 16M
-    triangles)."""
+    sort there, so that on CUDA the host no longer sorts (numpy's stable argsort took 0.06-0.09 s
+    at 1M triangles on the CPU machine, and grows with the mesh; not yet timed on a GPU)."""
     flat = F.ravel().astype(np.int32)
     count = len(flat)
     keys = wp.empty(2 * count, dtype=wp.int32, device=device)  # radix_sort_pairs works in the second half
@@ -153,8 +153,8 @@ class Morph:
         ENDPOINT_TOLERANCE a SolverWarning names the thinnest triangle. No frame counts as
         solved after it (info None, no history)."""
         P, Q = self.pair.source, self.pair.target
-        (lo_p, hi_p), (lo_q, hi_q) = column_bounds(P), column_bounds(Q)
-        diameter = max(float(np.linalg.norm(np.maximum(hi_p, hi_q) - np.minimum(lo_p, lo_q))), 1e-300)
+        lo, hi = column_bounds(P, Q)
+        diameter = max(float(np.linalg.norm(hi - lo)), 1e-300)
         error = 0.0
         for t, goal in ((0.0, P), (1.0, Q)):
             V = self.solve_block([t], cold=True)[0].numpy()

@@ -24,8 +24,7 @@ def check_mode(kind: str, value: str, choices) -> None:
 def unit_frame(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
     """(center, scale) with (X - center) / scale of unit size for both meshes: the middle of
     their common bounding box and its largest side (1 where that is 0)."""
-    (lo_p, hi_p), (lo_q, hi_q) = column_bounds(source), column_bounds(target)
-    lo, hi = np.minimum(lo_p, lo_q), np.maximum(hi_p, hi_q)
+    lo, hi = column_bounds(source, target)
     half = hi / 2 - lo / 2  # no overflow near the largest floats
     scale = 2 * float(half.max())
     return lo / 2 + hi / 2, scale if scale > 0 else 1.0

@@ -62,9 +62,8 @@ class NormalSystem:
         self.n = n_vertices
         # one breadth-first search shows a mesh in one piece, at a tenth of a components pass
         # (L is symmetric: the directed search is the undirected one)
-        reached = csgraph.breadth_first_order(L, 0, directed=True, return_predecessors=False) if n_vertices else []
-        if len(reached) == n_vertices:
-            n_comp, labels = (1 if n_vertices else 0), np.zeros(n_vertices, dtype=np.int64)
+        if n_vertices and len(csgraph.breadth_first_order(L, 0, directed=True, return_predecessors=False)) == n_vertices:
+            n_comp, labels = 1, np.zeros(n_vertices, dtype=np.int64)
         else:
             n_comp, labels = csgraph.connected_components(L, directed=False)
         self.labels = labels.astype(np.int64)
@@ -78,32 +77,18 @@ class NormalSystem:
 
     def pinned_matrix(self) -> sp.csr_matrix:
         """L with gauge rows and columns replaced by the identity: SPD, same solution."""
-        L, gauge = self.L, self.gauge
-        indptr, indices = L.indptr, L.indices
-        # only the gauge rows and columns change: zero them in a copy (their columns through
-        # the rows of their neighbours, L being symmetric with sorted rows), put 1 on their
-        # diagonals, drop the zeros. The same matrix as D L D + (I - D), bit for bit.
-        data = L.data.copy()
-        for g in gauge:
-            start, end = indptr[g], indptr[g + 1]
-            row = indices[start:end]
-            diagonal = start + np.searchsorted(row, g)
-            if diagonal >= end or indices[diagonal] != g:  # no diagonal entry: the general route
-                return self._pinned_by_products()
-            for r in row:
-                if r != g:
-                    position = indptr[r] + np.searchsorted(indices[indptr[r]:indptr[r + 1]], g)
-                    data[position] = 0.0
-            data[start:end] = 0.0
-            data[diagonal] = 1.0
-        A = sp.csr_matrix((data, indices.copy(), indptr.copy()), shape=L.shape)
-        A.eliminate_zeros()
-        A.has_sorted_indices = True
-        return A
-
-    def _pinned_by_products(self) -> sp.csr_matrix:
-        D = sp.diags(self.free.astype(np.float64))
-        A = (D @ self.L @ D + sp.diags((~self.free).astype(np.float64))).tocsr()
+        L, free = self.L, self.free
+        # L's entries where row and column are free, 1 on the gauge diagonals, the rest dropped:
+        # D L D + (I - D) bit for bit, in one pass over the entries instead of two products
+        rows = np.repeat(np.arange(self.n), np.diff(L.indptr))
+        gauge_diagonal = (rows == L.indices) & ~free[rows]
+        if np.count_nonzero(gauge_diagonal) < len(self.gauge):  # a gauge row without a diagonal entry
+            D = sp.diags(free.astype(np.float64))
+            A = (D @ L @ D + sp.diags((~free).astype(np.float64))).tocsr()
+        else:
+            data = np.where(free[rows] & free[L.indices], L.data, 0.0)
+            data[gauge_diagonal] = 1.0
+            A = sp.csr_matrix((data, L.indices.copy(), L.indptr.copy()), shape=L.shape)
         A.eliminate_zeros()
         A.sort_indices()
         return A
