@@ -9,8 +9,11 @@ export, for PNG and x264 presets, and chunked parallel x264 (--encode-jobs) agai
     export uses (PngSequence; VideoWriter, or ChunkedVideoWriter for jobs > 1): writer start-up,
     encoding and the final rename, nothing else.
 (b) export: the whole `render_animation` call through the public API (its own GL context,
-    renderer, solves, readback, encoder start-up), with the Morph built beforehand and a fixed
-    view (--fit-view adds the view-fitting pass).
+    renderer, solves, readback, encoder start-up), with the Morph set up beforehand, its key
+    frames included (issue 16 counts them in the set-up; (a)'s frames are solved the export's
+    way first), and a fixed view (--fit-view adds the view-fitting pass). --cold-png adds a
+    PNG export of a Morph just built, which solves its key frames and first block inside the
+    export, as a first export does.
 (c) chunked: x264 at --chunk-preset (medium) with --encode-jobs J for each J of --jobs up to the
     usable cores: ceiling and export as above, and the export's speedup over J = 1.
 
@@ -39,15 +42,21 @@ from gpumorph.render import Renderer, create_context, fit_view
 
 
 def precompute(morph, ctx, size, samples, frames, view, yuv420):
-    """The frames of the export, rendered once: (RGB images, YUV 4:2:0 bytes or None)."""
+    """The frames of the export, rendered once: (RGB images, YUV 4:2:0 bytes or None).
+
+    They are solved as the export solves them (``frame_sequence``: aligned blocks, from the key
+    frames), so the key frames, which issue 16 counts in the set-up, and the block solver's
+    first use are paid here, before any row."""
     on_device = wp.get_device(morph.device).is_cuda
     renderer = Renderer(ctx, morph.triangles, morph.angles, size=size, samples=samples, view=view)
     yuv420 = yuv420 and renderer.supports_yuv420
     rgb, yuv = [], []
+    times = np.linspace(0.0, 1.0, frames)
     try:
-        for t in np.linspace(0.0, 1.0, frames):
-            V = morph.vertices_device(t) if on_device else morph.vertices(t)
+        for k, V in morph.frame_sequence(times):
+            t = float(times[k])
             draw = renderer.render_device if on_device else renderer.render
+            V = V if on_device else V.numpy()
             rgb.append(draw(V, t))
             if yuv420:
                 yuv.append(draw(V, t, yuv420=True))
@@ -104,6 +113,8 @@ def main(argv=None):
     parser.add_argument("--jobs", default="1,2,4,8,16", help="encode jobs of (c), those up to the usable cores")
     parser.add_argument("--no-png", action="store_true", help="skip the PNG rows")
     parser.add_argument("--fit-view", action="store_true", help="exports fit their view (one more solve pass)")
+    parser.add_argument("--cold-png", action="store_true",
+                        help="a PNG row more: the export of a Morph just built (its key frames solved in the export)")
     parser.add_argument("--repeat", type=int, default=1, help="best of R runs per row (default 1)")
     parser.add_argument("--folder", default=None, help="where the outputs go (default: a temporary folder)")
     args = parser.parse_args(argv)
@@ -126,8 +137,8 @@ def main(argv=None):
     start = time.perf_counter()
     rgb, yuv = precompute(morph, ctx, size, args.samples, args.frames, view, yuv420=True)
     ctx.release()
-    print(f"# frames precomputed in {time.perf_counter() - start:.1f} s "
-          f"({'YUV 4:2:0 from the GPU' if yuv is not None else 'RGB: no GPU YUV route'} for MP4)")
+    print(f"# frames precomputed in {time.perf_counter() - start:.1f} s, the export's way (its key frames: "
+          f"{morph.key_seconds:.2f} s) ({'YUV 4:2:0 from the GPU' if yuv is not None else 'RGB: no GPU YUV route'} for MP4)")
     video_frames, yuv_size = (yuv, size) if yuv is not None else (rgb, None)
     folder = args.folder or tempfile.mkdtemp(prefix="bench_encode_")
     os.makedirs(folder, exist_ok=True)
@@ -147,6 +158,12 @@ def main(argv=None):
             export = best(args.repeat, lambda: export_rate(morph, os.path.join(folder, "e_####.png"), args.frames,
                                                            size, args.samples, export_view))
             row("png", png_workers(), ceiling, export)
+            if args.cold_png:
+                fresh = Morph(pair, device=device)
+                export = export_rate(fresh, os.path.join(folder, "e_cold_####.png"), args.frames, size,
+                                     args.samples, export_view)
+                row("png, cold Morph", png_workers(), ceiling, export)
+                del fresh
         for preset in [p for p in args.presets.split(",") if p]:
             settings = {**common, "preset": preset, "encode_jobs": 1, "encoder": "x264"}
             path, out = os.path.join(folder, f"c_{preset}.mp4"), os.path.join(folder, f"e_{preset}.mp4")

@@ -26,8 +26,10 @@
 #            cost first and warm (bench_endpoints.py: the endpoint check, blocks of 2 and 8)
 #   presets  issue 16: bench_encode.py's ceiling and export rows for x264 fast, veryfast and
 #            ultrafast at 1M triangles and 4K (the eighth session measured medium only)
-#   png      issue 16: bench_render.py at 1M triangles, 4K, 120 frames, PNG only: the stages of
-#            a frame and the whole export
+#   png      issue 16: bench_encode.py's PNG rows at 1M triangles, 4K, 120 frames (the ceiling,
+#            the export of a set-up Morph, and that of a Morph just built, which solves its key
+#            frames in the export), then bench_render.py there: the stages of a frame and the
+#            whole export
 # Each part writes OUTDIR/<name>.txt and a line in OUTDIR/perf.txt. A machine taken back
 # mid-run returns nothing: where that happens, run the parts in separate calls.
 set -uo pipefail
@@ -131,6 +133,9 @@ if want presets; then
   echo "bench_encode presets: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
 fi
 if want png; then
+  timeout "$(clip 120)" python3 "$here/bench_encode.py" --size 4k --frames 120 --triangles 1000000 --samples 4 \
+      --device cuda:0 --presets "" --jobs "" --cold-png 2>&1 | grep -v WARNING > "$out/bench_encode_png.txt"
+  echo "bench_encode PNG (warm and cold Morph): exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
   timeout "$(clip 200)" python3 "$here/bench_render.py" --triangles 1000000 --size 4k --samples 4 --frames 120 \
       --device cuda:0 --no-reference 2>&1 | grep -v WARNING > "$out/bench_render_png.txt"
   echo "bench_render PNG: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"

@@ -78,3 +78,16 @@ def test_bench_endpoints_times_the_setups_solves(host_device, tmp_path, capsys):
     assert row["block2_iterations"] >= row["one_iterations"] >= 1
     assert row["block8_iterations"] == row["block2_iterations"]  # t = 0 and t = 1, repeated
     assert "bench_endpoints" in capsys.readouterr().out
+
+
+def test_bench_encode_solves_the_export_path_before_its_rows(host_device, tmp_path, capsys):
+    load("bench_encode").main(["--size", "64x36", "--frames", "6", "--triangles", "500", "--samples", "0",
+                               "--device", host_device, "--presets", "", "--jobs", "", "--cold-png",
+                               "--folder", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert "the export's way (its key frames:" in out
+    rows = {line.strip().split("  ")[0]: line.split() for line in out.splitlines()
+            if line.strip().startswith("png")}
+    assert set(rows) == {"png", "png, cold Morph"}
+    assert all(float(fields[-2]) > 0 for fields in rows.values())  # export / ceiling
+    assert len(list(tmp_path.glob("e_cold_*.png"))) == 6 and len(list(tmp_path.glob("e_*.png"))) == 12
