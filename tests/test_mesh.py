@@ -1222,3 +1222,26 @@ def test_column_bounds_are_numpys_bounds_along_the_first_axis():
     Y[7, 1] = np.nan
     lo, hi = column_bounds(Y)
     assert lo[0] == X[:, 0].min() and np.isnan(lo[1]) and np.isnan(hi[1])
+
+
+@pytest.mark.parametrize("shuffle", ["none", "triangles", "vertices"])
+def test_halfedge_sort_routes_give_the_same_stable_order(shuffle):
+    from gpumorph.mesh.halfedges import HalfEdges, is_local, _stable_order
+
+    pair = gallery.vortex(20000, layout="polar")
+    F, n = pair.triangles, pair.n_vertices
+    rng = np.random.default_rng(3)
+    if shuffle == "triangles":
+        F = F[rng.permutation(len(F))]
+    elif shuffle == "vertices":
+        F = rng.permutation(n)[F]
+    halves = HalfEdges(F, n)
+    lo, hi = np.minimum(halves.tail, halves.head), np.maximum(halves.tail, halves.head)
+    key = lo * n + hi
+    assert is_local(lo, n) == (shuffle == "none")
+    expected = np.lexsort((np.arange(len(key)), key))  # by key, then by half-edge: stable
+    for local in (True, False):
+        order, sorted_key = _stable_order(key, n, local)
+        assert np.array_equal(order, expected) and np.array_equal(sorted_key, key[expected])
+    assert np.array_equal(halves.order, expected)
+    assert (halves.counts == 2).sum() > 0  # ties: inner edges, each with two half-edges

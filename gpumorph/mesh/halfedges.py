@@ -12,6 +12,36 @@ _INT64_MAX = int(np.iinfo(np.int64).max)
 _KEY_VERTICES = 3_037_000_499
 
 
+# A mesh whose nearby half-edges have nearby smallest vertices: the sampled half-edges' median
+# jump in it is below this fraction of the vertices.
+_LOCAL_JUMP = 0.01
+_SAMPLE_STRIDE = 97
+
+
+def is_local(lo: np.ndarray, n: int) -> bool:
+    """Whether the half-edges' smallest vertices ``lo`` change little from one half-edge to a
+    nearby one: meshes from grids, generators and most files, whose keys come in long sorted
+    runs, against a shuffled order of the triangles or of the vertices (a millisecond at 1M)."""
+    sample = lo[::_SAMPLE_STRIDE]
+    return len(sample) < 2 or float(np.median(np.abs(np.diff(sample)))) < _LOCAL_JUMP * n
+
+
+def _stable_order(key: np.ndarray, n: int, local: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(order, key[order]): the stable sort of the edge keys ``key`` (< n * n).
+
+    Two routes to the same order. numpy's stable argsort (timsort) takes long sorted runs
+    fast: at 1M triangles on the 2-core CPU machine 0.04 s (the grid vortex) and 0.11 s (the
+    polar one) against 0.26-0.29 s for the other route. In a shuffled order it takes 0.30-0.46
+    s: there, where (key, h) fit one int64, a plain sort of the packed values (key * 3m + h)
+    gives the same order in 0.26-0.29 s."""
+    count = len(key)
+    if local or n * n * count > _INT64_MAX:
+        order = np.argsort(key, kind="stable")
+        return order, key[order]
+    packed = np.sort(key * count + np.arange(count, dtype=np.int64))
+    return packed % count, packed // count
+
+
 class HalfEdges:
     """The 3m half-edges of F (m, 3) grouped by undirected edge (a stable sort by key).
 
@@ -33,15 +63,7 @@ class HalfEdges:
         else:
             key_lo, key_hi = lo, hi
         key = key_lo * n + key_hi
-        count = len(key)
-        if n * n * count <= _INT64_MAX:
-            # (key, h) packed in one int64: a plain sort of values (much faster than a stable
-            # argsort) gives exactly the stable order by key.
-            packed = np.sort(key * count + np.arange(count, dtype=np.int64))
-            self.order, key = packed % count, packed // count
-        else:
-            self.order = np.argsort(key, kind="stable")
-            key = key[self.order]
+        self.order, key = _stable_order(key, n, local=is_local(key_lo, n))
         first = np.ones(len(key), dtype=bool)
         first[1:] = key[1:] != key[:-1]
         self.starts = np.flatnonzero(first)

@@ -6,7 +6,7 @@ import numpy as np
 from gpumorph.errors import MeshError
 from gpumorph.mesh.arrays import as_points, as_triangles, column_bounds
 from gpumorph.mesh.embedding import DEGENERATE_RATIO, check_embedding
-from gpumorph.mesh.halfedges import HalfEdges
+from gpumorph.mesh.halfedges import HalfEdges, is_local
 
 # Up to this many vertices a triangle's sorted corners (i, j, k) fit one int64 key, (i n + j) n + k.
 _ONE_KEY_VERTICES = 2_000_000
@@ -119,8 +119,9 @@ def _repeated_triangles(F: np.ndarray, n: int):
     mid = a + b + c - lo - hi
     if n <= _ONE_KEY_VERTICES:
         key = (lo * n + mid) * n + hi
-        # Whether any triangle repeats, from a fast sort of the keys; the order only if so.
-        ordered = np.sort(key)
+        # Whether any triangle repeats, from a fast sort of the keys (timsort where the
+        # triangles come in order: 0.005-0.03 s at 1M against 0.07); the order only if so.
+        ordered = np.sort(key, kind="stable" if is_local(lo, n) else "quicksort")
         if not (ordered[1:] == ordered[:-1]).any():
             return None
         order = np.argsort(key, kind="stable")
