@@ -1225,8 +1225,8 @@ def test_column_bounds_are_numpys_bounds_along_the_first_axis():
 
 
 @pytest.mark.parametrize("shuffle", ["none", "triangles", "vertices"])
-def test_halfedge_sort_routes_give_the_same_stable_order(shuffle):
-    from gpumorph.mesh.halfedges import HalfEdges, is_local, _stable_order
+def test_halfedge_sort_routes_give_the_samestable_edge_order(shuffle):
+    from gpumorph.mesh.halfedges import HalfEdges, is_local, stable_edge_order
 
     pair = gallery.vortex(20000, layout="polar")
     F, n = pair.triangles, pair.n_vertices
@@ -1241,7 +1241,7 @@ def test_halfedge_sort_routes_give_the_same_stable_order(shuffle):
     assert is_local(lo, n) == (shuffle == "none")
     expected = np.lexsort((np.arange(len(key)), key))  # by key, then by half-edge: stable
     for local in (True, False):
-        order, sorted_key = _stable_order(key, n, local)
+        order, sorted_key = stable_edge_order(key, n, local)
         assert np.array_equal(order, expected) and np.array_equal(sorted_key, key[expected])
     assert np.array_equal(halves.order, expected)
     assert (halves.counts == 2).sum() > 0  # ties: inner edges, each with two half-edges

@@ -26,7 +26,7 @@ def is_local(lo: np.ndarray, n: int) -> bool:
     return len(sample) < 2 or float(np.median(np.abs(np.diff(sample)))) < _LOCAL_JUMP * n
 
 
-def _stable_order(key: np.ndarray, n: int, local: bool) -> tuple[np.ndarray, np.ndarray]:
+def stable_edge_order(key: np.ndarray, n: int, local: bool) -> tuple[np.ndarray, np.ndarray]:
     """(order, key[order]): the stable sort of the edge keys ``key`` (< n * n).
 
     Two routes to the same order. numpy's stable argsort (timsort) takes long sorted runs
@@ -63,7 +63,7 @@ class HalfEdges:
         else:
             key_lo, key_hi = lo, hi
         key = key_lo * n + key_hi
-        self.order, key = _stable_order(key, n, local=is_local(key_lo, n))
+        self.order, key = stable_edge_order(key, n, local=is_local(key_lo, n))
         first = np.ones(len(key), dtype=bool)
         first[1:] = key[1:] != key[:-1]
         self.starts = np.flatnonzero(first)
