@@ -67,9 +67,10 @@ class DualGraph:
         return self.shared[k]
 
 
-def dual_graph(triangles: np.ndarray, halves=None) -> DualGraph:
+def dual_graph(triangles: np.ndarray, halves=None, edge_of: np.ndarray | None = None) -> DualGraph:
     """Build the dual graph of (m, 3) triangles (edges shared by more than two triangles
-    raise MeshError). halves: their HalfEdges where already sorted (MeshPair.take_halfedges)."""
+    raise MeshError). halves: their HalfEdges where already sorted (MeshPair.take_halfedges);
+    edge_of: their ``edge_ids()`` where already computed."""
     F = np.asarray(triangles, dtype=np.int64)
     m = len(F)
     if halves is None:
@@ -99,7 +100,8 @@ def dual_graph(triangles: np.ndarray, halves=None) -> DualGraph:
         # lowest triangle index of its component.
         roots = np.full(labels.max() + 1 if m else 0, -1, dtype=np.int64)
         roots[labels[::-1]] = np.arange(m - 1, -1, -1)
-    return DualGraph(m, pairs, shared, labels, roots, matrix, edges=edges, edge_of=halves.edge_ids(), _tree0=tree)
+    edge_of = halves.edge_ids() if edge_of is None else edge_of
+    return DualGraph(m, pairs, shared, labels, roots, matrix, edges=edges, edge_of=edge_of, _tree0=tree)
 
 
 def _search(matrix: sp.csr_matrix, root: int) -> tuple[np.ndarray, np.ndarray]:

@@ -705,3 +705,30 @@ def test_lumping_weak_coarse_entries_keeps_symmetry_and_row_sums():
     assert np.all(L.toarray()[weak] == 0)
     assert lump_weak_entries(A, 0.0) is A
     assert lump_weak_entries(A, 10.0) is A  # would empty whole rows onto their diagonals
+
+
+@pytest.mark.parametrize("root", [-1, "count"])
+def test_a_root_out_of_range_is_refused_before_the_setup(host_device, root):
+    pair = gallery.example("spiral", 300)
+    root = pair.n_triangles if root == "count" else root
+    with pytest.raises(ValueError, match=rf"root triangle {root} is out of range \(0\.\.{pair.n_triangles - 1}\)"):
+        Morph(pair, device=host_device, root=root)
+
+
+def test_the_topology_built_beside_the_system_is_the_sequential_one(host_device):
+    """Morph builds the dual graph, the angles and the report in a second thread: the same as
+    building them one after the other, for two components and a root other than 0."""
+    from gpumorph import topology
+    from gpumorph.morph.polar import make_report
+
+    a, b = gallery.example("spiral", 600), gallery.example("rigid", 300)
+    offset = b.source.max(axis=0) - a.source.min(axis=0) + 1.0
+    both = MeshPair(np.vstack([a.source + offset, b.source]), np.vstack([a.target + offset, b.target]),
+                    np.vstack([a.triangles, b.triangles + a.n_vertices]))
+    morph = Morph(both, device=host_device, root=7)
+    graph = topology.dual_graph(both.triangles)
+    angles, pred = topology.assign_angles(morph.angle0, graph, "coherent", 7)
+    assert np.array_equal(morph.angles, angles) and np.array_equal(morph.graph.pairs, graph.pairs)
+    assert morph.graph.n_components == 2
+    # neither pair has a target triangle inverted, so a positive det stands for the Morph's
+    assert morph.report == make_report(both, graph, angles, pred, np.ones(both.n_triangles), "coherent", "uniform")

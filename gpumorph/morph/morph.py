@@ -2,6 +2,7 @@
 `vertices(t)` costs one right-hand-side kernel and one solve."""
 from __future__ import annotations
 
+import concurrent.futures
 import time
 import warnings
 
@@ -13,7 +14,7 @@ from gpumorph.devices import default_device, init_quiet
 from gpumorph.errors import SolverWarning
 from gpumorph.kernels import morph_kernels as MK
 from gpumorph.kernels import frame_kernels as FK
-from gpumorph.mesh import MeshPair
+from gpumorph.mesh import MeshPair, edge_structure
 from gpumorph.mesh.arrays import column_bounds
 from gpumorph.morph.batch import FrameBatch, Translation
 from gpumorph.morph.guesses import History, KeyFrames, key_intervals
@@ -53,6 +54,14 @@ def corners_by_vertex(F: np.ndarray, device) -> wp.array:
     wp.launch(FK.count_up, dim=count, inputs=[values], device=device)
     wp.utils.radix_sort_pairs(keys, values, count)
     return wp.clone(values[:count])  # not a view: the sort's scratch halves are freed
+
+
+def _topology(pair, halves, edge_of, angle0, det, angle_mode, weight_mode, root):
+    """(graph, angles, report) of a Morph: the dual graph, its rotation angles and the report
+    (see Morph.__init__, which builds them in a second thread)."""
+    graph = topology.dual_graph(pair.triangles, halves, edge_of)
+    angles, bfs_pred = topology.assign_angles(angle0, graph, angle_mode, root)
+    return graph, angles, make_report(pair, graph, angles, bfs_pred, det, angle_mode, weight_mode)
 
 
 class Morph:
@@ -100,23 +109,32 @@ class Morph:
         polar = Polar(pair, d, (self.center, self.scale))
         self._F, self._S, self._G = polar.F, polar.S, polar.G
         self.angle0, self.source_areas = polar.angle0, polar.source_areas * self.scale**2
-        self.graph = topology.dual_graph(F, pair.take_halfedges())
-        self.angles, bfs_pred = topology.assign_angles(self.angle0, self.graph, angles, root)
-        self._angles = wp.array(self.angles, dtype=wp.float64, device=d)
+        halves = pair.take_halfedges()
+        halves = edge_structure(F) if halves is None else halves
+        edge_of = halves.edge_ids()
+        if not 0 <= root < m:  # assign_angles' check, before any work starts
+            raise ValueError(f"root triangle {root} is out of range (0..{m - 1})")
         weight = np.ones(m) if weights == "uniform" else self.source_areas
         self._w = wp.array(weight, dtype=wp.float64, device=d)
-
-        self.system = NormalSystem(F, self._G.numpy(), weight, n, self.graph.edges, self.graph.edge_of)
-        self.solver = make_solver(solver, self.system, d, **(solver_options or {}))
-        self.translation = Translation(polar.P.numpy(), polar.Q.numpy(), self.system.labels,
-                                       self.system.n_components, anchor_vertex, d, (self.center, self.scale))
-        self._rhs = wp.zeros(n, dtype=wp.vec2d, device=d)
-        self._affines = wp.zeros(m, dtype=wp.mat22d, device=d)
-        # the corners (3 T + l) at each vertex, grouped by vertex, for the RHS gather
-        self._corners = corners_by_vertex(F, d)
-        offsets = np.concatenate([[0], np.cumsum(np.bincount(F.ravel(), minlength=n))]).astype(np.int32)
-        self._corner_offsets = wp.array(offsets, dtype=wp.int32, device=d)
-        self._areas = wp.zeros(m, dtype=wp.float64, device=d)
+        # The dual graph, the angles and the report (numpy and scipy on the host, which release
+        # the GIL in their large steps) are built in a second thread while this one assembles L
+        # and the solver's hierarchy: they share only the half-edges, read by both.
+        with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="gpumorph-topology") as pool:
+            shape = pool.submit(_topology, pair, halves, edge_of, self.angle0, polar.det, angles, weights, root)
+            self.system = NormalSystem(F, self._G.numpy(), weight, n, halves.edges.astype(np.int64, copy=False),
+                                       edge_of)
+            self.solver = make_solver(solver, self.system, d, **(solver_options or {}))
+            self.translation = Translation(polar.P.numpy(), polar.Q.numpy(), self.system.labels,
+                                           self.system.n_components, anchor_vertex, d, (self.center, self.scale))
+            self._rhs = wp.zeros(n, dtype=wp.vec2d, device=d)
+            self._affines = wp.zeros(m, dtype=wp.mat22d, device=d)
+            # the corners (3 T + l) at each vertex, grouped by vertex, for the RHS gather
+            self._corners = corners_by_vertex(F, d)
+            offsets = np.concatenate([[0], np.cumsum(np.bincount(F.ravel(), minlength=n))]).astype(np.int32)
+            self._corner_offsets = wp.array(offsets, dtype=wp.int32, device=d)
+            self._areas = wp.zeros(m, dtype=wp.float64, device=d)
+            self.graph, self.angles, self.report = shape.result()
+        self._angles = wp.array(self.angles, dtype=wp.float64, device=d)
         # iterative solves of single frames start from the last frames' solutions
         self._history = (History(n, self.translation.labels_device, self.translation.zero_shifts, d)
                          if self.solver.iterative else None)
@@ -126,7 +144,6 @@ class Morph:
         self.key_frames = self.solver.name == "amg"
         self.info: dict | None = None
         self._warned = False
-        self.report = make_report(pair, self.graph, self.angles, bfs_pred, polar.det, angles, weights)
         self.endpoint_error = self._check_endpoints()
 
     # --- per frame ----------------------------------------------------------------------
