@@ -5,7 +5,8 @@ costs, the iterations, the device memory, and how far apart the two hierarchies'
     python benchmarks/bench_setup.py --sizes 1000000,4000000 --layouts grid,polar --device cuda:0
 
 Per row: the pair's construction (not set-up: the input), Morph's set-up split into its
-pieces (cProfile's cumulative time of each), the key frames of a 120-frame export in blocks of
+pieces (cProfile's cumulative time of each; "dual" and "bfs" run in a second thread beside "L"
+and "hier", timed there, and "wait" is how long the set-up then waited for them), the key frames of a 120-frame export in blocks of
 8, the set-up in all ("setup s": Morph and key frames, everything before the first frame), the
 export path's frame time and iterations (`--frames` frames in blocks of 8 from the key frames),
 the device memory, and the largest vertex difference between the two
@@ -33,8 +34,6 @@ from gpumorph.devices import init_quiet
 # (label, the profiled function's name, its file's tail): Morph's set-up pieces
 PIECES = [
     ("polar", "__init__", "morph/polar.py"),
-    ("dual", "dual_graph", "topology.py"),
-    ("bfs", "assign_angles", "topology.py"),
     ("L", "__init__", "solve/system.py"),
     ("pinned", "pinned_matrix", "solve/system.py"),
     ("hier", "aggregation_hierarchy", "solve/hierarchy.py"),
@@ -93,10 +92,13 @@ def run(pair, device: str, hierarchy: str, frames: int) -> tuple[dict, np.ndarra
     frame_ms = 1e3 * (time.perf_counter() - t0) / frames
     last = np.stack([V.numpy().copy() for _, V in morph.frame_sequence(times[-8:], batch=8)])
     pre = morph.solver.preconditioner
+    # the dual graph and the angles are built in a second thread, which cProfile does not see
+    threaded = {"dual": morph.setup_seconds["dual"], "bfs": morph.setup_seconds["angles"],
+                "wait": morph.setup_seconds["topology_wait"]}
     after = pool_bytes(device)
     row = {"hierarchy": "mis" if hierarchy == "mis" else pre.hierarchy, "setup_s": setup, "keys_s": keys,
            "frame_ms": frame_ms,
-           "iterations": float(np.mean(iterations)), "levels": pre.sizes, **pieces_of(profile),
+           "iterations": float(np.mean(iterations)), "levels": pre.sizes, **pieces_of(profile), **threaded,
            # the morph's device memory while it exports, and the pool's peak so far in this process
            "device_bytes": None if after is None else after[0] - before[0],
            "peak_bytes": None if after is None else after[1]}
@@ -119,7 +121,7 @@ def main(argv=None) -> None:
     d = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
     print(f"# gpumorph bench_setup  {datetime.date.today()}  {platform.node()}  {wp.get_device(d).name}")
     print(f"{'layout':>6} {'triangles':>10} {'hier':>6} {'pair s':>7} {'setup s':>8} {'keys s':>7} "
-          + " ".join(f"{p:>6}" for p in ("polar", "dual", "bfs", "L", "pinned", "hier", "upload", "ends"))
+          + " ".join(f"{p:>6}" for p in ("polar", "dual", "bfs", "wait", "L", "pinned", "hier", "upload", "ends"))
           + f" {'frame ms':>9} {'iters':>6} {'dev MB':>7} {'peak MB':>8} {'diff':>8} {'x host':>7}  levels")
     table = []
     for layout in args.layouts.split(","):
@@ -149,7 +151,7 @@ def main(argv=None) -> None:
                 print(f"{layout:>6} {pair.n_triangles:>10} {row['hierarchy']:>6} {pair_s:>7.2f} {row['setup_s']:>8.2f} "
                       f"{row['keys_s']:>7.2f} "
                       + " ".join(f"{row.get(p, float('nan')):>6.2f}"
-                                 for p in ("polar", "dual", "bfs", "L", "pinned", "hier", "upload", "ends"))
+                                 for p in ("polar", "dual", "bfs", "wait", "L", "pinned", "hier", "upload", "ends"))
                       + f" {row['frame_ms']:>9.2f} {row['iterations']:>6.1f} "
                       f"{mb[0]:>7.0f} {mb[1]:>8.0f} {diff:>8.1e} "
                       f"{ratio:>7.2f}  {row['levels']}", flush=True)

@@ -1,5 +1,6 @@
 """Where the set-up of a Morph goes: cProfile of Morph(pair, device, solver) and of the first
-sequence's key frames, the top functions by cumulative time.
+sequence's key frames, the top functions by cumulative time (the main thread's; the pieces built
+in a second thread are timed there and printed first).
 
     python benchmarks/profile_setup.py --triangles 1000000 --layout polar --device cuda:0
 """
@@ -35,6 +36,8 @@ def main() -> None:
     done = time.perf_counter()
     print(f"{pair.n_triangles} triangles, {args.layout}, {args.device}, {morph.solver.name}: Morph {built - start:.2f} s, "
           f"key frames {done - built:.2f} s ({0 if keys is None else len(keys.ts)} keys)")
+    # the dual graph, the angles and the report run in a second thread, which cProfile does not see
+    print("second thread: " + ", ".join(f"{k} {v:.3f} s" for k, v in morph.setup_seconds.items()))
     pstats.Stats(profile).sort_stats("cumulative").print_stats(args.top)
 
 

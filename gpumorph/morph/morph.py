@@ -57,11 +57,17 @@ def corners_by_vertex(F: np.ndarray, device) -> wp.array:
 
 
 def _topology(pair, halves, edge_of, angle0, det, angle_mode, weight_mode, root):
-    """(graph, angles, report) of a Morph: the dual graph, its rotation angles and the report
-    (see Morph.__init__, which builds them in a second thread)."""
+    """(graph, angles, report, seconds) of a Morph: the dual graph, its rotation angles, the
+    report and the seconds each took (see Morph.__init__, which builds them in a second
+    thread)."""
+    start = time.perf_counter()
     graph = topology.dual_graph(pair.triangles, halves, edge_of)
+    built = time.perf_counter()
     angles, bfs_pred = topology.assign_angles(angle0, graph, angle_mode, root)
-    return graph, angles, make_report(pair, graph, angles, bfs_pred, det, angle_mode, weight_mode)
+    assigned = time.perf_counter()
+    report = make_report(pair, graph, angles, bfs_pred, det, angle_mode, weight_mode)
+    seconds = {"dual": built - start, "angles": assigned - built, "report": time.perf_counter() - assigned}
+    return graph, angles, report, seconds
 
 
 class Morph:
@@ -80,6 +86,9 @@ class Morph:
     a solve that misses its tolerance also emits gpumorph.SolverWarning, once per Morph.
     endpoint_error (attribute): max |V(0) - P|, |V(1) - Q| over the diameter, checked by two
     solves at construction (a SolverWarning over ENDPOINT_TOLERANCE).
+    setup_seconds (attribute): the seconds of the set-up's pieces built in a second thread
+    beside the normal matrix and the solver ('dual', 'angles', 'report') and how long the set-up
+    then waited for them ('topology_wait').
     """
 
     def __init__(
@@ -133,7 +142,9 @@ class Morph:
             offsets = np.concatenate([[0], np.cumsum(np.bincount(F.ravel(), minlength=n))]).astype(np.int32)
             self._corner_offsets = wp.array(offsets, dtype=wp.int32, device=d)
             self._areas = wp.zeros(m, dtype=wp.float64, device=d)
-            self.graph, self.angles, self.report = shape.result()
+            waited = time.perf_counter()
+            self.graph, self.angles, self.report, self.setup_seconds = shape.result()
+            self.setup_seconds["topology_wait"] = time.perf_counter() - waited
         self._angles = wp.array(self.angles, dtype=wp.float64, device=d)
         # iterative solves of single frames start from the last frames' solutions
         self._history = (History(n, self.translation.labels_device, self.translation.zero_shifts, d)
