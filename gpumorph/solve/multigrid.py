@@ -225,9 +225,12 @@ class AMGPreconditioner:
             else:
                 self._launch(K.WIDE_PRESMOOTH, level.A, n, level.omega_inv_diag, w.b, None, w.x, w.tmp)
             for _ in range(self._sweeps(lvl) - 1):
-                # the further sweeps land in tmp, which then names the free buffer for the residual
+                # the further sweeps land in tmp, which then names the free buffer
                 self._launch(K.WIDE_JACOBI, level.A, n, level.omega_inv_diag, w.x, w.b, w.tmp)
                 w.x, w.tmp = w.tmp, w.x
+            if self._sweeps(lvl) > 1:
+                # the last sweep's residual, which the restriction takes (the earlier ones were
+                # never read: a jacobi sweep forms its own b - A x)
                 self._launch(K.WIDE_RESIDUAL, level.A, n, None, w.x, w.b, w.tmp)
             self._launch(K.WIDE_MATVEC, level.R, self.sizes[lvl + 1] * k, None, w.tmp, None, work[lvl + 1].b)
         if last > 0:
