@@ -249,13 +249,15 @@ def scale_rows(scale: wp.array(dtype=Any), x: wp.array(dtype=Any), y: wp.array(d
 
 @wp.kernel
 def dense_matvec(matrix: wp.array(dtype=Any, ndim=2), x: wp.array(dtype=Any), y: wp.array(dtype=Any), batch: int):
-    """y = M x for the small dense inverse of the coarsest multigrid level."""
+    """y = M x for the small dense inverse of the coarsest multigrid level, which is symmetric:
+    row `row` is read as column `row`, so that the threads of a warp (neighbouring rows) read
+    neighbouring entries at each step."""
     tid = wp.tid()
     row = tid / batch
     f = tid - row * batch
     acc = type(y[tid])()
-    for k in range(matrix.shape[1]):
-        acc += matrix[row, k] * x[k * batch + f]
+    for k in range(matrix.shape[0]):
+        acc += matrix[k, row] * x[k * batch + f]
     y[tid] = acc
 
 

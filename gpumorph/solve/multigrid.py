@@ -47,17 +47,20 @@ PINV_ROWS = 1000
 
 
 def coarse_inverse(C: np.ndarray) -> np.ndarray:
-    """The coarsest level's dense inverse: the pseudo-inverse up to PINV_ROWS rows, else by
-    Cholesky (the level is SPD, a Galerkin product of the pinned matrix), the pseudo-inverse
-    again where Cholesky fails (a numerically singular level)."""
+    """The coarsest level's dense inverse, exactly symmetric (the cycle's kernel reads its rows
+    as columns): the pseudo-inverse up to PINV_ROWS rows, else by Cholesky (the level is SPD, a
+    Galerkin product of the pinned matrix), the pseudo-inverse again where Cholesky fails (a
+    numerically singular level)."""
     if len(C) <= PINV_ROWS:
-        return np.linalg.pinv(C)
-    import scipy.linalg
+        inverse = np.linalg.pinv(C)
+    else:
+        import scipy.linalg
 
-    try:
-        return scipy.linalg.cho_solve(scipy.linalg.cho_factor(C), np.eye(len(C)))
-    except np.linalg.LinAlgError:
-        return np.linalg.pinv(C)
+        try:
+            inverse = scipy.linalg.cho_solve(scipy.linalg.cho_factor(C), np.eye(len(C)))
+        except np.linalg.LinAlgError:
+            inverse = np.linalg.pinv(C)
+    return 0.5 * (inverse + inverse.T)
 
 
 class DeviceLevel:
