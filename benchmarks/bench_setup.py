@@ -5,12 +5,13 @@ costs, the iterations, the device memory, and how far apart the two hierarchies'
     python benchmarks/bench_setup.py --sizes 1000000,4000000 --layouts grid,polar --device cuda:0
 
 Per row: the pair's construction (not set-up: the input), Morph's set-up split into its
-pieces (cProfile's cumulative time of each; "dual" and "bfs" run in a second thread beside "L"
-and "hier", timed there, and "wait" is how long the set-up then waited for them), the key frames of a 120-frame export in blocks of
-8, the set-up in all ("setup s": Morph and key frames, everything before the first frame), the
-export path's frame time and iterations (`--frames` frames in blocks of 8 from the key frames),
-the device memory, and the largest vertex difference between the two
-hierarchies' frames over the mesh diameter. The ratio column is host-built over device-built
+pieces (`Morph.setup_seconds`, by the host clock; "dual" and "bfs" run in a second thread
+beside "L" and "hier", and "wait" is how long the set-up then waited for them; cProfile, used
+before, timed L at 0.00 s beside that thread on the GPU host's Python 3.12), the key frames of
+a 120-frame export in blocks of 8, the set-up in all ("setup s": Morph and key frames,
+everything before the first frame), the export path's frame time and iterations (`--frames`
+frames in blocks of 8 from the key frames), the device memory, and the largest vertex
+difference between the two hierarchies' frames over the mesh diameter. The ratio column is host-built over device-built
 hierarchy time. "dev MB": the morph's share of the device memory pool while it exports;
 "peak MB": the pool's high-water mark so far in the process (set-up temporaries included;
 rows run in the order of --hierarchies).
@@ -18,11 +19,9 @@ rows run in the order of --hierarchies).
 from __future__ import annotations
 
 import argparse
-import cProfile
 import datetime
 import json
 import platform
-import pstats
 import time
 
 import numpy as np
@@ -31,29 +30,9 @@ import warp as wp
 from gpumorph import Morph, gallery
 from gpumorph.devices import init_quiet
 
-# (label, the profiled function's name, its file's tail): Morph's set-up pieces
-PIECES = [
-    ("polar", "__init__", "morph/polar.py"),
-    ("L", "__init__", "solve/system.py"),
-    ("pinned", "pinned_matrix", "solve/system.py"),
-    ("hier", "aggregation_hierarchy", "solve/hierarchy.py"),
-    ("hier", "device_aggregation_hierarchy", "solve/device_hierarchy.py"),
-    ("upload", "__init__", "solve/multigrid.py"),
-    ("ends", "_check_endpoints", "morph/morph.py"),
-]
-
-
-def pieces_of(profile: cProfile.Profile) -> dict[str, float]:
-    stats = pstats.Stats(profile).stats
-    out: dict[str, float] = {}
-    for (path, _, name), (_, _, _, cumulative, _) in stats.items():
-        for label, function, tail in PIECES:
-            if name == function and path.replace("\\", "/").endswith(tail):
-                out[label] = out.get(label, 0.0) + cumulative
-    # the preconditioner's cumulative time includes the hierarchy's: keep the rest (the upload)
-    if "upload" in out:
-        out["upload"] -= out.get("hier", 0.0)
-    return out
+# (column, key of Morph.setup_seconds): the set-up's pieces
+PIECES = [("polar", "polar"), ("dual", "dual"), ("bfs", "angles"), ("wait", "topology_wait"), ("L", "L"),
+          ("pinned", "pinned"), ("hier", "hier"), ("upload", "upload"), ("ends", "ends")]
 
 
 def pool_bytes(device) -> tuple[int, int] | None:
@@ -66,15 +45,12 @@ def pool_bytes(device) -> tuple[int, int] | None:
 def run(pair, device: str, hierarchy: str, frames: int) -> tuple[dict, np.ndarray]:
     wp.synchronize_device(device)
     before = pool_bytes(device)
-    profile = cProfile.Profile()
     start = time.perf_counter()
-    profile.enable()
     options = {"hierarchy": "device", "aggregation": "device"} if hierarchy == "mis" else {"hierarchy": hierarchy}
     morph = Morph(pair, device=device, solver="amg", solver_options=options)
     built = time.perf_counter()
     morph.key_frames_for(120, 8)
     wp.synchronize_device(device)
-    profile.disable()
     setup = time.perf_counter() - start
     keys = time.perf_counter() - built
     times = np.linspace(0.0, 1.0, frames)
@@ -92,13 +68,11 @@ def run(pair, device: str, hierarchy: str, frames: int) -> tuple[dict, np.ndarra
     frame_ms = 1e3 * (time.perf_counter() - t0) / frames
     last = np.stack([V.numpy().copy() for _, V in morph.frame_sequence(times[-8:], batch=8)])
     pre = morph.solver.preconditioner
-    # the dual graph and the angles are built in a second thread, which cProfile does not see
-    threaded = {"dual": morph.setup_seconds["dual"], "bfs": morph.setup_seconds["angles"],
-                "wait": morph.setup_seconds["topology_wait"]}
+    pieces = {column: morph.setup_seconds[key] for column, key in PIECES if key in morph.setup_seconds}
     after = pool_bytes(device)
     row = {"hierarchy": "mis" if hierarchy == "mis" else pre.hierarchy, "setup_s": setup, "keys_s": keys,
            "frame_ms": frame_ms,
-           "iterations": float(np.mean(iterations)), "levels": pre.sizes, **pieces_of(profile), **threaded,
+           "iterations": float(np.mean(iterations)), "levels": pre.sizes, **pieces,
            # the morph's device memory while it exports, and the pool's peak so far in this process
            "device_bytes": None if after is None else after[0] - before[0],
            "peak_bytes": None if after is None else after[1]}

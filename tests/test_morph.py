@@ -732,3 +732,19 @@ def test_the_topology_built_beside_the_system_is_the_sequential_one(host_device)
     assert morph.graph.n_components == 2
     # neither pair has a target triangle inverted, so a positive det stands for the Morph's
     assert morph.report == make_report(both, graph, angles, pred, np.ones(both.n_triangles), "coherent", "uniform")
+
+
+def test_setup_seconds_split_the_setup(host_device):
+    import time
+
+    pair = gallery.vortex(3000)
+    start = time.perf_counter()
+    morph = Morph(pair, device=host_device, solver="amg")
+    wall = time.perf_counter() - start
+    s = morph.setup_seconds
+    main = ("polar", "edges", "L", "solver", "buffers", "topology_wait", "ends")
+    assert set(s) == {*main, "pinned", "hier", "upload", "dual", "angles", "report"}
+    assert all(v >= 0 for v in s.values())
+    assert sum(s[k] for k in main) <= wall  # laps of the main thread's clock
+    assert s["pinned"] + s["hier"] + s["upload"] <= s["solver"]
+    assert s["dual"] > 0 and s["ends"] > 0

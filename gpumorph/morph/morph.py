@@ -86,9 +86,11 @@ class Morph:
     a solve that misses its tolerance also emits gpumorph.SolverWarning, once per Morph.
     endpoint_error (attribute): max |V(0) - P|, |V(1) - Q| over the diameter, checked by two
     solves at construction (a SolverWarning over ENDPOINT_TOLERANCE).
-    setup_seconds (attribute): the seconds of the set-up's pieces built in a second thread
-    beside the normal matrix and the solver ('dual', 'angles', 'report') and how long the set-up
-    then waited for them ('topology_wait').
+    setup_seconds (attribute): the set-up's pieces in seconds, by the host clock: 'polar',
+    'edges', 'L', 'solver' (with the iterative solvers' 'pinned', and for amg 'hier' and
+    'upload' within it), 'buffers', 'ends' (the endpoint check); and those built in a second
+    thread beside L and the solver, 'dual', 'angles' and 'report', with 'topology_wait', how
+    long the set-up then waited for them.
     """
 
     def __init__(
@@ -114,13 +116,22 @@ class Morph:
         self.triangles = F
         # everything below the report works at unit scale (float32 parts of the multigrid
         # would overflow or underflow at 1e+-20); frames are placed back by Translation
+        clock = [time.perf_counter()]
+        seconds = {}
+
+        def lap(name):  # the host clock's seconds since the last lap (device work may still run)
+            clock.append(time.perf_counter())
+            seconds[name] = clock[-1] - clock[-2]
+
         self.center, self.scale = unit_frame(pair.source, pair.target)
         polar = Polar(pair, d, (self.center, self.scale))
+        lap("polar")
         self._F, self._S, self._G = polar.F, polar.S, polar.G
         self.angle0, self.source_areas = polar.angle0, polar.source_areas * self.scale**2
         halves = pair.take_halfedges()
         halves = edge_structure(F) if halves is None else halves
         edge_of = halves.edge_ids()
+        lap("edges")
         if not 0 <= root < m:  # assign_angles' check, before any work starts
             raise ValueError(f"root triangle {root} is out of range (0..{m - 1})")
         weight = np.ones(m) if weights == "uniform" else self.source_areas
@@ -132,7 +143,9 @@ class Morph:
             shape = pool.submit(_topology, pair, halves, edge_of, self.angle0, polar.det, angles, weights, root)
             self.system = NormalSystem(F, self._G.numpy(), weight, n, halves.edges.astype(np.int64, copy=False),
                                        edge_of)
+            lap("L")
             self.solver = make_solver(solver, self.system, d, **(solver_options or {}))
+            lap("solver")
             self.translation = Translation(polar.P.numpy(), polar.Q.numpy(), self.system.labels,
                                            self.system.n_components, anchor_vertex, d, (self.center, self.scale))
             self._rhs = wp.zeros(n, dtype=wp.vec2d, device=d)
@@ -142,9 +155,9 @@ class Morph:
             offsets = np.concatenate([[0], np.cumsum(np.bincount(F.ravel(), minlength=n))]).astype(np.int32)
             self._corner_offsets = wp.array(offsets, dtype=wp.int32, device=d)
             self._areas = wp.zeros(m, dtype=wp.float64, device=d)
-            waited = time.perf_counter()
-            self.graph, self.angles, self.report, self.setup_seconds = shape.result()
-            self.setup_seconds["topology_wait"] = time.perf_counter() - waited
+            lap("buffers")
+            self.graph, self.angles, self.report, threaded = shape.result()
+            lap("topology_wait")
         self._angles = wp.array(self.angles, dtype=wp.float64, device=d)
         # iterative solves of single frames start from the last frames' solutions
         self._history = (History(n, self.translation.labels_device, self.translation.zero_shifts, d)
@@ -156,6 +169,8 @@ class Morph:
         self.info: dict | None = None
         self._warned = False
         self.endpoint_error = self._check_endpoints()
+        lap("ends")
+        self.setup_seconds = {**seconds, **getattr(self.solver, "setup_seconds", {}), **threaded}
 
     # --- per frame ----------------------------------------------------------------------
     def rhs_device(self, t: float, out: wp.array | None = None, frame: int = 0, batch: int = 1) -> wp.array:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import importlib.util
+import time
 
 import numpy as np
 import scipy.sparse as sp
@@ -144,12 +145,14 @@ class AMGPreconditioner:
         if aggregation == "device" and hierarchy != "device":
             raise ValueError("aggregation='device' is the device-built hierarchy's: pass hierarchy='device' too")
         self.hierarchy = hierarchy
+        started = time.perf_counter()
         if hierarchy == "device":
             theta, signed = measure
             levels, coarse = device_aggregation_hierarchy(A, device, theta, max_coarse, drop=drop,
                                                           aggregation=aggregation, signed=signed)
         else:
             levels, coarse = aggregation_hierarchy(A, strength, max_coarse, drop=drop)
+        built = time.perf_counter()
         if not levels:
             # one level: the preconditioner is the dense inverse itself, and rounding it to float32
             # ruins it for ill-conditioned matrices (slivers), at no saving on a mesh this small
@@ -163,6 +166,8 @@ class AMGPreconditioner:
         self._unused = wp.zeros(1, dtype=self._scalar, device=device)  # for the weights wide_rows does not read
         self._convert = precision == "float32"
         self._allocate(batch)
+        # seconds (host clock; device work queued by then may finish later)
+        self.setup_seconds = {"hier": built - started, "upload": time.perf_counter() - built}
 
     def matrices(self) -> list[DeviceCSR]:
         """Every device matrix of the cycle (A, R and P of each level but the coarsest)."""

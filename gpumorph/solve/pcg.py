@@ -3,6 +3,7 @@ at once, on the pinned normal matrix."""
 from __future__ import annotations
 
 import copy
+import time
 
 import numpy as np
 import scipy.sparse as sp
@@ -64,7 +65,9 @@ class WarpPCG:
         self.system = system
         self.device = wp.get_device(device)
         d = self.device
+        started = time.perf_counter()
         A = system.pinned_matrix()
+        self.setup_seconds = {"pinned": time.perf_counter() - started}
         self.n = n = system.n
         self.batch = batch
         self.matrix = DeviceCSR(A, d)
@@ -80,6 +83,7 @@ class WarpPCG:
             kind = "jacobi" if isinstance(preconditioner, JacobiPreconditioner) else "amg"
             self.preconditioner = preconditioner.with_batch(batch)
         self.kind = kind
+        self.setup_seconds.update(getattr(self.preconditioner, "setup_seconds", {}))
         self.name = "cg" if kind == "jacobi" else kind
         self.free_mask = wp.array(system.free.astype(np.float64), dtype=wp.float64, device=d)
         # the defaults keep the vertices within 1e-6 of the mesh diameter of the direct solution
