@@ -249,16 +249,23 @@ def scale_rows(scale: wp.array(dtype=Any), x: wp.array(dtype=Any), y: wp.array(d
 
 @wp.kernel
 def dense_matvec(matrix: wp.array(dtype=Any, ndim=2), x: wp.array(dtype=Any), y: wp.array(dtype=Any), batch: int):
-    """y = M x for the small dense inverse of the coarsest multigrid level, which is symmetric:
-    row `row` is read as column `row`, so that the threads of a warp (neighbouring rows) read
-    neighbouring entries at each step."""
-    tid = wp.tid()
-    row = tid / batch
-    f = tid - row * batch
-    acc = type(y[tid])()
-    for k in range(matrix.shape[0]):
-        acc += matrix[k, row] * x[k * batch + f]
-    y[tid] = acc
+    """y = M x for the small dense inverse of the coarsest multigrid level, with one block of
+    threads per (row, frame), launched tiled: the lanes stride over the row (neighbouring lanes
+    read neighbouring entries), then a tile sum, in a fixed order for a given block size and
+    device. One thread a row waited on each of the row's loads in turn: 29 us for 110 rows on
+    an H200, and hundreds for 2,000."""
+    i, lane = wp.tid()
+    row = i / batch
+    f = i - row * batch
+    acc = type(y[i])()
+    k = lane
+    while k < matrix.shape[1]:
+        acc += matrix[row, k] * x[k * batch + f]
+        k += wp.block_dim()
+    s0 = wp.tile_sum(wp.tile(acc[0]))
+    s1 = wp.tile_sum(wp.tile(acc[1]))
+    if lane == 0:
+        y[i] = type(acc)(s0[0], s1[0])
 
 
 @wp.func

@@ -48,8 +48,7 @@ PINV_ROWS = 1000
 
 
 def coarse_inverse(C: np.ndarray) -> np.ndarray:
-    """The coarsest level's dense inverse, exactly symmetric (the cycle's kernel reads its rows
-    as columns): the pseudo-inverse up to PINV_ROWS rows, else by Cholesky (the level is SPD, a
+    """The coarsest level's dense inverse, made exactly symmetric: the pseudo-inverse up to PINV_ROWS rows, else by Cholesky (the level is SPD, a
     Galerkin product of the pinned matrix), the pseudo-inverse again where Cholesky fails (a
     numerically singular level)."""
     if len(C) <= PINV_ROWS:
@@ -208,6 +207,11 @@ class AMGPreconditioner:
         else:
             wp.launch(K.presmooth_residual, dim=n, inputs=[*M.args, weights, x, out, out2, k], device=d)
 
+    def _dense(self, x, y, n: int) -> None:
+        """y = C^-1 x on the coarsest level's n entries (rows times frames)."""
+        wp.launch_tiled(K.dense_matvec, dim=[n], inputs=[self._coarse_inverse, x, y, self.batch],
+                        block_dim=WIDE_BLOCK, device=self.device)
+
     def apply(self, r: wp.array, z: wp.array) -> None:
         """z = M^-1 r for float64 r, z."""
         d, k = self.device, self.batch
@@ -223,7 +227,7 @@ class AMGPreconditioner:
             else:
                 wp.copy(work[0].b, r)
         if last == 0:  # a mesh small enough for one level: the dense inverse is the preconditioner
-            wp.launch(K.dense_matvec, dim=n0, inputs=[self._coarse_inverse, work[0].b, work[0].x, k], device=d)
+            self._dense(work[0].b, work[0].x, n0)
         for lvl in range(last):
             n = self.sizes[lvl] * k
             level, w = levels[lvl], work[lvl]
@@ -242,8 +246,7 @@ class AMGPreconditioner:
                 self._launch(K.WIDE_RESIDUAL, level.A, n, None, w.x, w.b, w.tmp)
             self._launch(K.WIDE_MATVEC, level.R, self.sizes[lvl + 1] * k, None, w.tmp, None, work[lvl + 1].b)
         if last > 0:
-            wp.launch(K.dense_matvec, dim=self.sizes[last] * k,
-                      inputs=[self._coarse_inverse, work[last].b, work[last].x, k], device=d)
+            self._dense(work[last].b, work[last].x, self.sizes[last] * k)
         for lvl in range(last - 1, -1, -1):
             n = self.sizes[lvl] * k
             level, w = levels[lvl], work[lvl]
