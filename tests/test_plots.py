@@ -180,7 +180,10 @@ def test_report_prints_a_true_table(capsys, tmp_path, ring_curves):
         assert float(ratio) == pytest.approx(own["smallest_area_ratio"], rel=1e-3)
         assert int(frames) == own["frames_with_degenerate"] and int(total) == 17
         areas = morphs[mode].signed_areas(morphs[mode].vertices(float(t)))
-        assert int(triangle) == int(np.argmin(areas / np.abs(morphs[mode].source_areas)))
+        ratios = areas / np.abs(morphs[mode].source_areas)
+        # the ring's triangles come in equal rings: the named one has the smallest ratio (an
+        # iterative solve on CUDA may break the tie for another of its ring)
+        assert ratios[int(triangle)] == pytest.approx(ratios.min(), rel=1e-3, abs=1e-9)
     assert err.strip() == f"wrote {out}: the curves of 2 morphs over 17 frames"
     code, _, err = run(capsys, "report", path, "--samples", "1")
     assert code == 2 and "at least 2 frames" in err

@@ -170,3 +170,16 @@ def test_a_thin_but_bearable_sliver_morphs_accurately_without_a_word(solver):
 def test_gallery_endpoints_are_the_source_and_target():
     for name in sorted(gallery.EXAMPLES):
         assert Morph(gallery.example(name, 800), device="cpu").endpoint_error < 1e-9, name
+
+
+def test_large_matrices_keep_a_larger_coarsest_level(host_device, monkeypatch):
+    from gpumorph.solve import multigrid
+
+    assert multigrid.default_max_coarse(multigrid.LARGE_ROWS - 1) == multigrid.MAX_COARSE
+    assert multigrid.default_max_coarse(multigrid.LARGE_ROWS) == multigrid.MAX_COARSE_LARGE
+    pair = gallery.vortex(20000, layout="polar")  # levels of about 9,500, 3,000, 900 and 220 rows
+    small = Morph(pair, device=host_device, solver="amg").solver.preconditioner.sizes
+    monkeypatch.setattr(multigrid, "LARGE_ROWS", 1)
+    monkeypatch.setattr(multigrid, "MAX_COARSE_LARGE", 1000)
+    large = Morph(pair, device=host_device, solver="amg").solver.preconditioner.sizes
+    assert small[-1] <= multigrid.MAX_COARSE < large[-1] <= 1000 and len(large) < len(small)

@@ -16,11 +16,21 @@ from gpumorph.solve.hierarchy import DROP, STRENGTH, Level, aggregation_hierarch
 from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR, narrowed
 
 HIERARCHIES = ("auto", "host", "device")
-# Levels are coarsened until at most this many rows remain, then solved by a dense inverse.
-# Larger values drop the smallest levels (fewer launches a cycle; on the polar vortex at 1M,
-# 2,500 gives 5 levels instead of 7 and the same 18 iterations from zero, ad hoc with scipy's
-# CG and the same cycle), for a larger dense inverse. Not timed on a GPU.
-MAX_COARSE = 400
+# Levels are coarsened until at most MAX_COARSE rows remain, then solved by a dense inverse;
+# from LARGE_ROWS rows on, until at most MAX_COARSE_LARGE. On the polar vortex at 1M triangles
+# (one H200, 2026-12-20, the tiled dense kernel) 2,500 drops the two smallest of 7 levels: 1.87
+# against 2.37 ms a frame in an export, 8.2 against 10.5 ms one frame alone, 7.0 against 7.6
+# iterations a block. Small meshes keep the small level (its dense inverse is set-up time:
+# 0.46 s for 2,074 rows on the 2-core CPU machine, by Cholesky).
+MAX_COARSE, MAX_COARSE_LARGE, LARGE_ROWS = 400, 2500, 250_000
+
+
+def default_max_coarse(rows: int) -> int:
+    """The coarsest level's bound for a matrix of `rows` rows (MAX_COARSE, or MAX_COARSE_LARGE
+    from LARGE_ROWS rows on)."""
+    return MAX_COARSE_LARGE if rows >= LARGE_ROWS else MAX_COARSE
+
+
 # What 'auto' builds on CUDA (with the signed or symmetric strength measure): the device build,
 # whose tests pass on cuda:0 and which builds the hierarchy 1.5-2.8x faster than the host at 1M
 # and 4M triangles, with the same levels and the same frame bits across processes
@@ -96,8 +106,8 @@ class AMGPreconditioner:
     precision: 'float32' (default: the cycle moves half the bytes; CG itself stays float64,
     so the solution's accuracy is unchanged, only the preconditioner is rounded) or 'float64'.
     batch: frames per application (interleaved vectors, see kernels/solver_kernels.py).
-    max_coarse: coarsen until at most this many rows remain (default MAX_COARSE), then apply
-    the dense inverse of that level (coarse_inverse).
+    max_coarse: coarsen until at most this many rows remain (default: default_max_coarse of A's
+    rows), then apply the dense inverse of that level (coarse_inverse).
     sweeps: damped Jacobi sweeps before and after each coarse correction on the two finest
     levels (default 1); the coarser levels take COARSE_SWEEPS (or `sweeps` if more).
     strength: the strength-of-connection measure, a name ('signed', see
@@ -115,7 +125,7 @@ class AMGPreconditioner:
     hashed priorities: larger aggregates, more iterations; see device_hierarchy.aggregate).
     """
 
-    def __init__(self, A: sp.csr_matrix, device, max_coarse: int = MAX_COARSE, precision: str = "float32",
+    def __init__(self, A: sp.csr_matrix, device, max_coarse: int | None = None, precision: str = "float32",
                  batch: int = 1, sweeps: int = 1, strength=STRENGTH, drop: float = DROP, hierarchy: str = "auto",
                  aggregation: str = "host"):
         if importlib.util.find_spec("pyamg") is None:  # pragma: no cover - pyamg is a dependency
@@ -124,6 +134,8 @@ class AMGPreconditioner:
             raise ValueError(f"precision must be 'float32' or 'float64', got {precision!r}")
         if int(sweeps) < 1:
             raise ValueError(f"sweeps must be at least 1, got {sweeps!r}")
+        if max_coarse is None:
+            max_coarse = default_max_coarse(A.shape[0])
         if int(max_coarse) < 1:
             raise ValueError(f"max_coarse must be at least 1, got {max_coarse!r}")
         max_coarse = int(max_coarse)

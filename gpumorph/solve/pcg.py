@@ -12,7 +12,7 @@ import warp as wp
 from gpumorph.kernels import solver_kernels as K
 from gpumorph.solve.hierarchy import DROP, STRENGTH
 from gpumorph.solve.info import SolveInfo
-from gpumorph.solve.multigrid import MAX_COARSE, AMGPreconditioner
+from gpumorph.solve.multigrid import AMGPreconditioner
 from gpumorph.solve.reductions import DeviceDot
 from gpumorph.solve.sparse import DeviceCSR
 from gpumorph.solve.system import NormalSystem
@@ -61,7 +61,7 @@ class WarpPCG:
     def __init__(self, system: NormalSystem, device, preconditioner="jacobi", tol: float | None = None,
                  max_iter: int | None = None, check_every: int | None = None, graph: bool = True, batch: int = 1,
                  sweeps: int = 1, strength=STRENGTH, drop: float = DROP, hierarchy: str = "auto",
-                 aggregation: str = "host", max_coarse: int = MAX_COARSE):
+                 aggregation: str = "host", max_coarse: int | None = None):
         self.system = system
         self.device = wp.get_device(device)
         d = self.device
