@@ -464,6 +464,12 @@ def test_a_larger_coarsest_level_drops_levels_and_keeps_the_solution(device, mon
         assert np.abs(V - direct.vertices(0.4)).max() <= 1e-6 * diameter(pair)
     C = np.array([[2.0, 1.0], [1.0, 2.0]])
     np.testing.assert_allclose(multigrid.coarse_inverse(C) @ C, np.eye(2), atol=1e-14)
+    monkeypatch.setattr(multigrid, "PINV_ROWS", 0)  # LAPACK's Cholesky inverse, and its fallback
+    inverse = multigrid.coarse_inverse(C)
+    np.testing.assert_allclose(inverse @ C, np.eye(2), atol=1e-14)
+    assert np.array_equal(inverse, inverse.T)
+    singular = np.ones((2, 2))
+    np.testing.assert_allclose(multigrid.coarse_inverse(singular), np.linalg.pinv(singular), atol=1e-15)
     with pytest.raises(ValueError, match="max_coarse must be at least 1"):
         Morph(pair, device=device, solver="amg", solver_options={"max_coarse": 0})
 

@@ -177,9 +177,13 @@ def test_large_matrices_keep_a_larger_coarsest_level(host_device, monkeypatch):
 
     assert multigrid.default_max_coarse(multigrid.LARGE_ROWS - 1) == multigrid.MAX_COARSE
     assert multigrid.default_max_coarse(multigrid.LARGE_ROWS) == multigrid.MAX_COARSE_LARGE
+    assert multigrid.default_max_coarse(multigrid.LARGE_ROWS, cuda=False) == multigrid.MAX_COARSE
     pair = gallery.vortex(20000, layout="polar")  # levels of about 9,500, 3,000, 900 and 220 rows
     small = Morph(pair, device=host_device, solver="amg").solver.preconditioner.sizes
     monkeypatch.setattr(multigrid, "LARGE_ROWS", 1)
     monkeypatch.setattr(multigrid, "MAX_COARSE_LARGE", 1000)
     large = Morph(pair, device=host_device, solver="amg").solver.preconditioner.sizes
-    assert small[-1] <= multigrid.MAX_COARSE < large[-1] <= 1000 and len(large) < len(small)
+    if wp.get_device(host_device).is_cuda:
+        assert small[-1] <= multigrid.MAX_COARSE < large[-1] <= 1000 and len(large) < len(small)
+    else:  # the CPU device keeps the small coarsest level
+        assert large == small and small[-1] <= multigrid.MAX_COARSE

@@ -17,18 +17,20 @@ from gpumorph.solve.sparse import WIDE_BLOCK, DeviceCSR, narrowed
 
 HIERARCHIES = ("auto", "host", "device")
 # Levels are coarsened until at most MAX_COARSE rows remain, then solved by a dense inverse;
-# from LARGE_ROWS rows on, until at most MAX_COARSE_LARGE. On the polar vortex at 1M triangles
-# (one H200, 2026-12-20, the tiled dense kernel) 2,500 drops the two smallest of 7 levels: 1.87
-# against 2.37 ms a frame in an export, 8.2 against 10.5 ms one frame alone, 7.0 against 7.6
-# iterations a block. Small meshes keep the small level (its dense inverse is set-up time:
-# 0.46 s for 2,074 rows on the 2-core CPU machine, by Cholesky).
+# on CUDA from LARGE_ROWS rows on, until at most MAX_COARSE_LARGE. On the polar vortex at 1M
+# triangles (one H200, 2026-12-20, the tiled dense kernel) 2,500 drops the two smallest of 7
+# levels, whose launches cost more than their work: 1.87 against 2.37 ms a frame in an export,
+# 8.2 against 10.5 ms one frame alone, 7.0 against 7.6 iterations a block, and about the same
+# set-up there. Small meshes keep the small level, and so does the CPU device, where a level's
+# launches cost little and the dense product of 2,074 rows would be all arithmetic (its inverse
+# also took 0.8 s more set-up on the 2-core CPU machine).
 MAX_COARSE, MAX_COARSE_LARGE, LARGE_ROWS = 400, 2500, 250_000
 
 
-def default_max_coarse(rows: int) -> int:
-    """The coarsest level's bound for a matrix of `rows` rows (MAX_COARSE, or MAX_COARSE_LARGE
-    from LARGE_ROWS rows on)."""
-    return MAX_COARSE_LARGE if rows >= LARGE_ROWS else MAX_COARSE
+def default_max_coarse(rows: int, cuda: bool = True) -> int:
+    """The coarsest level's bound for a matrix of `rows` rows: MAX_COARSE, or MAX_COARSE_LARGE
+    on CUDA from LARGE_ROWS rows on."""
+    return MAX_COARSE_LARGE if cuda and rows >= LARGE_ROWS else MAX_COARSE
 
 
 # What 'auto' builds on CUDA (with the signed or symmetric strength measure): the device build,
@@ -64,11 +66,16 @@ def coarse_inverse(C: np.ndarray) -> np.ndarray:
     if len(C) <= PINV_ROWS:
         inverse = np.linalg.pinv(C)
     else:
-        import scipy.linalg
+        from scipy.linalg import lapack
 
-        try:
-            inverse = scipy.linalg.cho_solve(scipy.linalg.cho_factor(C), np.eye(len(C)))
-        except np.linalg.LinAlgError:
+        # LAPACK's Cholesky factor, then the inverse from it (potri: the upper triangle), about
+        # 1.4x faster than solving against the identity (2,074 rows on the CPU machine: 0.53
+        # against 0.75 s)
+        factor, info = lapack.dpotrf(np.asarray(C, dtype=np.float64), lower=False)
+        upper, info_inverse = lapack.dpotri(factor, lower=False) if info == 0 else (None, 1)
+        if info_inverse == 0:
+            inverse = np.triu(upper) + np.triu(upper, 1).T
+        else:  # not positive definite in floating point: a numerically singular level
             inverse = np.linalg.pinv(C)
     return 0.5 * (inverse + inverse.T)
 
@@ -107,7 +114,7 @@ class AMGPreconditioner:
     so the solution's accuracy is unchanged, only the preconditioner is rounded) or 'float64'.
     batch: frames per application (interleaved vectors, see kernels/solver_kernels.py).
     max_coarse: coarsen until at most this many rows remain (default: default_max_coarse of A's
-    rows), then apply the dense inverse of that level (coarse_inverse).
+    rows on this device), then apply the dense inverse of that level (coarse_inverse).
     sweeps: damped Jacobi sweeps before and after each coarse correction on the two finest
     levels (default 1); the coarser levels take COARSE_SWEEPS (or `sweeps` if more).
     strength: the strength-of-connection measure, a name ('signed', see
@@ -135,7 +142,7 @@ class AMGPreconditioner:
         if int(sweeps) < 1:
             raise ValueError(f"sweeps must be at least 1, got {sweeps!r}")
         if max_coarse is None:
-            max_coarse = default_max_coarse(A.shape[0])
+            max_coarse = default_max_coarse(A.shape[0], wp.get_device(device).is_cuda)
         if int(max_coarse) < 1:
             raise ValueError(f"max_coarse must be at least 1, got {max_coarse!r}")
         max_coarse = int(max_coarse)
