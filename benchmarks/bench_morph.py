@@ -117,6 +117,8 @@ def main(argv=None):
     parser.add_argument("--devices", default=None, help="default: cpu and cuda:0 when present")
     parser.add_argument("--solvers", default="direct,cg,amg", help="solvers to run on each device")
     parser.add_argument("--twist", type=float, default=3 * np.pi)
+    parser.add_argument("--example", choices=sorted(gallery.EXAMPLES), default="vortex",
+                        help="the gallery pair (default vortex; --twist and --layout are the vortex's)")
     parser.add_argument("--layout", choices=("grid", "polar"), default="grid",
                         help="the vortex's mesh: the even grid (default) or the graded polar mesh of the "
                         "built-in example")
@@ -125,7 +127,8 @@ def main(argv=None):
     parser.add_argument("--strength", default=None, metavar="NAME[:THETA]",
                         help="the multigrid's strength of connection, e.g. signed:0.1 (the default) or symmetric:0.1")
     parser.add_argument("--max-coarse", type=int, default=None, metavar="ROWS",
-                        help="the multigrid's coarsest level: at most this many rows (default 400)")
+                        help="the multigrid's coarsest level: at most this many rows (default: "
+                             "multigrid.default_max_coarse)")
     parser.add_argument("--key-points", type=int, default=None, metavar="N",
                         help=f"the key frames each guess interpolates (default {G.KEY_POINTS}; at most {FK.MAX_KEYS})")
     parser.add_argument("--batches", default="", help="also time whole sequences solved this many frames "
@@ -159,13 +162,17 @@ def main(argv=None):
     times = np.linspace(0.0, 1.0, args.frames)
     rows = []
     print(f"# gpumorph bench_morph  {datetime.date.today()}  {platform.node()}  "
-          f"{', '.join(wp.get_device(d).name for d in devices)}  vortex layout: {args.layout}  "
+          f"{', '.join(wp.get_device(d).name for d in devices)}  "
+          f"{'vortex layout: ' + args.layout if args.example == 'vortex' else 'example: ' + args.example}  "
           f"strength: {strength or 'default'}  key points: {G.KEY_POINTS}  max coarse: {args.max_coarse or 'default'}")
     header = (f"{'triangles':>10} {'device':>7} {'solver':>7} {'setup s':>8} {'rhs ms':>8} {'solve ms':>9} "
               f"{'frame ms':>9} {'iters':>6} {'err/diam':>9} {'x ref':>7}")
     print(header)
     for size in (int(s) for s in args.sizes.split(",")):
-        pair = gallery.vortex(size, twist=args.twist, layout=args.layout)
+        if args.example == "vortex":
+            pair = gallery.vortex(size, twist=args.twist, layout=args.layout)
+        else:
+            pair = gallery.example(args.example, size)
         if args.reference_max is not None and pair.n_triangles > args.reference_max:
             ref, ref_frames = None, None
         else:

@@ -26,6 +26,8 @@
 #            cost first and warm (bench_endpoints.py: the endpoint check, blocks of 2 and 8)
 #   presets  issue 16: bench_encode.py's ceiling and export rows for x264 fast, veryfast and
 #            ultrafast at 1M triangles and 4K (the eighth session measured medium only)
+#   gallery  issue 16: bench_morph.py's rows at 1M triangles for the other gallery pairs (ring,
+#            spiral, curl, rigid; the vortex's two layouts are parts morph and polar)
 #   png      issue 16: bench_encode.py's PNG rows at 1M triangles, 4K, 120 frames (the ceiling,
 #            the export of a set-up Morph, and that of a Morph just built, which solves its key
 #            frames in the export), then bench_render.py there: the stages of a frame and the
@@ -139,6 +141,13 @@ if want png; then
   timeout "$(clip 200)" python3 "$here/bench_render.py" --triangles 1000000 --size 4k --samples 4 --frames 120 \
       --device cuda:0 --no-reference 2>&1 | grep -v WARNING > "$out/bench_render_png.txt"
   echo "bench_render PNG: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
+fi
+if want gallery; then
+  for example in ring spiral curl rigid; do
+    timeout "$(clip 60)" python3 "$here/bench_morph.py" --example $example --sizes 1000000 --frames 40 \
+        --devices cuda:0 --solvers amg --batches 8 --reference-max 0 > "$out/bench_morph_1m_$example.txt" 2>&1
+    echo "bench_morph 1M $example: exit $?" | tee -a "$out/perf.txt"
+  done
 fi
 if want scale16; then
   timeout "$(left)" python3 "$here/bench_setup.py" --sizes 16000000 --layouts grid --device cuda:0 \

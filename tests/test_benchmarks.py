@@ -7,6 +7,8 @@ import subprocess
 
 import pytest
 
+from gpumorph import gallery
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
@@ -91,3 +93,14 @@ def test_bench_encode_solves_the_export_path_before_its_rows(host_device, tmp_pa
     assert set(rows) == {"png", "png, cold Morph"}
     assert all(float(fields[-2]) > 0 for fields in rows.values())  # export / ceiling
     assert len(list(tmp_path.glob("e_cold_*.png"))) == 6 and len(list(tmp_path.glob("e_*.png"))) == 12
+
+
+def test_bench_morph_runs_any_gallery_pair(host_device, tmp_path, capsys):
+    out = tmp_path / "rows.json"
+    load("bench_morph").main(["--example", "ring", "--sizes", "2000", "--frames", "8", "--devices", host_device,
+                              "--solvers", "direct,amg", "--json", str(out)])
+    assert "example: ring" in capsys.readouterr().out
+    rows = json.loads(out.read_text())
+    ring = gallery.example("ring", 2000)
+    assert [row["triangles"] for row in rows] == [ring.n_triangles] * 2
+    assert rows[1]["error_rel_diameter"] <= 1e-6
