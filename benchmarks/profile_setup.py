@@ -1,6 +1,6 @@
 """Where the set-up of a Morph goes: cProfile of Morph(pair, device, solver) and of the first
-sequence's key frames, the top functions by cumulative time (the main thread's; the pieces built
-in a second thread are timed there and printed first).
+sequence's key frames, the top functions by cumulative time, after Morph.setup_seconds (the
+host clock's time of each piece; beside the set-up's second thread cProfile's are unreliable).
 
     python benchmarks/profile_setup.py --triangles 1000000 --layout polar --device cuda:0
 """
@@ -36,8 +36,9 @@ def main() -> None:
     done = time.perf_counter()
     print(f"{pair.n_triangles} triangles, {args.layout}, {args.device}, {morph.solver.name}: Morph {built - start:.2f} s, "
           f"key frames {done - built:.2f} s ({0 if keys is None else len(keys.ts)} keys)")
-    # the dual graph, the angles and the report run in a second thread, which cProfile does not see
-    print("second thread: " + ", ".join(f"{k} {v:.3f} s" for k, v in morph.setup_seconds.items()))
+    # every piece by the host clock: beside the set-up's second thread (dual graph, angles,
+    # report), cProfile's times are not to be trusted (L at 0.00 s on the GPU host's Python 3.12)
+    print("setup_seconds: " + ", ".join(f"{k} {v:.3f} s" for k, v in morph.setup_seconds.items()))
     pstats.Stats(profile).sort_stats("cumulative").print_stats(args.top)
 
 
