@@ -252,8 +252,8 @@ def dense_matvec(matrix: wp.array(dtype=Any, ndim=2), x: wp.array(dtype=Any), y:
     """y = M x for the small dense inverse of the coarsest multigrid level, with one block of
     threads per (row, frame), launched tiled: the lanes stride over the row (neighbouring lanes
     read neighbouring entries), then a tile sum, in a fixed order for a given block size and
-    device. One thread a row waited on each of the row's loads in turn: 29 us for 110 rows on
-    an H200, and hundreds for 2,000."""
+    device. With one thread a row, each thread waited on the row's loads in turn: 29 us a call
+    for 110 rows at one frame on an H200."""
     i, lane = wp.tid()
     row = i / batch
     f = i - row * batch

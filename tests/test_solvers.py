@@ -175,8 +175,8 @@ def test_gallery_endpoints_are_the_source_and_target():
 def test_large_matrices_keep_a_larger_coarsest_level(host_device, monkeypatch):
     from gpumorph.solve import multigrid
 
-    assert multigrid.default_max_coarse(multigrid.LARGE_ROWS - 1) == multigrid.MAX_COARSE
-    assert multigrid.default_max_coarse(multigrid.LARGE_ROWS) == multigrid.MAX_COARSE_LARGE
+    assert multigrid.default_max_coarse(multigrid.LARGE_ROWS - 1, cuda=True) == multigrid.MAX_COARSE
+    assert multigrid.default_max_coarse(multigrid.LARGE_ROWS, cuda=True) == multigrid.MAX_COARSE_LARGE
     assert multigrid.default_max_coarse(multigrid.LARGE_ROWS, cuda=False) == multigrid.MAX_COARSE
     pair = gallery.vortex(20000, layout="polar")  # levels of about 9,500, 3,000, 900 and 220 rows
     small = Morph(pair, device=host_device, solver="amg").solver.preconditioner.sizes

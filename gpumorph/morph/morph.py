@@ -136,9 +136,10 @@ class Morph:
             raise ValueError(f"root triangle {root} is out of range (0..{m - 1})")
         weight = np.ones(m) if weights == "uniform" else self.source_areas
         self._w = wp.array(weight, dtype=wp.float64, device=d)
-        # The dual graph, the angles and the report (numpy and scipy on the host, which release
-        # the GIL in their large steps) are built in a second thread while this one assembles L
-        # and the solver's hierarchy: they share only the half-edges, read by both.
+        # The dual graph, the angles and the report (numpy and scipy on the host) are built in a
+        # second thread while this one assembles L and the solver's hierarchy: they share only
+        # the half-edges, read by both. A Python loop beside the dual graph's search kept 74 % of
+        # its pace on the 2-core CPU machine (BENCHMARKS.md).
         with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="gpumorph-topology") as pool:
             shape = pool.submit(_topology, pair, halves, edge_of, self.angle0, polar.det, angles, weights, root)
             self.system = NormalSystem(F, self._G.numpy(), weight, n, halves.edges.astype(np.int64, copy=False),

@@ -19,15 +19,14 @@ HIERARCHIES = ("auto", "host", "device")
 # Levels are coarsened until at most MAX_COARSE rows remain, then solved by a dense inverse;
 # on CUDA from LARGE_ROWS rows on, until at most MAX_COARSE_LARGE. On the polar vortex at 1M
 # triangles (one H200, 2026-12-20, the tiled dense kernel) 2,500 drops the two smallest of 7
-# levels, whose launches cost more than their work: 1.87 against 2.37 ms a frame in an export,
-# 8.2 against 10.5 ms one frame alone, 7.0 against 7.6 iterations a block, and about the same
-# set-up there. Small meshes keep the small level, and so does the CPU device, where a level's
-# launches cost little and the dense product of 2,074 rows would be all arithmetic (its inverse
-# also took 0.8 s more set-up on the 2-core CPU machine).
+# levels: 1.87 against 2.37 ms a frame in an export, 8.2 against 10.5 ms one frame alone, 7.0
+# against 7.6 iterations a block, and the set-up within 0.1 s. Small meshes keep the small
+# level, and so does the CPU device, where the gain was not measured and the 2,074-row inverse
+# took 0.8 s more set-up (the 2-core CPU machine).
 MAX_COARSE, MAX_COARSE_LARGE, LARGE_ROWS = 400, 2500, 250_000
 
 
-def default_max_coarse(rows: int, cuda: bool = True) -> int:
+def default_max_coarse(rows: int, cuda: bool) -> int:
     """The coarsest level's bound for a matrix of `rows` rows: MAX_COARSE, or MAX_COARSE_LARGE
     on CUDA from LARGE_ROWS rows on."""
     return MAX_COARSE_LARGE if cuda and rows >= LARGE_ROWS else MAX_COARSE
@@ -60,9 +59,9 @@ PINV_ROWS = 1000
 
 
 def coarse_inverse(C: np.ndarray) -> np.ndarray:
-    """The coarsest level's dense inverse, made exactly symmetric: the pseudo-inverse up to PINV_ROWS rows, else by Cholesky (the level is SPD, a
-    Galerkin product of the pinned matrix), the pseudo-inverse again where Cholesky fails (a
-    numerically singular level)."""
+    """The coarsest level's dense inverse, made exactly symmetric: the pseudo-inverse up to
+    PINV_ROWS rows, else by Cholesky (the level is SPD, a Galerkin product of the pinned
+    matrix), the pseudo-inverse again where Cholesky fails (a numerically singular level)."""
     if len(C) <= PINV_ROWS:
         inverse = np.linalg.pinv(C)
     else:
