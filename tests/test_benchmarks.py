@@ -104,3 +104,13 @@ def test_bench_morph_runs_any_gallery_pair(host_device, tmp_path, capsys):
     ring = gallery.example("ring", 2000)
     assert [row["triangles"] for row in rows] == [ring.n_triangles] * 2
     assert rows[1]["error_rel_diameter"] <= 1e-6
+
+
+def test_bench_draw_prints_every_variant(gl_context, capsys):
+    gl_context("egl")  # skips where EGL is missing
+    load("bench_draw").main(["--triangles", "500", "--size", "64x36", "--repeat", "2", "--frames", "4",
+                             "--device", "cpu"])
+    rows = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in capsys.readouterr().out.splitlines()
+            if line.startswith("| ") and not line.startswith("| draw") and "---" not in line}
+    assert {"fill", "constant", "per-tri", "resolve", "pbo rgb", "pbo rgba", "pbo"} <= set(rows)
+    assert float(rows["pbo"][0]) > 0 and float(rows["fill"][1]) > 0  # frames/s; wall ms
