@@ -18,6 +18,8 @@ export, for PNG and x264 presets, and chunked parallel x264 (--encode-jobs) agai
     usable cores: ceiling and export as above, and the export's speedup over J = 1.
 
 Rates are frames/s (frames / wall seconds); ratio = export / ceiling (the goal: >= 0.9);
+"1st" columns: seconds from the start of the ceiling's or the export's run until its first frame
+was handed to the writer (the export's start-up: context, renderer, first solves and draws);
 --repeat R keeps the best of R runs of each row.
 """
 from __future__ import annotations
@@ -66,38 +68,44 @@ def precompute(morph, ctx, size, samples, frames, view, yuv420):
 
 
 def best(repeat, run):
-    """The highest of ``repeat`` rates returned by ``run()``."""
-    return max(run() for _ in range(repeat))
+    """The (rate, first) of the highest of ``repeat`` rates returned by ``run()``."""
+    return max((run() for _ in range(repeat)), key=lambda result: result[0])
 
 
 def png_ceiling(folder, frames):
     items = plan_frames(os.path.join(folder, "c_####.png"), len(frames), overwrite=True)
     start = time.perf_counter()
+    handed = []
     writer = PngSequence(png_workers(), lambda record: None)
     for item, image in zip(items, frames):
         writer.write(item, image, start)
+        handed.append(time.perf_counter())
     writer.close()
-    return len(frames) / (time.perf_counter() - start)
+    return len(frames) / (time.perf_counter() - start), handed[0] - start
 
 
 def video_ceiling(path, frames, settings, yuv420_size):
     start = time.perf_counter()
+    handed = []
     writer = open_video_writer(path, "mp4", settings, len(frames), yuv420_size=yuv420_size)
     try:
         for k, image in enumerate(frames):
             writer.write(k, image)
+            handed.append(time.perf_counter())
     except BaseException:
         writer.close(discard=True)
         raise
     writer.close()
-    return len(frames) / (time.perf_counter() - start)
+    return len(frames) / (time.perf_counter() - start), handed[0] - start
 
 
 def export_rate(morph, output, frames, size, samples, view, **options):
+    """(frames/s of the whole export, seconds until its first frame was handed to the writer)."""
+    handed = []
     start = time.perf_counter()
     render_animation(morph, output, count=frames, size=size, samples=samples, view=view, progress=False,
-                     overwrite=True, **options)
-    return frames / (time.perf_counter() - start)
+                     overwrite=True, on_frame=lambda record: handed.append(time.perf_counter()), **options)
+    return frames / (time.perf_counter() - start), handed[0] - start
 
 
 def main(argv=None):
@@ -145,13 +153,15 @@ def main(argv=None):
     rows = []
 
     def row(label, jobs, ceiling, export, output=None):
+        (ceiling, ceiling_first), (export, export_first) = ceiling, export
         megabytes = os.path.getsize(output) / 1e6 if output and os.path.exists(output) else float("nan")
         rows.append((label, jobs, ceiling, export, megabytes))
-        print(f"{label:>18} {jobs:>5} {ceiling:>12.2f} {export:>11.2f} {export / ceiling:>7.2f} {megabytes:>8.1f}",
-              flush=True)
+        print(f"{label:>18} {jobs:>5} {ceiling:>12.2f} {export:>11.2f} {export / ceiling:>7.2f} {megabytes:>8.1f} "
+              f"{ceiling_first:>10.3f} {export_first:>10.3f}", flush=True)
 
     common = {"fps": args.fps, "quality": None, "background": (1.0, 1.0, 1.0)}
-    print(f"{'output':>18} {'jobs':>5} {'ceiling fps':>12} {'export fps':>11} {'ratio':>7} {'MB':>8}")
+    print(f"{'output':>18} {'jobs':>5} {'ceiling fps':>12} {'export fps':>11} {'ratio':>7} {'MB':>8} "
+          f"{'ceiling 1st':>10} {'export 1st':>10}")
     try:
         if not args.no_png:
             ceiling = best(args.repeat, lambda: png_ceiling(folder, rgb))
@@ -180,9 +190,9 @@ def main(argv=None):
             export = best(args.repeat, lambda: export_rate(morph, out, args.frames, size, args.samples, export_view,
                                                            preset=preset, fps=args.fps, encode_jobs=jobs))
             row(f"chunked {preset}", jobs, ceiling, export, out)
-            first = first or (jobs, export)
+            first = first or (jobs, export[0])
             print(f"{'':>18} {'':>5} export speedup over {first[0]} job{'s' if first[0] > 1 else ''}: "
-                  f"{export / first[1]:.2f}x", flush=True)
+                  f"{export[0] / first[1]:.2f}x", flush=True)
     finally:
         if args.folder is None:
             shutil.rmtree(folder, ignore_errors=True)
