@@ -228,6 +228,9 @@ def main(argv=None):
         for route in ["pbo"] + (["cuda"] if cuda else []):
             rate, per = pipelined(route)
             print(f"| {route} | {rate:.1f} | {per:.2f} |")
+        # unregistered from CUDA while the context still exists
+        cuda_pbos.clear()
+        registered = None  # noqa: F841 (the loop's last one)
 
 
 if __name__ == "__main__":

@@ -18,8 +18,9 @@ export, for PNG and x264 presets, and chunked parallel x264 (--encode-jobs) agai
     usable cores: ceiling and export as above, and the export's speedup over J = 1.
 
 Rates are frames/s (frames / wall seconds); ratio = export / ceiling (the goal: >= 0.9);
-"1st" columns: seconds from the start of the ceiling's or the export's run until its first frame
-was handed to the writer (the export's start-up: context, renderer, first solves and draws);
+"1st" columns: seconds from the start of the ceiling's or the export's run until its first
+frame was ready for the writer (the call that hands it over begins) (the export's start-up: context, renderer, the first frames' solves,
+draws and readback);
 --repeat R keeps the best of R runs of each row.
 """
 from __future__ import annotations
@@ -38,7 +39,7 @@ import warp as wp
 from gpumorph import Morph, gallery
 from gpumorph.cli.values import parse_size
 from gpumorph.devices import init_quiet
-from gpumorph.export import PngSequence, plan_frames, png_workers, render_animation
+from gpumorph.export import PngSequence, animation, plan_frames, png_workers, render_animation
 from gpumorph.export.chunked import open_video_writer, usable_cores
 from gpumorph.render import Renderer, create_context, fit_view
 
@@ -78,8 +79,8 @@ def png_ceiling(folder, frames):
     handed = []
     writer = PngSequence(png_workers(), lambda record: None)
     for item, image in zip(items, frames):
-        writer.write(item, image, start)
         handed.append(time.perf_counter())
+        writer.write(item, image, start)
     writer.close()
     return len(frames) / (time.perf_counter() - start), handed[0] - start
 
@@ -90,8 +91,8 @@ def video_ceiling(path, frames, settings, yuv420_size):
     writer = open_video_writer(path, "mp4", settings, len(frames), yuv420_size=yuv420_size)
     try:
         for k, image in enumerate(frames):
-            writer.write(k, image)
             handed.append(time.perf_counter())
+            writer.write(k, image)
     except BaseException:
         writer.close(discard=True)
         raise
@@ -99,13 +100,51 @@ def video_ceiling(path, frames, settings, yuv420_size):
     return len(frames) / (time.perf_counter() - start), handed[0] - start
 
 
+class _FirstWrite:
+    """Records when the export first hands a frame to its writer: the export module's
+    PngSequence and open_video_writer are wrapped for the duration (a benchmark's probe; the
+    frames' records come later for PNG, once encoded)."""
+
+    def __init__(self):
+        self.at = None
+
+    def _mark(self):
+        if self.at is None:
+            self.at = time.perf_counter()
+
+    def __enter__(self):
+        probe = self
+        self._saved = animation.PngSequence, animation.open_video_writer
+
+        class Sequence(animation.PngSequence):
+            def write(self, *args, **kwargs):
+                probe._mark()
+                return super().write(*args, **kwargs)
+
+        def open_writer(*args, **kwargs):
+            writer = self._saved[1](*args, **kwargs)
+            write = writer.write
+
+            def marked(*a, **k):
+                probe._mark()
+                return write(*a, **k)
+            writer.write = marked
+            return writer
+
+        animation.PngSequence, animation.open_video_writer = Sequence, open_writer
+        return self
+
+    def __exit__(self, *exc):
+        animation.PngSequence, animation.open_video_writer = self._saved
+
+
 def export_rate(morph, output, frames, size, samples, view, **options):
-    """(frames/s of the whole export, seconds until its first frame was handed to the writer)."""
-    handed = []
+    """(frames/s of the whole export, seconds until it first handed a frame to its writer)."""
     start = time.perf_counter()
-    render_animation(morph, output, count=frames, size=size, samples=samples, view=view, progress=False,
-                     overwrite=True, on_frame=lambda record: handed.append(time.perf_counter()), **options)
-    return frames / (time.perf_counter() - start), handed[0] - start
+    with _FirstWrite() as first:
+        render_animation(morph, output, count=frames, size=size, samples=samples, view=view, progress=False,
+                         overwrite=True, **options)
+    return frames / (time.perf_counter() - start), first.at - start
 
 
 def main(argv=None):
