@@ -92,7 +92,7 @@ def test_bench_encode_solves_the_export_path_before_its_rows(host_device, tmp_pa
             if line.strip().startswith("png")}
     assert set(rows) == {"png", "png, cold Morph"}
     assert all(float(fields[-4]) > 0 for fields in rows.values())  # export / ceiling
-    assert all(0 < float(fields[-2]) and 0 < float(fields[-1]) for fields in rows.values())  # first frames
+    assert all(0 <= float(fields[-2]) < float(fields[-1]) for fields in rows.values())  # first frames ready
     assert len(list(tmp_path.glob("e_cold_*.png"))) == 6 and len(list(tmp_path.glob("e_*.png"))) == 12
 
 
