@@ -62,6 +62,48 @@ def strong_entries(offsets: wp.array(dtype=wp.int32), columns: wp.array(dtype=wp
 
 
 @wp.kernel
+def link_lonely(offsets: wp.array(dtype=wp.int32), columns: wp.array(dtype=wp.int32),
+                values: wp.array(dtype=wp.float64), diagonal: wp.array(dtype=wp.float64),
+                lonely: wp.array(dtype=wp.int32), tie: wp.float64, strong: wp.array(dtype=wp.int32),
+                degree: wp.array(dtype=wp.int32)):
+    """hierarchy.link_lonely_rows: a row i with lonely[i] (no strong off-diagonal) and some
+    a_ij < 0 marks its largest a_ij^2 / (|a_ii| |a_jj|) strong both ways (the lowest j within
+    the relative tie of the largest), and the degrees count what it marked (an entry two rows marked, once)."""
+    i = wp.tid()
+    if lonely[i] == 0:
+        return
+    best = wp.float64(-1.0)
+    for q in range(offsets[i], offsets[i + 1]):
+        j = columns[q]
+        if j != i and values[q] < wp.float64(0.0):
+            best = wp.max(best, values[q] * values[q] / (wp.abs(diagonal[i]) * wp.abs(diagonal[j])))
+    if best < wp.float64(0.0):
+        return
+    chosen = int(-1)
+    for q in range(offsets[i], offsets[i + 1]):
+        j = columns[q]
+        if chosen < 0 and j != i and values[q] < wp.float64(0.0):
+            if values[q] * values[q] / (wp.abs(diagonal[i]) * wp.abs(diagonal[j])) >= best * (wp.float64(1.0) - tie):
+                chosen = q
+    if wp.atomic_max(strong, chosen, 1) == 0:
+        wp.atomic_add(degree, i, 1)
+    j = columns[chosen]
+    for q in range(offsets[j], offsets[j + 1]):
+        if columns[q] == i:
+            if wp.atomic_max(strong, q, 1) == 0:
+                wp.atomic_add(degree, j, 1)
+
+
+@wp.kernel
+def lonely_rows(degree: wp.array(dtype=wp.int32), lonely: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    flag = int(0)
+    if degree[i] == 0:
+        flag = 1
+    lonely[i] = flag
+
+
+@wp.kernel
 def mis_start(degree: wp.array(dtype=wp.int32), seed: int, state: wp.array(dtype=wp.int32),
               keys: wp.array(dtype=wp.int64)):
     i = wp.tid()

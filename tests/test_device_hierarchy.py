@@ -104,6 +104,29 @@ def test_the_device_strength_drops_the_positive_couplings_the_host_drops(device)
     assert np.all(degrees["signed"] <= degrees["symmetric"]) and degrees["signed"].sum() < degrees["symmetric"].sum()
 
 
+def test_the_device_links_the_lonely_rows_the_host_links(device):
+    """The ring's coarse levels have rows with no strong neighbour under the signed threshold
+    (at 20k triangles, 65 of the 170 rows of its coarsest level): the device's flags and
+    degrees, lonely rows linked, are the host's strength_matrix."""
+    from gpumorph.solve.hierarchy import signed_strength
+
+    _, C = aggregation_hierarchy(pinned_matrix("ring", 20000), max_coarse=400)
+    raw = signed_strength(C, 0.1).tocsr()
+    raw.setdiag(0)
+    raw.eliminate_zeros()
+    assert np.count_nonzero(np.diff(raw.indptr) == 0) > 10
+    M = DS.DeviceMatrix.from_scipy(C, device)
+    strong, degree = H.strength(M, DS.diagonal(M), 0.1, signed=True)
+    S = strength_matrix(C, None, STRENGTH).tocsr()
+    S.setdiag(0)
+    S.eliminate_zeros()
+    assert S.nnz > raw.nnz
+    np.testing.assert_array_equal(degree.numpy(), np.diff(S.indptr))
+    flags = strong.numpy()[: C.nnz].astype(bool)
+    rows = np.repeat(np.arange(C.shape[0]), np.diff(C.indptr))
+    assert set(zip(rows[flags].tolist(), C.indices[flags].tolist())) == set(zip(*S.nonzero()))
+
+
 @pytest.mark.parametrize("name,triangles", [("spiral", 4000), ("vortex", 4000)])
 def test_hashed_priorities_still_give_distance_2_aggregates(device, name, triangles):
     """With the ordered rounds cut short, the set is still a maximal distance-2 independent set

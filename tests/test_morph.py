@@ -447,6 +447,35 @@ def test_the_signed_strength_never_takes_a_positive_coupling_as_strong():
         signed_strength(M, -0.1)
 
 
+def test_a_lonely_row_joins_its_strongest_negative_neighbour():
+    """The signed measure links a row without a strong neighbour to its strongest negative
+    coupling, both ways (such rows would join no aggregate); positive couplings stay weak, a
+    row without negative couplings (a pinned row) stays alone, and near-equal keys go to the
+    lowest column."""
+    from gpumorph.solve.hierarchy import LINK_TIE, STRENGTH, link_lonely_rows, signed_strength, strength_matrix
+
+    def strong_pairs(S):
+        S = sp.coo_matrix(S)
+        return {(i, j) for i, j in zip(S.row.tolist(), S.col.tolist()) if i != j}
+
+    # 0-1 strong; both of 2's negative couplings weak, the one to 3 the stronger; 0-2 positive;
+    # 4 pinned
+    M = sp.csr_matrix(np.array([[2.0, -1.0, 0.9, 0.0, 0.0],
+                                [-1.0, 2.0, -0.05, 0.0, 0.0],
+                                [0.9, -0.05, 2.0, -0.08, 0.0],
+                                [0.0, 0.0, -0.08, 2.0, 0.0],
+                                [0.0, 0.0, 0.0, 0.0, 1.0]]))
+    assert strong_pairs(signed_strength(M, 0.1)) == {(0, 1), (1, 0)}
+    linked = link_lonely_rows(M, signed_strength(M, 0.1))
+    assert strong_pairs(linked) == {(0, 1), (1, 0), (2, 3), (3, 2)}
+    assert set(linked.diagonal()) == set(np.abs(M.diagonal()))
+    assert strong_pairs(strength_matrix(M, None, STRENGTH)) == strong_pairs(linked)
+    # a tie within LINK_TIE: the lower column; beyond it: the larger key
+    for scale, chosen in ((1.0 + 0.1 * LINK_TIE, 1), (1.0 + 10 * LINK_TIE, 2)):
+        T = sp.csr_matrix(np.array([[2.0, -0.05, -0.05 * scale], [-0.05, 2.0, -1.0], [-0.05 * scale, -1.0, 2.0]]))
+        assert strong_pairs(link_lonely_rows(T, signed_strength(T, 0.1))) == {(1, 2), (2, 1), (0, chosen), (chosen, 0)}
+
+
 def test_a_larger_coarsest_level_drops_levels_and_keeps_the_solution(device, monkeypatch):
     """max_coarse sets where coarsening stops: a larger coarsest level (its inverse by Cholesky
     above PINV_ROWS rows) means fewer levels and the same frames to the tolerance."""

@@ -28,7 +28,7 @@ from gpumorph.kernels import aggregation_kernels as K
 from gpumorph.kernels import sparse_kernels as SK
 from gpumorph.solve.device_sparse import DeviceMatrix, diagonal, lump_weak_entries, multiply, offsets_of, \
     spectral_radius, transpose
-from gpumorph.solve.hierarchy import DROP, improved_candidate
+from gpumorph.solve.hierarchy import DROP, LINK_TIE, improved_candidate
 
 # Rounds of the independent-set search between checks for its end.
 CHECK_ROUNDS = 8
@@ -47,12 +47,17 @@ class DeviceLevelData(NamedTuple):
 
 def strength(A: DeviceMatrix, diag: wp.array, theta: float, signed: bool = True) -> tuple[wp.array, wp.array]:
     """The strength of connection as a flag per entry, and each row's strong off-diagonal
-    count: hierarchy.signed_strength's (signed) or pyamg's symmetric measure."""
+    count: hierarchy.strength_matrix's signed measure (signed_strength, then link_lonely_rows)
+    or pyamg's symmetric one."""
     d = A.device
     strong = wp.empty(max(A.nnz, 1), dtype=wp.int32, device=d)
     degree = wp.empty(A.shape[0], dtype=wp.int32, device=d)
     wp.launch(K.strong_entries, dim=A.shape[0],
               inputs=[*A.args, diag, float(theta) * float(theta), int(bool(signed)), strong, degree], device=d)
+    if signed:
+        lonely = wp.empty(A.shape[0], dtype=wp.int32, device=d)
+        wp.launch(K.lonely_rows, dim=A.shape[0], inputs=[degree, lonely], device=d)
+        wp.launch(K.link_lonely, dim=A.shape[0], inputs=[*A.args, diag, lonely, LINK_TIE, strong, degree], device=d)
     return strong, degree
 
 

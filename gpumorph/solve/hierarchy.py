@@ -15,6 +15,12 @@ import scipy.sparse as sp
 # 24 -> 18 CG iterations from zero at 1M triangles, scipy's CG with the same cycle; 21.7 -> 16.4
 # in bench_morph.py at 200k; the same levels on the other gallery pairs).
 # pyamg's evolution measure does about as well for twice the setup.
+# The signed measure also links each lonely row (no strong neighbour, yet a negative coupling)
+# to its strongest negative coupling (link_lonely_rows): on coarse levels whole bands of rows
+# fell under theta (the ring at 1M triangles: 2,838 of its fourth level's 6,192 rows), and a
+# row without a strong neighbour joins no aggregate, so the coarse space lost them (one frame
+# from zero: 28 -> 9 CG iterations on the ring at 1M, 22 -> 20 on the polar vortex at 2M; the
+# same on the other gallery pairs; scipy's CG with the same cycle).
 STRENGTH = ("signed", {"theta": 0.1})
 # Galerkin products R A P fill the coarse levels of anisotropic meshes with tiny entries;
 # entries under DROP sqrt(a_ii a_jj) are moved onto the diagonal (lump_weak_entries): far
@@ -97,6 +103,45 @@ def signed_strength(A: sp.csr_matrix, theta: float = 0.0) -> sp.csr_matrix:
     return sp.csr_matrix((np.abs(A.data[keep]), A.indices[keep], indptr), shape=A.shape)
 
 
+# Keys within this relative distance of a row's largest tie (the lowest column wins): the host-
+# and the device-built levels round differently, and on a symmetric mesh many keys are equal
+# but for that rounding (the ring at 1M: exact ties picked apart made the two builds' coarsest
+# levels differ by 11 % of their largest entry).
+LINK_TIE = 1e-9
+
+
+def link_lonely_rows(A: sp.csr_matrix, S: sp.csr_matrix) -> sp.csr_matrix:
+    """The strength pattern S of A (the diagonal and strong entries, values |a_ij|) with each
+    lonely row i (no strong off-diagonal, yet some a_ij < 0) linked both ways to the j of its
+    largest a_ij^2 / (|a_ii| |a_jj|) over its negative couplings (the lowest j within LINK_TIE):
+    S gains (i, j) and (j, i). Positive couplings stay weak. kernels/aggregation_kernels.py's
+    link_lonely is its device twin (the same key, the same ties). A and S have sorted indices."""
+    A = sp.csr_matrix(A)
+    n = A.shape[0]
+    rows = np.repeat(np.arange(n), np.diff(A.indptr))
+    S_rows = np.repeat(np.arange(n), np.diff(S.indptr))
+    strong_degree = np.bincount(S_rows[S_rows != S.indices], minlength=n)
+    d = np.abs(A.diagonal())
+    candidate = (rows != A.indices) & (A.data < 0) & (strong_degree[rows] == 0)
+    if not candidate.any():
+        return S
+    q = np.flatnonzero(candidate)
+    key = A.data[q] * A.data[q] / (d[rows[q]] * d[A.indices[q]])
+    # per row the lowest column whose key is within LINK_TIE of the row's largest (entries come
+    # in column order)
+    largest = np.zeros(n)
+    np.maximum.at(largest, rows[q], key)
+    q = q[key >= largest[rows[q]] * (1.0 - LINK_TIE)]
+    q = q[np.concatenate([[True], rows[q][1:] != rows[q][:-1]])]
+    # both ways, once each where two lonely rows chose each other
+    i, j, value = rows[q], A.indices[q].astype(np.int64), np.abs(A.data[q])
+    pairs, keep = np.unique(np.concatenate([i * n + j, j * n + i]), return_index=True)
+    link = sp.csr_matrix((np.concatenate([value, value])[keep], (pairs // n, pairs % n)), shape=A.shape)
+    out = (S + link).tocsr()  # a linked (j, i) was weak in S, so no entry is summed twice
+    out.sort_indices()
+    return out
+
+
 def strength_matrix(A: sp.csr_matrix, B: np.ndarray, strength):
     """The strength-of-connection matrix for `strength`, a name or (name, options): 'signed'
     (signed_strength) or one of pyamg's measures ('symmetric', 'classical', 'evolution')."""
@@ -104,7 +149,7 @@ def strength_matrix(A: sp.csr_matrix, B: np.ndarray, strength):
 
     name, options = (strength, {}) if isinstance(strength, str) else strength
     if name == "signed":
-        return signed_strength(A, **options)
+        return link_lonely_rows(A, signed_strength(A, **options))
     if name == "symmetric":
         return measures.symmetric_strength_of_connection(A, **options)
     if name == "classical":
