@@ -24,6 +24,7 @@ from gpumorph import Morph, gallery
 from gpumorph.devices import init_quiet
 from gpumorph.kernels import frame_kernels as FK
 from gpumorph.morph import guesses as G
+from gpumorph.solve import multigrid
 
 
 def timed(fn, device):
@@ -129,6 +130,9 @@ def main(argv=None):
     parser.add_argument("--max-coarse", type=int, default=None, metavar="ROWS",
                         help="the multigrid's coarsest level: at most this many rows (default: "
                              "multigrid.default_max_coarse)")
+    parser.add_argument("--dense-block", type=int, default=None, metavar="THREADS",
+                        help="threads a block of the coarsest level's dense product "
+                             "(default multigrid.DENSE_BLOCK)")
     parser.add_argument("--key-points", type=int, default=None, metavar="N",
                         help=f"the key frames each guess interpolates (default {G.KEY_POINTS}; at most {FK.MAX_KEYS})")
     parser.add_argument("--batches", default="", help="also time whole sequences solved this many frames "
@@ -155,6 +159,10 @@ def main(argv=None):
                                  ("max_coarse", args.max_coarse)) if v} or None
     if (args.sweeps or strength or args.max_coarse) and "cg" in solvers:
         parser.error("--sweeps, --strength and --max-coarse are for the amg solver only")
+    if args.dense_block is not None:
+        if not 1 <= args.dense_block <= 1024:
+            parser.error("--dense-block must be between 1 and 1024")
+        multigrid.DENSE_BLOCK = args.dense_block
     if args.key_points is not None:
         if not 1 <= args.key_points <= FK.MAX_KEYS:
             parser.error(f"--key-points must be between 1 and {FK.MAX_KEYS}")
@@ -164,7 +172,8 @@ def main(argv=None):
     print(f"# gpumorph bench_morph  {datetime.date.today()}  {platform.node()}  "
           f"{', '.join(wp.get_device(d).name for d in devices)}  "
           f"{'vortex layout: ' + args.layout if args.example == 'vortex' else 'example: ' + args.example}  "
-          f"strength: {strength or 'default'}  key points: {G.KEY_POINTS}  max coarse: {args.max_coarse or 'default'}")
+          f"strength: {strength or 'default'}  key points: {G.KEY_POINTS}  max coarse: {args.max_coarse or 'default'}  "
+          f"dense block: {multigrid.DENSE_BLOCK}")
     header = (f"{'triangles':>10} {'device':>7} {'solver':>7} {'setup s':>8} {'rhs ms':>8} {'solve ms':>9} "
               f"{'frame ms':>9} {'iters':>6} {'err/diam':>9} {'x ref':>7}")
     print(header)

@@ -187,3 +187,22 @@ def test_large_matrices_keep_a_larger_coarsest_level(host_device, monkeypatch):
         assert small[-1] <= multigrid.MAX_COARSE < large[-1] <= 1000 and len(large) < len(small)
     else:  # the CPU device keeps the small coarsest level
         assert large == small and small[-1] <= multigrid.MAX_COARSE
+
+
+@pytest.mark.parametrize("block", [32, 64, 128])
+def test_the_dense_coarse_product_is_the_same_for_any_block(device, block, monkeypatch):
+    """The coarsest level's dense product, one block of DENSE_BLOCK threads per row and frame:
+    z = C^-1 r whatever the block, for one frame and for several (a one-level hierarchy, whose
+    preconditioner is the product alone, in float64)."""
+    from gpumorph.solve import AMGPreconditioner, multigrid
+
+    monkeypatch.setattr(multigrid, "DENSE_BLOCK", block)
+    A = Morph(gallery.vortex(600), device="cpu", solver="direct").system.pinned_matrix()
+    for batch in (1, 3):
+        M = AMGPreconditioner(A, device, max_coarse=A.shape[0], batch=batch)
+        assert M.levels == 1 and M.precision == "float64"
+        r = np.random.default_rng(batch).standard_normal((A.shape[0], batch, 2))
+        z = wp.zeros(A.shape[0] * batch, dtype=wp.vec2d, device=device)
+        M.apply(wp.array(r.reshape(-1, 2), dtype=wp.vec2d, device=device), z)
+        want = np.einsum("ij,jfc->ifc", multigrid.coarse_inverse(A.toarray()), r)
+        np.testing.assert_allclose(z.numpy().reshape(want.shape), want, rtol=1e-10, atol=1e-10 * np.abs(want).max())

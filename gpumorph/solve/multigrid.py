@@ -53,6 +53,10 @@ def device_strength(strength) -> tuple[float, bool] | None:
     return float(options.get("theta", 0.0)), name == "signed"
 
 
+# Threads a block of the coarsest level's dense product (one block per row and frame): read
+# at each launch, so a benchmark can set it (bench_morph.py --dense-block).
+DENSE_BLOCK = WIDE_BLOCK
+
 # Up to this many rows the coarsest level's inverse is the pseudo-inverse (an SVD); above, a
 # Cholesky inverse, several times faster (2,074 rows on the CPU machine: 0.46 s against 3.4 s).
 PINV_ROWS = 1000
@@ -228,7 +232,7 @@ class AMGPreconditioner:
     def _dense(self, x, y, n: int) -> None:
         """y = C^-1 x on the coarsest level's n entries (rows times frames)."""
         wp.launch_tiled(K.dense_matvec, dim=[n], inputs=[self._coarse_inverse, x, y, self.batch],
-                        block_dim=WIDE_BLOCK, device=self.device)
+                        block_dim=DENSE_BLOCK, device=self.device)
 
     def apply(self, r: wp.array, z: wp.array) -> None:
         """z = M^-1 r for float64 r, z."""
