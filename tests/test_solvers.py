@@ -197,7 +197,10 @@ def test_the_dense_coarse_product_is_the_same_for_any_block(device, block, monke
     from gpumorph.solve import AMGPreconditioner, multigrid
 
     monkeypatch.setattr(multigrid, "DENSE_BLOCK", block)
-    A = Morph(gallery.vortex(600), device="cpu", solver="direct").system.pinned_matrix()
+    from gpumorph.devices import host_device
+
+    # built where the machine has kernels (a GPU host's Warp may have no CPU compiler)
+    A = Morph(gallery.vortex(600), device=host_device(), solver="direct").system.pinned_matrix()
     for batch in (1, 3):
         M = AMGPreconditioner(A, device, max_coarse=A.shape[0], batch=batch)
         assert M.levels == 1 and M.precision == "float64"
