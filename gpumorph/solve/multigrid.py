@@ -121,8 +121,9 @@ class AMGPreconditioner:
     sweeps: damped Jacobi sweeps before and after each coarse correction on the two finest
     levels (default 1); the coarser levels take COARSE_SWEEPS (or `sweeps` if more).
     strength: the strength-of-connection measure, a name ('signed', see
-    hierarchy.signed_strength, or one of pyamg's: 'symmetric', 'classical', 'evolution') or
-    (name, options); default STRENGTH, signed with theta 0.1. drop: the coarse operators'
+    hierarchy.signed_strength with its lonely rows linked, hierarchy.link_lonely_rows, or one
+    of pyamg's: 'symmetric', 'classical', 'evolution') or (name, options); default STRENGTH,
+    signed with theta 0.1. drop: the coarse operators'
     entries under drop sqrt(a_ii a_jj) are lumped onto the diagonal (default DROP; 0 keeps them
     exact). hierarchy: where the hierarchy is built: 'host' (`aggregation_hierarchy`, pyamg's
     parts: the reference), 'device' (`device_aggregation_hierarchy`, Warp kernels on `device`;
