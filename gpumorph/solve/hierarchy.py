@@ -144,7 +144,8 @@ def link_lonely_rows(A: sp.csr_matrix, S: sp.csr_matrix) -> sp.csr_matrix:
 
 def strength_matrix(A: sp.csr_matrix, B: np.ndarray, strength):
     """The strength-of-connection matrix for `strength`, a name or (name, options): 'signed'
-    (signed_strength) or one of pyamg's measures ('symmetric', 'classical', 'evolution')."""
+    (signed_strength, then link_lonely_rows) or one of pyamg's measures ('symmetric',
+    'classical', 'evolution')."""
     from pyamg import strength as measures
 
     name, options = (strength, {}) if isinstance(strength, str) else strength
