@@ -21,6 +21,10 @@ Rates are frames/s (frames / wall seconds); ratio = export / ceiling (the goal: 
 "1st" columns: seconds from the start of the ceiling's or the export's run until its first
 frame was ready for the writer (the call that hands it over begins) (the export's start-up: context, renderer, the first frames' solves,
 draws and readback);
+each export row's second line: where the export's main thread spent the run, submitting frames
+to the renderer (upload, draw, readback start), collecting them (waiting for the pixels and
+copying them to the host), handing them to the writer (PNG: waiting while the encoder threads
+hold enough frames; MP4: the pipe to ffmpeg), and the rest (the solves, set-up, Python);
 --repeat R keeps the best of R runs of each row.
 """
 from __future__ import annotations
@@ -100,51 +104,61 @@ def video_ceiling(path, frames, settings, yuv420_size):
     return len(frames) / (time.perf_counter() - start), handed[0] - start
 
 
-class _FirstWrite:
-    """Records when the export first hands a frame to its writer: the export module's
-    PngSequence and open_video_writer are wrapped for the duration (a benchmark's probe; the
-    frames' records come later for PNG, once encoded)."""
+class _Probe:
+    """Where the export's main thread spends its time, by wrapping for the duration (a
+    benchmark's probe) the renderer's submit (upload, draw, start of the readback) and collect
+    (the wait for a frame's pixels and their copy to the host), and the writer's write (for
+    PNG: waiting while the encoder threads hold enough frames; for MP4: the pipe to ffmpeg).
+    Also when the export first hands a frame to its writer (PNG records come later, once
+    encoded)."""
 
     def __init__(self):
         self.at = None
+        self.seconds = {"submit": 0.0, "collect": 0.0, "write": 0.0}
 
-    def _mark(self):
-        if self.at is None:
-            self.at = time.perf_counter()
+    def _timed(self, name, call):
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            if name == "write" and self.at is None:
+                self.at = start
+            try:
+                return call(*args, **kwargs)
+            finally:
+                self.seconds[name] += time.perf_counter() - start
+        return timed
 
     def __enter__(self):
         probe = self
-        self._saved = animation.PngSequence, animation.open_video_writer
+        self._saved = animation.PngSequence, animation.open_video_writer, Renderer.submit, Renderer.collect
 
         class Sequence(animation.PngSequence):
             def write(self, *args, **kwargs):
-                probe._mark()
-                return super().write(*args, **kwargs)
+                return probe._timed("write", super().write)(*args, **kwargs)
 
         def open_writer(*args, **kwargs):
             writer = self._saved[1](*args, **kwargs)
-            write = writer.write
-
-            def marked(*a, **k):
-                probe._mark()
-                return write(*a, **k)
-            writer.write = marked
+            writer.write = self._timed("write", writer.write)
             return writer
 
         animation.PngSequence, animation.open_video_writer = Sequence, open_writer
+        Renderer.submit = self._timed("submit", self._saved[2])
+        Renderer.collect = self._timed("collect", self._saved[3])
         return self
 
     def __exit__(self, *exc):
-        animation.PngSequence, animation.open_video_writer = self._saved
+        animation.PngSequence, animation.open_video_writer, Renderer.submit, Renderer.collect = self._saved
 
 
 def export_rate(morph, output, frames, size, samples, view, **options):
-    """(frames/s of the whole export, seconds until it first handed a frame to its writer)."""
+    """(frames/s of the whole export, seconds until it first handed a frame to its writer, the
+    main thread's seconds: {"submit", "collect", "write", "other", "whole"})."""
     start = time.perf_counter()
-    with _FirstWrite() as first:
+    with _Probe() as probe:
         render_animation(morph, output, count=frames, size=size, samples=samples, view=view, progress=False,
                          overwrite=True, **options)
-    return frames / (time.perf_counter() - start), first.at - start
+    whole = time.perf_counter() - start
+    seconds = {**probe.seconds, "other": whole - sum(probe.seconds.values()), "whole": whole}
+    return frames / whole, probe.at - start, seconds
 
 
 def main(argv=None):
@@ -192,11 +206,14 @@ def main(argv=None):
     rows = []
 
     def row(label, jobs, ceiling, export, output=None):
-        (ceiling, ceiling_first), (export, export_first) = ceiling, export
+        (ceiling, ceiling_first), (export, export_first, seconds) = ceiling, export
         megabytes = os.path.getsize(output) / 1e6 if output and os.path.exists(output) else float("nan")
         rows.append((label, jobs, ceiling, export, megabytes))
         print(f"{label:>18} {jobs:>5} {ceiling:>12.2f} {export:>11.2f} {export / ceiling:>7.2f} {megabytes:>8.1f} "
               f"{ceiling_first:>10.3f} {export_first:>10.3f}", flush=True)
+        print(f"{'':>18} {'':>5} the export's main thread: " + ", ".join(
+            f"{name} {seconds[name]:.2f} s" for name in ("submit", "collect", "write", "other")) +
+            f" of {seconds['whole']:.2f} s", flush=True)
 
     common = {"fps": args.fps, "quality": None, "background": (1.0, 1.0, 1.0)}
     print(f"{'output':>18} {'jobs':>5} {'ceiling fps':>12} {'export fps':>11} {'ratio':>7} {'MB':>8} "

@@ -93,6 +93,14 @@ def test_bench_encode_solves_the_export_path_before_its_rows(host_device, tmp_pa
     assert set(rows) == {"png", "png, cold Morph"}
     assert all(float(fields[-4]) > 0 for fields in rows.values())  # export / ceiling
     assert all(0 <= float(fields[-2]) < float(fields[-1]) for fields in rows.values())  # first frames ready
+    main = [line.split(":", 1)[1] for line in out.splitlines() if "the export's main thread:" in line]
+    assert len(main) == 2  # one per PNG export row
+    for line in main:
+        pieces = dict(part.strip().rsplit(" ", 2)[:2] for part in line.split(" of ")[0].split(","))
+        whole = float(line.split(" of ")[1].split()[0])
+        assert set(pieces) == {"submit", "collect", "write", "other"}
+        assert all(float(v) >= 0 for v in pieces.values()) and float(pieces["submit"]) > 0
+        assert abs(sum(map(float, pieces.values())) - whole) < 0.05
     assert len(list(tmp_path.glob("e_cold_*.png"))) == 6 and len(list(tmp_path.glob("e_*.png"))) == 12
 
 
