@@ -149,9 +149,11 @@ def main(argv=None):
         print("\n| draw | GPU ms (timer query) | wall ms (with finish) |\n|---|---|---|")
         for name in programs:
             run = draw(name)
-            print(f"| {name} | {median_gpu_ms(ctx, run, args.repeat):.2f} | {median_wall_ms(ctx, run, args.repeat):.2f} |")
+            gpu, wall = median_gpu_ms(ctx, run, args.repeat), median_wall_ms(ctx, run, args.repeat)
+            print(f"| {name} | {gpu:.2f} | {wall:.2f} |")
         draw("fill")()
-        print(f"| resolve | {median_gpu_ms(ctx, resolve, args.repeat):.2f} | {median_wall_ms(ctx, resolve, args.repeat):.2f} |")
+        gpu, wall = median_gpu_ms(ctx, resolve, args.repeat), median_wall_ms(ctx, resolve, args.repeat)
+        print(f"| resolve | {gpu:.2f} | {wall:.2f} |")
         resolve()
 
         pbo = ctx.buffer(reserve=width * height * 4, dynamic=True)

@@ -24,7 +24,8 @@ draws and readback);
 each export row's second line: where the export's main thread spent the run, submitting frames
 to the renderer (upload, draw, readback start), collecting them (waiting for the pixels and
 copying them to the host), handing them to the writer (PNG: waiting while the encoder threads
-hold enough frames; MP4: the pipe to ffmpeg), and the rest (the solves, set-up, Python);
+hold enough frames; MP4: the pipe to ffmpeg), and the rest (the solves, set-up, Python), and
+the route of the host copy (--host-copy);
 --repeat R keeps the best of R runs of each row.
 """
 from __future__ import annotations
@@ -45,7 +46,7 @@ from gpumorph.cli.values import parse_size
 from gpumorph.devices import init_quiet
 from gpumorph.export import PngSequence, animation, plan_frames, png_workers, render_animation
 from gpumorph.export.chunked import open_video_writer, usable_cores
-from gpumorph.render import Renderer, create_context, fit_view
+from gpumorph.render import Renderer, create_context, fit_view, readback
 
 
 def precompute(morph, ctx, size, samples, frames, view, yuv420):
@@ -114,10 +115,13 @@ class _Probe:
 
     def __init__(self):
         self.at = None
+        self.host_copy = None
         self.seconds = {"submit": 0.0, "collect": 0.0, "write": 0.0}
 
     def _timed(self, name, call):
         def timed(*args, **kwargs):
+            if name == "submit" and self.host_copy is None:
+                self.host_copy = args[0]._readback.host_copy  # the renderer's route to the host
             start = time.perf_counter()
             if name == "write" and self.at is None:
                 self.at = start
@@ -157,7 +161,8 @@ def export_rate(morph, output, frames, size, samples, view, **options):
         render_animation(morph, output, count=frames, size=size, samples=samples, view=view, progress=False,
                          overwrite=True, **options)
     whole = time.perf_counter() - start
-    seconds = {**probe.seconds, "other": whole - sum(probe.seconds.values()), "whole": whole}
+    seconds = {**probe.seconds, "other": whole - sum(probe.seconds.values()), "whole": whole,
+               "host_copy": probe.host_copy}
     return frames / whole, probe.at - start, seconds
 
 
@@ -176,9 +181,14 @@ def main(argv=None):
     parser.add_argument("--fit-view", action="store_true", help="exports fit their view (one more solve pass)")
     parser.add_argument("--cold-png", action="store_true",
                         help="a PNG row more: the export of a Morph just built (its key frames solved in the export)")
+    parser.add_argument("--host-copy", choices=readback.HOST_COPIES, default=None,
+                        help=f"how the exports copy frames to the host (default {readback.HOST_COPY}; "
+                             "see gpumorph.render.readback)")
     parser.add_argument("--repeat", type=int, default=1, help="best of R runs per row (default 1)")
     parser.add_argument("--folder", default=None, help="where the outputs go (default: a temporary folder)")
     args = parser.parse_args(argv)
+    if args.host_copy is not None:
+        readback.HOST_COPY = args.host_copy
     init_quiet()
     device = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
     size = parse_size(args.size)
@@ -213,7 +223,7 @@ def main(argv=None):
               f"{ceiling_first:>10.3f} {export_first:>10.3f}", flush=True)
         print(f"{'':>18} {'':>5} the export's main thread: " + ", ".join(
             f"{name} {seconds[name]:.2f} s" for name in ("submit", "collect", "write", "other")) +
-            f" of {seconds['whole']:.2f} s", flush=True)
+            f" of {seconds['whole']:.2f} s (host copy: {seconds['host_copy']})", flush=True)
 
     common = {"fps": args.fps, "quality": None, "background": (1.0, 1.0, 1.0)}
     print(f"{'output':>18} {'jobs':>5} {'ceiling fps':>12} {'export fps':>11} {'ratio':>7} {'MB':>8} "

@@ -32,6 +32,10 @@
 #            the export of a set-up Morph, and that of a Morph just built, which solves its key
 #            frames in the export), then bench_render.py there: the stages of a frame and the
 #            whole export
+#   pngmain  issue 16: bench_encode.py's PNG rows at 1M triangles, 4K, 120 frames, best of 2, with
+#            the export's main thread timed (submit, collect, write): the frames copied to the host
+#            by moderngl (which holds the GIL) and by ctypes (which does not), then moderngl's
+#            with 14 encoder threads instead of 15
 # Each part writes OUTDIR/<name>.txt and a line in OUTDIR/perf.txt. A machine taken back
 # mid-run returns nothing: where that happens, run the parts in separate calls.
 set -uo pipefail
@@ -141,6 +145,18 @@ if want png; then
   timeout "$(clip 200)" python3 "$here/bench_render.py" --triangles 1000000 --size 4k --samples 4 --frames 120 \
       --device cuda:0 --no-reference 2>&1 | grep -v WARNING > "$out/bench_render_png.txt"
   echo "bench_render PNG: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
+fi
+if want pngmain; then
+  for copy in moderngl ctypes; do
+    timeout "$(clip 100)" python3 "$here/bench_encode.py" --size 4k --frames 120 --triangles 1000000 --samples 4 \
+        --device cuda:0 --presets "" --jobs "" --repeat 2 --host-copy $copy 2>&1 | grep -v WARNING \
+        > "$out/bench_encode_png_$copy.txt"
+    echo "bench_encode PNG, host copy $copy: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
+  done
+  GPUMORPH_PNG_WORKERS=14 timeout "$(clip 100)" python3 "$here/bench_encode.py" --size 4k --frames 120 \
+      --triangles 1000000 --samples 4 --device cuda:0 --presets "" --jobs "" --repeat 2 --host-copy moderngl 2>&1 \
+      | grep -v WARNING > "$out/bench_encode_png_14workers.txt"
+  echo "bench_encode PNG, 14 encoder threads: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
 fi
 if want gallery; then
   for example in ring spiral curl rigid; do

@@ -85,6 +85,7 @@ def test_bench_endpoints_times_the_setups_solves(host_device, tmp_path, capsys):
 def test_bench_encode_solves_the_export_path_before_its_rows(host_device, tmp_path, capsys):
     load("bench_encode").main(["--size", "64x36", "--frames", "6", "--triangles", "500", "--samples", "0",
                                "--device", host_device, "--presets", "", "--jobs", "", "--cold-png",
+                               "--host-copy", "ctypes",
                                "--folder", str(tmp_path)])
     out = capsys.readouterr().out
     assert "the export's way (its key frames:" in out
@@ -94,7 +95,7 @@ def test_bench_encode_solves_the_export_path_before_its_rows(host_device, tmp_pa
     assert all(float(fields[-4]) > 0 for fields in rows.values())  # export / ceiling
     assert all(0 <= float(fields[-2]) < float(fields[-1]) for fields in rows.values())  # first frames ready
     main = [line.split(":", 1)[1] for line in out.splitlines() if "the export's main thread:" in line]
-    assert len(main) == 2  # one per PNG export row
+    assert len(main) == 2 and all(line.endswith("(host copy: ctypes)") for line in main)  # one per PNG export
     for line in main:
         pieces = dict(part.strip().rsplit(" ", 2)[:2] for part in line.split(" of ")[0].split(","))
         whole = float(line.split(" of ")[1].split()[0])

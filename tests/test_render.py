@@ -557,3 +557,34 @@ def test_shader_includes_that_loop_or_are_missing_are_named(tmp_path, monkeypatc
             shaders.load_shader("c.glsl")
     finally:
         shaders.load_shader.cache_clear()
+
+
+@pytest.mark.parametrize("background", [(1.0, 1.0, 1.0), None], ids=["rgb", "rgba"])
+def test_the_gil_free_host_copy_reads_the_same_frames(ctx, monkeypatch, background):
+    """readback.HOST_COPY "ctypes" (glMapBufferRange through ctypes) gives the frames that
+    moderngl's read_into gives, RGB and RGBA, one frame and several in flight."""
+    from gpumorph.render import readback
+
+    V, F = grid(6)
+    angles = np.linspace(0.0, 5.0, len(F))
+    frames = {}
+    for route in readback.HOST_COPIES:
+        monkeypatch.setattr(readback, "HOST_COPY", route)
+        with Renderer(ctx, F, angles, size=(96, 64), samples=4, view=(-1.5, 1.5, -1.0, 1.0),
+                      background=background) as r:
+            assert r._readback.host_copy == route
+            images = [r.render(rotate(V, 0.1), 0.5)]
+            for t in (0.2, 0.4):
+                r.submit(rotate(V, t), t)
+            images += [r.collect() for _ in range(2)]
+        frames[route] = images
+    for ours, theirs in zip(frames["ctypes"], frames["moderngl"]):
+        assert ours.shape == theirs.shape and ours.any()
+        np.testing.assert_array_equal(ours, theirs)
+
+
+def test_an_unknown_host_copy_is_refused(ctx):
+    from gpumorph.render.readback import FrameReadback
+
+    with pytest.raises(ValueError, match="host_copy must be one of moderngl, ctypes"):
+        FrameReadback(ctx, (8, 8), lambda obj: obj, host_copy="pbo")

@@ -2,12 +2,57 @@
 buffer, and the host reads the buffers later, oldest first."""
 from __future__ import annotations
 
+import ctypes
 from collections import deque
 
 import moderngl
 import numpy as np
 
-__all__ = ["FrameReadback", "unpremultiply"]
+__all__ = ["HOST_COPIES", "FrameReadback", "GilFreeCopy", "unpremultiply"]
+
+# How a frame's pixel buffer is copied to the host: "moderngl" (Buffer.read_into, which holds
+# Python's GIL through the wait for the GPU and the copy, so threads encoding PNG frames wait
+# too) or "ctypes" (glMapBufferRange and the copy through ctypes, which lets go of the GIL
+# for each call). Read at each renderer's creation, so a benchmark can set it
+# (bench_encode.py --host-copy); not yet measured on a GPU, so not the default.
+HOST_COPIES = ("moderngl", "ctypes")
+HOST_COPY = "moderngl"
+
+_GL_COPY_READ_BUFFER, _GL_MAP_READ_BIT = 0x8F36, 0x0001
+
+
+class GilFreeCopy:
+    """Copies a GL buffer's first bytes into a numpy array through GL functions called by
+    ctypes, which releases the GIL for each call (the wait for the GPU inside the map, and the
+    copy). The buffer is bound to GL_COPY_READ_BUFFER, which moderngl's calls do not use, and
+    unbound after. ``ctx``'s loader must give the GL functions; otherwise ValueError."""
+
+    def __init__(self, ctx: moderngl.Context):
+        loader = getattr(getattr(ctx, "mglo", None), "_context", None)
+        load = getattr(loader, "load_opengl_function", None)
+        if load is None:
+            raise ValueError("this moderngl context gives no GL function loader")
+        addresses = {name: load(name) for name in ("glBindBuffer", "glMapBufferRange", "glUnmapBuffer")}
+        if not all(addresses.values()):
+            raise ValueError("the GL loader lacks glBindBuffer, glMapBufferRange or glUnmapBuffer")
+        self._bind = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_uint)(addresses["glBindBuffer"])
+        self._map = ctypes.CFUNCTYPE(ctypes.c_void_p, ctypes.c_uint, ctypes.c_ssize_t, ctypes.c_ssize_t,
+                                     ctypes.c_uint)(addresses["glMapBufferRange"])
+        self._unmap = ctypes.CFUNCTYPE(ctypes.c_ubyte, ctypes.c_uint)(addresses["glUnmapBuffer"])
+
+    def read_into(self, buffer: moderngl.Buffer, out: np.ndarray) -> None:
+        """out's bytes from the start of ``buffer`` (context current; out C-contiguous)."""
+        self._bind(_GL_COPY_READ_BUFFER, buffer.glo)
+        try:
+            pointer = self._map(_GL_COPY_READ_BUFFER, 0, out.nbytes, _GL_MAP_READ_BIT)
+            if not pointer:
+                raise moderngl.Error("glMapBufferRange could not map the pixel buffer")
+            try:
+                ctypes.memmove(out.ctypes.data, pointer, out.nbytes)
+            finally:
+                self._unmap(_GL_COPY_READ_BUFFER)
+        finally:
+            self._bind(_GL_COPY_READ_BUFFER, 0)
 
 
 class FrameReadback:
@@ -17,12 +62,23 @@ class FrameReadback:
     method runs with the context current.
     """
 
-    def __init__(self, ctx: moderngl.Context, size, keep):
+    def __init__(self, ctx: moderngl.Context, size, keep, host_copy: str | None = None):
         self.ctx = ctx
         self.size = size
         self._keep = keep
         self._inflight = deque()  # (pixel buffer, components, yuv420) of the frames started, oldest first
         self._free = []
+        host_copy = HOST_COPY if host_copy is None else host_copy
+        if host_copy not in HOST_COPIES:
+            raise ValueError(f"host_copy must be one of {', '.join(HOST_COPIES)}, got {host_copy!r}")
+        # the ctypes route where the context gives its GL functions, else moderngl's
+        self._copy = None
+        if host_copy == "ctypes":
+            try:
+                self._copy = GilFreeCopy(ctx)
+            except ValueError:
+                self._copy = None
+        self.host_copy = "ctypes" if self._copy is not None else "moderngl"
 
     def __len__(self) -> int:
         return len(self._inflight)
@@ -47,7 +103,10 @@ class FrameReadback:
             image = np.empty((3 * width * height) // 2, dtype=np.uint8)
         else:
             image = np.empty((height, width, components), dtype=np.uint8)
-        buffer.read_into(image, size=image.nbytes)
+        if self._copy is not None:
+            self._copy.read_into(buffer, image)
+        else:
+            buffer.read_into(image, size=image.nbytes)
         self._free.append(buffer)
         return image
 
