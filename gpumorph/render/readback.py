@@ -10,11 +10,11 @@ import numpy as np
 
 __all__ = ["HOST_COPIES", "FrameReadback", "GilFreeCopy", "unpremultiply"]
 
-# How a frame's pixel buffer is copied to the host: "moderngl" (Buffer.read_into, which holds
-# Python's GIL through the wait for the GPU and the copy, so threads encoding PNG frames wait
-# too) or "ctypes" (glMapBufferRange and the copy through ctypes, which lets go of the GIL
-# for each call). Read at each renderer's creation, so a benchmark can set it
-# (bench_encode.py --host-copy); not yet measured on a GPU, so not the default.
+# How a frame's pixel buffer is copied to the host: "moderngl" (Buffer.read_into; moderngl
+# never releases Python's GIL, so through the wait for the GPU and the copy no thread encoding
+# PNG frames can take it) or "ctypes" (glMapBufferRange and the copy through ctypes, which
+# releases the GIL for each call). Read at each renderer's creation, so a benchmark can set it
+# (bench_encode.py --host-copy); its effect is not yet measured on a GPU, so not the default.
 HOST_COPIES = ("moderngl", "ctypes")
 HOST_COPY = "moderngl"
 
