@@ -118,23 +118,30 @@ def link_lonely_rows(A: sp.csr_matrix, S: sp.csr_matrix) -> sp.csr_matrix:
     link_lonely is its device twin (the same key, the same ties). A and S have sorted indices."""
     A = sp.csr_matrix(A)
     n = A.shape[0]
-    rows = np.repeat(np.arange(n), np.diff(A.indptr))
-    S_rows = np.repeat(np.arange(n), np.diff(S.indptr))
-    strong_degree = np.bincount(S_rows[S_rows != S.indices], minlength=n)
-    d = np.abs(A.diagonal())
-    candidate = (rows != A.indices) & (A.data < 0) & (strong_degree[rows] == 0)
-    if not candidate.any():
+    # the strong off-diagonals of each row: its entries in S less its diagonal
+    lonely = np.flatnonzero(np.diff(S.indptr) - (S.diagonal() != 0) == 0)
+    if not len(lonely):
         return S
-    q = np.flatnonzero(candidate)
-    key = A.data[q] * A.data[q] / (d[rows[q]] * d[A.indices[q]])
+    # the lonely rows' entries of A only (few rows: no pass over all of A)
+    counts = A.indptr[lonely + 1] - A.indptr[lonely]
+    rows = np.repeat(lonely, counts)
+    q = np.repeat(A.indptr[lonely] - np.cumsum(counts) + counts, counts) + np.arange(counts.sum())
+    keep = (A.indices[q] != rows) & (A.data[q] < 0)
+    q, rows = q[keep], rows[keep]
+    if not len(q):
+        return S
+    d = np.abs(A.diagonal())
+    key = A.data[q] * A.data[q] / (d[rows] * d[A.indices[q]])
     # per row the lowest column whose key is within LINK_TIE of the row's largest (entries come
     # in column order)
     largest = np.zeros(n)
-    np.maximum.at(largest, rows[q], key)
-    q = q[key >= largest[rows[q]] * (1.0 - LINK_TIE)]
-    q = q[np.concatenate([[True], rows[q][1:] != rows[q][:-1]])]
+    np.maximum.at(largest, rows, key)
+    near = key >= largest[rows] * (1.0 - LINK_TIE)
+    q, rows = q[near], rows[near]
+    first = np.concatenate([[True], rows[1:] != rows[:-1]])
+    q = q[first]
     # both ways, once each where two lonely rows chose each other
-    i, j, value = rows[q], A.indices[q].astype(np.int64), np.abs(A.data[q])
+    i, j, value = rows[first].astype(np.int64), A.indices[q].astype(np.int64), np.abs(A.data[q])
     pairs, keep = np.unique(np.concatenate([i * n + j, j * n + i]), return_index=True)
     link = sp.csr_matrix((np.concatenate([value, value])[keep], (pairs // n, pairs % n)), shape=A.shape)
     out = (S + link).tocsr()  # a linked (j, i) was weak in S, so no entry is summed twice
