@@ -588,3 +588,45 @@ def test_mp4_falls_back_to_rgb_when_the_yuv_pass_cannot_be_built(tmp_path, morph
     with pytest.warns(RuntimeWarning, match="no GPU YUV conversion"):
         render_animation(morph, out, count=3, size=(96, 64), samples=0, ctx=ctx, progress=False)
     assert iio.imread(out, index=None).shape == (3, 64, 96, 3)
+
+
+def test_an_interruption_waits_for_the_end_of_a_held_section():
+    """Inside held_signals an interruption is held, and raised when the outermost section
+    ends; outside it is raised at once."""
+    import signal
+
+    from gpumorph.export.signals import Interrupted, held_signals, interrupt
+
+    with pytest.raises(Interrupted) as raised:
+        with held_signals():
+            with held_signals():
+                interrupt(signal.SIGTERM)
+                reached = "inner"
+            reached = "outer"  # the inner section's end does not raise
+    assert reached == "outer" and raised.value.signum == signal.SIGTERM and raised.value.exit_code == 143
+    with held_signals():
+        pass  # nothing held any more
+    with pytest.raises(Interrupted):
+        interrupt(signal.SIGINT)
+
+
+def test_a_signal_while_waiting_on_a_thread_is_an_interruption(tmp_path):
+    """SIGTERM while the main thread waits on a future that never finishes (a hung encoder):
+    Interrupted within a wait step, and never a lock's RuntimeError."""
+    import concurrent.futures
+    import os
+    import signal
+    import threading
+    import time
+
+    from gpumorph.export import Interrupted, stop_on_signals
+    from gpumorph.export.signals import result_of
+
+    never = concurrent.futures.Future()
+    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGTERM))
+    started = time.perf_counter()
+    with pytest.raises(Interrupted) as raised:
+        with stop_on_signals():
+            timer.start()
+            result_of(never, step=0.1)
+    assert raised.value.signum == signal.SIGTERM and time.perf_counter() - started < 5

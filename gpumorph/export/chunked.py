@@ -35,6 +35,7 @@ from gpumorph.errors import RenderError, UsageError
 from gpumorph.export.encoders import encoder_command, ffmpeg_executable, require_encoder
 from gpumorph.export.files import open_temporary, remove_quietly, remove_stale_temporaries
 from gpumorph.export.mp4boxes import avc_configuration
+from gpumorph.export.signals import held_signals
 from gpumorph.export.video import DEFAULT_PRESET, DEFAULT_QUALITY, VideoWriter, check_fps
 
 __all__ = ["CHUNK_MEMORY_BYTES", "ChunkedVideoWriter", "auto_jobs", "encode_settings", "open_video_writer",
@@ -245,7 +246,8 @@ class ChunkedVideoWriter:
         encoder while the queue is full."""
         while True:
             try:
-                segment.frames.put(item, timeout=0.5)
+                with held_signals():  # the queue's locks: an interruption waits for them
+                    segment.frames.put(item, timeout=0.5)
                 return
             except queue.Full:
                 self._check(segment)

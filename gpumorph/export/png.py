@@ -14,6 +14,7 @@ import numpy as np
 from gpumorph.errors import UsageError
 from gpumorph.export.files import write_atomically
 from gpumorph.export.frames import frame_record
+from gpumorph.export.signals import held_signals, result_of
 
 __all__ = ["PNG_WORKERS_VARIABLE", "PngSequence", "encode_png", "png_workers", "write_png"]
 
@@ -105,11 +106,13 @@ class PngSequence:
         # At most a few frames wait for encoding, so memory stays bounded at 8K too.
         while len(self._pending) >= self._limit:
             self._finish(*self._pending.popleft())
-        self._pending.append((item, started, info, self._pool.submit(write_png, item["path"], image)))
+        with held_signals():  # the pool's locks: an interruption waits for them
+            future = self._pool.submit(write_png, item["path"], image)
+        self._pending.append((item, started, info, future))
 
     def _finish(self, item, started, info, future):
         try:
-            future.result()
+            result_of(future)
         except Exception as error:  # reported with the frame; the other frames go on
             self._on_done(frame_record(item, "failed", time.perf_counter() - started, error, info))
             return
@@ -120,8 +123,10 @@ class PngSequence:
         try:
             while self._pending:
                 item, started, info, future = self._pending.popleft()
-                if cancel and future.cancel():
-                    continue
-                self._finish(item, started, info, future)
+                with held_signals():
+                    cancelled = cancel and future.cancel()
+                if not cancelled:
+                    self._finish(item, started, info, future)
         finally:
-            self._pool.shutdown(wait=True, cancel_futures=cancel)
+            with held_signals():  # joins the threads (each ends after its frame)
+                self._pool.shutdown(wait=True, cancel_futures=cancel)

@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 from gpumorph.export.frames import FrameTimes, frame_record, frame_template, is_complete, output_kind, plan_frames
+from gpumorph.export.signals import Interrupted, interrupt
 
 __all__ = ["LOG_FORMATS", "Interrupted", "Run", "start_run", "stop_on_signals", "summary_line", "summary_record"]
 
@@ -123,22 +124,11 @@ def summary_record(summary: dict, exit_code: int, **extra) -> dict:
     return record
 
 
-class Interrupted(KeyboardInterrupt):
-    """SIGINT or SIGTERM arrived: the run stops, cleans up its temporary files, exits 128 + signal."""
-
-    def __init__(self, signum: int):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = int(signum)
-
-    @property
-    def exit_code(self) -> int:
-        return 128 + self.signum
-
-
 @contextlib.contextmanager
 def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     """While inside, SIGINT and SIGTERM raise :class:`Interrupted` in the main thread (once), so
-    that ``finally`` blocks run: frames being written finish, temporary files go away.
+    that ``finally`` blocks run: frames being written finish, temporary files go away. Inside
+    :func:`~gpumorph.export.signals.held_signals` sections it waits for their end.
 
     A farm manager stops a task with SIGTERM; Python's default for it ends the process at once.
     Later signals are ignored while the run cleans up.
@@ -152,7 +142,7 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
         if fired:
             return
         fired.append(signum)
-        raise Interrupted(signum)
+        interrupt(signum)  # at once, or where the main thread waits on threads, once it is done
 
     previous = {number: signal.signal(number, handler) for number in signals}
     try:

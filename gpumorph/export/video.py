@@ -16,6 +16,7 @@ import numpy as np
 
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export.files import open_temporary, remove_quietly, remove_stale_temporaries
+from gpumorph.export.signals import held_signals, result_of
 
 __all__ = ["DEFAULT_PRESET", "DEFAULT_QUALITY", "FPS_RANGES", "PRESETS", "VideoWriter", "check_fps"]
 
@@ -133,8 +134,9 @@ class VideoWriter:
                 if self._encoder is None:
                     self._start_encoder((image.shape[1], image.shape[0]), "rgba" if image.shape[2] == 4 else "rgb24")
             while len(self._pending) >= 2:
-                self._pending.popleft().result()
-            self._pending.append(self._pool.submit(self._encoder.send, image))
+                result_of(self._pending.popleft())
+            with held_signals():  # the pool's locks: an interruption waits for them
+                self._pending.append(self._pool.submit(self._encoder.send, image))
         except OSError as error:
             raise self._failure(error) from None
 
@@ -146,8 +148,9 @@ class VideoWriter:
             return
         try:
             while self._pending:
-                self._pending.popleft().result()
-            self._pool.shutdown(wait=True)
+                result_of(self._pending.popleft())
+            with held_signals():
+                self._pool.shutdown(wait=True)
             self._finish()
             os.replace(self._temporary, self._final)
         except OSError as error:
