@@ -595,7 +595,7 @@ def test_an_interruption_waits_for_the_end_of_a_held_section():
     ends; outside it is raised at once."""
     import signal
 
-    from gpumorph.export.signals import Interrupted, held_signals, interrupt
+    from gpumorph.signals import Interrupted, held_signals, interrupt
 
     with pytest.raises(Interrupted) as raised:
         with held_signals():
@@ -620,7 +620,7 @@ def test_a_signal_while_waiting_on_a_thread_is_an_interruption(tmp_path):
     import time
 
     from gpumorph.export import Interrupted, stop_on_signals
-    from gpumorph.export.signals import result_of
+    from gpumorph.signals import result_of
 
     never = concurrent.futures.Future()
     timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGTERM))

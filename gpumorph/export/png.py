@@ -14,7 +14,7 @@ import numpy as np
 from gpumorph.errors import UsageError
 from gpumorph.export.files import write_atomically
 from gpumorph.export.frames import frame_record
-from gpumorph.export.signals import held_signals, result_of
+from gpumorph.signals import held_signals, result_of
 
 __all__ = ["PNG_WORKERS_VARIABLE", "PngSequence", "encode_png", "png_workers", "write_png"]
 

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from gpumorph.export.frames import FrameTimes, frame_record, frame_template, is_complete, output_kind, plan_frames
-from gpumorph.export.signals import Interrupted, interrupt
+from gpumorph.signals import Interrupted, interrupt
 
 __all__ = ["LOG_FORMATS", "Interrupted", "Run", "start_run", "stop_on_signals", "summary_line", "summary_record"]
 
@@ -128,7 +128,7 @@ def summary_record(summary: dict, exit_code: int, **extra) -> dict:
 def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     """While inside, SIGINT and SIGTERM raise :class:`Interrupted` in the main thread (once), so
     that ``finally`` blocks run: frames being written finish, temporary files go away. Inside
-    :func:`~gpumorph.export.signals.held_signals` sections it waits for their end.
+    :func:`~gpumorph.signals.held_signals` sections it waits for their end.
 
     A farm manager stops a task with SIGTERM; Python's default for it ends the process at once.
     Later signals are ignored while the run cleans up.

@@ -16,7 +16,7 @@ import numpy as np
 
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export.files import open_temporary, remove_quietly, remove_stale_temporaries
-from gpumorph.export.signals import held_signals, result_of
+from gpumorph.signals import held_signals, result_of
 
 __all__ = ["DEFAULT_PRESET", "DEFAULT_QUALITY", "FPS_RANGES", "PRESETS", "VideoWriter", "check_fps"]
 

@@ -12,6 +12,7 @@ import warp as wp
 from gpumorph import topology
 from gpumorph.devices import default_device, init_quiet
 from gpumorph.errors import SolverWarning
+from gpumorph.signals import held_signals, result_of
 from gpumorph.kernels import morph_kernels as MK
 from gpumorph.kernels import frame_kernels as FK
 from gpumorph.mesh import MeshPair, edge_structure
@@ -140,7 +141,8 @@ class Morph:
         # second thread while this one assembles L and the solver's hierarchy: they share only
         # the half-edges, read by both. A Python loop beside the dual graph's search kept 74 % of
         # its pace on the 2-core CPU machine (BENCHMARKS.md).
-        with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="gpumorph-topology") as pool:
+        pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="gpumorph-topology")
+        try:
             shape = pool.submit(_topology, pair, halves, edge_of, self.angle0, polar.det, angles, weights, root)
             self.system = NormalSystem(F, self._G.numpy(), weight, n, halves.edges.astype(np.int64, copy=False),
                                        edge_of)
@@ -157,8 +159,11 @@ class Morph:
             self._corner_offsets = wp.array(offsets, dtype=wp.int32, device=d)
             self._areas = wp.zeros(m, dtype=wp.float64, device=d)
             lap("buffers")
-            self.graph, self.angles, self.report, threaded = shape.result()
+            self.graph, self.angles, self.report, threaded = result_of(shape)
             lap("topology_wait")
+        finally:
+            with held_signals():  # joins the second thread: an interruption waits for it
+                pool.shutdown(wait=True)
         self._angles = wp.array(self.angles, dtype=wp.float64, device=d)
         # iterative solves of single frames start from the last frames' solutions
         self._history = (History(n, self.translation.labels_device, self.translation.zero_shifts, d)
