@@ -68,7 +68,8 @@ def link_lonely(offsets: wp.array(dtype=wp.int32), columns: wp.array(dtype=wp.in
                 degree: wp.array(dtype=wp.int32)):
     """hierarchy.link_lonely_rows: a row i with lonely[i] (no strong off-diagonal) and some
     a_ij < 0 marks its largest a_ij^2 / (|a_ii| |a_jj|) strong both ways (the lowest j within
-    the relative tie of the largest), and the degrees count what it marked (an entry two rows marked, once)."""
+    the relative tie of the largest); the degrees count what it marked, an entry that two rows
+    marked once."""
     i = wp.tid()
     if lonely[i] == 0:
         return

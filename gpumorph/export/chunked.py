@@ -35,8 +35,8 @@ from gpumorph.errors import RenderError, UsageError
 from gpumorph.export.encoders import encoder_command, ffmpeg_executable, require_encoder
 from gpumorph.export.files import open_temporary, remove_quietly, remove_stale_temporaries
 from gpumorph.export.mp4boxes import avc_configuration
-from gpumorph.signals import held_signals
 from gpumorph.export.video import DEFAULT_PRESET, DEFAULT_QUALITY, VideoWriter, check_fps
+from gpumorph.signals import held_signals
 
 __all__ = ["CHUNK_MEMORY_BYTES", "ChunkedVideoWriter", "auto_jobs", "encode_settings", "open_video_writer",
            "segment_bounds", "segment_length", "usable_cores"]

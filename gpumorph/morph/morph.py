@@ -12,7 +12,6 @@ import warp as wp
 from gpumorph import topology
 from gpumorph.devices import default_device, init_quiet
 from gpumorph.errors import SolverWarning
-from gpumorph.signals import held_signals, result_of
 from gpumorph.kernels import morph_kernels as MK
 from gpumorph.kernels import frame_kernels as FK
 from gpumorph.mesh import MeshPair, edge_structure
@@ -20,6 +19,7 @@ from gpumorph.mesh.arrays import column_bounds
 from gpumorph.morph.batch import FrameBatch, Translation
 from gpumorph.morph.guesses import History, KeyFrames, key_intervals
 from gpumorph.morph.polar import ANGLE_MODES, WEIGHT_MODES, Polar, check_mode, make_report, thinnest_triangle, unit_frame
+from gpumorph.signals import held_signals, result_of
 from gpumorph.solve import SOLVERS, NormalSystem, make_solver
 
 # V(0) = P and V(1) = Q up to the solver's accuracy (1e-6 of the diameter by default); an error
