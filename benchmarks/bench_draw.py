@@ -172,12 +172,15 @@ def main(argv=None):
         cuda_pbos = []
         if cuda:
             nbytes = width * height * 4
-            for _ in range(3):
+
+            def cuda_slot():
+                """(pixel buffer, its CUDA registration, pinned host bytes, event) of one frame."""
                 buffer = ctx.buffer(reserve=nbytes)
                 registered = wp.RegisteredGLBuffer(buffer.glo, device, flags=wp.RegisteredGLBuffer.READ_ONLY,
                                                    fallback_to_copy=False)
-                pinned = wp.empty(nbytes, dtype=wp.uint8, device="cpu", pinned=True)
-                cuda_pbos.append((buffer, registered, pinned, wp.Event(device)))
+                return buffer, registered, wp.empty(nbytes, dtype=wp.uint8, device="cpu", pinned=True), wp.Event(device)
+
+            cuda_pbos = [cuda_slot() for _ in range(3)]
             stream = wp.Stream(device)
 
             def cuda_start(slot):
@@ -230,9 +233,7 @@ def main(argv=None):
         for route in ["pbo"] + (["cuda"] if cuda else []):
             rate, per = pipelined(route)
             print(f"| {route} | {rate:.1f} | {per:.2f} |")
-        # unregistered from CUDA while the context still exists
-        cuda_pbos.clear()
-        registered = None  # noqa: F841 (the loop's last one)
+        cuda_pbos.clear()  # unregistered from CUDA while the context still exists
 
 
 if __name__ == "__main__":

@@ -18,9 +18,9 @@ export, for PNG and x264 presets, and chunked parallel x264 (--encode-jobs) agai
     usable cores: ceiling and export as above, and the export's speedup over J = 1.
 
 Rates are frames/s (frames / wall seconds); ratio = export / ceiling (the goal: >= 0.9);
-"1st" columns: seconds from the start of the ceiling's or the export's run until its first
-frame was ready for the writer (the call that hands it over begins) (the export's start-up: context, renderer, the first frames' solves,
-draws and readback);
+"1st" columns: seconds from the start of the ceiling's or the export's run until the call
+that hands its first frame to the writer begins (for the export, its start-up: context,
+renderer, the first frames' solves, draws and readback);
 each export row's second line: where the export's main thread spent the run, submitting frames
 to the renderer (upload, draw, readback start), collecting them (waiting for the pixels and
 copying them to the host), handing them to the writer (PNG: waiting while the encoder threads
@@ -74,7 +74,7 @@ def precompute(morph, ctx, size, samples, frames, view, yuv420):
 
 
 def best(repeat, run):
-    """The (rate, first) of the highest of ``repeat`` rates returned by ``run()``."""
+    """Of ``repeat`` results of ``run()``, the one with the highest rate (its first item)."""
     return max((run() for _ in range(repeat)), key=lambda result: result[0])
 
 

@@ -610,7 +610,7 @@ def test_an_interruption_waits_for_the_end_of_a_held_section():
         interrupt(signal.SIGINT)
 
 
-def test_a_signal_while_waiting_on_a_thread_is_an_interruption(tmp_path):
+def test_a_signal_while_waiting_on_a_thread_is_an_interruption():
     """SIGTERM while the main thread waits on a future that never finishes (a hung encoder):
     Interrupted within a wait step, and never a lock's RuntimeError."""
     import concurrent.futures

@@ -1225,7 +1225,7 @@ def test_column_bounds_are_numpys_bounds_along_the_first_axis():
 
 
 @pytest.mark.parametrize("shuffle", ["none", "triangles", "vertices"])
-def test_halfedge_sort_routes_give_the_samestable_edge_order(shuffle):
+def test_halfedge_sort_routes_give_the_same_stable_edge_order(shuffle):
     from gpumorph.mesh.halfedges import HalfEdges, is_local, stable_edge_order
 
     pair = gallery.vortex(20000, layout="polar")

@@ -2,6 +2,7 @@
 buffer, and the host reads the buffers later, oldest first."""
 from __future__ import annotations
 
+import contextlib
 import ctypes
 from collections import deque
 
@@ -74,10 +75,8 @@ class FrameReadback:
         # the ctypes route where the context gives its GL functions, else moderngl's
         self._copy = None
         if host_copy == "ctypes":
-            try:
+            with contextlib.suppress(ValueError):
                 self._copy = GilFreeCopy(ctx)
-            except ValueError:
-                self._copy = None
         self.host_copy = "ctypes" if self._copy is not None else "moderngl"
 
     def __len__(self) -> int:
