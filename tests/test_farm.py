@@ -467,6 +467,46 @@ def test_cli_on_a_running_scheduler(client, pair_npz, tmp_path, reference):
     assert frames_in(tmp_path) == reference
 
 
+def _slow_bounds(delay, dask_worker=None):
+    # In a worker process: measuring the frames' boxes takes `delay` seconds more.
+    import time
+
+    from gpumorph.farm import worker
+
+    original = getattr(worker, "_gpumorph_frame_bounds", worker.frame_bounds)
+    worker._gpumorph_frame_bounds = original
+
+    def slow_bounds(*args, **kwargs):
+        time.sleep(delay)
+        return original(*args, **kwargs)
+
+    worker.frame_bounds = slow_bounds if delay else original
+
+
+@pytest.mark.parametrize("phase", ["measuring the view", "rendering"])
+def test_a_signal_stops_a_farm_client_cleanly(client, pair_npz, tmp_path, phase):
+    # The client waits on Dask's futures: a signal there is one line and 143, not the tracebacks
+    # of Dask's own tasks left failing on its event loop.
+    slow = (_slow_bounds, 1.0) if phase == "measuring the view" else (_slow_renames, 0.3)
+    client.run(*slow)
+    try:
+        args = render_args(pair_npz, tmp_path / "f_####.png", "--scheduler", client.scheduler.address,
+                           "--chunk-size", "2")
+        process = subprocess.Popen([sys.executable, "-m", "gpumorph", *args], stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True)
+        task = "bounds_task" if phase == "measuring the view" else "render_task"
+        wait_for(lambda: any(task in str(key) for keys in client.processing().values() for key in keys), process)
+        time.sleep(0.3)
+        process.send_signal(signal.SIGTERM)
+        _, err = process.communicate(timeout=60)
+    finally:
+        client.run(slow[0], 0)
+    assert process.returncode == 143, err
+    assert "interrupted by SIGTERM" in err and "Traceback" not in err and "never retrieved" not in err, err
+    # The client cancelled its chunks: the scheduler is soon left with nothing to do.
+    wait_for(lambda: not any(client.processing().values()), timeout=30)
+
+
 def test_unconverged_frames_on_workers_fail_and_their_warnings_reach_the_client(client, pair_npz, tmp_path):
     options = {"solver": "cg", "solver_options": {"max_iter": 1}}
     with pytest.warns(SolverWarning) as caught:

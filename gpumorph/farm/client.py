@@ -8,6 +8,7 @@ import json
 import logging
 import os
 import sys
+import time
 import warnings
 
 from gpumorph.errors import RenderError, UsageError
@@ -26,6 +27,7 @@ from gpumorph.export import (
 )
 from gpumorph.farm.worker import bounds_task, job_times, render_task
 from gpumorph.morph.sequence import union_bounds
+from gpumorph.signals import held_signals
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
@@ -72,47 +74,51 @@ def require_distributed():
     return distributed
 
 
+def _close(thing) -> None:
+    with held_signals():
+        thing.close()
+
+
 @contextlib.contextmanager
 def connect(client=None, workers: int | None = None, scheduler: str | None = None):
     """(Client, whether we started its cluster): the given client, one to ``scheduler``, or a
-    LocalCluster of ``workers`` processes, closed at the end (a given client stays open)."""
+    LocalCluster of ``workers`` processes, closed at the end (a given client stays open).
+    Connecting and closing run in held sections (gpumorph.signals): an interruption waits for
+    them, so that no half-started cluster is left behind."""
     if client is not None:
         yield client, False
         return
     distributed = require_distributed()
-    if scheduler:
-        try:
-            own = distributed.Client(scheduler, timeout="30s")
-        except (OSError, TimeoutError) as error:
-            raise RenderError(f"could not reach the Dask scheduler at {scheduler}: {error}") from None
-        except ValueError as error:
-            raise UsageError(f"--scheduler {scheduler!r}: {error}") from None
-        try:
+    with contextlib.ExitStack() as opened:
+        if scheduler:
+            try:
+                with held_signals():
+                    own = distributed.Client(scheduler, timeout="30s")
+                    opened.callback(_close, own)
+            except (OSError, TimeoutError) as error:
+                raise RenderError(f"could not reach the Dask scheduler at {scheduler}: {error}") from None
+            except ValueError as error:
+                raise UsageError(f"--scheduler {scheduler!r}: {error}") from None
             yield own, False
-        finally:
-            own.close()
-        return
-    cluster = distributed.LocalCluster(
-        n_workers=int(workers),
-        processes=True,
-        threads_per_worker=1,
-        host="127.0.0.1",
-        # No dashboard; the scheduler's small HTTP server stays on 127.0.0.1 on a free port.
-        dashboard_address=None,
-        scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
-        worker_dashboard_address=None,
-        # GPU workers hold big host buffers now and then; the nanny must not pause or kill them.
-        memory_limit=0,
-        silence_logs=logging.ERROR,
-    )
-    try:
-        own = distributed.Client(cluster)
-        try:
-            yield own, True
-        finally:
-            own.close()
-    finally:
-        cluster.close()
+            return
+        with held_signals():
+            cluster = distributed.LocalCluster(
+                n_workers=int(workers),
+                processes=True,
+                threads_per_worker=1,
+                host="127.0.0.1",
+                # No dashboard; the scheduler's small HTTP server stays on 127.0.0.1 on a free port.
+                dashboard_address=None,
+                scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+                worker_dashboard_address=None,
+                # GPU workers hold big host buffers now and then; the nanny must not pause or kill them.
+                memory_limit=0,
+                silence_logs=logging.ERROR,
+            )
+            opened.callback(_close, cluster)
+            own = distributed.Client(cluster)
+            opened.callback(_close, own)
+        yield own, True
 
 
 def _source_key(pair, source) -> str:
@@ -223,7 +229,8 @@ def render_farm(
         }
         try:
             with connect(client, workers, scheduler) as (dask_client, _):
-                n_workers = len(dask_client.scheduler_info().get("workers", {}))
+                with held_signals():
+                    n_workers = len(dask_client.scheduler_info().get("workers", {}))
                 view = _run_job(dask_client, job, pair if source is None else None, chunks, chunk_size, retries,
                                 run.report, progress)
         finally:
@@ -247,41 +254,67 @@ class _Warnings:
                 warnings.warn(message, category, stacklevel=2)
 
 
-def _run_job(client, job, pair, chunks, chunk_size, retries, report, progress):
+def _finished(futures, step: float = 0.1):
+    """(future, result, error) for each of the futures as it finishes, error None or what it
+    raised. The client's calls run in held sections (gpumorph.signals) with sleeps of ``step``
+    seconds between them: an interruption inside Dask's own waits would leave its tasks
+    failing on the event loop's thread, each with a traceback on stderr."""
     distributed = require_distributed()
+    with held_signals():
+        pending = distributed.as_completed(futures)
+    while True:
+        with held_signals():
+            if pending.is_empty():
+                return
+            done = []
+            for future in pending.next_batch(block=False):
+                try:
+                    done.append((future, future.result(), None))
+                except Exception as error:
+                    done.append((future, None, error))
+        if not done:
+            time.sleep(step)
+        yield from done
+
+
+def _run_job(client, job, pair, chunks, chunk_size, retries, report, progress):
     from tqdm import tqdm
 
     relay = _Warnings()
     futures = []
     try:
-        pair_future = client.scatter(pair, broadcast=True) if pair is not None else None
+        with held_signals():
+            pair_future = client.scatter(pair, broadcast=True) if pair is not None else None
         view = job["view"]
         if view is None:
             # The view of the whole animation: the boxes of the frames it fits (view_frames),
             # measured where the Morphs are.
             all_chunks = chunk_frames(view_frames(job["count"]), chunk_size)
-            futures = [client.submit(bounds_task, job, chunk, pair_future, retries=retries, pure=False)
-                       for chunk in all_chunks]
-            try:
-                measured = client.gather(futures)
-            except Exception as error:
-                raise RenderError(f"the workers could not measure the frames to fit the view: "
-                                  f"{describe_error(error)}") from None
+            with held_signals():
+                futures = [client.submit(bounds_task, job, chunk, pair_future, retries=retries, pure=False)
+                           for chunk in all_chunks]
+            measured = []
+            for _, result, error in _finished(futures):
+                if error is not None:
+                    raise RenderError(f"the workers could not measure the frames to fit the view: "
+                                      f"{describe_error(error)}")
+                measured.append(result)
             for _, caught in measured:
                 relay.show(caught)
             view = fit_frames(union_bounds(box for box, _ in measured), job["settings"]["size"])
             job = dict(job, view=view)
         job["render_key"] = _key(job["morph_key"], job["settings"], view)
-        futures = [client.submit(render_task, job, chunk, pair_future, retries=retries, pure=False)
-                   for chunk in chunks]
+        with held_signals():
+            futures = [client.submit(render_task, job, chunk, pair_future, retries=retries, pure=False)
+                       for chunk in chunks]
         chunk_of = {future.key: chunk for future, chunk in zip(futures, chunks)}
         show = sys.stderr.isatty() if progress is None else bool(progress)
         total = sum(len(chunk) for chunk in chunks)
         with tqdm(total=total, unit="frame", file=sys.stderr, disable=not show, leave=False) as bar:
-            for future in distributed.as_completed(futures):
-                try:
-                    chunk_records, caught = future.result()
-                except Exception as error:  # the chunk failed on every try: its frames are listed
+            for future, result, error in _finished(futures):
+                if error is None:
+                    chunk_records, caught = result
+                else:  # the chunk failed on every try: its frames are listed
                     message = f"chunk of frames {format_frames(chunk_of[future.key])}: {describe_error(error)}"
                     plan = plan_frames(job["output"], job["count"], chunk_of[future.key], ease=job["ease"],
                                        overwrite=True, times=job_times(job))
@@ -293,6 +326,6 @@ def _run_job(client, job, pair, chunks, chunk_size, retries, report, progress):
         return view
     except BaseException:
         # Interrupted, or the client failed: no chunk should go on without us.
-        with contextlib.suppress(Exception):
+        with contextlib.suppress(Exception), held_signals():
             client.cancel(futures)
         raise
