@@ -2,6 +2,7 @@
 logs, dry runs, and Dask workers that give the same files as one process (also when one dies)."""
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -503,8 +504,12 @@ def test_a_signal_stops_a_farm_client_cleanly(client, pair_npz, tmp_path, phase)
         client.run(slow[0], 0)
     assert process.returncode == 143, err
     assert "interrupted by SIGTERM" in err and "Traceback" not in err and "never retrieved" not in err, err
-    # The client cancelled its chunks: the scheduler is soon left with nothing to do.
+    assert "chunks already running on the workers still write theirs" in err
+    # The client cancelled its chunks: the scheduler is soon left with nothing to do, and the
+    # frames on disk are at least those it counted.
     wait_for(lambda: not any(client.processing().values()), timeout=30)
+    done = int(re.search(r"\((\d+) frames finished", err).group(1))
+    assert len(frames_in(tmp_path)) >= done and temporaries_in(tmp_path) == []
 
 
 def test_unconverged_frames_on_workers_fail_and_their_warnings_reach_the_client(client, pair_npz, tmp_path):

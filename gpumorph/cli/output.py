@@ -220,6 +220,9 @@ def report_interrupted(args, error: Interrupted, done: int) -> int:
         print(f"gpumorph: interrupted by {name}: {args.output} was not written (a video is kept only whole; "
               f"{done} frames discarded); re-run the same command to render it", file=sys.stderr)
     else:
-        print(f"gpumorph: interrupted by {name} ({done} frames finished); re-run the same command to finish",
-              file=sys.stderr)
+        # Dask does not stop a task that has started: the chunks on the workers write their frames.
+        farm = getattr(args, "workers", None) is not None or getattr(args, "scheduler", None) is not None
+        running = "; chunks already running on the workers still write theirs" if farm else ""
+        print(f"gpumorph: interrupted by {name} ({done} frames finished{running}); re-run the same command "
+              f"to finish", file=sys.stderr)
     return error.exit_code
