@@ -512,6 +512,34 @@ def test_a_signal_stops_a_farm_client_cleanly(client, pair_npz, tmp_path, phase)
     assert len(frames_in(tmp_path)) >= done and temporaries_in(tmp_path) == []
 
 
+def _descendants(pid):
+    children = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
+    return [int(child) for child in children] + [grand for child in children for grand in _descendants(child)]
+
+
+def _running(pid):
+    # A zombie is gone too: in a container, nothing may reap the orphans.
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_a_signal_closes_the_local_cluster(pair_npz, tmp_path):
+    pytest.importorskip("distributed")
+    args = render_args(pair_npz, tmp_path / "f_####.png", "--workers", "1", "--chunk-size", "2", "--count", "5000")
+    process = subprocess.Popen([sys.executable, "-m", "gpumorph", *args], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: len(frames_in(tmp_path)) >= 2, process)
+    cluster = _descendants(process.pid)
+    assert cluster, "no worker processes"
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 143 and "interrupted by SIGTERM" in err and "Traceback" not in err, err
+    wait_for(lambda: not any(map(_running, cluster)), timeout=30)
+
+
 def test_unconverged_frames_on_workers_fail_and_their_warnings_reach_the_client(client, pair_npz, tmp_path):
     options = {"solver": "cg", "solver_options": {"max_iter": 1}}
     with pytest.warns(SolverWarning) as caught:

@@ -79,6 +79,23 @@ def _close(thing) -> None:
         thing.close()
 
 
+def _close_local(client, cluster) -> None:
+    """Close our own LocalCluster and its client, with the logs of its scheduler (which runs in
+    this process) off meanwhile: after an interruption it logs a CRITICAL message and a
+    traceback for the keys of a client that went first, or an ERROR for a graph update cut
+    short if the cluster goes first. Neither is news to the user."""
+    before = logging.root.manager.disable
+    logging.disable(logging.CRITICAL)
+    try:
+        with held_signals():
+            try:
+                client.close()
+            finally:
+                cluster.close()
+    finally:
+        logging.disable(before)
+
+
 @contextlib.contextmanager
 def connect(client=None, workers: int | None = None, scheduler: str | None = None):
     """(Client, whether we started its cluster): the given client, one to ``scheduler``, or a
@@ -117,7 +134,8 @@ def connect(client=None, workers: int | None = None, scheduler: str | None = Non
             )
             opened.callback(_close, cluster)
             own = distributed.Client(cluster)
-            opened.callback(_close, own)
+            opened.pop_all()
+            opened.callback(_close_local, own, cluster)
         yield own, True
 
 
