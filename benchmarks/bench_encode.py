@@ -44,7 +44,7 @@ import warp as wp
 from gpumorph import Morph, gallery
 from gpumorph.cli.values import parse_size
 from gpumorph.devices import init_quiet
-from gpumorph.export import PngSequence, animation, plan_frames, png_workers, render_animation
+from gpumorph.export import PngSequence, animation, plan_frames, png, png_workers, render_animation
 from gpumorph.export.chunked import open_video_writer, usable_cores
 from gpumorph.render import Renderer, create_context, fit_view, readback
 
@@ -184,11 +184,16 @@ def main(argv=None):
     parser.add_argument("--host-copy", choices=readback.HOST_COPIES, default=None,
                         help=f"how the exports copy frames to the host (default {readback.HOST_COPY}; "
                              "see gpumorph.render.readback)")
+    parser.add_argument("--pending-extra", type=int, default=None,
+                        help=f"frames a PNG writer holds beyond one per thread, ceiling and export alike "
+                             f"(default {png.PENDING_EXTRA}; gpumorph.export.png.PENDING_EXTRA)")
     parser.add_argument("--repeat", type=int, default=1, help="best of R runs per row (default 1)")
     parser.add_argument("--folder", default=None, help="where the outputs go (default: a temporary folder)")
     args = parser.parse_args(argv)
     if args.host_copy is not None:
         readback.HOST_COPY = args.host_copy
+    if args.pending_extra is not None:
+        png.PENDING_EXTRA = args.pending_extra
     init_quiet()
     device = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
     size = parse_size(args.size)
@@ -202,7 +207,8 @@ def main(argv=None):
     print(f"# {pair.n_triangles} triangles, {pair.n_vertices} vertices ({morph.solver.name} solver on {device}, "
           f"set up in {time.perf_counter() - start:.1f} s, not timed below), {size[0]}x{size[1]}, "
           f"{args.samples}x MSAA, {args.frames} frames at {args.fps:g} fps, "
-          f"{'fitted' if args.fit_view else 'fixed'} view, best of {args.repeat}")
+          f"{'fitted' if args.fit_view else 'fixed'} view, best of {args.repeat}, PNG: {png_workers()} threads "
+          f"and {png.PENDING_EXTRA} frames more")
     view = fit_view((-1.5, 1.5, -1.5, 1.5), size)
     export_view = None if args.fit_view else view
     start = time.perf_counter()

@@ -35,7 +35,7 @@
 #   pngmain  issue 16: bench_encode.py's PNG rows at 1M triangles, 4K, 120 frames, best of 2, with
 #            the export's main thread timed (submit, collect, write): the frames copied to the host
 #            by moderngl (which holds the GIL) and by ctypes (which does not), then moderngl's
-#            with 14 encoder threads instead of 15
+#            with 14 encoder threads instead of 15, and with 16 frames waiting beyond the threads' instead of 2
 # Each part writes OUTDIR/<name>.txt and a line in OUTDIR/perf.txt. A machine taken back
 # mid-run returns nothing: where that happens, run the parts in separate calls.
 set -uo pipefail
@@ -157,6 +157,10 @@ if want pngmain; then
       --triangles 1000000 --samples 4 --device cuda:0 --presets "" --jobs "" --repeat 2 --host-copy moderngl 2>&1 \
       | grep -v WARNING > "$out/bench_encode_png_14workers.txt"
   echo "bench_encode PNG, 14 encoder threads: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
+  timeout "$(clip 100)" python3 "$here/bench_encode.py" --size 4k --frames 120 --triangles 1000000 --samples 4 \
+      --device cuda:0 --presets "" --jobs "" --repeat 2 --host-copy moderngl --pending-extra 16 2>&1 \
+      | grep -v WARNING > "$out/bench_encode_png_pending16.txt"
+  echo "bench_encode PNG, 16 frames pending beyond the threads: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
 fi
 if want gallery; then
   for example in ring spiral curl rigid; do

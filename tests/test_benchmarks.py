@@ -82,13 +82,19 @@ def test_bench_endpoints_times_the_setups_solves(host_device, tmp_path, capsys):
     assert "bench_endpoints" in capsys.readouterr().out
 
 
-def test_bench_encode_solves_the_export_path_before_its_rows(host_device, tmp_path, capsys):
+def test_bench_encode_solves_the_export_path_before_its_rows(host_device, tmp_path, capsys, monkeypatch):
+    from gpumorph.export import png
+    from gpumorph.render import readback
+
+    # the benchmark sets these module settings for its process: restored after the test
+    monkeypatch.setattr(readback, "HOST_COPY", readback.HOST_COPY)
+    monkeypatch.setattr(png, "PENDING_EXTRA", png.PENDING_EXTRA)
     load("bench_encode").main(["--size", "64x36", "--frames", "6", "--triangles", "500", "--samples", "0",
                                "--device", host_device, "--presets", "", "--jobs", "", "--cold-png",
-                               "--host-copy", "ctypes",
+                               "--host-copy", "ctypes", "--pending-extra", "5",
                                "--folder", str(tmp_path)])
     out = capsys.readouterr().out
-    assert "the export's way (its key frames:" in out
+    assert "the export's way (its key frames:" in out and "and 5 frames more" in out
     rows = {line.strip().split("  ")[0]: line.split() for line in out.splitlines()
             if line.strip().startswith("png")}
     assert set(rows) == {"png", "png, cold Morph"}

@@ -2,6 +2,7 @@
 import argparse
 import math
 import os
+import time
 
 import imageio.v3 as iio
 import numpy as np
@@ -630,3 +631,35 @@ def test_a_signal_while_waiting_on_a_thread_is_an_interruption():
             timer.start()
             result_of(never, step=0.1)
     assert raised.value.signum == signal.SIGTERM and time.perf_counter() - started < 5
+
+
+@pytest.mark.parametrize("extra", [0, 3])
+def test_a_png_sequence_holds_a_frame_per_thread_and_pending_extra_more(tmp_path, monkeypatch, extra):
+    import threading
+
+    from gpumorph.export import PngSequence, plan_frames, png
+
+    release = threading.Event()
+    monkeypatch.setattr(png, "write_png", lambda path, image: release.wait(30))
+    monkeypatch.setattr(png, "PENDING_EXTRA", extra)
+    done = []
+    writer = PngSequence(2, done.append)
+    items = plan_frames(str(tmp_path / "f_####.png"), 12, overwrite=True)
+    handed = []
+
+    def feed():
+        for item in items:
+            writer.write(item, np.zeros((2, 2, 3), np.uint8), 0.0)
+            handed.append(item["frame"])
+
+    feeder = threading.Thread(target=feed)
+    feeder.start()
+    deadline = time.monotonic() + 10
+    while len(handed) < 2 + extra and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.2)
+    assert len(handed) == 2 + extra and done == []  # the next write waits for the oldest frame
+    release.set()
+    feeder.join(30)
+    writer.close()
+    assert handed == list(range(12)) and [record["frame"] for record in done] == list(range(12))

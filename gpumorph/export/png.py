@@ -16,9 +16,11 @@ from gpumorph.export.files import write_atomically
 from gpumorph.export.frames import frame_record
 from gpumorph.signals import held_signals, result_of
 
-__all__ = ["PNG_WORKERS_VARIABLE", "PngSequence", "encode_png", "png_workers", "write_png"]
+__all__ = ["PENDING_EXTRA", "PNG_WORKERS_VARIABLE", "PngSequence", "encode_png", "png_workers", "write_png"]
 
 PNG_WORKERS_VARIABLE = "GPUMORPH_PNG_WORKERS"
+# How many frames a PngSequence holds beyond one per thread before write() waits for the oldest.
+PENDING_EXTRA = 2
 _PNG_COLOR_TYPES = {1: 0, 2: 4, 3: 2, 4: 6}  # channels -> PNG colour type (grey, grey+alpha, RGB, RGBA)
 
 
@@ -97,7 +99,7 @@ class PngSequence:
     def __init__(self, workers: int, on_done):
         self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=workers)
         self._pending = deque()
-        self._limit = workers + 2
+        self._limit = workers + PENDING_EXTRA
         self._on_done = on_done
 
     def write(self, item: dict, image: np.ndarray, started: float, info: dict | None = None):
