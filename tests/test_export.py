@@ -2,6 +2,7 @@
 import argparse
 import math
 import os
+import re
 import time
 
 import imageio.v3 as iio
@@ -663,3 +664,17 @@ def test_a_png_sequence_holds_a_frame_per_thread_and_pending_extra_more(tmp_path
     feeder.join(30)
     writer.close()
     assert handed == list(range(12)) and [record["frame"] for record in done] == list(range(12))
+
+
+@pytest.mark.parametrize("quality, crf", [(0, 51), (8, 10), (10, 0)])
+def test_every_documented_mp4_quality_encodes_with_its_crf(tmp_path, morph, ctx, quality, crf):
+    # quality 0 once failed in the one-process route: imageio-ffmpeg's own map refuses it
+    from gpumorph.export.encoders import crf_of
+
+    out = tmp_path / f"q{quality}.mp4"
+    render_animation(morph, out, count=2, size=(64, 48), samples=0, ctx=ctx, quality=quality, progress=False)
+    assert crf_of(quality) == crf and iio.imread(out, index=None).shape[0] == 2
+    # x264 writes its settings into the stream; lossless crf 0 runs as qp=0
+    settings = out.read_bytes()
+    expected = rb"\bqp=0\b" if crf == 0 else rf"\bcrf={crf}\.0\b".encode()
+    assert re.search(expected, settings)

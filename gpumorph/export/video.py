@@ -15,6 +15,7 @@ from collections import deque
 import numpy as np
 
 from gpumorph.errors import RenderError, UsageError
+from gpumorph.export.encoders import crf_of
 from gpumorph.export.files import open_temporary, remove_quietly, remove_stale_temporaries
 from gpumorph.signals import held_signals, result_of
 
@@ -111,8 +112,10 @@ class VideoWriter:
         self._log = tempfile.TemporaryFile()
         self._encoder = imageio_ffmpeg.write_frames(
             self._temporary, size, pix_fmt_in=pixel_format, pix_fmt_out="yuv420p", fps=self._fps, codec="libx264",
-            quality=self._quality, macro_block_size=1, ffmpeg_log_level="error",
-            output_params=["-preset", self._preset],
+            # crf by our own map (crf_of): imageio-ffmpeg's quality refuses 0, which the chunked
+            # route and the documented range 0-10 allow
+            quality=None, macro_block_size=1, ffmpeg_log_level="error",
+            output_params=["-crf", str(crf_of(self._quality)), "-preset", self._preset],
         )
         with _stderr_into(self._log):
             self._encoder.send(None)  # starts ffmpeg
