@@ -678,3 +678,34 @@ def test_every_documented_mp4_quality_encodes_with_its_crf(tmp_path, morph, ctx,
     settings = out.read_bytes()
     expected = rb"\bqp=0\b" if crf == 0 else rf"\bcrf={crf}\.0\b".encode()
     assert re.search(expected, settings)
+
+
+def test_a_frame_written_while_an_interruption_waits_is_counted(tmp_path, monkeypatch):
+    # The wait for the oldest frame is held; its frame is written while the signal waits, so
+    # the interrupted run must still report it (it once said one frame fewer than it wrote).
+    import signal
+    import threading
+
+    from gpumorph.export import Interrupted, PngSequence, plan_frames, png, stop_on_signals
+
+    written = []
+
+    def slow_write(path, image):
+        time.sleep(0.3)
+        open(path, "wb").close()
+        written.append(path)
+
+    monkeypatch.setattr(png, "write_png", slow_write)
+    monkeypatch.setattr(png, "PENDING_EXTRA", 0)
+    done = []
+    writer = PngSequence(1, done.append)
+    timer = threading.Timer(0.15, os.kill, (os.getpid(), signal.SIGTERM))
+    with pytest.raises(Interrupted):
+        with stop_on_signals():
+            timer.start()
+            try:
+                for item in plan_frames(str(tmp_path / "f_####.png"), 6, overwrite=True):
+                    writer.write(item, np.zeros((2, 2, 3), np.uint8), 0.0)
+            finally:
+                writer.close(cancel=True)
+    assert written and sorted(r["path"] for r in done if r["status"] == "rendered") == sorted(written)

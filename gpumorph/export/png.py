@@ -107,28 +107,32 @@ class PngSequence:
         (time.perf_counter), ``info``: its solve's morph.info, for the record."""
         # At most a few frames wait for encoding, so memory stays bounded at 8K too.
         while len(self._pending) >= self._limit:
-            self._finish(*self._pending.popleft())
-        with held_signals():  # the pool's locks: an interruption waits for them
-            future = self._pool.submit(write_png, item["path"], image)
-        self._pending.append((item, started, info, future))
+            self._finish_oldest()
+        with held_signals():  # the pool's locks, and the frame on the list once submitted
+            self._pending.append((item, started, info, self._pool.submit(write_png, item["path"], image)))
 
-    def _finish(self, item, started, info, future):
+    def _finish_oldest(self):
+        """Wait for the oldest frame and report it. An interruption during the wait leaves it
+        the oldest, for close() to report: its file may be written already."""
+        item, started, info, future = self._pending[0]
         try:
             result_of(future)
+            record = frame_record(item, "rendered", time.perf_counter() - started, info=info)
         except Exception as error:  # reported with the frame; the other frames go on
-            self._on_done(frame_record(item, "failed", time.perf_counter() - started, error, info))
-            return
-        self._on_done(frame_record(item, "rendered", time.perf_counter() - started, info=info))
+            record = frame_record(item, "failed", time.perf_counter() - started, error, info)
+        with held_signals():  # reported once: off the list and to on_done together
+            self._pending.popleft()
+            self._on_done(record)
 
     def close(self, cancel: bool = False):
         """Wait for the frames being written; with ``cancel``, drop those not started yet."""
         try:
             while self._pending:
-                item, started, info, future = self._pending.popleft()
                 with held_signals():
-                    cancelled = cancel and future.cancel()
-                if not cancelled:
-                    self._finish(item, started, info, future)
+                    if cancel and self._pending[0][3].cancel():
+                        self._pending.popleft()
+                        continue
+                self._finish_oldest()
         finally:
             with held_signals():  # joins the threads (each ends after its frame)
                 self._pool.shutdown(wait=True, cancel_futures=cancel)
