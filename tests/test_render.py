@@ -453,6 +453,15 @@ def test_create_context_rejects_unknown_backends():
         create_context("osmesa", device_index=0)
 
 
+def test_a_gl_device_past_those_egl_lists_is_a_usage_error_not_a_missing_package():
+    try:
+        create_context("egl").release()
+    except RenderError:
+        pytest.skip("no EGL here")
+    with pytest.raises(UsageError, match=r"GL device index 99 is not there: EGL lists \d+ device\(s\), 0 to \d+$"):
+        create_context("egl", device_index=99)
+
+
 def test_no_context_names_the_debian_packages(monkeypatch):
     def fail(*args):
         raise RenderError("nothing here")

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import re
 
 import moderngl
 
@@ -107,6 +108,12 @@ def create_egl_context(device_index: int | None = None) -> moderngl.Context:
             backend="egl", require=REQUIRED_GL_VERSION, device_index=device_index
         )
     except Exception as error:  # glcontext raises bare Exception subclasses for every failure
+        # an index past the devices EGL lists is the caller's mistake, not missing packages
+        found = re.search(r"requested device index (\d+), but found (\d+) devices", str(error))
+        if found and int(found.group(2)) > 0:
+            index, count = map(int, found.groups())
+            raise UsageError(f"GL device index {index} is not there: EGL lists {count} device(s), "
+                             f"0 to {count - 1}") from None
         raise RenderError(f"EGL: {error}".strip()) from None
 
 
