@@ -10,9 +10,25 @@ if not _os.path.isdir(_os.path.join(__path__[0], "kernels")) and _os.path.isfile
 ):
     __path__.append(_root)
 
-from gpumorph.errors import SolverWarning  # noqa: E402
-from gpumorph.mesh import MeshError, MeshPair  # noqa: E402
-from gpumorph.morph import Morph, MorphChain  # noqa: E402
-
 __all__ = ["MeshError", "MeshPair", "Morph", "MorphChain", "SolverWarning"]
 __version__ = "0.1.0"
+
+# Imported on first use (PEP 562): `import gpumorph` stays light, so that the command line's
+# entry point (gpumorph.__main__.entry) is running before Warp and numpy load, and a Ctrl-C
+# while they do is its one line, not a traceback.
+_HOMES = {"MeshError": "gpumorph.mesh", "MeshPair": "gpumorph.mesh", "Morph": "gpumorph.morph",
+          "MorphChain": "gpumorph.morph", "SolverWarning": "gpumorph.errors"}
+
+
+def __getattr__(name: str):
+    if name not in _HOMES:
+        raise AttributeError(f"module 'gpumorph' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(_HOMES[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -1,4 +1,5 @@
 """The installable package, and the rendered image against an independent rasterization."""
+import json
 import pathlib
 import subprocess
 import sys
@@ -112,3 +113,33 @@ def test_kernels_compile_for_hopper_without_a_gpu(tmp_path, name):
             pytest.skip(f"this Warp build cannot compile CUDA code offline: {error}")
         raise
     assert files and all(f.stat().st_size > 0 for f in files)
+
+
+def test_importing_the_package_loads_neither_warp_nor_numpy():
+    # so that the command line's entry point runs before they load (see the next test)
+    code = "import sys, gpumorph; print(sorted({'warp', 'numpy'} & set(sys.modules)), gpumorph.Morph.__name__)"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.stdout.split() == ["[]", "Morph"], result.stderr
+
+
+@pytest.mark.parametrize("log_format", ["human", "json"])
+def test_a_ctrl_c_while_the_command_line_loads_is_one_line(log_format):
+    code = """
+import sys
+class Stop:  # a Ctrl-C that lands while gpumorph.cli is being imported
+    def find_spec(self, name, path=None, target=None):
+        if name == "gpumorph.cli":
+            raise KeyboardInterrupt
+sys.meta_path.insert(0, Stop())
+from gpumorph.__main__ import entry
+sys.argv = ["gpumorph", "render", "pair.npz", "--log-format", sys.argv[1]]
+sys.exit(entry())
+"""
+    result = subprocess.run([sys.executable, "-c", code, log_format], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 130
+    lines = result.stderr.splitlines()
+    if log_format == "json":
+        assert [json.loads(line) for line in lines] == [
+            {"event": "error", "error": "interrupted", "message": "", "exit_code": 130}]
+    else:
+        assert lines == ["gpumorph: interrupted"]
