@@ -1,10 +1,16 @@
 """Numerically hard but valid input morphs and renders correctly, or is refused in one line:
-far offsets, tiny and huge scales, slivers, several components, a single triangle."""
+far offsets, tiny and huge scales (to the ends of the supported range and beyond), slivers,
+several components, a single triangle."""
+import re
+
 import numpy as np
 import pytest
 
 from gpumorph import MeshPair, Morph, gallery
 from gpumorph.cli import main
+from gpumorph.mesh import MAX_COORDINATE, MIN_EXTENT, MeshError
+from gpumorph.morph import check
+from gpumorph.shapes import compatible_pair
 
 TIMES = np.linspace(0.0, 1.0, 5)
 
@@ -18,8 +24,8 @@ def transformed(pair, scale=1.0, offset=0.0):
     return MeshPair(pair.source * scale + offset, pair.target * scale + offset, pair.triangles)
 
 
-@pytest.mark.parametrize("scale, offset", [(1.0, 1e6), (1.0, -3e8), (1e-20, 0.0), (1e20, 0.0), (1e-150, 0.0),
-                                           (1e150, 0.0), (1e-6, 1e3)])
+@pytest.mark.parametrize("scale, offset", [(1.0, 1e6), (1.0, -3e8), (1e-20, 0.0), (1e20, 0.0), (1e-98, 0.0),
+                                           (1e98, 0.0), (1e-6, 1e3)])
 def test_far_offsets_and_extreme_scales_morph_as_the_plain_pair(device, scale, offset):
     pair = gallery.example("spiral", 600)
     plain = Morph(pair, device=device).frames(TIMES)
@@ -27,6 +33,99 @@ def test_far_offsets_and_extreme_scales_morph_as_the_plain_pair(device, scale, o
     # the same morph, moved: errors relative to the pair's own size
     err = np.abs((moved - offset) / scale - plain).max() / diameter(pair)
     assert err < 1e-6, err
+
+
+def largest(pair):
+    return float(np.abs(np.vstack([pair.source, pair.target])).max())
+
+
+def smallest_extent(pair):
+    return min(float(np.ptp(X, axis=0).max()) for X in (pair.source, pair.target))
+
+
+@pytest.mark.parametrize("end", ["large", "small"])
+def test_a_pair_at_either_end_of_the_supported_range_morphs_correctly(device, end):
+    """Coordinates up to 0.9 MAX_COORDINATE, or a mesh 1.1 MIN_EXTENT across: the morph, its
+    angles and check's statements are those of the plain pair."""
+    plain = gallery.example("spiral", 600)
+    scale = 0.9 * MAX_COORDINATE / largest(plain) if end == "large" else 1.1 * MIN_EXTENT / smallest_extent(plain)
+    pair = transformed(plain, scale)
+    size = diameter(pair)
+    morph = Morph(pair, device=device)
+    np.testing.assert_allclose(morph.vertices(0.0), pair.source, rtol=0, atol=1e-9 * size)
+    np.testing.assert_allclose(morph.vertices(1.0), pair.target, rtol=0, atol=1e-9 * size)
+    expected = Morph(plain, device=device)
+    np.testing.assert_allclose(morph.frames(TIMES) / scale, expected.frames(TIMES), rtol=0, atol=1e-6 * diameter(plain))
+    np.testing.assert_allclose(morph.angles, expected.angles, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(morph.source_areas / scale**2, expected.source_areas, rtol=1e-9)
+    report = check(pair, device=device)  # the pair alone, no morph: what `check --sample-frames 0` says
+    assert report["inverted"] == [] and report["coherent"]
+    np.testing.assert_allclose(report["angle_range"], expected.report["angle_range"], rtol=1e-9)
+
+
+@pytest.mark.parametrize("scale, message", [
+    (1e155, r"the source reaches the coordinate -?[0-9.]+e\+156 at vertex \d+"),
+    (1e-160, r"the source is only [0-9.]+e-159 across \(the larger side of its bounding box\)"),
+])
+@pytest.mark.parametrize("command", [["check", "--sample-frames", "0"], ["check"], ["report", "--samples", "2"],
+                                     ["interpolate", "--times", "0,1", "-o", "{out}.npz"],
+                                     ["render", "-o", "{out}.png", "--count", "2", "--size", "32x24"]])
+def test_a_pair_beyond_the_range_is_refused_in_one_line_by_every_command(tmp_path, capsys, command, scale, message):
+    path = tmp_path / "pair.npz"
+    pair = gallery.example("spiral", 300)
+    np.savez(path, source=pair.source * scale, target=pair.target * scale, triangles=pair.triangles)
+    args = [a.replace("{out}", str(tmp_path / "out")) for a in command]
+    code = main([args[0], str(path), *args[1:], "--device", "cpu"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"gpumorph: error: {path}: ") and re.search(message, err), err
+    assert err.rstrip().endswith("gpumorph works with coordinates between -1e+100 and 1e+100, "
+                                 "on shapes at least 1e-100 across: rescale the mesh"), err
+    assert not list(tmp_path.glob("out*"))
+
+
+@pytest.mark.parametrize("scale, message", [
+    (1e200, "the outline reaches the coordinate 1e+200 at point 1"),
+    (1e150, "the outline reaches the coordinate 1e+150 at point 1"),
+    (1e-200, "the outline is only 1e-200 across (the larger side of its bounding box)"),
+])
+def test_an_outline_beyond_the_range_is_refused_in_one_line(tmp_path, capsys, scale, message):
+    square, circle = tmp_path / "square.csv", tmp_path / "circle.csv"
+    square.write_text("".join(f"{x * scale!r},{y * scale!r}\n" for x, y in ((0, 0), (1, 0), (1, 1), (0, 1))))
+    t = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    circle.write_text("".join(f"{x!r},{y!r}\n" for x, y in zip(np.cos(t), np.sin(t))))
+    code = main(["pair", str(square), str(circle), "-o", str(tmp_path / "p.npz"), "--triangles", "50"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert err == (f"gpumorph: error: {square}: {message}; gpumorph works with coordinates between -1e+100 and "
+                   f"1e+100, on shapes at least 1e-100 across: rescale the outline\n")
+    with pytest.raises(MeshError, match="rescale the outline"):  # arrays as well as files
+        compatible_pair(np.array([[0, 0], [1, 0], [1, 1], [0, 1]]) * scale, circle, triangles=50)
+
+
+def square_and_disc(scale):
+    t = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    return np.array([[0, 0], [1, 0], [1, 1], [0, 1]]) * scale, np.stack([np.cos(t), np.sin(t)], 1) * scale
+
+
+@pytest.mark.parametrize("exponent", [-330, -60, 40, 330])
+def test_outlines_make_the_same_pair_at_every_scale_in_the_range(exponent):
+    """Each outline is built at unit size: scaled by a power of two, the pair is the unit pair
+    scaled exactly (2**-330 is 4.5e-100 across, 2**330 reaches 2.2e+99)."""
+    plain = compatible_pair(*square_and_disc(1.0), triangles=60)
+    scale = 2.0**exponent
+    pair = compatible_pair(*square_and_disc(scale), triangles=60)
+    np.testing.assert_array_equal(pair.triangles, plain.triangles)
+    np.testing.assert_array_equal(pair.source, plain.source * scale)
+    np.testing.assert_array_equal(pair.target, plain.target * scale)
+
+
+@pytest.mark.parametrize("scale", [9e99, 1.2e-100])
+def test_outlines_near_the_ends_of_the_range_make_a_valid_pair(scale):
+    square, disc = square_and_disc(scale)
+    pair = compatible_pair(square, disc * 0.5, triangles=60)
+    assert len(pair.inverted) == 0 and check(pair, device="cpu")["coherent"]
+    assert largest(pair) <= MAX_COORDINATE and smallest_extent(pair) >= MIN_EXTENT
 
 
 @pytest.mark.parametrize("scale, drawable", [(1e-20, True), (1e20, True), (1e-40, False), (1e40, False)])

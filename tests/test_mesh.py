@@ -974,10 +974,52 @@ def test_input_limit_on_endless_files(tmp_path):
 
     if not os.path.exists("/dev/zero"):
         pytest.skip("no /dev/zero")
-    endless = tmp_path / "zero.obj"
-    endless.symlink_to("/dev/zero")
-    with pytest.raises(MeshError, match=rf"{esc(endless)}: the file holds more than the 1\.0 KiB input limit"):
-        MeshPair.load(endless, endless, max_bytes=1024)
+    for suffix in (".obj", ".off", ".ply"):
+        endless = tmp_path / f"zero{suffix}"
+        endless.symlink_to("/dev/zero")
+        with pytest.raises(MeshError, match=rf"^{esc(endless)}: the file holds more than the 1\.0 KiB input limit "
+                                            r"\(--max-input to raise it\)$"):
+            MeshPair.load(endless, endless, max_bytes=1024)
+
+
+def test_a_npz_pair_must_be_a_regular_file(tmp_path):
+    """A zip is read from its end: /dev/zero has none (zipfile once read it until memory ran
+    out), a pipe cannot seek. Both are refused before a byte is read."""
+    import os
+
+    folder = tmp_path / "folder.npz"
+    folder.mkdir()
+    with pytest.raises(MeshError, match=rf"^{esc(folder)}: cannot read it as a \.npz pair: it is a directory, "
+                                        r"and a \.npz pair must be a regular file"):
+        MeshPair.load(folder)
+    if os.path.exists("/dev/zero"):
+        endless = tmp_path / "zero.npz"
+        endless.symlink_to("/dev/zero")
+        with pytest.raises(MeshError, match=rf"^{esc(endless)}: cannot read it as a \.npz pair: it is a character device"):
+            MeshPair.load(endless)
+    if hasattr(os, "mkfifo"):
+        fifo = tmp_path / "fifo.npz"
+        os.mkfifo(fifo)  # nobody writes to it: opening it would wait for ever
+        with pytest.raises(MeshError, match=rf"^{esc(fifo)}: cannot read it as a \.npz pair: it is a pipe \(FIFO\)"):
+            MeshPair.load(fifo)
+
+
+def test_a_mesh_file_may_be_a_pipe(tmp_path, pair):
+    import os
+    import threading
+
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no named pipes here")
+    src, dst = tmp_path / "a.obj", tmp_path / "b.obj"
+    pair.save(src, dst)
+    fifo = tmp_path / "pipe.obj"
+    os.mkfifo(fifo)
+    writer = threading.Thread(target=lambda: fifo.write_bytes(src.read_bytes()), daemon=True)
+    writer.start()
+    try:
+        assert_same_pair(pair, MeshPair.load(fifo, dst))
+    finally:
+        writer.join(10)
 
 
 def test_default_input_limit_is_2_gib_and_checked():
@@ -993,8 +1035,9 @@ def test_default_input_limit_is_2_gib_and_checked():
 # Validation: scale, and a source that is not a valid triangulation
 
 
-@pytest.mark.parametrize("scale", [1e154, 1e-40, 2.0**-1000, 1e300, 1e-300, -1e200])
+@pytest.mark.parametrize("scale", [1e98, 1e-40, 2.0**-320, 1e-98, -1e98])
 def test_validation_does_not_depend_on_the_scale(scale):
+    """Across the supported range (MAX_COORDINATE, MIN_EXTENT: both ends are in the list)."""
     from gpumorph import gallery
 
     for name in ("ring", "vortex"):
@@ -1012,10 +1055,67 @@ def test_validation_does_not_depend_on_the_scale(scale):
 def test_extreme_scales_give_no_warnings():
     import warnings
 
-    V, F = grid(3, 3)
+    V, F = grid(3, 3)  # 3 across
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        MeshPair(V * 1e300, V * 1e-300, F)
+        MeshPair(V * 3e99, V * 1e-100, F)
+        for source, target in ((V * 1e300, V), (V, V * 1e-300), (V * 1e-300, V * 1e300)):
+            with pytest.raises(MeshError, match="rescale the mesh"):
+                MeshPair(source, target, F)
+
+
+def test_the_supported_range_is_documented_and_exported():
+    from gpumorph.mesh import MAX_COORDINATE, MIN_EXTENT
+
+    assert (MAX_COORDINATE, MIN_EXTENT) == (1e100, 1e-100)
+
+
+RULE = r"; gpumorph works with coordinates between -1e\+100 and 1e\+100, on shapes at least 1e-100 across: rescale the mesh$"
+
+
+def moved(V, x):
+    """V with x added to every x coordinate."""
+    return V + [x, 0.0]
+
+
+@pytest.mark.parametrize("source, target, message", [
+    (lambda V: V * 4e99, lambda V: V, r"^the source reaches the coordinate 1\.2e\+100 at vertex 3"),
+    (lambda V: moved(V, -2e100), lambda V: V, r"^the source reaches the coordinate -2e\+100 at vertex 0"),
+    (lambda V: V, lambda V: V * -1e100, r"^the target reaches the coordinate -3e\+100 at vertex 3"),
+    (lambda V: V * 1e-101, lambda V: V, r"^the source is only 3e-101 across \(the larger side of its bounding box\)"),
+    (lambda V: V, lambda V: moved(V * 3e-101, 5.0), r"^the target is only 9e-101 across"),
+    (lambda V: V * 1e-300, lambda V: V * 1e300, r"^the source is only 3e-300 across"),
+])
+def test_coordinates_beyond_the_supported_range_are_refused(source, target, message):
+    V, F = grid(3, 3)  # coordinates 0 to 3: vertex 1 is (1, 0), vertex 3 is (3, 0)
+    with pytest.raises(MeshError, match=message + ".*" + RULE):
+        MeshPair(source(V), target(V), F)
+
+
+def test_the_range_ends_are_accepted_and_a_collapsed_target_too():
+    V, F = grid(3, 3)
+    at_ends = MeshPair(V / 3 * 1e100, V / 3 * 1e-100, F)  # coordinates up to 1e100; 1e-100 across
+    assert len(at_ends.inverted) == 0
+    point = MeshPair(V, np.full_like(V, 2.5), F)  # no size: nothing to overflow or underflow
+    assert len(point.inverted) == len(F)
+    with pytest.raises(MeshError, match=r"^triangle 0 has zero area in the source"):
+        MeshPair(np.full_like(V, 1e-200), V, F)  # a source at one point is degenerate, not out of range
+
+
+def test_a_pair_file_beyond_the_range_is_refused_naming_it(tmp_path):
+    V, F = grid(2, 2)
+    path = tmp_path / "huge.npz"
+    np.savez(path, source=V * 1e155, target=V * 1e155, triangles=F)
+    with pytest.raises(MeshError, match=rf"^{esc(path)}: the source reaches the coordinate 2e\+155 at vertex 2"):
+        MeshPair.load(path)
+    src, dst = tmp_path / "a.obj", tmp_path / "b.obj"
+    MeshPair(V, V, F).save(src, dst)
+    dst.write_text(dst.read_text().replace("v 2.0 0.0", "v 2e-300 0.0"))
+    pair = MeshPair.load(src, dst)  # still 2 across: in range
+    assert pair.target[2, 0] == 2e-300
+    np.savez(path, source=V * 1e-160, target=V, triangles=F)
+    with pytest.raises(MeshError, match=rf"^{esc(path)}: the source is only 2e-160 across"):
+        MeshPair.load(path)
 
 
 def test_no_vertices():

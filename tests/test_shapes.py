@@ -9,6 +9,7 @@ both shapes.
 """
 import argparse
 import json
+import re
 
 import imageio.v3 as iio
 import numpy as np
@@ -239,6 +240,68 @@ def test_bad_outlines_name_the_file(tmp_path, text, message):
     with pytest.raises(MeshError, match=message) as error:
         read_outline(path)
     assert str(path) in str(error.value)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[" * 100000 + "]" * 100000, r"the JSON nests lists or objects too deeply to read; an outline is \[\[x, y\], \.\.\.\]"),
+    ('{"outer": [[0, 0], [1, 0], [0, 1]], "holes": 5}', "'holes' must be a list of rings of \\[x, y\\] points"),
+    ('{"outer": [[0, 0], [1, 0], [0, 1]], "holes": null}', "'holes' must be a list"),
+    ("[[0, 0], [1, 0], [0, " + "9" * 400 + "]]", "the outline holds an integer beyond the float64 range"),
+    ("[[0, 0], [1, 0], [0, " + "9" * 5000 + "]]", "cannot read it as JSON: a number in it has more digits than Python converts"),
+])
+def test_bad_json_outlines_are_one_line_errors(tmp_path, capsys, text, message):
+    from gpumorph.cli import main
+
+    path = tmp_path / "bad.json"
+    path.write_text(text)
+    with pytest.raises(MeshError, match=rf"^{re.escape(str(path))}: {message}"):
+        read_outline(path)
+    square = tmp_path / "square.csv"
+    square.write_text("0,0\n1,0\n1,1\n0,1\n")
+    assert main(["pair", str(path), str(square), "-o", str(tmp_path / "p.npz")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"gpumorph: error: {path}: ") and err.count("\n") == 1, err
+
+
+def test_svg_groups_nested_deeper_than_python_recurses(tmp_path):
+    svg = tmp_path / "deep.svg"
+    depth = 5000
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg">' + '<g transform="translate(1,0)">' * depth
+                   + '<polygon points="0,0 4,0 0,3"/>' + "</g>" * depth + "</svg>")
+    outline = read_outline(svg)
+    assert outline.area == pytest.approx(6.0) and outline.outer[:, 0].min() == pytest.approx(depth)
+
+
+def test_outline_files_are_read_up_to_the_limit_pipes_and_devices_too(tmp_path):
+    import os
+    import threading
+
+    square = tmp_path / "square.csv"
+    square.write_text("0,0\n1,0\n1,1\n0,1\n")
+    size = square.stat().st_size
+    assert read_outline(square, max_bytes=size).area == pytest.approx(1.0)
+    # `gpumorph pair` has no --max-input: the message names no option
+    with pytest.raises(MeshError, match=rf"^{re.escape(str(square))}: the file is {size} bytes, over the {size - 1} "
+                                        r"bytes input limit$"):
+        read_outline(square, max_bytes=size - 1)
+    if os.path.exists("/dev/zero"):
+        for suffix in (".csv", ".json", ".svg", ".png"):
+            endless = tmp_path / f"zero{suffix}"
+            endless.symlink_to("/dev/zero")  # once: "no such file", or read until memory ran out
+            with pytest.raises(MeshError, match=rf"^{re.escape(str(endless))}: the file holds more than the 1\.0 KiB "
+                                                r"input limit$"):
+                compatible_pair(endless, square, max_bytes=1024)
+    if hasattr(os, "mkfifo"):
+        fifo = tmp_path / "pipe.csv"
+        os.mkfifo(fifo)
+        writer = threading.Thread(target=lambda: fifo.write_text(square.read_text()), daemon=True)
+        writer.start()
+        assert read_outline(fifo).area == pytest.approx(1.0)
+        writer.join(10)
+    folder = tmp_path / "folder.svg"
+    folder.mkdir()
+    with pytest.raises(MeshError, match=rf"^{re.escape(str(folder))}: cannot read it"):
+        read_outline(folder)
 
 
 def test_bad_files_and_options(tmp_path):

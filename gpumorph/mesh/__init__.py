@@ -10,7 +10,14 @@ big-endian). Vertex order is kept exactly as in the files.
 
 Every input file is read only up to a size limit (:data:`DEFAULT_MAX_INPUT_BYTES`, 2 GiB, or
 ``MeshPair.load(..., max_bytes=)``), a ``.npz``'s arrays included, whose sizes are checked from
-their headers before they are inflated; arrays of Python objects are never unpickled.
+their headers before they are inflated; arrays of Python objects are never unpickled. A pipe or
+a device is read as a text mesh up to the limit, never past it; a ``.npz`` must be a regular
+file.
+
+Coordinates must lie within :data:`MAX_COORDINATE` (1e100) in magnitude, and the source and
+the target each be at least :data:`MIN_EXTENT` (1e-100) across, the larger side of its bounding
+box, unless all its vertices are one point (a collapsed target): within this range every step
+in float64 keeps areas finite and normal, far from overflow and underflow.
 
 Modules: ``pair`` (MeshPair, load/save), ``validate`` (the validator), ``halfedges``
 (manifold and orientation checks, edge adjacency), ``embedding`` (no bowtie, no overlap) with
@@ -19,6 +26,7 @@ limit), ``formats`` (one mesh file by suffix), ``npz``, ``obj``, ``off``, ``ply`
 ``obj`` also reads per-vertex texture coordinates, :func:`load_obj_uv`).
 """
 from gpumorph.errors import MeshError
+from gpumorph.mesh.arrays import MAX_COORDINATE, MIN_EXTENT
 from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, MESH_SUFFIXES, PAIR_SUFFIXES
 from gpumorph.mesh.halfedges import edge_structure, edge_triangle_adjacency
 from gpumorph.mesh.obj import load_obj_uv, read_obj_uv
@@ -26,7 +34,9 @@ from gpumorph.mesh.pair import MeshPair
 
 __all__ = [
     "DEFAULT_MAX_INPUT_BYTES",
+    "MAX_COORDINATE",
     "MESH_SUFFIXES",
+    "MIN_EXTENT",
     "PAIR_SUFFIXES",
     "MeshError",
     "MeshPair",

@@ -1,9 +1,22 @@
-"""The caller's arrays in checked form: points (n, 2) float64 and triangles (m, 3) integer."""
+"""The caller's arrays in checked form: points (n, 2) float64 and triangles (m, 3) integer,
+and the range of coordinates that every step works with."""
 from __future__ import annotations
 
 import numpy as np
 
 from gpumorph.errors import MeshError
+
+# Areas (a size squared) leave float64's normal numbers for meshes about 1e154 or 1e-154
+# across (overflow to inf, underflow to 0, and the morph and its report fail); these bounds
+# leave fifty decades for the products of lengths and areas that follow.
+MAX_COORDINATE = 1e100
+"""The largest coordinate magnitude of a mesh or an outline."""
+MIN_EXTENT = 1e-100
+"""The smallest size of a mesh or an outline, the larger side of its bounding box (points all
+in one place have no size and pass: a target may collapse)."""
+SCALE_RULE = (f"gpumorph works with coordinates between {-MAX_COORDINATE:g} and {MAX_COORDINATE:g}, "
+              f"on shapes at least {MIN_EXTENT:g} across")
+"""The range in words, for messages."""
 
 
 def column_bounds(*arrays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -44,3 +57,20 @@ def as_triangles(F) -> np.ndarray:
     if F.ndim != 2 or F.shape[1] != 3:
         raise MeshError(f"triangles must have shape (m, 3), got {F.shape}")
     return F
+
+
+def scale_problem(X: np.ndarray, what: str, item: str = "vertex") -> str | None:
+    """None when the finite points X (n, 2) (n >= 1) are within MAX_COORDINATE and MIN_EXTENT,
+    else what is out of range: "the source reaches the coordinate 3e+155 at vertex 17" (the
+    largest magnitude) or "the source is only 1e-160 across (the larger side of its bounding
+    box)"; ``what`` and ``item`` name the points and one of them. Points all equal pass: they
+    have no size to overflow or underflow (a target may collapse; a source then has zero-area
+    triangles, which validation names)."""
+    lo, hi = column_bounds(X)
+    if max(-float(lo.min()), float(hi.max())) > MAX_COORDINATE:
+        v, c = divmod(int(np.argmax(np.abs(X))), 2)
+        return f"{what} reaches the coordinate {float(X[v, c]):.3g} at {item} {v}"
+    extent = float((hi - lo).max())
+    if 0.0 < extent < MIN_EXTENT:
+        return f"{what} is only {extent:.3g} across (the larger side of its bounding box)"
+    return None

@@ -24,6 +24,12 @@ _INT64 = np.iinfo(np.int64)
 # Pipes and growing files are read in pieces of this many bytes.
 _PIECE = 1 << 24
 
+LIMIT_HINT = "--max-input to raise it"
+"""What the size-limit messages say to do, by default (the command line's option)."""
+
+_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
 
 def unknown_suffix(path: pathlib.Path, allowed=PAIR_SUFFIXES + MESH_SUFFIXES) -> MeshError:
     """The MeshError for a file whose suffix is none of ``allowed``."""
@@ -46,18 +52,30 @@ def size_text(nbytes: int) -> str:
     return f"{nbytes / 1024**power:.1f} {'KMGTPE'[power - 1]}iB"
 
 
-def over_limit(path, what: str, nbytes: int, max_bytes: int) -> MeshError:
+def over_limit(path, what: str, nbytes: int, max_bytes: int, hint: str | None = LIMIT_HINT) -> MeshError:
     """The MeshError for input over the size limit; ``what`` says what is too big, with {} for
-    its size. Sizes that round alike are given in bytes."""
+    its size; ``hint`` (in parentheses at the end) what to do, or None. Sizes that round alike
+    are given in bytes."""
     size, limit = size_text(nbytes), size_text(max_bytes)
     if size == limit:
         size, limit = f"{nbytes} bytes", f"{max_bytes} bytes"
-    return MeshError(f"{path}: {what.format(size)}, over the {limit} input limit (--max-input to raise it)")
+    return MeshError(f"{path}: {what.format(size)}, over the {limit} input limit{_hinted(hint)}")
 
 
-def check_file(path: pathlib.Path, max_bytes: int) -> os.stat_result:
+def _hinted(hint: str | None) -> str:
+    return f" ({hint})" if hint else ""
+
+
+def file_kind(info: os.stat_result) -> str:
+    """What a stat describes, for messages: 'a regular file', 'a directory', 'a pipe (FIFO)', ..."""
+    if stat.S_ISREG(info.st_mode):
+        return "a regular file"
+    return next((kind for test, kind in _KINDS if test(info.st_mode)), "not a regular file")
+
+
+def check_file(path: pathlib.Path, max_bytes: int, hint: str | None = LIMIT_HINT) -> os.stat_result:
     """The file's stat; a MeshError unless it exists and, if a regular file, holds at most
-    ``max_bytes``."""
+    ``max_bytes`` (``hint``: see over_limit)."""
     try:
         info = os.stat(path)
     except FileNotFoundError:
@@ -65,14 +83,15 @@ def check_file(path: pathlib.Path, max_bytes: int) -> os.stat_result:
     except OSError as error:
         raise MeshError(f"{path}: cannot read it ({error.strerror or error})") from None
     if stat.S_ISREG(info.st_mode) and info.st_size > max_bytes:
-        raise over_limit(path, "the file is {}", info.st_size, max_bytes)
+        raise over_limit(path, "the file is {}", info.st_size, max_bytes, hint)
     return info
 
 
-def read_bytes(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> bytes:
+def read_bytes(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES, hint: str | None = LIMIT_HINT) -> bytes:
     """The whole file, at most ``max_bytes`` of it; a missing, unreadable or larger file is a
-    MeshError naming it. Pipes are read too, but never past the limit."""
-    info = check_file(path, max_bytes)
+    MeshError naming it (``hint``: see over_limit). Pipes and devices are read too, but never
+    past the limit."""
+    info = check_file(path, max_bytes, hint)
     # A regular file in one read of its size; anything else (or a file that grows) in pieces.
     # Never read(max_bytes): CPython allocates the whole request first.
     size = min(info.st_size if stat.S_ISREG(info.st_mode) else 0, max_bytes) + 1
@@ -83,10 +102,8 @@ def read_bytes(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> 
                 chunks.append(chunk)
                 total += len(chunk)
                 if total > max_bytes:
-                    raise MeshError(
-                        f"{path}: the file holds more than the {size_text(max_bytes)} input limit "
-                        f"(--max-input to raise it)"
-                    )
+                    raise MeshError(f"{path}: the file holds more than the {size_text(max_bytes)} input "
+                                    f"limit{_hinted(hint)}")
                 size = min(_PIECE, max_bytes + 1 - total)
     except FileNotFoundError:
         raise MeshError(f"{path}: no such file") from None

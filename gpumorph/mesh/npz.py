@@ -9,6 +9,7 @@ from __future__ import annotations
 import lzma
 import math
 import pathlib
+import stat
 import struct
 import zipfile
 import zlib
@@ -17,7 +18,7 @@ import numpy as np
 from numpy.lib import format as npy_format
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, check_file, one_line, over_limit, size_text
+from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, check_file, file_kind, one_line, over_limit, size_text
 
 PAIR_KEYS = ("source", "target", "triangles")
 
@@ -31,10 +32,14 @@ _READ_ERRORS = (
 def read_npz(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> tuple[np.ndarray, ...]:
     """(source, target, triangles) as stored (validation is MeshPair's).
 
-    Raises MeshError: no such file, not a zip of .npy arrays, a key missing, an array of
-    objects, or a file or an array over ``max_bytes`` (also all three arrays together).
+    Raises MeshError: no such file, not a regular file (a zip is read by seeking: a pipe or a
+    device such as /dev/zero cannot be one), not a zip of .npy arrays, a key missing, an array
+    of objects, or a file or an array over ``max_bytes`` (also all three arrays together).
     """
-    check_file(path, max_bytes)
+    info = check_file(path, max_bytes)
+    if not stat.S_ISREG(info.st_mode):
+        raise MeshError(f"{path}: cannot read it as a .npz pair: it is {file_kind(info)}, and a .npz pair "
+                        f"must be a regular file (its zip directory is read from the end)")
     try:
         with zipfile.ZipFile(path) as archive:
             members = _members(path, archive)

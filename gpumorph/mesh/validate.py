@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.arrays import as_points, as_triangles, column_bounds
+from gpumorph.mesh.arrays import SCALE_RULE, as_points, as_triangles, column_bounds, scale_problem
 from gpumorph.mesh.embedding import DEGENERATE_RATIO, check_embedding
 from gpumorph.mesh.halfedges import HalfEdges, is_local
 
@@ -34,6 +34,10 @@ def validate_pair(source, target, triangles):
                 f"{which} vertex {v} is not finite: ({float(X[v, 0])!r}, {float(X[v, 1])!r}) "
                 f"({int(bad.sum())} such vertices in the {which})"
             )
+    for X, which in ((P, "source"), (Q, "target")):
+        problem = scale_problem(X, f"the {which}")
+        if problem:
+            raise MeshError(f"{problem}; {SCALE_RULE}: rescale the mesh")
 
     # Indices are compared in the caller's integer type, so huge uint64 values cannot wrap.
     out = (F < 0) | (F >= n)

@@ -11,6 +11,7 @@ The steps (docs/shapes.md tells the whole story):
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import pathlib
@@ -19,7 +20,7 @@ import time
 import numpy as np
 
 from gpumorph.errors import UsageError
-from gpumorph.mesh import MeshError, MeshPair
+from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshError, MeshPair
 from gpumorph.shapes import geometry as geo
 from gpumorph.shapes import meshops, refine
 from gpumorph.shapes.boundary import BoundaryParams, snap
@@ -48,11 +49,22 @@ FLOOR = math.sin(FLOOR_ANGLE) ** 2  # the same as a quality (squared sine)
 METHOD = "chords+overlay, refine/flip/smooth, 1-to-4 subdivision"
 
 
-def load_outline(value, which: str, path_id=None, threshold=None) -> Outline:
-    """An Outline from a file path, an Outline, an (n, 2) array or an {"outer", "holes"} dict."""
+def load_outline(value, which: str, path_id=None, threshold=None, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> Outline:
+    """An Outline from a file path (of at most ``max_bytes``), an Outline, an (n, 2) array or
+    an {"outer", "holes"} dict."""
     if isinstance(value, (str, os.PathLike)):
-        return read_outline(value, path_id=path_id, threshold=threshold)
+        return read_outline(value, path_id=path_id, threshold=threshold, max_bytes=max_bytes)
     return as_outline(value, which)
+
+
+def _unit_sized(outline: Outline) -> tuple[Outline, int]:
+    """(the outline times 2**-e, e): the power of two that brings its size (the larger side of
+    its bounding box) into [0.5, 1). The build then works at one scale whatever the outline's
+    units (its tolerances, relative or not, mean the same), and scaling back is exact."""
+    e = int(np.frexp(geo.scale_of(outline.outer))[1])
+    scaled = dataclasses.replace(outline, outer=np.ldexp(outline.outer, -e),
+                                 holes=[np.ldexp(h, -e) for h in outline.holes])
+    return scaled, e
 
 
 def compatible_pair(
@@ -66,6 +78,7 @@ def compatible_pair(
     path_id=None,
     threshold: float | None = None,
     name: str | None = None,
+    max_bytes: int = DEFAULT_MAX_INPUT_BYTES,
 ) -> MeshPair:
     """A compatible pair of triangulations of two outlines, valid in both.
 
@@ -79,6 +92,11 @@ def compatible_pair(
         file of such pairs, or (k, 2) integers; honoured exactly.
     path_id: the SVG element id to read (one id, or a (source, target) pair).
     threshold: luminance threshold for PNGs (default: their alpha channel).
+    max_bytes: the largest outline file read (default 2 GiB).
+
+    Each outline is built scaled by a power of two to unit size, and the result scaled back
+    exactly: the pair does not depend on the outlines' units. Coordinates must be within
+    gpumorph.mesh.MAX_COORDINATE and each outline at least MIN_EXTENT across.
 
     Returns a MeshPair with a ``provenance`` dict attribute and a summary in ``notes``.
     Raises MeshError (bad or unsupported outlines, naming the file) or UsageError (options).
@@ -93,9 +111,12 @@ def compatible_pair(
     if points is not None and points < 3:
         raise UsageError(f"points must be at least 3, got {points}")
     ids = path_id if isinstance(path_id, (tuple, list)) else (path_id, path_id)
-    source = load_outline(src, "source", ids[0], threshold)
-    target = load_outline(dst, "target", ids[1], threshold)
+    source, source_exponent = _unit_sized(load_outline(src, "source", ids[0], threshold, max_bytes))
+    target, target_exponent = _unit_sized(load_outline(dst, "target", ids[1], threshold, max_bytes))
     landmarks = parse_landmarks(match)
+    given_area = max_area
+    if max_area is not None:
+        max_area = math.ldexp(max_area, -2 * source_exponent)
 
     area_p, area_q = abs(source.area), abs(target.area)
     wanted = triangles or (area_p / max_area if max_area else DEFAULT_TRIANGLES)
@@ -129,6 +150,7 @@ def compatible_pair(
         raise MeshError("internal error: a triangle is over max_area; the pair is not returned")
     clock.lap("verify")
     F, (P, Q), _ = reorder(F, shapes, ring_count)
+    P, Q = np.ldexp(P, source_exponent), np.ldexp(Q, target_exponent)
     clock.lap("reorder")
     pair = MeshPair(P, Q, F, name=name or f"{_stem(source)}_to_{_stem(target)}")
     clock.lap("meshpair")
@@ -149,8 +171,8 @@ def compatible_pair(
         "seconds": round(time.perf_counter() - started, 3),
         "phase_seconds": clock.laps,
     }
-    if max_area is not None:
-        provenance["max_area"] = float(max_area)
+    if given_area is not None:
+        provenance["max_area"] = float(given_area)
     pair.provenance = provenance
     pair.notes.append(summary(provenance))
     return pair

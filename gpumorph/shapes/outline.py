@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gpumorph.mesh import MeshError
+from gpumorph.mesh.arrays import SCALE_RULE, scale_problem
 from gpumorph.shapes import geometry as geo
 
 
@@ -61,6 +62,9 @@ def _clean_ring(X, name: str, what: str) -> tuple[np.ndarray, np.ndarray]:
     n = len(X)
     if n == 0:
         raise MeshError(f"{name}: the {what} has no points")
+    problem = scale_problem(X, f"the {what}", "point")
+    if problem:
+        raise MeshError(f"{name}: {problem}; {SCALE_RULE}: rescale the outline")
     tol = geo.EPS * geo.scale_of(X)
     # A point equal to the one before it (or the last equal to the first) is the same node.
     same = np.zeros(n, dtype=bool)
@@ -100,7 +104,8 @@ def make_outline(outer, holes=(), *, name: str = "outline", kind: str = "array",
     consecutive duplicates are dropped. holes: rings inside it. nodes: for each point of the
     input's own listing, its index in ``outer`` as given (default: each point of ``outer``).
     Raises MeshError (naming ``name``) for fewer than 3 distinct points, no area, a ring that
-    crosses itself, a hole outside the outer ring or crossing another ring.
+    crosses itself, a hole outside the outer ring or crossing another ring, coordinates beyond
+    gpumorph.mesh.MAX_COORDINATE or a ring less than MIN_EXTENT across.
     """
     ring, index = _clean_ring(outer, name, "outline")
     _check_ring(ring, name, "outline")

@@ -52,12 +52,13 @@ def _oriented_cases() -> dict:
 _ORIENTED = _oriented_cases()
 
 
-def read_png(path, *, threshold: float | None = None) -> Outline:
-    """The silhouette outline of the image at ``path`` (see the module docstring)."""
+def read_png(path, *, threshold: float | None = None, data: bytes | None = None) -> Outline:
+    """The silhouette outline of the image at ``path`` (see the module docstring), or of the
+    file's bytes ``data`` already read (``path`` then only names it)."""
     import imageio.v3 as iio
 
     try:
-        image = np.asarray(iio.imread(path, plugin="pillow"))
+        image = np.asarray(iio.imread(path if data is None else data, plugin="pillow"))
     except Exception as error:  # imageio raises many kinds for unreadable images
         raise MeshError(f"{path}: cannot read it as an image ({type(error).__name__}: {error})") from None
     field, level, how = silhouette_field(image, threshold, path)

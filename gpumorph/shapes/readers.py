@@ -11,10 +11,12 @@ import json
 import os
 import pathlib
 import re
+import sys
 
 import numpy as np
 
-from gpumorph.mesh import MeshError
+from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshError
+from gpumorph.mesh.files import checked_max_bytes, read_bytes
 from gpumorph.shapes.outline import Outline, make_outline
 
 POINT_SUFFIXES = (".csv", ".txt", ".xy")
@@ -26,26 +28,29 @@ SUFFIXES = POINT_SUFFIXES + JSON_SUFFIXES + SVG_SUFFIXES + IMAGE_SUFFIXES
 _SEPARATOR = re.compile(r"[,;\s]+")
 
 
-def read_outline(path: str | os.PathLike, *, path_id: str | None = None, threshold: float | None = None) -> Outline:
+def read_outline(path: str | os.PathLike, *, path_id: str | None = None, threshold: float | None = None,
+                 max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> Outline:
     """The outline in ``path``: see the module docstring for point lists and JSON,
     :func:`gpumorph.shapes.svg.read_svg` (``path_id``) and
     :func:`gpumorph.shapes.raster.read_png` (``threshold``).
 
-    Raises MeshError naming the file for a missing or unreadable file, an unknown suffix, or an
-    outline that is not a simple polygon with at least 3 points.
+    Raises MeshError naming the file for a missing or unreadable file, one of more than
+    ``max_bytes`` (a pipe or a device is read up to that limit, never past it), an unknown
+    suffix, or an outline that is not a simple polygon with at least 3 points within the
+    supported coordinates (gpumorph.mesh.MAX_COORDINATE, MIN_EXTENT).
     """
     path = pathlib.Path(path)
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
         kind = f"'{path.suffix}'" if path.suffix else "(none)"
         raise MeshError(f"{path}: unknown outline file type {kind}; expected {', '.join(SUFFIXES)}")
-    if not path.is_file():
-        raise MeshError(f"{path}: no such file")
+    # `gpumorph pair` has no --max-input: the limit's message names no option
+    data = read_bytes(path, checked_max_bytes(max_bytes), hint=None)
     if suffix in IMAGE_SUFFIXES:
         from gpumorph.shapes.raster import read_png
 
-        return read_png(path, threshold=threshold)
-    text = _read_text(path)
+        return read_png(path, threshold=threshold, data=data)
+    text = _decoded(path, data)
     if suffix in SVG_SUFFIXES:
         from gpumorph.shapes.svg import read_svg
 
@@ -59,13 +64,11 @@ def read_outline(path: str | os.PathLike, *, path_id: str | None = None, thresho
     return make_outline(rings[0], rings[1:], name=str(path), kind=kind)
 
 
-def _read_text(path: pathlib.Path) -> str:
+def _decoded(path: pathlib.Path, data: bytes) -> str:
     try:
-        return path.read_text(encoding="utf-8")
+        return data.decode("utf-8")
     except UnicodeDecodeError:
         raise MeshError(f"{path}: not a text file (cannot decode it as UTF-8)") from None
-    except OSError as error:
-        raise MeshError(f"{path}: cannot read it ({error.strerror or error})") from None
 
 
 def _point_rings(path: pathlib.Path, text: str) -> list[np.ndarray]:
@@ -102,22 +105,33 @@ def _json_rings(path: pathlib.Path, text: str) -> list[np.ndarray]:
         data = json.loads(text)
     except json.JSONDecodeError as error:
         raise MeshError(f"{path}: not valid JSON ({error.msg} at line {error.lineno})") from None
+    except ValueError:  # an integer of more digits than Python converts (4300 by default)
+        raise MeshError(f"{path}: cannot read it as JSON: a number in it has more digits than Python "
+                        f"converts ({sys.get_int_max_str_digits()})") from None
+    except RecursionError:  # the parser recurses once per level of nesting
+        raise MeshError(f"{path}: the JSON nests lists or objects too deeply to read; an outline is "
+                        f"[[x, y], ...], a list of such rings, or {{\"outer\": ..., \"holes\": [...]}}") from None
     if isinstance(data, dict):
         if "outer" not in data:
             raise MeshError(f"{path}: a JSON object outline needs an 'outer' list of [x, y] points")
-        raw = [data["outer"], *data.get("holes", [])]
+        holes = data.get("holes", [])
+        if not isinstance(holes, list):
+            raise MeshError(f"{path}: 'holes' must be a list of rings of [x, y] points")
+        raw = [data["outer"], *holes]
     elif isinstance(data, list) and data and _is_ring_list(data):
         raw = data
     else:
         raw = [data]
     rings = []
     for k, ring in enumerate(raw):
+        what = "the outline" if k == 0 else f"hole {k - 1}"
         try:
             X = np.array(ring, dtype=np.float64)
         except (TypeError, ValueError):
             X = None
+        except OverflowError:
+            raise MeshError(f"{path}: {what} holds an integer beyond the float64 range") from None
         if X is None or X.ndim != 2 or X.shape[1] != 2:
-            what = "the outline" if k == 0 else f"hole {k - 1}"
             raise MeshError(f"{path}: {what} must be a list of [x, y] number pairs")
         rings.append(X)
     return rings

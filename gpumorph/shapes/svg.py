@@ -58,10 +58,14 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
 
 
 def _walk(element, matrix):
-    matrix = matrix @ _parse_transform(element.get("transform", ""))
-    yield element, matrix
-    for child in element:
-        yield from _walk(child, matrix)
+    """(element, its full transform) for the element and its descendants, in document order."""
+    # a stack, not recursion: groups nested thousands deep are still read
+    stack = [(element, matrix)]
+    while stack:
+        element, matrix = stack.pop()
+        matrix = matrix @ _parse_transform(element.get("transform", ""))
+        yield element, matrix
+        stack.extend((child, matrix) for child in reversed(element))
 
 
 def _parse_transform(text: str) -> np.ndarray:
