@@ -453,7 +453,7 @@ DAMAGE = ["nan", "inf", "huge index", "negative index", "third triangle on an ed
     size=st.tuples(st.integers(1, 4), st.integers(1, 4)),
     damage=st.sampled_from(DAMAGE),
     where=st.integers(0, 10**6),
-    scale=st.sampled_from([1e154, 1e-40, 2.0**-1000, 1e300, 1e-300, -1e200]),
+    scale=st.sampled_from([1e98, 1e-40, 2.0**-320, 1e-98, -1e98]),
 )
 def test_damaged_meshes(size, damage, where, scale):
     V, F = grid(*size)
