@@ -1,5 +1,6 @@
 """Keyframe chains: MorphChain (cumulative angles, keyframes passed exactly, durations, ease),
 the frame timeline (--hold, --pingpong), the per-frame colours and the command line."""
+import json
 import subprocess
 import sys
 
@@ -307,3 +308,35 @@ def test_a_long_timeline_holds_no_array_of_its_frames():
     assert huge[(10**15 - 1) // 2 + 2 + 1] == 0.5  # keyframe 1 (after keyframe 0's two copies)
     assert huge[10**15 + 2 * 3 - 1] == 1.0  # the last keyframe's last copy, where the way back starts
     assert 0.0 < huge[10**15 // 4] < 0.5
+
+
+def test_a_timeline_longer_than_the_longest_animation_is_refused():
+    from gpumorph.export.frames import MAX_COUNT
+
+    with pytest.raises(UsageError, match="count 6 with hold 10000000000000000 makes 30,000,000,000,000,006 frames, "
+                                         "more than the longest animation"):
+        FrameTimeline(6, [0.0, 0.5, 1.0], hold=10**16)
+    with pytest.raises(UsageError, match="with hold 0 and pingpong makes .* more than the longest animation"):
+        FrameTimeline(MAX_COUNT, [0.0, 1.0], pingpong=True)
+    assert len(FrameTimeline(MAX_COUNT, [0.0, 1.0])) == MAX_COUNT
+
+
+def test_a_chain_of_too_many_frames_is_refused_before_any_work(tmp_path, capsys):
+    pair = gallery.example("spiral", 50)
+    pair.save(tmp_path / "k0.obj", tmp_path / "k1.obj")
+    (tmp_path / "k2.obj").write_bytes((tmp_path / "k0.obj").read_bytes())
+    keys = [str(tmp_path / f"k{k}.obj") for k in range(3)]
+    out = tmp_path / "ch" / "f_####.png"
+    for extra in (["--dry-run"], ["--pingpong"]):
+        assert main(["render", "--device", HOST, "--count", "6", *keys, "-o", str(out), "--hold", "1000000000",
+                     *extra]) == 2
+        timing = "--hold 1000000000" + (" and --pingpong" if extra == ["--pingpong"] else "")
+        err = capsys.readouterr().err
+        assert err.startswith(f"gpumorph: error: --count 6 with {timing} asks for ") and err.count("\n") == 1, err
+        assert "one run renders at most 1,000,000" in err
+    assert not (tmp_path / "ch").exists()
+    # some of those frames, picked with --frames, are a run's worth
+    assert main(["render", "--device", HOST, "--count", "6", *keys, "-o", str(out), "--hold", "1000000000",
+                 "--frames", "0-2", "--dry-run"]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    assert plan["count"] == 3_000_000_006 and plan["requested"] == 3

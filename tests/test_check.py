@@ -102,3 +102,28 @@ def test_interpolate_and_render_warn_as_check_does_and_strict_writes_nothing(cap
 def test_naive_angles_list_no_meaningless_loops(angles):
     report = check(gallery.example("spiral", 600), angles=angles, device="cpu")
     assert not report["coherent"] and report["loops"] == [] and not report["winding_differs"]
+
+
+@pytest.mark.parametrize("json_report", [False, True])
+def test_check_strict_says_in_one_line_why_it_failed(capsys, tmp_path, reflected_patch, json_report):
+    pair = reflected_patch(gallery.vortex(2000, layout="grid", twist=np.pi))
+    path = tmp_path / "reflected.npz"
+    pair.save(path)
+    extra = ["--json"] if json_report else []
+    code, out, err = run(capsys, "check", str(path), "--device", "cpu", "--strict", "--sample-frames", "2", *extra)
+    findings = pair_findings(json.loads(out)) if json_report else None
+    lines = [line for line in err.splitlines() if line.strip()]
+    where = "the JSON report on stdout" if json_report else "the report above"
+    assert code == 1 and len(lines) == 1 and lines[0].startswith("gpumorph: failed: --strict: ")
+    assert lines[0].endswith(f"finding(s) about the pair (see {where})")
+    if findings is not None:
+        assert lines[0] == f"gpumorph: failed: --strict: {len(findings)} finding(s) about the pair (see {where})"
+
+
+def test_one_sampled_frame_is_said_to_be_at_t_0(capsys, tmp_path):
+    path = tmp_path / "spiral.npz"
+    gallery.example("spiral", 300).save(path)
+    code, out, _ = run(capsys, "check", str(path), "--device", "cpu", "--sample-frames", "1")
+    assert code == 0 and "1 sampled frame (t = 0) of the coherent-angle" in out and "k/0" not in out
+    code, out, _ = run(capsys, "check", str(path), "--device", "cpu", "--sample-frames", "3")
+    assert code == 0 and "3 sampled frames (t = k/2)" in out

@@ -179,3 +179,62 @@ def test_render_fails_unconverged_frames_unless_allowed(tmp_path):
     frames = [json.loads(line) for line in result.stderr.splitlines() if '"event": "frame"' in line]
     assert all(f["converged"] is False and f["status"] == "rendered" for f in frames)
     assert sorted(os.listdir(tmp_path)) == ["f_0000.png", "f_0001.png", "f_0002.png"]
+
+
+def one_failure(err: str) -> str:
+    """The one `gpumorph: failed:` line of stderr (warnings may come before it)."""
+    failures = [line for line in err.splitlines() if line.startswith("gpumorph: failed: ")]
+    assert len(failures) == 1 and "Traceback" not in err, err
+    return failures[0]
+
+
+def test_interpolate_writes_no_frame_that_is_not_finite(tmp_path, capsys):
+    src = tmp_path / "pair.npz"
+    gallery.example("spiral", 300).save(src)
+    out = tmp_path / "i.npz"
+    for extra in ([], ["--allow-unconverged"], ["--solver", "cg", "--allow-unconverged"]):
+        assert main(["interpolate", str(src), "--device", "cpu", "--times=0,1e308", "-o", str(out), *extra]) == 1
+        assert "the vertices at t = 1e+308 are not finite" in one_failure(capsys.readouterr().err)
+        assert not out.exists()
+    assert main(["interpolate", str(src), "--device", "cpu", "--times=-1,2", "-o", str(out)]) == 0  # t outside [0, 1]
+    assert np.all(np.isfinite(np.load(out)["V"]))
+
+
+def test_interpolate_fails_on_unconverged_frames_unless_allowed(tmp_path, capsys):
+    src = tmp_path / "pair.npz"
+    gallery.example("spiral", 300).save(src)
+    out = tmp_path / "i.npz"
+    args = ["interpolate", str(src), "--device", "cpu", "--solver", "cg", "--max-iter", "1", "-o", str(out)]
+    assert main(args) == 1
+    line = one_failure(capsys.readouterr().err)
+    assert "the cg solver did not converge at t = 0, 0.5, 1" in line and "nothing was written" in line
+    assert "--allow-unconverged" in line and not out.exists()
+    assert main([*args, "--allow-unconverged"]) == 0
+    err = capsys.readouterr().err
+    assert f"wrote {out}: 3 frame(s) of " in err and "3 of them unconverged (accepted: --allow-unconverged)" in err
+    assert np.load(out)["V"].shape[0] == 3
+    converged = tmp_path / "c.npz"
+    assert main(["interpolate", str(src), "--device", "cpu", "--solver", "cg", "-o", str(converged)]) == 0
+    assert "unconverged" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("times", ["0,,1", "0,1,", ",0"])
+def test_times_with_an_empty_item_are_refused(tmp_path, capsys, times):
+    src = tmp_path / "pair.npz"
+    gallery.example("spiral", 50).save(src)
+    assert main(["interpolate", str(src), "--device", "cpu", "--times", times, "-o", str(tmp_path / "i.npz")]) == 2
+    assert f"--times {times!r} has an empty item" in capsys.readouterr().err
+    assert not (tmp_path / "i.npz").exists()
+
+
+@pytest.mark.parametrize("anchor, message", [("vertex:1.5", "K must be a whole number, a vertex index in 0..LAST"),
+                                             ("vertex:x", "K must be a whole number"),
+                                             ("vertex:COUNT", "vertex index must be in 0..LAST")])
+def test_an_anchor_that_is_no_vertex_says_why(tmp_path, capsys, anchor, message):
+    pair = gallery.example("spiral", 50)
+    src = tmp_path / "pair.npz"
+    pair.save(src)
+    anchor = anchor.replace("COUNT", str(pair.n_vertices))
+    message = message.replace("LAST", str(pair.n_vertices - 1))
+    assert main(["interpolate", str(src), "--device", "cpu", "--anchor", anchor, "-o", str(tmp_path / "i.npz")]) == 2
+    assert message in capsys.readouterr().err

@@ -276,7 +276,7 @@ def test_contact_sheet_on_the_command_line(capsys, tmp_path, gl_context):
     assert code == 0 and json.loads(out)["render"] == 5 and not os.path.exists(tmp_path / "d.png")
     for extra, message in [(["--contact-sheet", sheet], "exists: --overwrite replaces it"),
                            (["--contact-sheet", tmp_path / "s.jpg"], "written as a .png file"),
-                           (["--contact-sheet", tmp_path / "no" / "s.png"], "s.png"),
+                           (["--contact-sheet", tmp_path / "f_0.png" / "s.png"], "is a file, not a folder"),
                            (["--contact-sheet", tmp_path / "w.png", "--workers", "2"], "not with --workers")]:
         code, _, err = run(capsys, *base, "-o", tmp_path / "v.gif", *extra)
         assert code == 2 and message in err and err.count("\n") == 1, err
@@ -321,3 +321,25 @@ def test_contact_sheet_tiles_keep_their_frames_when_a_frame_fails_before_drawing
     for k in (0, 2, 3):
         t, tile = sheet.tiles[k]
         assert t == k / 4 and tile.shape == (2, 4, 3) and np.all(tile == round(25 * k))
+
+
+def test_the_contact_sheets_folder_is_made_as_the_frames_folder_is(capsys, tmp_path, gl_context):
+    gl_context("egl")
+    base = ["render", "--example", "ring", "--example-size", "200", "--device", HOST, "--size", "64x48",
+            "--samples", "0", "--gl-backend", "egl", "--count", "4"]
+    code, out, _ = run(capsys, *base, "-o", tmp_path / "new" / "f_####.png", "--contact-sheet",
+                       tmp_path / "new" / "cs.png", "--dry-run")
+    assert code == 0 and json.loads(out)["render"] == 4 and os.listdir(tmp_path) == []  # a dry run makes nothing
+    code, _, err = run(capsys, *base, "-o", tmp_path / "new" / "f_####.png", "--contact-sheet",
+                       tmp_path / "new" / "cs.png")
+    assert code == 0 and f"wrote {tmp_path / 'new' / 'cs.png'}: contact sheet, 4 tile(s)" in err
+    assert sorted(os.listdir(tmp_path / "new")) == ["cs.png", "f_0000.png", "f_0001.png", "f_0002.png", "f_0003.png"]
+    code, _, err = run(capsys, *base, "-o", tmp_path / "v.gif", "--contact-sheet", tmp_path / "a" / "b" / "cs.png")
+    assert code == 0 and os.path.isfile(tmp_path / "a" / "b" / "cs.png")
+
+
+@pytest.mark.parametrize("samples", ["0", "1"])
+def test_report_says_the_real_least_number_of_samples(capsys, samples):
+    code, _, err = run(capsys, "report", "--example", "ring", "--device", HOST, "--samples", samples)
+    assert code == 2 and err.strip() == (f"gpumorph: error: argument --samples: {samples} must be at least 2 frames "
+                                         "(t = 0 and t = 1)")

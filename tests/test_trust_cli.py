@@ -414,3 +414,170 @@ def test_unconverged_frames_are_not_sent_back_for_a_plain_retry(tmp_path, capsys
     assert main(args) == 1
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert "--allow-unconverged" in last and "re-run the same command" not in last
+
+
+# --- 4. huge values are refused in one line, exit 2, before any work (not a MemoryError) --------
+
+
+@pytest.fixture
+def keyframes(tmp_path):
+    """Three keyframe OBJ files of the spiral's triangles: k0 (source), k1 (target), k2 (source)."""
+    pair = gallery.example("spiral", 50)
+    pair.save(tmp_path / "k0.obj", tmp_path / "k1.obj")
+    (tmp_path / "k2.obj").write_bytes((tmp_path / "k0.obj").read_bytes())
+    return [str(tmp_path / f"k{k}.obj") for k in range(3)]
+
+
+@pytest.fixture
+def outlines(tmp_path, monkeypatch):
+    """Two outline files (a circle, an ellipse) for `gpumorph pair`; building a pair fails the test."""
+    import numpy as np
+
+    import gpumorph.shapes
+
+    angle = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    np.savetxt(tmp_path / "A.csv", np.c_[np.cos(angle), np.sin(angle)], delimiter=",")
+    np.savetxt(tmp_path / "B.csv", np.c_[2 * np.cos(angle), 0.5 * np.sin(angle)], delimiter=",")
+
+    def no_pair(*args, **kwargs):
+        raise AssertionError("a pair was built")
+
+    monkeypatch.setattr(gpumorph.shapes, "compatible_pair", no_pair)
+    return [str(tmp_path / "A.csv"), str(tmp_path / "B.csv")]
+
+
+@pytest.mark.parametrize(
+    "command, message",
+    [
+        (["render", "PAIR", "--count", "99999999999", "-o", "c/f_####.png"],
+         "--count 99999999999 asks for 99,999,999,999 frames; one run renders at most 1,000,000"),
+        (["render", "PAIR", "--count", "99999999999", "-o", "c.mp4"], "one run renders at most 1,000,000"),
+        (["render", "PAIR", "--count", "99999999999", "--frames", "0-99999999998", "-o", "c/f_####.png"],
+         "frames '0-99999999998' asks for 99,999,999,999 frames; one run renders at most 1,000,000"),
+        (["render", "PAIR", "--count", "99999999999", "--frames", "0-999999,0-999999,1000000", "-o", "c/f_####.png",
+          "--dry-run"], "asks for 1,000,001 frames"),
+        (["render", "PAIR", "--count", "100000000000000000000", "--frames", "0-2", "-o", "c/f_####.png"],
+         "more than the longest animation"),
+        (["render", "KEYS", "--count", "6", "--hold", "1000000000", "-o", "ch/f_####.png", "--dry-run"],
+         "--count 6 with --hold 1000000000 asks for 3,000,000,006 frames"),
+        (["render", "KEYS", "--count", "6", "--hold", "10000000000000000", "--frames", "0-2", "-o", "ch/f_####.png"],
+         "more than the longest animation"),
+        (["report", "PAIR", "--samples", "100000000000"], "must be at most 100,000"),
+        (["check", "PAIR", "--sample-frames", "100000000000"], "must be at most 100,000"),
+        (["report", "PAIR", "--samples", "3", "--plot", "r.png", "--plot-size", "100000x100000"],
+         "at most 16384x16384"),
+        (["check", "PAIR", "--plot", "c3.png", "--plot-size", "100000x100000"], "at most 16384x16384"),
+        (["check", "PAIR", "--plot", "c3.png", "--plot-size", "400x16385"], "at most 16384x16384"),
+        (["pair", "A", "B", "-o", "pr.npz", "--points", "100000000"], "must be at most 20,000"),
+        (["pair", "A", "B", "-o", "pr.npz", "--triangles", "100000000000"],
+         "more than the largest pair, 100,000,000 triangles"),
+        (["pair", "A", "B", "-o", "pr.npz", "--triangles", "100000000", "--max-memory", "4G"],
+         "needs about 46.7 GiB of host memory, mostly building the pair"),
+        (["pair", "A", "B", "-o", "pr.npz", "--points", "20000", "--triangles", "10000000", "--max-memory", "16G"],
+         "mostly building the pair"),
+        (["pair", "A", "B", "-o", "pr.npz", "--max-area", "1e-12"], "more than the largest pair, 100,000,000"),
+        (["example", "spiral", "--triangles", "100000000", "--max-memory", "4G", "-o", "x.npz"],
+         "mostly building the example"),
+    ],
+)
+def test_huge_values_are_one_line_exit_2_before_any_work(pair_npz, keyframes, outlines, tmp_path, monkeypatch,
+                                                         capsys, no_work, command, message):
+    monkeypatch.chdir(tmp_path)
+    before = sorted(os.listdir(tmp_path))
+    args = []
+    for part in command:
+        args += {"PAIR": [str(pair_npz)], "KEYS": keyframes, "A": outlines[:1], "B": outlines[1:]}.get(part, [part])
+    device = ["--device", "cpu"] if command[0] in ("render", "report", "check") else []
+    assert main([*args, *device]) == 2
+    line = one_line(capsys, "gpumorph: error: ")
+    assert message in line, line
+    assert sorted(os.listdir(tmp_path)) == before
+
+
+def test_a_max_area_the_cap_allows_is_suggested(outlines, capsys, tmp_path):
+    # the circle's area is 3.13: 1e-12 makes 3e12 triangles; the area suggested makes at most the cap
+    assert main(["pair", *outlines, "-o", str(tmp_path / "pr.npz"), "--max-area", "1e-12"]) == 2
+    suggested = float(one_line(capsys, "gpumorph: error: ").split("give --max-area ")[1].split()[0])
+    assert 3.12 / suggested <= 100_000_000
+
+
+def test_the_library_refuses_too_many_frames_before_any_work(tmp_path):
+    from gpumorph.errors import UsageError
+    from gpumorph.export import FrameTimes, parse_frames, render_animation
+    from gpumorph.export.frames import MAX_COUNT, MAX_FRAMES, requested_frames
+
+    with pytest.raises(UsageError, match="count 99999999999 asks for 99,999,999,999 frames; one run renders at most"):
+        render_animation(None, str(tmp_path / "f_####.png"), count=99_999_999_999, size=(8, 8))
+    with pytest.raises(UsageError, match="one run renders at most"):
+        render_animation(None, str(tmp_path / "f_####.png"), count=99_999_999_999, size=(8, 8),
+                         frames=range(MAX_FRAMES + 1))
+    with pytest.raises(UsageError, match="'0-99999999999' asks for 100,000,000,000 frames"):
+        parse_frames("0-99999999999", 10**11)
+    assert parse_frames("0-999999,0-999999", 10**11) == list(range(MAX_FRAMES))  # overlaps count once
+    assert requested_frames(None, MAX_FRAMES) == MAX_FRAMES and requested_frames("5-9", 10**11) == 5
+    with pytest.raises(UsageError, match="--count 1000001 asks for 1,000,001 frames"):
+        requested_frames(None, MAX_FRAMES + 1, "--count 1000001")
+    assert len(FrameTimes(MAX_COUNT)) == MAX_COUNT and FrameTimes(MAX_COUNT)[-1] == 1.0
+    with pytest.raises(UsageError, match="more than the longest animation"):
+        FrameTimes(MAX_COUNT + 1)
+    assert not os.listdir(tmp_path)
+
+
+def test_an_out_of_memory_error_is_one_line_exit_1(monkeypatch, capsys, tmp_path):
+    from gpumorph.cli import commands
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError("Unable to allocate 1.49 GiB for an array")
+
+    monkeypatch.setattr(commands.gallery, "example", exhausted)
+    assert main(["example", "spiral", "-o", str(tmp_path / "x.npz")]) == 1
+    assert "out of memory (Unable to allocate 1.49 GiB" in one_line(capsys, "gpumorph: failed: ")
+
+
+# --- 5. outputs that never replace one another ------------------------------------------------
+
+
+@pytest.mark.parametrize("second", ["same.obj", "./same.obj", "link/same.obj"])
+def test_example_refuses_one_path_for_both_meshes(tmp_path, monkeypatch, capsys, no_work, second):
+    monkeypatch.chdir(tmp_path)
+    os.symlink(tmp_path, tmp_path / "link")
+    for overwrite in ([], ["--overwrite"]):
+        assert main(["example", "spiral", "--triangles", "50", "-o", "same.obj", second, *overwrite]) == 2
+        assert "SRC and DST are the same file" in one_line(capsys, "gpumorph: error: ")
+    assert sorted(os.listdir(tmp_path)) == ["link"]
+
+
+def test_example_names_the_users_path_not_a_temporary_file(tmp_path, monkeypatch, capsys, no_work):
+    monkeypatch.chdir(tmp_path)
+    assert main(["example", "spiral", "-o", "w1.obj", "w2.npz"]) == 2
+    line = one_line(capsys, "gpumorph: error: ")
+    assert "-o 'w2.npz': SRC and DST are mesh files" in line and ".tmp" not in line
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("sheet", ["m3/f_0001.png", "m3/../m3/f_0003.png", "link/f_0000.png"])
+def test_a_contact_sheet_that_is_a_frame_is_refused_before_any_work(pair_npz, tmp_path, monkeypatch, capsys,
+                                                                   no_work, sheet):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "m3").mkdir()
+    os.symlink(tmp_path / "m3", tmp_path / "link")
+    for dry_run in ([], ["--dry-run"]):
+        assert main(render(str(pair_npz), "m3/f_####.png", "--count", "4", "--contact-sheet", sheet, *dry_run)) == 2
+        line = one_line(capsys, "gpumorph: error: ")
+        assert f"--contact-sheet {sheet}: that is the path of frame" in line and "another name" in line
+    assert os.listdir(tmp_path / "m3") == []
+
+
+def test_frame_index_finds_the_frame_a_path_is():
+    from gpumorph.export.frames import frame_index
+
+    assert frame_index("m3/f_####.png", "m3/f_0001.png", 4) == 1
+    assert frame_index("m3/f_####.png", "./m3/f_0003.png", 4) == 3
+    assert frame_index("m3/f_####.png", "m3/f_0004.png", 4) is None  # past the last frame
+    assert frame_index("m3/f_####.png", "m3/f_1.png", 4) is None  # not how frame 1 is named
+    assert frame_index("m3/f_####.png", "f_0001.png", 4) is None  # another folder
+    assert frame_index("m3/f_####.png", "m3/cs.png", 4) is None
+    assert frame_index("m3/f.png", "m3/f_0002.png", 4) == 2  # the _#### a name without # gets
+    assert frame_index("m3/a##_b##.png", "m3/a07_b07.png", 10) == 7
+    assert frame_index("m3/a##_b##.png", "m3/a07_b08.png", 10) is None
+    assert frame_index("f_##.png", "f_123.png", 200) == 123  # wider than its run of #

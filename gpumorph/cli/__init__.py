@@ -18,12 +18,19 @@ from gpumorph.cli.arguments import (
     attach_number_lists,
     example_names,
 )
+from gpumorph.cli.memory import add_memory_argument
 from gpumorph.cli.commands import cmd_check, cmd_example, cmd_interpolate, cmd_render, run_dry_run, run_farm, run_render
 from gpumorph.cli.pair import add_pair_command
 from gpumorph.cli.plots import add_check_plot_arguments, add_contact_sheet_argument
 from gpumorph.cli.report import add_report_command
 from gpumorph.cli.output import report_error, show_startup_messages, warnings_to_stderr
-from gpumorph.cli.values import MAX_EXAMPLE_TRIANGLES, example_triangles, non_negative_int
+from gpumorph.cli.values import (
+    MAX_EXAMPLE_TRIANGLES,
+    MAX_SAMPLED_FRAMES,
+    SAMPLED_FRAMES_WHY,
+    bounded_int,
+    example_triangles,
+)
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import describe_error
 from gpumorph.mesh import MeshError
@@ -53,9 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
                            "inverted triangles and degenerate triangles in sampled frames")
     add_pair_arguments(check)
     add_morph_arguments(check)
-    check.add_argument("--sample-frames", type=non_negative_int, default=SAMPLED_FRAMES, metavar="N",
+    check.add_argument("--sample-frames", type=bounded_int(0, MAX_SAMPLED_FRAMES, "", SAMPLED_FRAMES_WHY),
+                       default=SAMPLED_FRAMES, metavar="N",
                        help=f"build the morph (--weights, --solver) and count its degenerate triangles in N "
-                            f"evenly spaced frames (default {SAMPLED_FRAMES}); 0: the pair alone, no morph built")
+                            f"evenly spaced frames (default {SAMPLED_FRAMES}, at most {MAX_SAMPLED_FRAMES:,}); 0: "
+                            "the pair alone, no morph built")
     check.add_argument("--json", action="store_true", help="print the report as JSON")
     check.add_argument("--strict", action="store_true",
                        help="exit 1 when there is a finding: angles not coherent, inverted target triangles, "
@@ -73,6 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
     interp.add_argument("--overwrite", action="store_true", help="replace -o if it exists (default: refuse, exit 2)")
     interp.add_argument("--strict", action="store_true", help="exit 1, writing nothing, when check has a finding "
                         "about the pair (angles not coherent, inverted target triangles)")
+    interp.add_argument("--allow-unconverged", action="store_true",
+                        help="write frames whose solve missed its tolerance (default: exit 1, writing nothing); "
+                             "frames with non-finite vertices are never written")
     add_verbose_argument(interp)
     interp.set_defaults(run=cmd_interpolate)
 
@@ -84,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     example.add_argument("--overwrite", action="store_true",
                          help="replace the -o files that exist (default: refuse, exit 2)")
     example.add_argument("--list", action="store_true", help="list the examples")
+    add_memory_argument(example)
     add_verbose_argument(example)
     example.set_defaults(run=cmd_example)
 
@@ -133,6 +146,9 @@ def main(argv=None) -> int:
         return 0
     except OSError as error:  # the system refused work that was well asked for (a full disk)
         return report_error(log_format, "failed", describe_error(error), 1)
+    except MemoryError as error:  # past the estimates that refuse a job before it starts
+        detail = f" ({error})" if str(error) else ""
+        return report_error(log_format, "failed", f"out of memory{detail}: give the job less to do", 1)
     except KeyboardInterrupt:
         return report_error(log_format, "interrupted", "", 130)
 

@@ -16,6 +16,7 @@ from gpumorph.cli.values import (
     MAX_EXAMPLE_TRIANGLES,
     ease_argument,
     example_triangles,
+    frame_count,
     parse_bytes,
     parse_color,
     parse_size,
@@ -38,6 +39,7 @@ from gpumorph.export import (
     output_kind,
     render_settings,
 )
+from gpumorph.export.frames import MAX_FRAMES
 from gpumorph.farm import DEFAULT_CHUNK_SIZE, DEFAULT_RETRIES
 from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshPair
 from gpumorph.morph import ANGLE_MODES, WEIGHT_MODES, parse_anchor
@@ -178,11 +180,13 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
                        "about the pair (angles not coherent, inverted target triangles)")
     group.add_argument("-o", "--output", required=True,
                        help="frames/frame_####.png (# runs become the frame number), out.mp4 or out.gif")
-    group.add_argument("--count", type=positive_int, default=60,
-                       help="number of frames; frame k of N has t = k/(N-1) (default 60)")
+    group.add_argument("--count", type=frame_count, default=60,
+                       help=f"number of frames; frame k of N has t = k/(N-1) (default 60, at most 2^53); one "
+                            f"run renders at most {MAX_FRAMES:,} of them: --frames picks those")
     group.add_argument("--frames", default=None, metavar="SPEC",
                        help="write only these frames of a PNG sequence: comma-separated frames and inclusive "
-                            "ranges, e.g. 0-59, 0..59, 0-59:10 (every 10th), 0-9,20-29")
+                            f"ranges, e.g. 0-59, 0..59, 0-59:10 (every 10th), 0-9,20-29; at most {MAX_FRAMES:,} "
+                            "frames a run")
     group.add_argument("--overwrite", action="store_true",
                        help="render PNG frames that already exist too (default: skip them; a frame file that "
                             "exists is complete), and replace an MP4 or GIF that exists (default: refuse, exit 2)")
@@ -307,6 +311,12 @@ def morph_options_from(args, pair: MeshPair) -> dict:
     """The Morph's keyword arguments of the parsed options (angles, weights, anchor, solver,
     root), checked against the pair; the solver's options come from :func:`solver_options_from`."""
     check_root(args.root, pair)
+    if str(args.anchor).startswith("vertex:"):
+        try:
+            int(args.anchor.split(":", 1)[1])
+        except ValueError:
+            raise UsageError(f"--anchor {args.anchor}: K must be a whole number, a vertex index in "
+                             f"0..{pair.n_vertices - 1}") from None
     try:
         parse_anchor(args.anchor, pair.n_vertices)
     except ValueError as error:

@@ -19,8 +19,8 @@ from gpumorph.export.timeline import FrameTimeline
 from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES
 from gpumorph.morph import MorphChain, key_times, load_keyframes
 
-__all__ = ["add_chain_arguments", "chain_morph", "chain_source", "chain_timeline", "is_chain", "parse_durations",
-           "warn_segments"]
+__all__ = ["add_chain_arguments", "chain_morph", "chain_source", "chain_timeline", "describe_count", "is_chain",
+           "parse_durations", "warn_segments"]
 
 FRAME_COUNT_HELP = (
     "keyframes: three or more mesh files K0 K1 K2 ... (same triangles) make a chain through them; "
@@ -93,6 +93,14 @@ def chain_timeline(args) -> FrameTimeline | None:
         raise UsageError(f"--durations {args.durations}: {keyframes} keyframes have {keyframes - 1} interval(s), "
                          f"so give {keyframes - 1} value(s), not {len(durations)}")
     return FrameTimeline(args.count, key_times(durations, keyframes), args.ease, args.hold, args.pingpong)
+
+
+def describe_count(args, count: int) -> str:
+    """Where the number of frames of the parsed render options comes from, for messages:
+    "--count 6", or "--count 6 with --hold 1000 and --pingpong" (``count``: --count as given)."""
+    timing = [f"--hold {args.hold}"] if getattr(args, "hold", 0) else []
+    timing += ["--pingpong"] if getattr(args, "pingpong", False) else []
+    return f"--count {count}" + (f" with {' and '.join(timing)}" if timing else "")
 
 
 def chain_morph(args, load_pair, build_morph):

@@ -24,7 +24,7 @@ from gpumorph.cli.arguments import (
     solver_options_from,
 )
 from gpumorph.cli.encode import encode_options_from
-from gpumorph.cli.chain import chain_morph, chain_source, chain_timeline, warn_segments
+from gpumorph.cli.chain import chain_morph, chain_source, chain_timeline, describe_count, warn_segments
 from gpumorph.cli.output import (
     emit_json,
     format_check,
@@ -46,7 +46,9 @@ from gpumorph.export import (
     replaced_atomically,
     stop_on_signals,
 )
-from gpumorph.mesh import MeshPair
+from gpumorph.export.frames import requested_frames
+from gpumorph.export.memory import EXAMPLE_BYTES_PER_TRIANGLE, MemoryEstimate, check_memory
+from gpumorph.mesh import MESH_SUFFIXES, MeshPair
 from gpumorph.morph import Morph, check
 
 __all__ = [
@@ -100,7 +102,11 @@ def cmd_check(args) -> int:
         raise UsageError(str(error)) from None
     print(json.dumps(report, indent=1) if args.json else format_check(report))
     write_check_plot(args, pair, report)
-    return 1 if (args.strict and pair_findings(report)) else 0
+    findings = pair_findings(report) if args.strict else []
+    if findings:
+        where = "the JSON report on stdout" if args.json else "the report above"
+        raise RenderError(f"--strict: {len(findings)} finding(s) about the pair (see {where})")
+    return 0
 
 
 def _warn_findings(args, report: dict) -> None:
@@ -132,11 +138,43 @@ def cmd_interpolate(args) -> int:
     pair = load_pair(args)
     morph = build_morph(args, pair)
     _warn_findings(args, morph.report)
-    V = morph.frames(times)
+    V, unconverged = _solved_frames(morph, times, args.allow_unconverged)
     with writing(args.output) as (temporary,):
         np.savez(temporary, t=times, V=V, angles=morph.angles)
-    print(f"wrote {args.output}: {len(times)} frame(s) of {pair.n_vertices} vertices", file=sys.stderr)
+    accepted = f", {len(unconverged)} of them unconverged (accepted: --allow-unconverged)" if unconverged else ""
+    print(f"wrote {args.output}: {len(times)} frame(s) of {pair.n_vertices} vertices{accepted}", file=sys.stderr)
     return 0
+
+
+def _solved_frames(morph, times: np.ndarray, allow_unconverged: bool) -> tuple[np.ndarray, list[int]]:
+    """(V (k, n, 2) at each of ``times``, as morph.frames solves them; the indices of those whose
+    solve missed its tolerance). A RenderError, before anything is written, where a frame's
+    vertices are not finite, or (without ``allow_unconverged``) a solve did not converge."""
+    V = np.empty((len(times), morph.pair.n_vertices, 2))
+    unconverged, infos = [], {}
+    for k, X in morph.frame_sequence(times):
+        V[k] = X.numpy()
+        info = morph.info
+        if info is not None and not info["converged"]:
+            unconverged.append(k)
+            infos[k] = info
+    broken = [k for k in range(len(times)) if not np.isfinite(V[k]).all()]
+    if broken:
+        raise RenderError(f"the vertices at t = {_listed(times[broken])} are not finite (NaN or infinite): "
+                          f"nothing was written")
+    if unconverged and not allow_unconverged:
+        info = infos[unconverged[0]]
+        raise RenderError(f"the {morph.solver.name} solver did not converge at t = {_listed(times[unconverged])} "
+                          f"(at t = {times[unconverged[0]]:g}: residual {info['residual']:.3g} after "
+                          f"{info['iterations']} iterations, tolerance {info['tolerance']:.3g}): nothing was written; "
+                          "raise --max-iter, loosen --tol, or accept them with --allow-unconverged")
+    return V, unconverged
+
+
+def _listed(values, most: int = 5) -> str:
+    """"0, 0.5, 1" or "0, 0.1, 0.2, 0.3, 0.4 and 7 more"."""
+    shown = ", ".join(f"{value:g}" for value in values[:most])
+    return shown + (f" and {len(values) - most} more" if len(values) > most else "")
 
 
 def cmd_example(args) -> int:
@@ -156,6 +194,17 @@ def cmd_example(args) -> int:
         raise UsageError(f"-o takes one .npz or two mesh files, got {len(outputs)} paths")
     for output in outputs:
         check_new_file(output, args.overwrite)  # before the pair is made
+    if len(outputs) == 2:
+        for output in outputs:
+            if os.path.splitext(output)[1].lower() not in MESH_SUFFIXES:
+                raise UsageError(f"-o {output!r}: SRC and DST are mesh files ({', '.join(MESH_SUFFIXES)}); "
+                                 "a .npz pair is written alone: -o pair.npz")
+        if os.path.realpath(outputs[0]) == os.path.realpath(outputs[1]):
+            raise UsageError(f"-o {outputs[0]} {outputs[1]}: SRC and DST are the same file; give two paths")
+    if args.triangles:
+        estimate = MemoryEstimate()
+        estimate.add("building the example", "host", EXAMPLE_BYTES_PER_TRIANGLE * args.triangles)
+        check_memory(estimate, "cpu", args.max_memory)
     try:
         pair = gallery.example(args.name, args.triangles)
     except (KeyError, ValueError) as error:
@@ -172,9 +221,11 @@ def cmd_render(args) -> int:
     # in a dry run too
     render_settings_from(args)
     encode_options_from(args)
+    count = args.count
     timeline = chain_timeline(args)  # keyframe chains, --hold, --pingpong (cli/chain.py), or None
     if timeline is not None:
         args.timeline, args.count = timeline, len(timeline)
+    requested_frames(args.frames, args.count, describe_count(args, count))
     check_render_output(args)
     check_contact_sheet(args)
     on_farm = bool(args.workers or args.scheduler)

@@ -98,7 +98,8 @@ def _loop_line(loop: dict) -> str:
 def _sampled_line(report: dict) -> str:
     sampled = report["sampled"]
     frames = sampled["frames"]
-    which = (f"{frames} sampled frames (t = k/{frames - 1}) of the {report['angles']}-angle, "
+    spacing = f"{frames} sampled frames (t = k/{frames - 1})" if frames > 1 else "1 sampled frame (t = 0)"
+    which = (f"{spacing} of the {report['angles']}-angle, "
              f"{report.get('weights', 'uniform')}-weight morph ({report.get('solver', '?')} solver)")
     if not sampled["triangle_frames"]:
         return f"{which}: no triangle degenerates (smallest area ratio {sampled['smallest_area_ratio']:.3g})"

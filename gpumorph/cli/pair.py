@@ -7,11 +7,27 @@ with its provenance (a JSON string under the key "provenance", which MeshPair.lo
 from __future__ import annotations
 
 import argparse
+import math
 
 from gpumorph.cli.arguments import add_verbose_argument, check_new_file
 from gpumorph.cli.commands import writing
-from gpumorph.cli.values import positive_float, positive_int, unit_float
+from gpumorph.cli.memory import add_memory_argument
+from gpumorph.cli.values import MAX_EXAMPLE_TRIANGLES, bounded_int, positive_float, triangle_count, unit_float
 from gpumorph.errors import UsageError
+from gpumorph.export.memory import MemoryEstimate, check_memory
+
+# The most points on a resampled outline: 80 times the most a default picks (256). Points past
+# what the triangles need refine the mesh near the outline: 16,000 points made 1.7M triangles in
+# 10 minutes and 2.6 GB on 2 CPU cores, and the time grows faster than the square of the points.
+MAX_OUTLINE_POINTS = 20_000
+POINTS_WHY = " (points past what the triangles need refine the mesh along the outline, slowly)"
+# Building a pair peaks at about 400 bytes a triangle made (402 measured at 3.7M triangles),
+# and subdivision makes up to 15% more than asked for: 500 bytes a triangle asked for.
+PAIR_BYTES_PER_TRIANGLE = 500
+# --points N makes a coarse mesh of at least 6 N triangles (8 to 107 N measured, N = 256 to
+# 16,000), split in four per subdivision level however many triangles were asked for.
+COARSE_TRIANGLES_PER_POINT = 6
+PYTHON_BYTES = 128 * 2**20  # the process with numpy and the readers: 115 MB measured
 
 
 def add_pair_command(subparsers) -> argparse.ArgumentParser:
@@ -22,18 +38,22 @@ def add_pair_command(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("source", metavar="SRC", help="source outline: .csv/.txt/.xy, .json, .svg or .png")
     parser.add_argument("target", metavar="DST", help="target outline, any of the same kinds")
     parser.add_argument("-o", "--output", required=True, help="the pair file to write (.npz)")
-    parser.add_argument("--points", type=positive_int, metavar="N",
-                        help="points on each resampled outline (default: enough for even triangles, 12-256)")
+    parser.add_argument("--points", type=bounded_int(3, MAX_OUTLINE_POINTS, "", POINTS_WHY), metavar="N",
+                        help=f"points on each resampled outline (default: enough for even triangles, 12-256; "
+                             f"at most {MAX_OUTLINE_POINTS:,})")
     size = parser.add_mutually_exclusive_group()
-    size.add_argument("--triangles", type=positive_int, metavar="M", help="approximate triangle count (default 2000)")
+    size.add_argument("--triangles", type=triangle_count("pair"), metavar="M",
+                      help=f"approximate triangle count (default 2000, at most {MAX_EXAMPLE_TRIANGLES:,})")
     size.add_argument("--max-area", type=positive_float, metavar="A",
-                      help="largest triangle area in the source, in its units")
+                      help=f"largest triangle area in the source, in its units (at least the source's area / "
+                           f"{MAX_EXAMPLE_TRIANGLES:,})")
     parser.add_argument("--match", metavar="I:J,...",
                         help="landmarks: node I of SRC onto node J of DST (comma-separated), or a file of pairs")
     parser.add_argument("--path", metavar="ID", help="the id of the SVG <path> or <polygon> to read")
     parser.add_argument("--threshold", type=unit_float, metavar="X",
                         help="PNG: inside where luminance < X (default: alpha >= 0.5)")
     parser.add_argument("--overwrite", action="store_true", help="replace -o if it exists")
+    add_memory_argument(parser)
     add_verbose_argument(parser)
     parser.set_defaults(run=cmd_pair)
     return parser
@@ -46,6 +66,7 @@ def cmd_pair(args) -> int:
     if not output.lower().endswith(".npz"):
         raise UsageError(f"-o {output!r}: `gpumorph pair` writes a .npz pair file")
     check_new_file(output, args.overwrite)  # before any work
+    _check_size(args)
     pair = compatible_pair(
         args.source,
         args.target,
@@ -60,3 +81,25 @@ def cmd_pair(args) -> int:
         save_pair(pair, temporary)
     print(f"wrote {output}: {pair.notes[-1]}")
     return 0
+
+
+def _check_size(args) -> None:
+    """The pair asked for is at most MAX_EXAMPLE_TRIANGLES triangles (for --max-area: the
+    source's area over it), and its build fits in memory (--max-memory); UsageError otherwise."""
+    from gpumorph.shapes import read_outline
+    from gpumorph.shapes.build import COARSE_TRIANGLES, DEFAULT_TRIANGLES
+
+    wanted = args.triangles or DEFAULT_TRIANGLES
+    if args.max_area is not None:
+        area = abs(read_outline(args.source, path_id=args.path, threshold=args.threshold).area)
+        wanted = area / args.max_area
+        if wanted > MAX_EXAMPLE_TRIANGLES:
+            raise UsageError(f"--max-area {args.max_area:g}: the source's area, {area:.6g}, makes that about "
+                             f"{wanted:,.0f} triangles, more than the largest pair, {MAX_EXAMPLE_TRIANGLES:,}: give "
+                             f"--max-area {1.01 * area / MAX_EXAMPLE_TRIANGLES:.3g} or more")
+    levels = max(0, math.ceil(math.log(wanted / COARSE_TRIANGLES, 4))) if wanted > COARSE_TRIANGLES else 0
+    least = max(wanted, COARSE_TRIANGLES_PER_POINT * (args.points or 0) * 4**levels)
+    estimate = MemoryEstimate()
+    estimate.add("Python and the outline readers", "host", PYTHON_BYTES)
+    estimate.add("building the pair", "host", PAIR_BYTES_PER_TRIANGLE * least)
+    check_memory(estimate, "cpu", args.max_memory)

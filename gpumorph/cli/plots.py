@@ -10,18 +10,26 @@ from gpumorph.cli.arguments import check_new_file
 from gpumorph.cli.output import emit_json
 from gpumorph.cli.values import parse_size
 from gpumorph.errors import RenderError, UsageError
-from gpumorph.export import replaced_atomically
+from gpumorph.export import frame_template, output_kind, replaced_atomically
 from gpumorph.export.contact_sheet import ContactSheet
+from gpumorph.export.frames import frame_index
 
-__all__ = ["add_check_plot_arguments", "add_contact_sheet_argument", "add_plot_arguments", "check_contact_sheet",
-           "check_plot_output", "contact_sheet_of", "plot_size", "write_check_plot", "write_contact_sheet",
-           "write_png"]
+__all__ = ["MAX_PLOT_SIDE", "add_check_plot_arguments", "add_contact_sheet_argument", "add_plot_arguments",
+           "check_contact_sheet", "check_plot_output", "contact_sheet_of", "plot_size", "write_check_plot",
+           "write_contact_sheet", "write_png"]
+
+
+# The largest side of a --plot picture, the largest texture llvmpipe renders: a check plot of
+# 16384x16384 peaks at 3.5 GiB (about 13 bytes a pixel) and takes 27 s on 2 CPU cores.
+MAX_PLOT_SIDE = 16384
 
 
 def add_plot_arguments(parser: argparse.ArgumentParser, size: str, what: str) -> None:
     """--plot FILE.png and --plot-size WIDTHxHEIGHT."""
     parser.add_argument("--plot", metavar="FILE.png", default=None, help=f"draw {what} to this PNG")
-    parser.add_argument("--plot-size", default=size, metavar="WxH", help=f"size of the --plot picture (default {size})")
+    parser.add_argument("--plot-size", default=size, metavar="WxH",
+                        help=f"size of the --plot picture (default {size}; from 400x300 to "
+                             f"{MAX_PLOT_SIDE}x{MAX_PLOT_SIDE})")
 
 
 def add_check_plot_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,13 +52,16 @@ def plot_size(args) -> tuple[int, int]:
     width, height = parse_size(args.plot_size)
     if width < 400 or height < 300:
         raise UsageError(f"--plot-size {args.plot_size}: at least 400x300")
+    if width > MAX_PLOT_SIDE or height > MAX_PLOT_SIDE:
+        raise UsageError(f"--plot-size {args.plot_size}: at most {MAX_PLOT_SIDE}x{MAX_PLOT_SIDE} (a picture of "
+                         f"that size takes about 3.5 GiB to draw)")
     return width, height
 
 
-def _check_png(option: str, path: str, overwrite: bool, touch: bool = True) -> None:
+def _check_png(option: str, path: str, overwrite: bool, touch: bool = True, make_folders: bool = False) -> None:
     if not path.lower().endswith(".png"):
         raise UsageError(f"{option} {path!r}: the picture is written as a .png file")
-    check_new_file(path, overwrite, touch=touch)
+    check_new_file(path, overwrite, touch=touch, make_folders=make_folders)
 
 
 def check_plot_output(args) -> None:
@@ -87,13 +98,19 @@ def write_check_plot(args, pair, report: dict) -> None:
 
 
 def check_contact_sheet(args) -> None:
-    """--contact-sheet names a .png that can be written, and the render runs in this process."""
+    """--contact-sheet names a .png that can be written (its folder made, as -o's are), that is
+    none of the frames of -o, and the render runs in this process."""
     path = getattr(args, "contact_sheet", None)
     if not path:
         return
     if getattr(args, "workers", None) or getattr(args, "scheduler", None):
         raise UsageError("--contact-sheet is made by a render in one process, not with --workers or --scheduler")
-    _check_png("--contact-sheet", path, args.overwrite, touch=not getattr(args, "dry_run", False))
+    if output_kind(args.output) == "png":
+        frame = frame_index(frame_template(args.output, args.count), path, args.count)
+        if frame is not None:
+            raise UsageError(f"--contact-sheet {path}: that is the path of frame {frame} of -o {args.output}, "
+                             "which the sheet would replace: give the sheet another name")
+    _check_png("--contact-sheet", path, args.overwrite, touch=not getattr(args, "dry_run", False), make_folders=True)
 
 
 def contact_sheet_of(args) -> ContactSheet | None:

@@ -8,7 +8,7 @@ import sys
 
 from gpumorph.cli.arguments import add_pair_arguments, add_verbose_argument, check_root, load_pair
 from gpumorph.cli.plots import add_plot_arguments, check_plot_output, plot_size, write_png
-from gpumorph.cli.values import positive_float, positive_int
+from gpumorph.cli.values import MAX_SAMPLED_FRAMES, SAMPLED_FRAMES_WHY, bounded_int, positive_float, positive_int
 from gpumorph.errors import UsageError
 from gpumorph.morph import ANGLE_MODES, WEIGHT_MODES
 from gpumorph.plots import DEFAULT_SAMPLES
@@ -17,20 +17,15 @@ from gpumorph.solve import SOLVERS
 __all__ = ["add_report_command", "cmd_report"]
 
 
-def _samples(text: str) -> int:
-    value = positive_int(text)
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"{text}: at least 2 frames (t = 0 and t = 1)")
-    return value
-
-
 def add_report_command(sub) -> None:
     """The ``report`` subcommand."""
     report = sub.add_parser("report", help="compare coherent and naive angles over sampled frames: smallest "
                             "triangle area ratio and largest rotation, as a table and (--plot) curves")
     add_pair_arguments(report)
-    report.add_argument("--samples", type=_samples, default=DEFAULT_SAMPLES, metavar="N",
-                        help=f"frames t = k/(N-1), k = 0..N-1, of each morph (default {DEFAULT_SAMPLES})")
+    samples = bounded_int(2, MAX_SAMPLED_FRAMES, " frames (t = 0 and t = 1)", SAMPLED_FRAMES_WHY)
+    report.add_argument("--samples", type=samples, default=DEFAULT_SAMPLES, metavar="N",
+                        help=f"frames t = k/(N-1), k = 0..N-1, of each morph (default {DEFAULT_SAMPLES}, 2 to "
+                             f"{MAX_SAMPLED_FRAMES:,})")
     report.add_argument("--device", default="auto",
                         help="Warp device: cpu, cuda:0, ... or auto (CUDA when present; default)")
     report.add_argument("--root", type=int, default=0, help="BFS root triangle (default 0)")

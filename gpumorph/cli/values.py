@@ -9,6 +9,7 @@ import numpy as np
 
 from gpumorph.easing import check_ease
 from gpumorph.errors import UsageError
+from gpumorph.export.frames import MAX_COUNT
 from gpumorph.render import as_color, as_size, as_view
 
 NAMED_SIZES = {
@@ -100,9 +101,12 @@ def parse_color(text):
 
 
 def parse_times(text: str) -> np.ndarray:
-    """``"0,0.5,1"`` -> (k,) float64 of finite t values."""
+    """``"0,0.5,1"`` -> (k,) float64 of finite t values; an empty item ("0,,1") is an error."""
+    items = [item.strip() for item in text.split(",")]
+    if "" in items and any(items):
+        raise UsageError(f"--times {text!r} has an empty item: expected comma-separated numbers like 0,0.5,1")
     try:
-        times = np.array([float(x) for x in text.split(",") if x.strip()], dtype=np.float64)
+        times = np.array([float(item) for item in items if item], dtype=np.float64)
     except ValueError:
         raise UsageError(f"--times {text!r}: expected comma-separated numbers like 0,0.5,1") from None
     if times.size == 0 or not np.all(np.isfinite(times)):
@@ -122,13 +126,56 @@ def _whole_number(text: str, what: str = "") -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number{what}") from None
 
 
-def example_triangles(text: str) -> int:
-    """An argparse type: an example's approximate triangle count, a whole number of at most
-    MAX_EXAMPLE_TRIANGLES (the gallery says what is too small)."""
-    value = _whole_number(text, " of triangles")
-    if value > MAX_EXAMPLE_TRIANGLES:
-        raise argparse.ArgumentTypeError(f"{value} triangles is more than the largest example, "
-                                         f"{MAX_EXAMPLE_TRIANGLES:,} triangles")
+def triangle_count(what: str):
+    """An argparse type: an approximate triangle count, a whole number of 1 to
+    MAX_EXAMPLE_TRIANGLES (``what`` the largest of: "example", "pair"); an example's says
+    itself what is too small."""
+
+    def parse(text: str) -> int:
+        value = _whole_number(text, " of triangles")
+        if value > MAX_EXAMPLE_TRIANGLES:
+            raise argparse.ArgumentTypeError(f"{value} triangles is more than the largest {what}, "
+                                             f"{MAX_EXAMPLE_TRIANGLES:,} triangles")
+        if what != "example" and value < 1:
+            raise argparse.ArgumentTypeError(f"{value} must be at least 1")
+        return value
+
+    return parse
+
+
+example_triangles = triangle_count("example")
+example_triangles.__doc__ = """An argparse type: an example's approximate triangle count, a whole number
+of at most MAX_EXAMPLE_TRIANGLES (the gallery says what is too small)."""
+
+
+def bounded_int(low: int, high: int, why_low: str = "", why_high: str = ""):
+    """An argparse type: a whole number from ``low`` to ``high``; ``why_low`` and ``why_high``
+    follow "at least low" and "at most high" in the messages (e.g. " (t = 0 and t = 1)")."""
+
+    def parse(text: str) -> int:
+        value = _whole_number(text)
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value} must be at least {low}{why_low}")
+        if value > high:
+            raise argparse.ArgumentTypeError(f"{value} must be at most {high:,}{why_high}")
+        return value
+
+    return parse
+
+
+# The most frames `check --sample-frames` and `report --samples` solve: each is a solve (about
+# 1 ms a morph of 300 triangles on 2 CPU cores) and report --plot draws about 5 KB a sample
+# (490 MB peak at 50,000 samples, 230 MB without the plot); t steps of 10^-5 resolve any curve.
+MAX_SAMPLED_FRAMES = 100_000
+SAMPLED_FRAMES_WHY = " (each sampled frame is a solve; t steps of 10^-5 resolve any curve)"
+
+
+def frame_count(text: str) -> int:
+    """An argparse type: an animation's frame count, a whole number of 1 to MAX_COUNT."""
+    value = positive_int(text)
+    if value > MAX_COUNT:
+        raise argparse.ArgumentTypeError(f"{value:,} frames is more than the longest animation, {MAX_COUNT:,} "
+                                         "(2^53; beyond it frame numbers are not exact in float64)")
     return value
 
 

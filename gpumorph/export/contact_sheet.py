@@ -135,13 +135,15 @@ class ContactSheet:
         return np.asarray(sheet)
 
     def write(self) -> bool:
-        """Write the sheet to :attr:`path` atomically; False (nothing written) without tiles."""
+        """Write the sheet to :attr:`path` atomically, its folder made where missing; False
+        (nothing written) without tiles."""
         import imageio.v3 as iio
 
         self.read_skipped()
         image = self.image()
         if image is None:
             return False
+        os.makedirs(os.path.dirname(os.path.abspath(self.path)), exist_ok=True)  # as a PNG sequence's folder is
         with replaced_atomically(self.path, "png") as temporary:
             iio.imwrite(temporary, image, extension=".png")
         return True

@@ -2,7 +2,8 @@
 the frames the default view fits, the plan of a run and the log record of a finished frame.
 
 Nothing here is sized by the frame count: times are computed when asked for
-(:class:`FrameTimes`), and a plan holds the requested frames only."""
+(:class:`FrameTimes`), and a plan holds the requested frames only, at most :data:`MAX_FRAMES`
+of them (an animation may have up to :data:`MAX_COUNT`)."""
 from __future__ import annotations
 
 import operator
@@ -17,11 +18,15 @@ from gpumorph.errors import RenderError, UsageError
 
 __all__ = [
     "EASES",
+    "MAX_COUNT",
+    "MAX_FRAMES",
     "OUTPUT_KINDS",
     "VIEW_FIT_LIMIT",
     "FrameTimes",
+    "check_count",
     "describe_error",
     "format_frames",
+    "frame_index",
     "frame_path",
     "frame_record",
     "frame_template",
@@ -30,6 +35,7 @@ __all__ = [
     "output_kind",
     "parse_frames",
     "plan_frames",
+    "requested_frames",
     "unconverged_error",
     "view_frames",
 ]
@@ -39,6 +45,33 @@ OUTPUT_KINDS = {".png": "png", ".mp4": "mp4", ".gif": "gif"}
 _HASH_RUN = re.compile(r"#+")
 _FRAME_PART = re.compile(r"([0-9]+)(?:\s*(?:-|\.\.)\s*([0-9]+)(?:\s*:\s*([0-9]+))?)?")
 _FRAMES_FORMS = "a frame (7), a range (0-59 or 0..59, inclusive) or a range with a step (0-59:10)"
+
+# The most frames one run plans (and renders): each holds a plan entry and then its frame
+# record until the run ends, about 650 bytes together (645 MiB and 11 s for 1,000,000 frames);
+# 1,000,000 frames are 11.5 hours at 24 fps. A longer animation renders in parts (--frames).
+MAX_FRAMES = 1_000_000
+# The longest animation: up to 2^53 frames every frame number is exact in float64, so each
+# t = k / (N - 1) is computed from its own k.
+MAX_COUNT = 2**53
+
+
+def check_count(count: int, what: str | None = None) -> int:
+    """``count`` frames of an animation, checked to be 1 to MAX_COUNT (UsageError otherwise);
+    ``what`` says where the count came from in the message (default "count N")."""
+    count = int(count)
+    what = what or f"count {count}"
+    if count < 1:
+        raise UsageError(f"{what} must be at least 1")
+    if count > MAX_COUNT:
+        raise UsageError(f"{what} makes {count:,} frames, more than the longest animation, {MAX_COUNT:,} "
+                         "(2^53; beyond it frame numbers are not exact in float64)")
+    return count
+
+
+def _too_many(requested: int, what: str) -> UsageError:
+    return UsageError(f"{what} asks for {requested:,} frames; one run renders at most {MAX_FRAMES:,} (its plan "
+                      f"holds about 650 bytes a frame): render a PNG sequence in parts with --frames "
+                      f"(e.g. 0-{MAX_FRAMES - 1}, then {MAX_FRAMES}-{2 * MAX_FRAMES - 1}, ...)")
 
 
 class FrameTimes(Sequence):
@@ -52,9 +85,7 @@ class FrameTimes(Sequence):
     """
 
     def __init__(self, count: int, ease="linear"):
-        count = int(count)
-        if count < 1:
-            raise UsageError(f"count {count} must be at least 1")
+        count = check_count(count)
         self._ease = Ease(ease)  # UsageError for an unknown ease
         self.count, self.ease = count, ease
         # np.linspace's step: its values are k * step, and exactly 1.0 at the end
@@ -149,18 +180,44 @@ def frame_path(template, index: int, count: int | None = None) -> str:
     return os.path.join(folder, _HASH_RUN.sub(lambda match: f"{index:0{len(match.group(0))}d}", name))
 
 
-def parse_frames(text, count: int) -> list[int]:
+def frame_index(template, path, count: int) -> int | None:
+    """The frame of ``count`` whose path :func:`frame_path` gives ``path`` (the folders compared
+    as real paths), or None where ``path`` is no frame of the ``template``."""
+    folder, name = os.path.split(frame_template(template, count))
+    other_folder, other_name = os.path.split(os.fspath(path))
+    if os.path.realpath(folder or os.curdir) != os.path.realpath(other_folder or os.curdir):
+        return None
+    pieces = _HASH_RUN.split(name)
+    match = re.fullmatch("([0-9]+)".join(re.escape(piece) for piece in pieces), other_name)
+    if not match:
+        return None
+    index = int(match.group(1))
+    if index < count and os.path.basename(frame_path(template, index, count)) == other_name:
+        return index
+    return None
+
+
+def parse_frames(text, count: int, what: str | None = None) -> list[int]:
     """A frame spec -> the sorted, distinct frame indices it names, each in [0, count).
 
     text: comma-separated parts, each a frame ``7``, an inclusive range ``0-59`` or ``0..59``,
     or an inclusive range with a step ``0-59:10`` (0, 10, ..., 50); e.g. ``"0-9,20..29:3,40"``.
-    An iterable of indices is checked against ``count``; None means every frame.
+    An iterable of indices is checked against ``count``; None means every frame. More than
+    MAX_FRAMES frames is a UsageError before they are listed (``what``, e.g. "--count 5000000",
+    says in it where the frames came from).
     """
     count = int(count)
     if text is None:
+        if count > MAX_FRAMES:
+            raise _too_many(count, what or f"count {count}")
         return list(range(count))
     if not isinstance(text, str):
-        indices = sorted({int(index) for index in text})
+        indices = set()
+        for index in text:
+            indices.add(int(index))
+            if len(indices) > MAX_FRAMES:
+                raise _too_many(len(indices), what or "frames")
+        indices = sorted(indices)
         if indices and (indices[0] < 0 or indices[-1] >= count):
             raise UsageError(f"frame indices must be in 0-{count - 1} (count {count})")
         return indices
@@ -181,8 +238,21 @@ def parse_frames(text, count: int) -> list[int]:
             raise UsageError(f"frame range {part!r} runs backwards")
         if last >= count:
             raise UsageError(f"frame {last} in {part!r} is past the last frame, {count - 1} (count {count})")
-        indices.update(range(first, last + 1, step))
+        frames = range(first, last + 1, step)
+        # counted before they are listed: a range of 10^11 frames is refused, not built
+        if len(frames) > MAX_FRAMES:
+            raise _too_many(len(frames), f"frames {part!r}")
+        indices.update(frames)
+        if len(indices) > MAX_FRAMES:
+            raise _too_many(len(indices), f"frames {text!r}")
     return sorted(indices)
+
+
+def requested_frames(frames, count: int, what: str | None = None) -> int:
+    """How many frames a run of ``count`` frames with the frame spec ``frames`` (see
+    :func:`parse_frames`; None: all) renders: a UsageError (``what`` in its message) when over
+    MAX_FRAMES, so that a command line refuses them before any work."""
+    return count if frames is None and count <= MAX_FRAMES else len(parse_frames(frames, count, what))
 
 
 def format_frames(indices) -> str:

@@ -10,6 +10,7 @@ import numpy as np
 
 from gpumorph.easing import Ease
 from gpumorph.errors import UsageError
+from gpumorph.export.frames import check_count
 
 __all__ = ["FrameTimeline", "timeline_length"]
 
@@ -47,6 +48,9 @@ class FrameTimeline(Sequence):
             raise UsageError(f"count {count} is too few frames for {K} keyframes: give at least {K}")
         if hold < 0:
             raise UsageError(f"hold {hold} must be at least 0")
+        check_count(count)
+        check_count(timeline_length(count, K, hold, pingpong),
+                    f"count {count} with hold {hold}" + (" and pingpong" if pingpong else ""))
         self._ease = Ease(ease)
         self.count, self.key_times, self.ease, self.hold, self.pingpong = count, T, ease, hold, bool(pingpong)
         stops = np.rint(T * (count - 1)).astype(np.int64)
