@@ -238,3 +238,18 @@ def test_an_anchor_that_is_no_vertex_says_why(tmp_path, capsys, anchor, message)
     message = message.replace("LAST", str(pair.n_vertices - 1))
     assert main(["interpolate", str(src), "--device", "cpu", "--anchor", anchor, "-o", str(tmp_path / "i.npz")]) == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("device", ["cuda", "cuda:0"])
+def test_a_cuda_device_on_a_machine_without_one_is_one_line(pair_npz, device):
+    import warp as wp
+
+    from gpumorph.devices import init_quiet
+
+    init_quiet()
+    if wp.is_cuda_available():
+        pytest.skip("this machine has CUDA")
+    # Warp's native library printed its own CUDA errors first when asked for "cuda"
+    result = run_cli("check", pair_npz, "--device", device)
+    assert result.returncode == 2
+    assert result.stderr.splitlines() == [f"gpumorph: error: device {device!r} is not available (Warp found: cpu)"]

@@ -291,6 +291,9 @@ def resolve_device(name: str) -> str:
     if name == "auto":
         return default_device()
     try:
+        if str(name).startswith("cuda") and not wp.is_cuda_available():
+            # asked here, Warp's native library would print its own CUDA errors on stderr
+            raise RuntimeError("no CUDA")
         device = str(wp.get_device(name))
     except (RuntimeError, ValueError):
         found = ", ".join(str(d) for d in wp.get_devices())
