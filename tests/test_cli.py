@@ -1,6 +1,7 @@
 """The command line: check, interpolate, exit codes and one-line errors."""
 import json
 import os
+import signal
 import subprocess
 import sys
 import warnings
@@ -253,3 +254,19 @@ def test_a_cuda_device_on_a_machine_without_one_is_one_line(pair_npz, device):
     result = run_cli("check", pair_npz, "--device", device)
     assert result.returncode == 2
     assert result.stderr.splitlines() == [f"gpumorph: error: device {device!r} is not available (Warp found: cpu)"]
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_signal_stops_any_command_in_one_line(pair_npz, signum, code):
+    # Not only render: SIGTERM once ended other commands at once, silently, leaving what they
+    # were writing; now it is Python's clean unwinding, one line and 128 + the signal.
+    import time
+
+    process = subprocess.Popen([sys.executable, "-m", "gpumorph", "report", str(pair_npz), "--device", "cpu",
+                                "--samples", "100000"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)  # past the imports: the samples' solves take far longer
+    assert process.poll() is None, process.communicate()
+    process.send_signal(signum)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == code and err.splitlines()[-1] == "gpumorph: interrupted", err
+    assert "Traceback" not in err

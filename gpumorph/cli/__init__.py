@@ -32,7 +32,7 @@ from gpumorph.cli.values import (
     example_triangles,
 )
 from gpumorph.errors import RenderError, UsageError
-from gpumorph.export import describe_error
+from gpumorph.export import describe_error, stop_on_signals
 from gpumorph.mesh import MeshError
 from gpumorph.morph import SAMPLED_FRAMES
 
@@ -134,8 +134,9 @@ def main(argv=None) -> int:
         log_format = getattr(args, "log_format", "human")
         if getattr(args, "verbose", False):
             show_startup_messages(log_format)
-        # warnings (a solve that did not converge) as one line each, or JSON log lines
-        with warnings_to_stderr(log_format):
+        # warnings (a solve that did not converge) as one line each, or JSON log lines; SIGTERM
+        # as SIGINT is, so that temporary files go (render reports its frames itself)
+        with warnings_to_stderr(log_format), stop_on_signals():
             return int(args.run(args) or 0)
     except (UsageError, MeshError) as error:
         return report_error(log_format, "usage", str(error), 2)
@@ -149,8 +150,8 @@ def main(argv=None) -> int:
     except MemoryError as error:  # past the estimates that refuse a job before it starts
         detail = f" ({error})" if str(error) else ""
         return report_error(log_format, "failed", f"out of memory{detail}: give the job less to do", 1)
-    except KeyboardInterrupt:
-        return report_error(log_format, "interrupted", "", 130)
+    except KeyboardInterrupt as error:  # Interrupted by SIGINT or SIGTERM: 128 + its number
+        return report_error(log_format, "interrupted", "", getattr(error, "exit_code", 130))
 
 
 if __name__ == "__main__":
