@@ -783,3 +783,12 @@ def test_setup_seconds_split_the_setup(host_device):
     assert sum(s[k] for k in main) <= wall  # laps of the main thread's clock
     assert s["pinned"] + s["hier"] + s["upload"] <= s["solver"]
     assert s["dual"] > 0 and s["ends"] > 0
+
+
+def test_an_anchor_k_that_is_no_whole_number_says_so():
+    from gpumorph.morph import parse_anchor
+
+    with pytest.raises(ValueError, match=r"'vertex:1\.5': K must be a whole number, a vertex index in 0\.\.9$"):
+        parse_anchor("vertex:1.5", 10)
+    with pytest.raises(ValueError, match=r"vertex index must be in 0\.\.9$"):
+        parse_anchor("vertex:10", 10)

@@ -314,12 +314,6 @@ def morph_options_from(args, pair: MeshPair) -> dict:
     """The Morph's keyword arguments of the parsed options (angles, weights, anchor, solver,
     root), checked against the pair; the solver's options come from :func:`solver_options_from`."""
     check_root(args.root, pair)
-    if str(args.anchor).startswith("vertex:"):
-        try:
-            int(args.anchor.split(":", 1)[1])
-        except ValueError:
-            raise UsageError(f"--anchor {args.anchor}: K must be a whole number, a vertex index in "
-                             f"0..{pair.n_vertices - 1}") from None
     try:
         parse_anchor(args.anchor, pair.n_vertices)
     except ValueError as error:

@@ -35,7 +35,8 @@ def parse_anchor(anchor: str, n_vertices: int) -> int | None:
         try:
             k = int(anchor.split(":", 1)[1])
         except ValueError:
-            k = -1
+            raise ValueError(f"anchor {anchor!r}: K must be a whole number, a vertex index in "
+                             f"0..{n_vertices - 1}") from None
         if not 0 <= k < n_vertices:
             raise ValueError(f"anchor {anchor!r}: vertex index must be in 0..{n_vertices - 1}")
         return k
