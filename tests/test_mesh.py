@@ -970,16 +970,53 @@ def test_input_limit_on_mesh_files(tmp_path, pair):
 
 
 def test_input_limit_on_endless_files(tmp_path):
+    """A pipe that goes on is read up to the limit, never past it."""
+    import os
+    import threading
+
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no named pipes here")
+    for suffix, line in ((".obj", b"v 0 0 0\n"), (".off", b"0 0 0\n"), (".ply", b"ply\n")):
+        fifo = tmp_path / f"endless{suffix}"
+        os.mkfifo(fifo)
+        writer = threading.Thread(target=_write_until_closed, args=(fifo, line * 4096), daemon=True)
+        writer.start()
+        try:
+            with pytest.raises(MeshError, match=rf"^{esc(fifo)}: the file holds more than the 1\.0 KiB input limit "
+                                                r"\(--max-input to raise it\)$"):
+                MeshPair.load(fifo, fifo, max_bytes=1024)
+        finally:
+            writer.join(10)
+
+
+def _write_until_closed(path, block: bytes) -> None:
+    try:
+        with open(path, "wb") as f:
+            while True:
+                f.write(block)
+    except (BrokenPipeError, OSError):
+        pass
+
+
+def test_a_device_named_as_a_mesh_is_refused_from_its_first_bytes(tmp_path):
+    """/dev/zero and /dev/urandom hold no mesh: they are refused from the first piece read, not
+    after the 2 GiB limit (which took 2.5 s and 2 GiB of memory)."""
     import os
 
-    if not os.path.exists("/dev/zero"):
-        pytest.skip("no /dev/zero")
-    for suffix in (".obj", ".off", ".ply"):
-        endless = tmp_path / f"zero{suffix}"
-        endless.symlink_to("/dev/zero")
-        with pytest.raises(MeshError, match=rf"^{esc(endless)}: the file holds more than the 1\.0 KiB input limit "
-                                            r"\(--max-input to raise it\)$"):
-            MeshPair.load(endless, endless, max_bytes=1024)
+    from gpumorph.mesh import load_obj_uv
+
+    for device in ("/dev/zero", "/dev/urandom"):
+        if not os.path.exists(device):
+            continue
+        for suffix, reason in ((".obj", r"not an OBJ file \(it holds a NUL byte, and OBJ is text\)"),
+                               (".off", r"not an OFF file \(it holds a NUL byte, and OFF is text\)"),
+                               (".ply", r"not a PLY file \(it does not start with 'ply'\)")):
+            endless = tmp_path / f"{os.path.basename(device)}{suffix}"
+            endless.symlink_to(device)
+            with pytest.raises(MeshError, match=rf"^{esc(endless)}: {reason}$"):
+                MeshPair.load(endless, endless)
+        with pytest.raises(MeshError, match=r"not an OBJ file \(it holds a NUL byte"):
+            load_obj_uv(tmp_path / f"{os.path.basename(device)}.obj")
 
 
 def test_a_npz_pair_must_be_a_regular_file(tmp_path):

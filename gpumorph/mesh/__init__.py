@@ -11,8 +11,9 @@ big-endian). Vertex order is kept exactly as in the files.
 Every input file is read only up to a size limit (:data:`DEFAULT_MAX_INPUT_BYTES`, 2 GiB, or
 ``MeshPair.load(..., max_bytes=)``), a ``.npz``'s arrays included, whose sizes are checked from
 their headers before they are inflated; arrays of Python objects are never unpickled. A pipe or
-a device is read as a text mesh up to the limit, never past it; a ``.npz`` must be a regular
-file.
+a device is read as a mesh file up to the limit, never past it, and stops at the first bytes
+that its format cannot hold (a NUL byte in OBJ or OFF, a PLY that does not start with 'ply');
+a ``.npz`` must be a regular file.
 
 Coordinates must lie within :data:`MAX_COORDINATE` (1e100) in magnitude, and the source and
 the target each be at least :data:`MIN_EXTENT` (1e-100) across, the larger side of its bounding

@@ -87,20 +87,28 @@ def check_file(path: pathlib.Path, max_bytes: int, hint: str | None = LIMIT_HINT
     return info
 
 
-def read_bytes(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES, hint: str | None = LIMIT_HINT) -> bytes:
+def read_bytes(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES, hint: str | None = LIMIT_HINT,
+               sniff=None) -> bytes:
     """The whole file, at most ``max_bytes`` of it; a missing, unreadable or larger file is a
     MeshError naming it (``hint``: see over_limit). Pipes and devices are read too, but never
-    past the limit."""
+    past the limit; there, ``sniff(head, piece)`` (the first bytes read, up to 64 of them, and
+    the latest piece) may return why they cannot be the expected format, which stops the read
+    with that reason."""
     info = check_file(path, max_bytes, hint)
+    streamed = not stat.S_ISREG(info.st_mode)
     # A regular file in one read of its size; anything else (or a file that grows) in pieces.
     # Never read(max_bytes): CPython allocates the whole request first.
-    size = min(info.st_size if stat.S_ISREG(info.st_mode) else 0, max_bytes) + 1
-    chunks, total = [], 0
+    size = min(0 if streamed else info.st_size, max_bytes) + 1
+    chunks, total, head = [], 0, b""
     try:
         with open(path, "rb") as f:
             while chunk := f.read(size):
                 chunks.append(chunk)
                 total += len(chunk)
+                # /dev/zero or /dev/urandom named as a mesh: refused at once, not after gigabytes.
+                head = head if len(head) >= 64 else (head + chunk)[:64]
+                if streamed and sniff is not None and (reason := sniff(head, chunk)):
+                    raise MeshError(f"{path}: {reason}")
                 if total > max_bytes:
                     raise MeshError(f"{path}: the file holds more than the {size_text(max_bytes)} input "
                                     f"limit{_hinted(hint)}")
@@ -110,6 +118,11 @@ def read_bytes(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES, hin
     except OSError as error:
         raise MeshError(f"{path}: cannot read it ({error.strerror or error})") from None
     return chunks[0] if len(chunks) == 1 else b"".join(chunks)
+
+
+def text_sniff(kind: str):
+    """A ``sniff`` for read_bytes: a text format (``kind``, e.g. 'OBJ') never holds a NUL byte."""
+    return lambda head, piece: f"not an {kind} file (it holds a NUL byte, and {kind} is text)" if b"\0" in piece else None
 
 
 def quoted(text: str, limit: int = 40) -> str:

@@ -7,12 +7,21 @@ import pathlib
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, MESH_SUFFIXES, read_bytes, unknown_suffix
+from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, MESH_SUFFIXES, read_bytes, text_sniff, unknown_suffix
 from gpumorph.mesh.obj import read_obj, write_obj
 from gpumorph.mesh.off import read_off, write_off
 from gpumorph.mesh.ply import read_ply, write_ply
 
 _READERS = {".obj": read_obj, ".off": read_off, ".ply": read_ply}
+
+
+def _ply_sniff(head: bytes, piece: bytes) -> str | None:
+    # Binary PLY holds NUL bytes; its header starts with 'ply' all the same.
+    return None if b"ply".startswith(head[:3]) else "not a PLY file (it does not start with 'ply')"
+
+
+# What a pipe or a device must look like from its first bytes on, by suffix.
+_SNIFFS = {".obj": text_sniff("OBJ"), ".off": text_sniff("OFF"), ".ply": _ply_sniff}
 
 
 def read_mesh(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> tuple[np.ndarray, np.ndarray]:
@@ -21,7 +30,7 @@ def read_mesh(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> t
     reader = _READERS.get(path.suffix.lower())
     if reader is None:
         raise unknown_suffix(path, MESH_SUFFIXES)
-    data = read_bytes(path, max_bytes)
+    data = read_bytes(path, max_bytes, sniff=_SNIFFS[path.suffix.lower()])
     X, F = reader(path, data)
     return planar(path, X), F
 

@@ -8,7 +8,7 @@ import pathlib
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, floats, numbers, read_bytes, write_text_mesh
+from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, floats, numbers, read_bytes, text_sniff, write_text_mesh
 
 
 def read_obj(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
@@ -149,7 +149,7 @@ def read_obj_uv(path, data: bytes) -> np.ndarray | None:
 def load_obj_uv(path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> np.ndarray | None:
     """:func:`read_obj_uv` of the OBJ file at ``path`` (at most ``max_bytes``; MeshError naming
     the file where it is missing, unreadable or bigger)."""
-    return read_obj_uv(path, read_bytes(pathlib.Path(path), max_bytes))
+    return read_obj_uv(path, read_bytes(pathlib.Path(path), max_bytes, sniff=text_sniff("OBJ")))
 
 
 def write_obj(path, X: np.ndarray, F: np.ndarray, *, what: str) -> None:
