@@ -1,6 +1,7 @@
 """The command line: check, interpolate, exit codes and one-line errors."""
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -138,6 +139,23 @@ def test_render_warns_when_no_morph_without_degenerate_triangles_exists(tmp_path
     assert main(["render", "--example", "spiral", "--example-size", "600", "-o", str(tmp_path / "s.gif"),
                  "--count", "3", "--size", "64x48", "--device", "cpu"]) == 0
     assert "not coherent" not in capsys.readouterr().err
+
+
+def test_render_says_when_it_drew_with_fewer_msaa_samples_than_asked(tmp_path, capsys, gl_context):
+    from gpumorph.render import msaa_samples
+
+    most = msaa_samples(gl_context("egl"), 1 << 20)
+    common = ["--example", "spiral", "--example-size", "300", "--count", "2", "--size", "64x48", "--device", "cpu"]
+    assert main(["render", *common, "-o", str(tmp_path / "a" / "f_####.png"), "--samples", str(4 * most)]) == 0
+    assert re.search(rf"^gpumorph: note: the frames drew with {most} MSAA samples, not the {4 * most} asked "
+                     rf"\({most} is the most .+ offers\)$", capsys.readouterr().err, re.M)
+    if most >= 4:
+        assert main(["render", *common, "-o", str(tmp_path / "b" / "f_####.png"), "--samples", "3"]) == 0
+        assert ("gpumorph: note: the frames drew with 2 MSAA samples, not the 3 asked (MSAA takes powers of two)"
+                in capsys.readouterr().err)
+    for samples in ("0", "1", str(most)):  # what was asked: nothing to say
+        assert main(["render", *common, "-o", str(tmp_path / samples / "f_####.png"), "--samples", samples]) == 0
+        assert "MSAA" not in capsys.readouterr().err
 
 
 def test_solver_options_reach_the_iterative_solvers(tmp_path):

@@ -194,6 +194,8 @@ def report_outcome(args, summary: dict, **extra) -> int:
         emit_json(summary_record(summary, exit_code, **extra))
         return exit_code
     print(summary_line(summary))
+    if (note := _samples_note(getattr(args, "samples", None), summary)) is not None:
+        print(note, file=sys.stderr)
     for record in summary["failed"]:
         print(f"gpumorph: failed: frame {record['frame']} ({record['path']}): {record['error']}", file=sys.stderr)
     if summary["failed"]:
@@ -205,6 +207,17 @@ def report_outcome(args, summary: dict, **extra) -> int:
         print(f"gpumorph: failed: {len(summary['failed'])} of {summary['requested']} frames ({frames}); {advice}",
               file=sys.stderr)
     return exit_code
+
+
+def _samples_note(asked, summary: dict) -> str | None:
+    """The line that says the frames drew with fewer MSAA samples than --samples asked, or None
+    (none drew here, as on a farm, or they drew with what was asked; 1 means none, as 0)."""
+    used = summary.get("samples")
+    if summary.get("renderer") is None or asked is None or asked <= 1 or used == asked:
+        return None
+    power = 1 << (int(asked).bit_length() - 1)
+    why = "MSAA takes powers of two" if used == power else f"{used} is the most {summary['renderer']} offers"
+    return f"gpumorph: note: the frames drew with {used} MSAA samples, not the {asked} asked ({why})"
 
 
 def report_interrupted(args, error: Interrupted, done: int) -> int:
