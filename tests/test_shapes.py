@@ -397,6 +397,24 @@ def test_big_pair_by_subdivision_and_max_area():
     assert (doubled_areas(capped.source, capped.triangles) / 2 <= 0.01).all()
 
 
+def test_many_outline_points_drop_subdivision_levels_rather_than_overshoot():
+    """Outline points closer than the interior's edges make the coarse mesh finer: subdividing
+    it as often as the count asked for alone says made 12,400 triangles here for 2000 asked
+    (400 points) and 778,240 for 100,000. Fewer levels keep the count within OVERSHOOT times
+    the count asked, or as low as the outline's points allow with no subdivision at all."""
+    from gpumorph.shapes.build import OVERSHOOT
+
+    src, dst = circle(1.0, n=90), star(np.ones(12), [1.0, 0.6] * 6)
+    for points, triangles, before in ((400, 2000, 12400), (400, 100000, 778240)):
+        pair = compatible_pair(src, dst, points=points, triangles=triangles)
+        assert pair.provenance["outline_points"][0] == points
+        assert pair.n_triangles <= OVERSHOOT * triangles or pair.provenance["subdivision_levels"] == 0
+        assert triangles * 0.7 < pair.n_triangles < before / 2
+        assert_valid(pair, [src], [dst], MIN_ANGLE_STARS)
+    capped = compatible_pair(src, dst, points=400, max_area=0.01)
+    assert (doubled_areas(capped.source, capped.triangles) / 2 <= 0.01).all()
+
+
 def test_identical_shapes_give_identical_meshes():
     src = bar(turn=1.0)
     pair = compatible_pair(src, src, triangles=300)

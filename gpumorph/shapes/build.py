@@ -40,6 +40,9 @@ DEFAULT_TRIANGLES = 2000
 MIN_POINTS, MAX_DEFAULT_POINTS = 12, 256
 # Triangles built directly; beyond, the mesh is built this size and split in four per level.
 COARSE_TRIANGLES = 1000
+# Subdivision levels are dropped, one at a time, while the coarse mesh times 4**levels is over
+# this many times the triangles asked for (see compatible_pair).
+OVERSHOOT = 2.0
 # Refinement leaves edges a little shorter than the target length: this brings the triangle
 # count near the one asked for.
 SIZE_CALIBRATION = 1.07
@@ -121,27 +124,28 @@ def compatible_pair(
     area_p, area_q = abs(source.area), abs(target.area)
     wanted = triangles or (area_p / max_area if max_area else DEFAULT_TRIANGLES)
     levels = max(0, math.ceil(math.log(wanted / COARSE_TRIANGLES, 4))) if wanted > COARSE_TRIANGLES else 0
-    # The edge length of equilateral triangles that would tile the source, at the coarse level.
-    length_p = SIZE_CALIBRATION * math.sqrt(4 * area_p / (math.sqrt(3) * wanted)) * 2**levels
-    length_q = length_p * math.sqrt(area_q / area_p)
     if points is None:
+        length_p, length_q = _edge_lengths(area_p, area_q, wanted, levels)
         natural = max(source.perimeter / length_p, target.perimeter / length_q)
         points = int(np.clip(round(natural), MIN_POINTS, MAX_DEFAULT_POINTS))
 
     clock = _Clock()
     corr = correspond(source, target, points, landmarks)
     clock.lap("correspond")
-    mesh = _coarse_mesh(corr, source.name + " and " + target.name)
+    chords = _coarse_mesh(corr, source.name + " and " + target.name)
     clock.lap("chords")
     ring_count = sum(corr.counts)
-    sizes = [
-        _sizing(mesh.P, corr.source, length_p),
-        _sizing(mesh.Q, corr.target, length_q),
-    ]
-    mesh = refine.improve(mesh, sizes, floor_angle=FLOOR_ANGLE)
-    cap = None if max_area is None else max_area * 4**levels
-    if cap is not None:
-        mesh = _cap_area(mesh, cap)
+    mesh = _refined(chords, corr, _edge_lengths(area_p, area_q, wanted, levels), levels, max_area)
+    # Outline points closer than the interior's edges make the coarse mesh finer near the
+    # outline, and each level quarters every triangle: 2000 points and 20,000 triangles asked
+    # once made 990,720. Fewer levels (a finer coarse interior) while that brings the count down.
+    while levels > 0 and (made := len(mesh.F) * 4**levels) > OVERSHOOT * wanted:
+        # As many levels fewer as the excess is powers of four, at least one.
+        fewer = max(0, levels - max(1, int(math.log(made / wanted, 4))))
+        other = _refined(chords, corr, _edge_lengths(area_p, area_q, wanted, fewer), fewer, max_area)
+        if len(other.F) * 4**fewer >= made:
+            break
+        mesh, levels = other, fewer
     clock.lap("refine")
     F, shapes, boundary, params, snapped = _refine_boundary(mesh, corr, levels, max_area)
     clock.lap("subdivide")
@@ -225,6 +229,21 @@ def _coarse_mesh(corr, name: str) -> refine.DrawnMesh:
     corr.info["bridges"] = [list(b) for b in bridges]
     corr.info["chord_steiner_points"] = int(len(xp))
     return refine.DrawnMesh(F, P, Q, boundary)
+
+
+def _edge_lengths(area_p: float, area_q: float, wanted: float, levels: int) -> tuple[float, float]:
+    """The edge lengths, source and target, of equilateral triangles that would tile each shape
+    with ``wanted`` triangles after ``levels`` subdivisions: the coarse mesh's interior sizes."""
+    length_p = SIZE_CALIBRATION * math.sqrt(4 * area_p / (math.sqrt(3) * wanted)) * 2**levels
+    return length_p, length_p * math.sqrt(area_q / area_p)
+
+
+def _refined(chords: refine.DrawnMesh, corr, lengths: tuple[float, float], levels: int, max_area=None):
+    """The chord triangulation refined and improved to the interior edge ``lengths`` (source,
+    target), with every source triangle under ``max_area * 4**levels`` where max_area is given."""
+    sizes = [_sizing(chords.P, corr.source, lengths[0]), _sizing(chords.Q, corr.target, lengths[1])]
+    mesh = refine.improve(chords, sizes, floor_angle=FLOOR_ANGLE)
+    return mesh if max_area is None else _cap_area(mesh, max_area * 4**levels)
 
 
 def _refine_boundary(mesh: refine.DrawnMesh, corr, levels: int, max_area=None):
