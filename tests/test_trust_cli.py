@@ -473,7 +473,7 @@ def outlines(tmp_path, monkeypatch):
          "more than the largest pair, 100,000,000 triangles"),
         (["pair", "A", "B", "-o", "pr.npz", "--triangles", "100000000", "--max-memory", "4G"],
          "needs about 46.7 GiB of host memory, mostly building the pair"),
-        (["pair", "A", "B", "-o", "pr.npz", "--points", "20000", "--triangles", "10000000", "--max-memory", "16G"],
+        (["pair", "A", "B", "-o", "pr.npz", "--points", "20000", "--triangles", "10000000", "--max-memory", "4G"],
          "mostly building the pair"),
         (["pair", "A", "B", "-o", "pr.npz", "--max-area", "1e-12"], "more than the largest pair, 100,000,000"),
         (["example", "spiral", "--triangles", "100000000", "--max-memory", "4G", "-o", "x.npz"],

@@ -7,7 +7,6 @@ with its provenance (a JSON string under the key "provenance", which MeshPair.lo
 from __future__ import annotations
 
 import argparse
-import math
 
 from gpumorph.cli.arguments import add_verbose_argument, check_new_file
 from gpumorph.cli.commands import writing
@@ -25,7 +24,7 @@ POINTS_WHY = " (points past what the triangles need refine the mesh along the ou
 # and subdivision makes up to 15% more than asked for: 500 bytes a triangle asked for.
 PAIR_BYTES_PER_TRIANGLE = 500
 # --points N makes a coarse mesh of at least 6 N triangles (8 to 107 N measured, N = 256 to
-# 16,000), split in four per subdivision level however many triangles were asked for.
+# 16,000); subdivision levels are dropped until the interior's edges are the outline's.
 COARSE_TRIANGLES_PER_POINT = 6
 PYTHON_BYTES = 128 * 2**20  # the process with numpy and the readers: 115 MB measured
 
@@ -87,7 +86,7 @@ def _check_size(args) -> None:
     """The pair asked for is at most MAX_EXAMPLE_TRIANGLES triangles (for --max-area: the
     source's area over it), and its build fits in memory (--max-memory); UsageError otherwise."""
     from gpumorph.shapes import read_outline
-    from gpumorph.shapes.build import COARSE_TRIANGLES, DEFAULT_TRIANGLES
+    from gpumorph.shapes.build import DEFAULT_TRIANGLES
 
     wanted = args.triangles or DEFAULT_TRIANGLES
     if args.max_area is not None:
@@ -97,8 +96,7 @@ def _check_size(args) -> None:
             raise UsageError(f"--max-area {args.max_area:g}: the source's area, {area:.6g}, makes that about "
                              f"{wanted:,.0f} triangles, more than the largest pair, {MAX_EXAMPLE_TRIANGLES:,}: give "
                              f"--max-area {1.01 * area / MAX_EXAMPLE_TRIANGLES:.3g} or more")
-    levels = max(0, math.ceil(math.log(wanted / COARSE_TRIANGLES, 4))) if wanted > COARSE_TRIANGLES else 0
-    least = max(wanted, COARSE_TRIANGLES_PER_POINT * (args.points or 0) * 4**levels)
+    least = max(wanted, COARSE_TRIANGLES_PER_POINT * (args.points or 0))
     estimate = MemoryEstimate()
     estimate.add("Python and the outline readers", "host", PYTHON_BYTES)
     estimate.add("building the pair", "host", PAIR_BYTES_PER_TRIANGLE * least)

@@ -138,7 +138,10 @@ def compatible_pair(
     mesh = _refined(chords, corr, _edge_lengths(area_p, area_q, wanted, levels), levels, max_area)
     # Outline points closer than the interior's edges make the coarse mesh finer near the
     # outline, and each level quarters every triangle: 2000 points and 20,000 triangles asked
-    # once made 990,720. Fewer levels (a finer coarse interior) while that brings the count down.
+    # once made 990,720. Fewer levels (a finer coarse interior) while that brings the count
+    # down. Measured, not predicted: refining is far slower than subdividing (4000 points and
+    # 1M asked: 1.7M triangles in 52 s this way; 0.97M in 263 s with the levels predicted from
+    # the outline's spacing, which leaves no level).
     while levels > 0 and (made := len(mesh.F) * 4**levels) > OVERSHOOT * wanted:
         # As many levels fewer as the excess is powers of four, at least one.
         fewer = max(0, levels - max(1, int(math.log(made / wanted, 4))))
