@@ -64,3 +64,24 @@ def host_device() -> str:
     can compile kernels (its warp-clang library is there), else default_device()."""
     init_quiet()
     return "cpu" if wp.is_cpu_available() else default_device()
+
+
+def checked_device(device) -> str:
+    """The Warp device of a constructor's ``device`` argument, as a string: None picks
+    default_device(); otherwise a device name ('cpu', 'cuda:0') or a wp.Device that Warp has
+    here. ValueError naming what came and what Warp found, not Warp's bare "Invalid device
+    identifier" (a CUDA name is refused without asking Warp where it has no CUDA: asked, its
+    native library prints its own errors on stderr)."""
+    init_quiet()
+    if device is None:
+        return default_device()
+    if not isinstance(device, (str, wp.Device)):
+        raise TypeError(f"device must be a Warp device name such as 'cpu' or 'cuda:0', or a wp.Device, "
+                        f"got {device!r} ({type(device).__name__})")
+    try:
+        if str(device).startswith("cuda") and not wp.is_cuda_available():
+            raise ValueError("no CUDA")
+        return str(wp.get_device(device))
+    except (RuntimeError, ValueError):
+        found = ", ".join(str(d) for d in wp.get_devices())
+        raise ValueError(f"device {str(device)!r} is not available (Warp found: {found})") from None

@@ -14,12 +14,8 @@ from gpumorph.cli.memory import add_memory_argument
 from gpumorph.cli.values import MAX_EXAMPLE_TRIANGLES, bounded_int, positive_float, triangle_count, unit_float
 from gpumorph.errors import UsageError
 from gpumorph.export.memory import MemoryEstimate, check_memory
+from gpumorph.mesh.sizes import MAX_OUTLINE_POINTS, POINTS_WHY
 
-# The most points on a resampled outline: 80 times the most a default picks (256). Points past
-# what the triangles need refine the mesh near the outline: 16,000 points made 1.7M triangles in
-# 10 minutes and 2.6 GB on 2 CPU cores, and the time grows faster than the square of the points.
-MAX_OUTLINE_POINTS = 20_000
-POINTS_WHY = " (points past what the triangles need refine the mesh along the outline, slowly)"
 # Building a pair peaks at about 400 bytes a triangle made (402 measured at 3.7M triangles),
 # and subdivision makes up to 15% more than asked for: 500 bytes a triangle asked for.
 PAIR_BYTES_PER_TRIANGLE = 500

@@ -10,6 +10,8 @@ import numpy as np
 from gpumorph.easing import check_ease
 from gpumorph.errors import UsageError
 from gpumorph.export.frames import MAX_COUNT
+from gpumorph.mesh.sizes import MAX_EXAMPLE_TRIANGLES  # the gallery refuses more itself
+from gpumorph.morph.quality import MAX_SAMPLED_FRAMES, SAMPLED_FRAMES_WHY  # noqa: F401 (the CLI's import)
 from gpumorph.render import as_color, as_size, as_view
 
 NAMED_SIZES = {
@@ -114,9 +116,6 @@ def parse_times(text: str) -> np.ndarray:
     return times
 
 
-# The largest built-in example: a pair of 100M triangles takes 4 GB and more (float64 vertices,
-# int64 triangles), so one of 10^12 would exhaust any machine before it said a word.
-MAX_EXAMPLE_TRIANGLES = 100_000_000
 
 
 def _whole_number(text: str, what: str = "") -> int:
@@ -163,11 +162,8 @@ def bounded_int(low: int, high: int, why_low: str = "", why_high: str = ""):
     return parse
 
 
-# The most frames `check --sample-frames` and `report --samples` solve: each is a solve (about
-# 1 ms a morph of 300 triangles on 2 CPU cores) and report --plot draws about 5 KB a sample
-# (490 MB peak at 50,000 samples, 230 MB without the plot); t steps of 10^-5 resolve any curve.
-MAX_SAMPLED_FRAMES = 100_000
-SAMPLED_FRAMES_WHY = " (each sampled frame is a solve; t steps of 10^-5 resolve any curve)"
+# MAX_SAMPLED_FRAMES (`check --sample-frames`, `report --samples`) lives with the functions
+# that sample, gpumorph.morph.quality, which refuse more themselves.
 
 
 def frame_count(text: str) -> int:

@@ -6,6 +6,7 @@ Nothing here is sized by the frame count: times are computed when asked for
 of them (an animation may have up to :data:`MAX_COUNT`)."""
 from __future__ import annotations
 
+import numbers
 import operator
 import os
 import re
@@ -57,8 +58,9 @@ MAX_COUNT = 2**53
 
 def check_count(count: int, what: str | None = None) -> int:
     """``count`` frames of an animation, checked to be 1 to MAX_COUNT (UsageError otherwise);
-    ``what`` says where the count came from in the message (default "count N")."""
-    count = int(count)
+    ``what`` says where the count came from in the message (default "count N"). A count that
+    is not a whole number (a float, a bool, a string) is a UsageError too, not truncated."""
+    count = _whole(count, what or "count")
     what = what or f"count {count}"
     if count < 1:
         raise UsageError(f"{what} must be at least 1")
@@ -66,6 +68,13 @@ def check_count(count: int, what: str | None = None) -> int:
         raise UsageError(f"{what} makes {count:,} frames, more than the longest animation, {MAX_COUNT:,} "
                          "(2^53; beyond it frame numbers are not exact in float64)")
     return count
+
+
+def _whole(value, what: str) -> int:
+    """``value`` as an int where it is an integer (not a bool); a UsageError naming ``what``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise UsageError(f"{what} must be a whole number, got {value!r} ({type(value).__name__})")
+    return int(value)
 
 
 def _too_many(requested: int, what: str) -> UsageError:
@@ -176,6 +185,10 @@ def frame_path(template, index: int, count: int | None = None) -> str:
     whose file name has no ``#`` gets ``_####`` (wider where ``count`` needs it) before its
     extension.
     """
+    index = _whole(index, "frame index")
+    if index < 0 or (count is not None and index >= count):
+        raise UsageError(f"frame index {index} is out of range"
+                         + (f" for {count} frames (valid: 0 to {count - 1})" if count is not None else ""))
     folder, name = os.path.split(frame_template(template, count if count is not None else 1))
     return os.path.join(folder, _HASH_RUN.sub(lambda match: f"{index:0{len(match.group(0))}d}", name))
 
@@ -214,7 +227,7 @@ def parse_frames(text, count: int, what: str | None = None) -> list[int]:
     if not isinstance(text, str):
         indices = set()
         for index in text:
-            indices.add(int(index))
+            indices.add(_whole(index, "a frame index"))
             if len(indices) > MAX_FRAMES:
                 raise _too_many(len(indices), what or "frames")
         indices = sorted(indices)

@@ -28,9 +28,9 @@ from typing import Callable
 from gpumorph.gallery.grids import DEFAULT_TRIANGLES
 from gpumorph.gallery.pairs import curl, rigid, ring, spiral
 from gpumorph.gallery.vortex import vortex
-from gpumorph.mesh import MeshPair
+from gpumorph.mesh import MAX_EXAMPLE_TRIANGLES, MeshPair
 
-__all__ = ["DEFAULT_TRIANGLES", "EXAMPLES", "UnknownExampleError", "curl", "example", "ring", "rigid", "spiral",
+__all__ = ["DEFAULT_TRIANGLES", "EXAMPLES", "MAX_EXAMPLE_TRIANGLES", "UnknownExampleError", "curl", "example", "ring", "rigid", "spiral",
            "vortex"]
 
 

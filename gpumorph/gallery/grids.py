@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gpumorph.mesh.sizes import MAX_EXAMPLE_TRIANGLES
 from gpumorph.mesh.validate import doubled_signed_areas
 
 DEFAULT_TRIANGLES = 2000
@@ -13,11 +14,15 @@ SHEAR_MARGIN = 0.8
 
 
 def count_triangles(triangles) -> int:
-    """The requested triangle count as a positive int, with a message naming the argument."""
+    """The requested triangle count as a positive int of at most MAX_EXAMPLE_TRIANGLES, with a
+    message naming the argument."""
     if isinstance(triangles, bool) or not isinstance(triangles, (int, np.integer)):
         raise ValueError(f"triangles must be a positive integer, got {triangles!r}")
     if triangles < 1:
         raise ValueError(f"triangles must be a positive integer, got {triangles}")
+    if triangles > MAX_EXAMPLE_TRIANGLES:
+        raise ValueError(f"triangles {int(triangles):,} is more than the largest example, "
+                         f"{MAX_EXAMPLE_TRIANGLES:,} triangles")
     return int(triangles)
 
 

@@ -11,10 +11,10 @@ from gpumorph.morph.guesses import KeyFrames, key_intervals, lagrange_weights
 from gpumorph.morph.morph import Morph, parse_anchor
 from gpumorph.morph.polar import ANGLE_MODES, MAX_LOOPS, WEIGHT_MODES, Polar, make_report, thinnest_triangle
 from gpumorph.morph.chain import MorphChain, key_times, load_keyframes
-from gpumorph.morph.quality import SAMPLED_FRAMES, check, degenerate_frames
+from gpumorph.morph.quality import MAX_SAMPLED_FRAMES, SAMPLED_FRAMES, check, degenerate_frames, sample_count
 from gpumorph.morph.sequence import frame_bounds, frame_cache_bytes, frame_sequence, renders_on_device, vertex_bounds
 
-__all__ = ["ANGLE_MODES", "MASKED_COMPONENTS", "MAX_LOOPS", "SAMPLED_FRAMES", "WEIGHT_MODES", "FrameBatch",
-           "KeyFrames", "Morph", "MorphChain", "Polar", "Translation", "check", "component_pieces", "degenerate_frames",
+__all__ = ["ANGLE_MODES", "MASKED_COMPONENTS", "MAX_LOOPS", "MAX_SAMPLED_FRAMES", "SAMPLED_FRAMES", "WEIGHT_MODES",
+           "FrameBatch", "KeyFrames", "Morph", "MorphChain", "Polar", "Translation", "check", "component_pieces", "degenerate_frames",
            "frame_bounds", "frame_cache_bytes", "frame_sequence", "key_intervals", "key_times", "lagrange_weights", "load_keyframes", "make_report",
-           "parse_anchor", "renders_on_device", "thinnest_triangle", "vertex_bounds"]
+           "parse_anchor", "renders_on_device", "sample_count", "thinnest_triangle", "vertex_bounds"]

@@ -9,6 +9,7 @@ import warp as wp
 from gpumorph.easing import Ease
 from gpumorph.errors import MeshError, UsageError
 from gpumorph.mesh import MeshPair
+from gpumorph.morph.checks import checked_batch, checked_indices, checked_time, checked_times
 from gpumorph.morph.morph import Morph
 
 __all__ = ["MorphChain", "key_times", "load_keyframes"]
@@ -37,13 +38,17 @@ def key_times(durations, count: int) -> np.ndarray:
         raise UsageError(f"a chain needs at least 2 keyframes, got {count}")
     if durations is None:
         durations = np.ones(segments)
-    durations = np.asarray(durations, dtype=np.float64).ravel()
+    durations = np.asarray(durations)
+    if durations.dtype.kind not in "iuf":
+        raise UsageError(f"durations must be numbers, got {durations.tolist()!r}")
+    durations = durations.astype(np.float64).ravel()
     if len(durations) != segments:
         raise UsageError(f"durations: {segments} keyframe interval(s) need {segments} value(s), got {len(durations)}")
     if not np.all(np.isfinite(durations) & (durations > 0)):
         bad = durations[~(np.isfinite(durations) & (durations > 0))][0]
         raise UsageError(f"durations must be positive finite numbers, got {bad:g}")
-    ends = np.cumsum(durations)
+    # only the ratios count: scaled to at most 1 first, so that huge shares cannot overflow the sum
+    ends = np.cumsum(durations / durations.max())
     times = np.concatenate([[0.0], ends / ends[-1]])
     times[-1] = 1.0
     return times
@@ -82,6 +87,8 @@ class MorphChain:
         self.ease = ease
         self._ease = Ease(ease)
         self.names = [str(name) for name in names] if names else [f"keyframe {k}" for k in range(len(keyframes))]
+        if len(self.names) != len(keyframes):
+            raise UsageError(f"names: {len(keyframes)} keyframes need {len(keyframes)} names, got {len(self.names)}")
         pairs = []
         for k in range(len(keyframes) - 1):
             try:
@@ -111,7 +118,7 @@ class MorphChain:
         """(segment, its local time) of global time t: eased within [0, 1], linear beyond the
         chain's ends (extrapolated from the first and the last segment). A keyframe's own time
         starts the segment after it (local time 0; the last keyframe ends the last segment)."""
-        t = float(t)
+        t = checked_time(t)
         T = self.key_times
         k = int(np.clip(np.searchsorted(T, t, side="right") - 1, 0, len(T) - 2))
         s = (t - T[k]) / (T[k + 1] - T[k])
@@ -152,14 +159,14 @@ class MorphChain:
         solve of the segment that gave V. Frames at one time in a block (held frames) share
         one solution."""
         count = len(times)
-        indices = range(count) if indices is None else sorted(int(k) for k in indices)
-        size = batch or (8 if wp.get_device(self.device).is_cuda else 1)
+        indices = checked_indices(indices, count)
+        size = checked_batch(batch) or (8 if wp.get_device(self.device).is_cuda else 1)
         block, solved = None, None
         for k in indices:
             if k // size != block:
                 block = k // size
-                solved = self._solve_chain_block([float(times[j]) for j in range(block * size,
-                                                                                 min((block + 1) * size, count))],
+                solved = self._solve_chain_block([checked_time(times[j], f"times[{j}]")
+                                                  for j in range(block * size, min((block + 1) * size, count))],
                                                  size, count)
             V, info = solved[k - block * size]
             self.info = info
@@ -185,7 +192,9 @@ class MorphChain:
 
     def frames(self, times, batch: int | None = None) -> np.ndarray:
         """V at each global t: (k, n, 2) float64, solved as frame_sequence does."""
-        times = np.asarray(times, dtype=np.float64).ravel()
+        times = checked_times(times)
+        if len(times) == 0:
+            return np.empty((0, self.n_vertices, 2))
         return np.stack([V.numpy().copy() for _, V in self.frame_sequence(times, batch=batch)])
 
     def signed_areas(self, V) -> np.ndarray:

@@ -10,13 +10,15 @@ import numpy as np
 import warp as wp
 
 from gpumorph import topology
-from gpumorph.devices import default_device, init_quiet
+from gpumorph.devices import checked_device, init_quiet
 from gpumorph.errors import SolverWarning
 from gpumorph.kernels import morph_kernels as MK
 from gpumorph.kernels import frame_kernels as FK
 from gpumorph.mesh import MeshPair, edge_structure
 from gpumorph.mesh.arrays import column_bounds
 from gpumorph.morph.batch import FrameBatch, Translation
+from gpumorph.morph.checks import (checked_batch, checked_indices, checked_pair, checked_root, checked_time,
+                                   checked_times, checked_vertices)
 from gpumorph.morph.guesses import History, KeyFrames, key_intervals
 from gpumorph.morph.polar import ANGLE_MODES, WEIGHT_MODES, Polar, check_mode, make_report, thinnest_triangle, unit_frame
 from gpumorph.signals import held_signals, result_of
@@ -109,11 +111,15 @@ class Morph:
         check_mode("angles", angles, ANGLE_MODES)
         check_mode("weights", weights, WEIGHT_MODES)
         check_mode("solver", solver, SOLVERS)
+        checked_pair(pair)
+        if solver_options is not None and not isinstance(solver_options, dict):
+            raise TypeError(f"solver_options must be a dict of keyword arguments, got {type(solver_options).__name__}")
         init_quiet()
         self.pair = pair
         self.angle_mode, self.weight_mode, self.anchor = angles, weights, anchor
         anchor_vertex = parse_anchor(anchor, pair.n_vertices)
-        self.device = d = str(wp.get_device(device if device is not None else default_device()))
+        root = checked_root(root, pair.n_triangles)  # assign_angles' check, before any work
+        self.device = d = checked_device(device)
         F, n, m = pair.triangles, pair.n_vertices, pair.n_triangles
         self.triangles = F
         # everything below the report works at unit scale (float32 parts of the multigrid
@@ -134,8 +140,6 @@ class Morph:
         halves = edge_structure(F) if halves is None else halves
         edge_of = halves.edge_ids()
         lap("edges")
-        if not 0 <= root < m:  # assign_angles' check, before any work starts
-            raise ValueError(f"root triangle {root} is out of range (0..{m - 1})")
         weight = np.ones(m) if weights == "uniform" else self.source_areas
         self._w = wp.array(weight, dtype=wp.float64, device=d)
         # The dual graph, the angles and the report (numpy and scipy on the host) are built in a
@@ -237,7 +241,7 @@ class Morph:
         own buffers (valid until the next block of the same size). cold: no history, fixed
         convergence checks, from zero or from `keys` (so the bits depend on `times` alone);
         `info` then describes this block's solve."""
-        times = [float(t) for t in times]
+        times = [checked_time(t) for t in times]
         outputs, info = self._batch(len(times)).solve(times, cold, keys)
         self._record(info, times)
         return outputs
@@ -307,14 +311,15 @@ class Morph:
         `times` is any sequence of floats (len and indexing): only the blocks asked for are read.
         """
         count = len(times)
-        indices = range(count) if indices is None else sorted(int(k) for k in indices)
-        size = batch or (8 if wp.get_device(self.device).is_cuda else 1)
+        indices = checked_indices(indices, count)
+        size = checked_batch(batch) or (8 if wp.get_device(self.device).is_cuda else 1)
         keys = self.key_frames_for(count, size)
         block, solved = None, None
         for k in indices:
             if k // size != block:
                 block = k // size
-                chunk = [float(times[j]) for j in range(block * size, min((block + 1) * size, count))]
+                chunk = [checked_time(times[j], f"times[{j}]")
+                         for j in range(block * size, min((block + 1) * size, count))]
                 # a short last block is padded with its last t: one batched solver serves all
                 solved = self.solve_block(chunk + [chunk[-1]] * (size - len(chunk)), cold=True, keys=keys)
             yield k, solved[k - block * size]
@@ -322,22 +327,24 @@ class Morph:
     def vertices_device(self, t: float) -> wp.array:
         """V(t) as wp.array (n,) vec2d on this device. The array is reused by the next call:
         copy it to keep it."""
-        return self.solve_block([float(t)])[0]
+        return self.solve_block([checked_time(t)])[0]
 
     def vertices(self, t: float) -> np.ndarray:
-        """V(t): (n, 2) float64 numpy. Any real t; outside [0, 1] extrapolates."""
+        """V(t): (n, 2) float64 numpy. Any finite real t; outside [0, 1] extrapolates (NaN, inf, a
+        bool or a string: an error)."""
         # on the CPU .numpy() is a view of the solver's buffer, which the next frame overwrites
         return self.vertices_device(t).numpy().copy()
 
     def frames(self, times, batch: int | None = None) -> np.ndarray:
         """V at each t: (k, n, 2) float64 (solved in aligned blocks of `batch` frames, as in
         `frame_sequence`)."""
-        times = np.asarray(times, dtype=np.float64).ravel()
+        times = checked_times(times)
+        if len(times) == 0:
+            return np.empty((0, self.pair.n_vertices, 2))
         return np.stack([V.numpy().copy() for _, V in self.frame_sequence(times, batch=batch)])
 
     def signed_areas(self, V) -> np.ndarray:
         """Signed area of each triangle for vertex positions V ((n, 2) numpy or wp.array): (m,)."""
-        if not isinstance(V, wp.array):
-            V = wp.array(np.asarray(V, dtype=np.float64), dtype=wp.vec2d, device=self.device)
+        V = checked_vertices(V, self.pair.n_vertices, self.device)
         wp.launch(MK.signed_areas, dim=len(self.triangles), inputs=[V, self._F, self._areas], device=self.device)
         return self._areas.numpy().copy()

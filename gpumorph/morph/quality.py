@@ -6,13 +6,30 @@ import numpy as np
 import warp as wp
 
 from gpumorph import topology
-from gpumorph.devices import default_device, init_quiet
+from gpumorph.devices import checked_device, init_quiet
+from gpumorph.errors import UsageError
 from gpumorph.mesh import MeshPair
+from gpumorph.morph.checks import checked_pair, checked_root, whole_number
 from gpumorph.morph.morph import Morph
 from gpumorph.morph.polar import ANGLE_MODES, Polar, check_mode, make_report
 
 SAMPLED_FRAMES = 33  # t = 0, 1/32, ..., 1
 LISTED = 10  # triangles named per finding
+# The most frames `check --sample-frames`, `report --samples`, degenerate_frames and
+# morph_curves solve: each is a solve (about 1 ms a morph of 300 triangles on 2 CPU cores) and
+# report --plot draws about 5 KB a sample (490 MB peak at 50,000 samples, 230 MB without the
+# plot); t steps of 10^-5 resolve any curve.
+MAX_SAMPLED_FRAMES = 100_000
+SAMPLED_FRAMES_WHY = " (each sampled frame is a solve; t steps of 10^-5 resolve any curve)"
+
+
+def sample_count(count, least: int, name: str = "count") -> int:
+    """``count`` sampled frames as an int: a whole number (not a bool or a float) from ``least``
+    to MAX_SAMPLED_FRAMES; a UsageError (a ValueError) naming ``name`` otherwise."""
+    try:
+        return whole_number(count, name, least, MAX_SAMPLED_FRAMES, SAMPLED_FRAMES_WHY)
+    except (TypeError, ValueError) as error:
+        raise UsageError(str(error)) from None
 
 
 def degenerate_frames(morph, count: int = SAMPLED_FRAMES) -> dict:
@@ -20,9 +37,10 @@ def degenerate_frames(morph, count: int = SAMPLED_FRAMES) -> dict:
     {"frames": count, "triangle_frames": how many (triangle, frame) pairs degenerate,
     "frames_with_degenerate": how many frames have one, "first_t": the first such t or None,
     "first_triangles": up to LISTED of that frame's degenerate triangles, "smallest_area_ratio":
-    the smallest signed area over its source area, over all sampled frames}."""
-    count = int(count)
-    times = np.linspace(0.0, 1.0, count) if count > 1 else np.zeros(max(count, 0))
+    the smallest signed area over its source area, over all sampled frames}. count: 1 (t = 0
+    alone) to MAX_SAMPLED_FRAMES (UsageError otherwise)."""
+    count = sample_count(count, 1)
+    times = np.linspace(0.0, 1.0, count) if count > 1 else np.zeros(1)
     source = np.abs(morph.source_areas)
     total, frames_with, first_t, first, smallest = 0, 0, None, [], np.inf
     for k, V in morph.frame_sequence(times):
@@ -50,10 +68,13 @@ def check(pair: MeshPair, angles: str = "coherent", device: wp.DeviceLike = None
     angles, violations and their loops, inverted target triangles), without building or
     factoring the morph's system (cheap at any size). frames > 0: also the Morph of these
     weights and solver, and its degenerate triangle-frames over that many sampled frames
-    (report["sampled"], see degenerate_frames)."""
+    (report["sampled"], see degenerate_frames; at most MAX_SAMPLED_FRAMES)."""
     check_mode("angles", angles, ANGLE_MODES)
+    checked_pair(pair)
+    root = checked_root(root, pair.n_triangles)
+    frames = sample_count(frames, 0, "frames")
     init_quiet()
-    device = str(wp.get_device(device if device is not None else default_device()))
+    device = checked_device(device)
     if frames > 0:
         morph = Morph(pair, angles=angles, weights=weights, device=device, solver=solver, root=root,
                       solver_options=solver_options)

@@ -5,14 +5,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from gpumorph.morph.quality import sample_count
+
 __all__ = ["DEFAULT_SAMPLES", "morph_curves", "sample_times", "summarize"]
 
 DEFAULT_SAMPLES = 65  # t = 0, 1/64, ..., 1
 
 
 def sample_times(count: int) -> np.ndarray:
-    """t = k / (count - 1), k = 0 .. count - 1 (count >= 2)."""
-    return np.linspace(0.0, 1.0, int(count))
+    """t = k / (count - 1), k = 0 .. count - 1: count a whole number from 2 (t = 0 and t = 1) to
+    gpumorph.morph.MAX_SAMPLED_FRAMES (UsageError otherwise)."""
+    return np.linspace(0.0, 1.0, sample_count(count, 2))
 
 
 def _edges(X: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -42,7 +45,8 @@ def _inverse(X: np.ndarray, F: np.ndarray):
 def morph_curves(morph, count: int = DEFAULT_SAMPLES) -> dict:
     """Over ``count`` frames t = k / (count - 1) of ``morph`` (solved by morph.frame_sequence):
     {"t", "smallest_area_ratio" (per frame), "smallest_triangle" (where), "degenerate" (number of
-    triangles with signed area <= 0), "largest_rotation" (radians, per frame)}.
+    triangles with signed area <= 0), "largest_rotation" (radians, per frame)}. count: 2 (t = 0
+    and t = 1) to gpumorph.morph.MAX_SAMPLED_FRAMES (UsageError otherwise).
 
     The rotation of a triangle at t is that of the polar decomposition of the linear map taking
     its source edges to its edges at t, unwrapped from frame to frame (each step taken within

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import os
 import pathlib
 import time
@@ -21,6 +22,8 @@ import numpy as np
 
 from gpumorph.errors import UsageError
 from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshError, MeshPair
+from gpumorph.mesh.files import checked_max_bytes
+from gpumorph.mesh.sizes import MAX_EXAMPLE_TRIANGLES, MAX_OUTLINE_POINTS, POINTS_WHY
 from gpumorph.shapes import geometry as geo
 from gpumorph.shapes import meshops, refine
 from gpumorph.shapes.boundary import BoundaryParams, snap
@@ -105,20 +108,15 @@ def compatible_pair(
     Raises MeshError (bad or unsupported outlines, naming the file) or UsageError (options).
     """
     started = time.perf_counter()
-    if triangles is not None and max_area is not None:
-        raise UsageError("give either triangles or max_area, not both")
-    if triangles is not None and triangles < 1:
-        raise UsageError(f"triangles must be positive, got {triangles}")
-    if max_area is not None and not max_area > 0:
-        raise UsageError(f"max_area must be positive, got {max_area}")
-    if points is not None and points < 3:
-        raise UsageError(f"points must be at least 3, got {points}")
+    points, triangles, max_area, threshold = _checked_options(points, triangles, max_area, threshold)
+    max_bytes = checked_max_bytes(max_bytes)
     ids = path_id if isinstance(path_id, (tuple, list)) else (path_id, path_id)
     source, source_exponent = _unit_sized(load_outline(src, "source", ids[0], threshold, max_bytes))
     target, target_exponent = _unit_sized(load_outline(dst, "target", ids[1], threshold, max_bytes))
     landmarks = parse_landmarks(match)
     given_area = max_area
     if max_area is not None:
+        _check_max_area(max_area, math.ldexp(abs(source.area), 2 * source_exponent))
         max_area = math.ldexp(max_area, -2 * source_exponent)
 
     area_p, area_q = abs(source.area), abs(target.area)
@@ -183,6 +181,57 @@ def compatible_pair(
     pair.provenance = provenance
     pair.notes.append(summary(provenance))
     return pair
+
+
+def _checked_options(points, triangles, max_area, threshold):
+    """(points, triangles, max_area, threshold) checked, each None or: points a whole number of
+    3 to MAX_OUTLINE_POINTS, triangles of 1 to MAX_EXAMPLE_TRIANGLES, max_area a finite number
+    > 0 (not with triangles), threshold a number in [0, 1]; UsageError naming the option."""
+    if triangles is not None and max_area is not None:
+        raise UsageError("give either triangles or max_area, not both")
+    if points is not None:
+        points = _whole(points, "points")
+        if points < 3:
+            raise UsageError(f"points must be at least 3, got {points}")
+        if points > MAX_OUTLINE_POINTS:
+            raise UsageError(f"points {points:,} must be at most {MAX_OUTLINE_POINTS:,}{POINTS_WHY}")
+    if triangles is not None:
+        triangles = _whole(triangles, "triangles")
+        if triangles < 1:
+            raise UsageError(f"triangles must be positive, got {triangles}")
+        if triangles > MAX_EXAMPLE_TRIANGLES:
+            raise UsageError(f"triangles {triangles:,} is more than the largest pair, "
+                             f"{MAX_EXAMPLE_TRIANGLES:,} triangles")
+    if max_area is not None:
+        max_area = _real(max_area, "max_area")
+        if not 0 < max_area < math.inf:
+            raise UsageError(f"max_area must be a finite number > 0, got {max_area}")
+    if threshold is not None:
+        threshold = _real(threshold, "threshold")
+        if not 0.0 <= threshold <= 1.0:
+            raise UsageError(f"threshold must lie in [0, 1], got {threshold}")
+    return points, triangles, max_area, threshold
+
+
+def _check_max_area(max_area: float, area: float) -> None:
+    """max_area asks for at most MAX_EXAMPLE_TRIANGLES triangles of the source's ``area``."""
+    wanted = area / max_area
+    if wanted > MAX_EXAMPLE_TRIANGLES:
+        raise UsageError(f"max_area {max_area:g}: the source's area, {area:.6g}, makes that about {wanted:,.0f} "
+                         f"triangles, more than the largest pair, {MAX_EXAMPLE_TRIANGLES:,}: give max_area "
+                         f"{1.01 * area / MAX_EXAMPLE_TRIANGLES:.3g} or more")
+
+
+def _whole(value, name: str) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise UsageError(f"{name} must be a whole number, got {value!r} ({type(value).__name__})")
+    return int(value)
+
+
+def _real(value, name: str) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise UsageError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    return float(value)
 
 
 class _Clock:

@@ -28,9 +28,13 @@ def parse_landmarks(match) -> np.ndarray | None:
             return _read_file(path)
         return _parse_text(text, "landmarks", sep=",")
     try:
-        pairs = np.asarray(match, dtype=np.int64)
-    except (TypeError, ValueError):
+        given = np.asarray(match)
+        pairs = given.astype(np.int64)
+    except (TypeError, ValueError, OverflowError):
         raise UsageError("landmarks must be integer pairs (source node, target node)") from None
+    # a float or a bool node would be truncated into another node without a word
+    if given.size and given.dtype.kind not in "iu":
+        raise UsageError(f"landmarks must be integer pairs (source node, target node), got dtype {given.dtype}")
     if pairs.size == 0:
         return None
     if pairs.ndim != 2 or pairs.shape[1] != 2:

@@ -141,5 +141,8 @@ def as_outline(value, name: str) -> Outline:
     if isinstance(value, dict):
         if "outer" not in value:
             raise MeshError(f"{name}: a dict outline needs an 'outer' ring (and optional 'holes')")
+        unknown = sorted(map(str, set(value) - {"outer", "holes"}))
+        if unknown:  # a misspelt "holes" would drop every hole without a word
+            raise MeshError(f"{name}: a dict outline has the keys 'outer' and 'holes' only, got {', '.join(unknown)}")
         return make_outline(value["outer"], value.get("holes", ()), name=name, kind="array")
     return make_outline(value, name=name, kind="array")

@@ -3,6 +3,8 @@ at once, on the pinned normal matrix."""
 from __future__ import annotations
 
 import copy
+import math
+import numbers
 import time
 
 import numpy as np
@@ -19,6 +21,16 @@ from gpumorph.solve.system import NormalSystem
 
 # ||r|| <= tol ||b|| in every coordinate of every frame, by preconditioner
 DEFAULT_TOLERANCE = {"jacobi": 1e-7, "amg": 1e-6}
+
+
+def _check_options(tol, max_iter, check_every) -> None:
+    """ValueError naming the option unless tol is None or a finite number > 0, and max_iter and
+    check_every None or whole numbers >= 1 (0 would silently mean the default)."""
+    if tol is not None and (isinstance(tol, bool) or not isinstance(tol, numbers.Real) or not 0 < tol < math.inf):
+        raise ValueError(f"solver option tol must be a finite number > 0, got {tol!r}")
+    for name, value in (("max_iter", max_iter), ("check_every", check_every)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1):
+            raise ValueError(f"solver option {name} must be a whole number >= 1, got {value!r}")
 
 
 class JacobiPreconditioner:
@@ -62,6 +74,7 @@ class WarpPCG:
                  max_iter: int | None = None, check_every: int | None = None, graph: bool = True, batch: int = 1,
                  sweeps: int = 1, strength=STRENGTH, drop: float = DROP, hierarchy: str = "auto",
                  aggregation: str = "host", max_coarse: int | None = None):
+        _check_options(tol, max_iter, check_every)
         self.system = system
         self.device = wp.get_device(device)
         d = self.device
