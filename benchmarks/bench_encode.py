@@ -228,8 +228,8 @@ def main(argv=None):
         print(f"{label:>18} {jobs:>5} {ceiling:>12.2f} {export:>11.2f} {export / ceiling:>7.2f} {megabytes:>8.1f} "
               f"{ceiling_first:>10.3f} {export_first:>10.3f}", flush=True)
         print(f"{'':>18} {'':>5} the export's main thread: " + ", ".join(
-            f"{name} {seconds[name]:.2f} s" for name in ("submit", "collect", "write", "other")) +
-            f" of {seconds['whole']:.2f} s (host copy: {seconds['host_copy']})", flush=True)
+            f"{name} {seconds[name]:.3f} s" for name in ("submit", "collect", "write", "other")) +
+            f" of {seconds['whole']:.3f} s (host copy: {seconds['host_copy']})", flush=True)
 
     common = {"fps": args.fps, "quality": None, "background": (1.0, 1.0, 1.0)}
     print(f"{'output':>18} {'jobs':>5} {'ceiling fps':>12} {'export fps':>11} {'ratio':>7} {'MB':>8} "

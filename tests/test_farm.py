@@ -505,11 +505,12 @@ def test_a_signal_stops_a_farm_client_cleanly(client, pair_npz, tmp_path, phase)
     assert process.returncode == 143, err
     assert "interrupted by SIGTERM" in err and "Traceback" not in err and "never retrieved" not in err, err
     assert "chunks already running on the workers still write theirs" in err
-    # The client cancelled its chunks: the scheduler is soon left with nothing to do, and the
-    # frames on disk are at least those it counted.
-    wait_for(lambda: not any(client.processing().values()), timeout=30)
+    # The client cancelled its chunks: the scheduler is soon left with nothing to do, a chunk
+    # already running finishes its frames (its temporary files renamed into place; the
+    # scheduler may forget it first), and the frames on disk are at least those it counted.
+    wait_for(lambda: not any(client.processing().values()) and temporaries_in(tmp_path) == [], timeout=30)
     done = int(re.search(r"\((\d+) frames finished", err).group(1))
-    assert len(frames_in(tmp_path)) >= done and temporaries_in(tmp_path) == []
+    assert len(frames_in(tmp_path)) >= done
 
 
 def _descendants(pid):
