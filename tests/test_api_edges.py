@@ -312,3 +312,26 @@ def test_frame_paths_and_indices_are_checked():
         frame_path("f_####.png", 2.5, 10)
     with pytest.raises(UsageError, match="a frame index must be a whole number, got 1.5"):
         parse_frames([1.5], 10)  # was frame 1
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"size": (10.5, 10)}, r"size \(10\.5, 10\) must be two whole numbers"),
+    ({"size": (True, 10)}, r"size \(True, 10\) must be two whole numbers"),
+    ({"samples": 2.5}, r"samples 2\.5 must be a whole number >= 0"),
+    ({"samples": True}, r"samples True must be a whole number >= 0"),
+    ({"samples": -1}, r"samples -1 must be a whole number >= 0"),
+    ({"quality": 2.5}, r"quality 2\.5 must be a whole number from 0 to 10"),
+    ({"quality": 11}, r"quality 11 must be a whole number from 0 to 10"),
+    ({"wireframe": "yes"}, r"wireframe must be True or False, got 'yes'"),
+    ({"highlight_degenerate": 1}, r"highlight_degenerate must be True or False, got 1"),
+])
+def test_render_settings_refuse_what_int_and_bool_would_bend(options, message):
+    """int() cut 2.5 samples to 2 and took True as 1; bool() took "yes" (and "no") as True."""
+    from gpumorph.errors import UsageError
+    from gpumorph.export import render_settings
+
+    with pytest.raises(UsageError, match=rf"^{message}$"):
+        render_settings("out.mp4", **options)
+    settings = render_settings("out.mp4", size=(np.int64(64), 48.0), samples=np.int32(2), quality=5,
+                               wireframe=np.bool_(True))
+    assert settings["size"] == (64, 48) and settings["samples"] == 2 and settings["wireframe"] is True

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 
 from gpumorph.errors import UsageError
 from gpumorph.morph.sequence import vertex_bounds
@@ -36,9 +37,13 @@ def as_size(size) -> tuple[int, int]:
     if isinstance(size, str) or not hasattr(size, "__len__") or len(size) != 2:
         raise UsageError(f"size {size!r} must be (width, height)")
     width, height = size
+    # int() would take True as 1 and cut 10.5 to 10: neither is a size anyone meant.
+    if any(isinstance(part, (bool, np.bool_)) or (isinstance(part, float) and not part.is_integer())
+           for part in (width, height)):
+        raise UsageError(f"size {size!r} must be two whole numbers")
     try:
         width, height = int(width), int(height)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise UsageError(f"size {size!r} must be two whole numbers") from None
     if width < 1 or height < 1:
         raise UsageError(f"size {width}x{height} must be at least 1x1 pixels")
