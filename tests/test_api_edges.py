@@ -335,3 +335,20 @@ def test_render_settings_refuse_what_int_and_bool_would_bend(options, message):
     settings = render_settings("out.mp4", size=(np.int64(64), 48.0), samples=np.int32(2), quality=5,
                                wireframe=np.bool_(True))
     assert settings["size"] == (64, 48) and settings["samples"] == 2 and settings["wireframe"] is True
+
+
+def test_the_sampled_measures_take_a_morph_and_say_so():
+    from gpumorph.morph.quality import degenerate_frames
+    from gpumorph.plots.curves import morph_curves
+
+    from gpumorph.gallery import example
+
+    pair = example("rigid", 60)
+    chain = MorphChain([pair.source, pair.target, pair.source], pair.triangles, device="cpu")
+    for measure in (degenerate_frames, morph_curves):
+        with pytest.raises(TypeError, match=r"^morph must be a gpumorph\.Morph, got MorphChain \(measure each Morph "
+                                            r"in its \.segments\)$"):
+            measure(chain, 3)
+        with pytest.raises(TypeError, match=r"^morph must be a gpumorph\.Morph, got str$"):
+            measure("morph", 3)
+    assert degenerate_frames(chain.segments[0], 3)["frames"] == 3

@@ -32,6 +32,14 @@ def sample_count(count, least: int, name: str = "count") -> int:
         raise UsageError(str(error)) from None
 
 
+def checked_morph(morph) -> None:
+    """TypeError unless ``morph`` is a Morph: what is measured is one pair's triangles (a
+    MorphChain's keyframes each have their own source areas)."""
+    if not isinstance(morph, Morph):
+        raise TypeError(f"morph must be a gpumorph.Morph, got {type(morph).__name__}"
+                        + (" (measure each Morph in its .segments)" if type(morph).__name__ == "MorphChain" else ""))
+
+
 def degenerate_frames(morph, count: int = SAMPLED_FRAMES) -> dict:
     """Signed areas <= 0 over `count` evenly spaced frames t = k / (count - 1) of `morph`:
     {"frames": count, "triangle_frames": how many (triangle, frame) pairs degenerate,
@@ -39,6 +47,7 @@ def degenerate_frames(morph, count: int = SAMPLED_FRAMES) -> dict:
     "first_triangles": up to LISTED of that frame's degenerate triangles, "smallest_area_ratio":
     the smallest signed area over its source area, over all sampled frames}. count: 1 (t = 0
     alone) to MAX_SAMPLED_FRAMES (UsageError otherwise)."""
+    checked_morph(morph)
     count = sample_count(count, 1)
     times = np.linspace(0.0, 1.0, count) if count > 1 else np.zeros(1)
     source = np.abs(morph.source_areas)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gpumorph.morph.quality import sample_count
+from gpumorph.morph.quality import checked_morph, sample_count
 
 __all__ = ["DEFAULT_SAMPLES", "morph_curves", "sample_times", "summarize"]
 
@@ -51,6 +51,7 @@ def morph_curves(morph, count: int = DEFAULT_SAMPLES) -> dict:
     The rotation of a triangle at t is that of the polar decomposition of the linear map taking
     its source edges to its edges at t, unwrapped from frame to frame (each step taken within
     pi), so it counts whole turns; a degenerate triangle's rotation is whatever its map gives."""
+    checked_morph(morph)
     times = sample_times(count)
     F = np.asarray(morph.triangles, dtype=np.int64)
     source = np.abs(morph.source_areas)
