@@ -156,6 +156,11 @@ def test_render_says_when_it_drew_with_fewer_msaa_samples_than_asked(tmp_path, c
     for samples in ("0", "1", str(most)):  # what was asked: nothing to say
         assert main(["render", *common, "-o", str(tmp_path / samples / "f_####.png"), "--samples", samples]) == 0
         assert "MSAA" not in capsys.readouterr().err
+    # a JSON log has no notes: its summary's "samples" is the count used
+    assert main(["render", *common, "-o", str(tmp_path / "j" / "f_####.png"), "--samples", str(4 * most),
+                 "--log-format", "json"]) == 0
+    summary = json.loads(capsys.readouterr().err.splitlines()[-1])
+    assert summary["event"] == "summary" and summary["samples"] == most
 
 
 def test_solver_options_reach_the_iterative_solvers(tmp_path):
@@ -198,6 +203,22 @@ def test_render_fails_unconverged_frames_unless_allowed(tmp_path):
     frames = [json.loads(line) for line in result.stderr.splitlines() if '"event": "frame"' in line]
     assert all(f["converged"] is False and f["status"] == "rendered" for f in frames)
     assert sorted(os.listdir(tmp_path)) == ["f_0000.png", "f_0001.png", "f_0002.png"]
+
+
+def test_a_video_that_fails_before_its_first_frame_says_it_once(tmp_path):
+    """imageio-ffmpeg logged "No frames have been written; the written video is invalid." when
+    the discarded MP4's writer closed: a plain line in a JSON log, a second line beside the
+    failure in a human one."""
+    args = ["render", "--example", "vortex", "--example-size", "500", "--device", "cpu", "--solver", "cg",
+            "--max-iter", "1", "-o", tmp_path / "v.mp4", "--count", "3", "--size", "64x64"]
+    result = run_cli(*args, "--log-format", "json")
+    assert result.returncode == 1 and result.stderr, result.stderr
+    assert all(json.loads(line) for line in result.stderr.splitlines()), result.stderr  # every line JSON
+    result = run_cli(*args)
+    assert result.returncode == 1
+    assert "No frames" not in result.stderr and one_failure(result.stderr)
+    assert all(line.startswith("gpumorph: ") for line in result.stderr.splitlines()), result.stderr
+    assert os.listdir(tmp_path) == []
 
 
 def one_failure(err: str) -> str:

@@ -118,6 +118,7 @@ def summary_record(summary: dict, exit_code: int, **extra) -> dict:
         "frames_per_second": round(rate, 3) if np.isfinite(rate) else None,
         "size": list(summary["size"]),
         "view": list(summary["view"]) if summary["view"] is not None else None,
+        "samples": summary["samples"],
         "exit_code": exit_code,
     }
     record.update(extra)

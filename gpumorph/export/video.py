@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import logging
 import os
 import sys
 import tempfile
@@ -207,7 +208,10 @@ class VideoWriter:
         self._pending.clear()
         self._pool.shutdown(wait=True)
         if self._encoder is not None:
-            with contextlib.suppress(Exception):
+            # imageio-ffmpeg logs "No frames have been written; the written video is invalid."
+            # when its writer closes before a frame: true, and the reason to discard it, but a
+            # second line beside the run's own error (and no JSON line in a JSON log).
+            with contextlib.suppress(Exception), _quiet_logger("imageio_ffmpeg"):
                 self._encoder.close()
             self._encoder = None
         if process is not None:
@@ -249,3 +253,14 @@ def _pad_to_even(image: np.ndarray) -> np.ndarray:
     if not (pad_rows or pad_cols):
         return image
     return np.pad(image, ((0, pad_rows), (0, pad_cols), (0, 0)), mode="edge")
+
+
+@contextlib.contextmanager
+def _quiet_logger(name: str):
+    """While inside, the logger ``name`` drops its records."""
+    logger = logging.getLogger(name)
+    before, logger.disabled = logger.disabled, True
+    try:
+        yield
+    finally:
+        logger.disabled = before
