@@ -123,7 +123,7 @@ def colormap_range(colormap, angles, t: float) -> tuple[float, float]:
 def colormap_colors(colormap, angles, t: float) -> np.ndarray:
     """The colour of each triangle in frame t: (m,) angles -> (m, 3) float sRGB in [0, 1].
 
-    The Python twin of ``lookup()`` in shaders/fill_fragment.glsl, in the same float32 arithmetic.
+    The Python twin of ``lookup()`` in shaders/colormap_lookup.glsl, in the same float32 arithmetic.
     """
     colormap = get_colormap(colormap)
     table = colormap.table.astype(np.float64)
