@@ -3,9 +3,11 @@ setup of a Morph of the same pair (the next step of any job) measured in the sam
 
     python benchmarks/bench_shapes.py
     python benchmarks/bench_shapes.py --sizes 1000,10000,100000,1000000 --shapes blobs,character,spiral
+    python benchmarks/bench_shapes.py --shapes blobs --sizes 2000,100000 --points 400,2000 --no-morph
 
 One row per (shape pair, size): triangles made, seconds for the whole pair and per phase
 (correspond, chords, refine, subdivide, verify, reorder, meshpair = MeshPair's own validation),
+the subdivision levels, the outline points (--points: each given count, else the default),
 Morph(pair, device="cpu") setup seconds and the ratio pair / morph, and the smallest angle in
 each shape. "self" is the same shape paired with itself: what the mesher gives for the source
 alone, the reference for the pair's source angle.
@@ -73,6 +75,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", default="1000,10000,100000,1000000", help="triangle counts asked for")
     parser.add_argument("--shapes", default="blobs,character,spiral", help="blobs, character, spiral")
+    parser.add_argument("--points", default="", help="outline point counts to ask for, e.g. 400,2000 "
+                                                      "(default: the count compatible_pair picks)")
     parser.add_argument("--repeat", type=int, default=1, help="best of this many pair builds (default 1)")
     parser.add_argument("--no-morph", action="store_true", help="skip the Morph setup column")
     parser.add_argument("--self", action="store_true", help="also pair the source with itself (mesher reference)")
@@ -88,18 +92,19 @@ def main(argv=None) -> int:
     sizes = [int(s) for s in args.sizes.split(",") if s]
     print(f"# bench_shapes {datetime.datetime.now():%Y-%m-%d %H:%M}  {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, numpy {np.__version__}, warp {wp.config.version}")
-    head = ["case", "asked", "triangles", "pair s"] + [f"{p} s" for p in PHASES] + ["morph s", "pair/morph",
+    point_counts = [int(p) for p in args.points.split(",") if p] or [None]
+    head = ["case", "points", "asked", "triangles", "levels", "pair s"] + [f"{p} s" for p in PHASES] + ["morph s", "pair/morph",
                                                                                   "min src", "min dst"]
     print("  ".join(head))
     compatible_pair(*blob(40, 1)[None].repeat(2, axis=0), triangles=100)  # warm imports
     for name, (src, dst, match) in cases(args.shapes.split(",")).items():
         pairs = [(name, src, dst, match)] + ([(name + " self", src, src, None)] if args.self else [])
         for label, a, b, landmarks in pairs:
-            for size in sizes:
+            for points, size in ((points, size) for points in point_counts for size in sizes):
                 best = None
                 for _ in range(args.repeat):
                     start = time.perf_counter()
-                    pair = compatible_pair(a, b, triangles=size, match=landmarks)
+                    pair = compatible_pair(a, b, points=points, triangles=size, match=landmarks)
                     seconds = time.perf_counter() - start
                     if best is None or seconds < best[0]:
                         best = (seconds, pair)
@@ -111,7 +116,8 @@ def main(argv=None) -> int:
                     Morph(pair, device="cpu")
                     morph_s = time.perf_counter() - start
                 phases = [f"{p['phase_seconds'].get(k, 0.0):.3f}" for k in PHASES]
-                row = [label, str(size), str(pair.n_triangles), f"{seconds:.3f}", *phases, f"{morph_s:.3f}",
+                row = [label, str(p["outline_points"][0]), str(size), str(pair.n_triangles),
+                       str(p["subdivision_levels"]), f"{seconds:.3f}", *phases, f"{morph_s:.3f}",
                        f"{seconds / morph_s:.2f}", f"{p['min_angle_source']:.1f}", f"{p['min_angle_target']:.1f}"]
                 print("  ".join(row), flush=True)
     return 0

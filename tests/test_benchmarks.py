@@ -132,3 +132,12 @@ def test_bench_draw_prints_every_variant(gl_context, capsys):
             if line.startswith("| ") and not line.startswith("| draw") and "---" not in line}
     assert {"fill", "constant", "per-tri", "resolve", "pbo rgb", "pbo rgba", "pbo"} <= set(rows)
     assert float(rows["pbo"][0]) > 0 and float(rows["fill"][1]) > 0  # frames/s; wall ms
+
+
+def test_bench_shapes_rows_per_outline_point_count(capsys):
+    assert load("bench_shapes").main(["--shapes", "blobs", "--sizes", "500", "--points", "30,60", "--no-morph"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    head = lines[1].split("  ")
+    rows = [dict(zip(head, line.split("  "))) for line in lines[2:]]
+    assert [row["points"] for row in rows] == ["30", "60"] and all(row["asked"] == "500" for row in rows)
+    assert all(int(row["triangles"]) > 0 and int(row["levels"]) >= 0 for row in rows)
