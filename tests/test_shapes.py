@@ -399,13 +399,13 @@ def test_big_pair_by_subdivision_and_max_area():
 
 def test_many_outline_points_drop_subdivision_levels_rather_than_overshoot():
     """Outline points closer than the interior's edges make the coarse mesh finer: subdividing
-    it as often as the count asked for alone says made 12,400 triangles here for 2000 asked
-    (400 points) and 778,240 for 100,000. Fewer levels keep the count within OVERSHOOT times
+    it as often as the count asked for alone says made 9,864 triangles here for 2000 asked
+    (400 points) and 151,680 for 20,000. Fewer levels keep the count within OVERSHOOT times
     the count asked, or as low as the outline's points allow with no subdivision at all."""
     from gpumorph.shapes.build import OVERSHOOT
 
-    src, dst = circle(1.0, n=90), star(np.ones(12), [1.0, 0.6] * 6)
-    for points, triangles, before in ((400, 2000, 12400), (400, 100000, 778240)):
+    src, dst = circle(1.0, n=90), circle(1.0, n=90, stretch=(1.5, 1.0))
+    for points, triangles, before in ((400, 2000, 9864), (400, 20000, 151680)):
         pair = compatible_pair(src, dst, points=points, triangles=triangles)
         assert pair.provenance["outline_points"][0] == points
         assert pair.n_triangles <= OVERSHOOT * triangles or pair.provenance["subdivision_levels"] == 0
@@ -413,6 +413,22 @@ def test_many_outline_points_drop_subdivision_levels_rather_than_overshoot():
         assert_valid(pair, [src], [dst], MIN_ANGLE_STARS)
     capped = compatible_pair(src, dst, points=400, max_area=0.01)
     assert (doubled_areas(capped.source, capped.triangles) / 2 <= 0.01).all()
+
+
+def test_fewer_subdivision_levels_never_at_the_cost_of_thinner_triangles(monkeypatch):
+    """Onto a star, the finer coarse mesh of fewer levels refines to thinner triangles: the
+    build keeps its levels there (more triangles than asked, at the angles they had)."""
+    from gpumorph.shapes import build
+
+    src, dst = circle(1.0, n=90), star(np.ones(12), [1.0, 0.6] * 6)
+    kept = compatible_pair(src, dst, points=400, triangles=2000)
+    monkeypatch.setattr(build, "KEPT_ANGLE", 0.0)  # counts alone
+    fewer = compatible_pair(src, dst, points=400, triangles=2000)
+    assert fewer.n_triangles < kept.n_triangles
+    assert fewer.provenance["subdivision_levels"] < kept.provenance["subdivision_levels"]
+    smallest = [min(pair.provenance["min_angle_source"], pair.provenance["min_angle_target"]) for pair in (kept, fewer)]
+    assert smallest[1] < smallest[0]
+    assert_valid(kept, [src], [dst], MIN_ANGLE_STARS)
 
 
 def test_identical_shapes_give_identical_meshes():

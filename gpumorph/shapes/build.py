@@ -46,6 +46,9 @@ COARSE_TRIANGLES = 1000
 # Subdivision levels are dropped, one at a time, while the coarse mesh times 4**levels is over
 # this many times the triangles asked for (see compatible_pair).
 OVERSHOOT = 2.0
+# ... and only while the coarse mesh's smallest angle stays at least this share of what it was
+# (or of FLOOR_ANGLE, where it was above it).
+KEPT_ANGLE = 0.9
 # Refinement leaves edges a little shorter than the target length: this brings the triangle
 # count near the one asked for.
 SIZE_CALIBRATION = 1.07
@@ -144,7 +147,10 @@ def compatible_pair(
         # As many levels fewer as the excess is powers of four, at least one.
         fewer = max(0, levels - max(1, int(math.log(made / wanted, 4))))
         other = _refined(chords, corr, _edge_lengths(area_p, area_q, wanted, fewer), fewer, max_area)
-        if len(other.F) * 4**fewer >= made:
+        # Fewer triangles, but not thinner ones: a finer coarse interior can refine worse (blobs
+        # of 400 points at 20,000 asked: 8.5 degrees against 16.8).
+        thinner = _smallest_angle(other) < KEPT_ANGLE * min(_smallest_angle(mesh), FLOOR_ANGLE)
+        if len(other.F) * 4**fewer >= made or thinner:
             break
         mesh, levels = other, fewer
     clock.lap("refine")
@@ -296,6 +302,11 @@ def _refined(chords: refine.DrawnMesh, corr, lengths: tuple[float, float], level
     sizes = [_sizing(chords.P, corr.source, lengths[0]), _sizing(chords.Q, corr.target, lengths[1])]
     mesh = refine.improve(chords, sizes, floor_angle=FLOOR_ANGLE)
     return mesh if max_area is None else _cap_area(mesh, max_area * 4**levels)
+
+
+def _smallest_angle(mesh: refine.DrawnMesh) -> float:
+    """The smallest angle of the mesh in either shape, radians."""
+    return float(np.arcsin(np.sqrt(max(float(mesh.worst_quality().min()), 0.0))))
 
 
 def _refine_boundary(mesh: refine.DrawnMesh, corr, levels: int, max_area=None):
