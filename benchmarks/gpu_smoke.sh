@@ -3,8 +3,8 @@
 # installed:  bash benchmarks/gpu_smoke.sh OUTDIR [SECONDS]
 # In order (SECONDS, default 590, bounds the whole run): the CLI with --device cuda:0 (PNG at
 # 4K, MP4 at 1080p, GIF), a farm job with one worker per GPU compared byte for byte with a
-# one-process run, and the tests that run on CUDA or on the GPU's EGL. The performance
-# measurements of issue 4 are benchmarks/gpu_perf.sh.
+# one-process run, a CUDA render stopped by SIGTERM (gpu_signal.sh), and the tests that run on
+# CUDA or on the GPU's EGL. The performance measurements of issue 4 are benchmarks/gpu_perf.sh.
 set -uo pipefail
 out=${1:?usage: gpu_smoke.sh OUTDIR [SECONDS]}
 deadline=${2:-590}
@@ -52,6 +52,8 @@ timeout 60 $g render --example ring --example-size 100000 -o sheet.mp4 --count 2
     --contact-sheet "$out/sheet.png" --device cuda:0 2>&1 | tail -2 | tee -a "$log"
 timeout 90 $g render --example vortex --example-size 1000000 -o v4k.mp4 --count 120 --size 4k --encode-jobs 8 \
     --device cuda:0 2>&1 | tail -1 | tee -a "$log"
+# a CUDA render stopped by SIGTERM: exit 143, one line, no temporary file (into signal.txt)
+timeout 60 bash "$here/gpu_signal.sh" "$out" 2>&1 | tee -a "$log"
 timeout "$(left)" python3 -m pytest "$tests" -q -p no:cacheprovider -k "cuda and not cpu" -rf 2>&1 | tail -8 | tee -a "$log"
 timeout "$(left)" python3 -m pytest "$tests/test_texture.py" "$tests/test_chain.py" "$tests/test_plots.py" \
     "$tests/test_chunked_encode.py" -q -p no:cacheprovider -k "not cpu" -rf 2>&1 | tail -8 | tee -a "$log"
