@@ -34,7 +34,7 @@ def test_bench_setup_measures_each_hierarchy(host_device, tmp_path, capsys):
         assert row["hier"] > 0 and row["dual"] > 0
 
 
-@pytest.mark.parametrize("script", ["gpu_perf.sh", "gpu_smoke.sh"])
+@pytest.mark.parametrize("script", ["gpu_perf.sh", "gpu_smoke.sh", "gpu_signal.sh"])
 def test_gpu_scripts_parse(script):
     assert subprocess.run(["bash", "-n", str(ROOT / "benchmarks" / script)]).returncode == 0
 
