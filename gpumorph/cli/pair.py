@@ -20,7 +20,7 @@ from gpumorph.mesh.sizes import MAX_OUTLINE_POINTS, POINTS_WHY
 # and subdivision makes up to 15% more than asked for: 500 bytes a triangle asked for.
 PAIR_BYTES_PER_TRIANGLE = 500
 # --points N makes a coarse mesh of at least 6 N triangles (8 to 107 N measured, N = 256 to
-# 16,000); subdivision levels are dropped until the interior's edges are the outline's.
+# 16,000), and at least that however many subdivision levels the build keeps.
 COARSE_TRIANGLES_PER_POINT = 6
 PYTHON_BYTES = 128 * 2**20  # the process with numpy and the readers: 115 MB measured
 
