@@ -11,8 +11,8 @@ MAX_EXAMPLE_TRIANGLES = 100_000_000
 
 # The most points on a resampled outline: 80 times the most a default picks (256). Points past
 # what the triangles need refine the mesh near the outline: 16,000 points and the default 2000
-# triangles made 289,420 triangles in 231 s and 2.0 GB on 2 CPU cores (a 200-point circle onto
-# a star; 1.7M triangles in 10 minutes and 2.6 GB on other outlines before the build dropped
-# subdivision levels for them).
+# triangles made 289,420 triangles, with slivers, in 221 s and 2.2 GB on 2 CPU cores (a
+# 200-point circle onto a star; 1.7M triangles in 10 minutes and 2.6 GB on other outlines
+# before the build dropped subdivision levels for them).
 MAX_OUTLINE_POINTS = 20_000
 POINTS_WHY = " (points past what the triangles need refine the mesh along the outline, slowly)"
