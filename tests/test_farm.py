@@ -438,6 +438,19 @@ def test_a_client_renders_the_same_files_with_one_morph_per_worker(client, pair_
     assert sum(after.values()) - sum(before.values()) >= 1
 
 
+def test_a_farm_summary_gives_the_msaa_samples_its_workers_drew_with(client, pair_npz, tmp_path, gl_context):
+    from gpumorph.render import msaa_samples
+
+    most = msaa_samples(gl_context("egl"), 1 << 20)
+    options = dict(FARM_OPTIONS, samples=4 * most)
+    summary = farm.render_farm({"paths": [str(pair_npz)]}, tmp_path / "f_####.png", client=client, chunk_size=4,
+                               **options)
+    assert summary["frames"] == COUNT and summary["samples"] == most  # not the count asked
+    again = farm.render_farm({"paths": [str(pair_npz)]}, tmp_path / "f_####.png", client=client, chunk_size=4,
+                             **options)
+    assert again["skipped"] == COUNT and again["samples"] == 0  # none drew, as in one process
+
+
 def test_a_killed_worker_does_not_change_the_result(client, pair_npz, tmp_path, reference):
     client.run(_slow_renames, 0.25)
     outcome = []

@@ -224,7 +224,7 @@ def render_farm(
             source[key] = [os.path.abspath(os.fspath(path)) for path in source[key]]
     chunks = chunk_frames([item["frame"] for item in run.todo], chunk_size)
     view = settings["view"]
-    n_workers = 0
+    n_workers, samples = 0, 0  # samples: as in one process, 0 where no frame drew
     if run.todo:
         check_output_path(run.template, make_folders=True)
         os.makedirs(os.path.dirname(run.template), exist_ok=True)
@@ -249,12 +249,12 @@ def render_farm(
             with connect(client, workers, scheduler) as (dask_client, _):
                 with held_signals():
                     n_workers = len(dask_client.scheduler_info().get("workers", {}))
-                view = _run_job(dask_client, job, pair if source is None else None, chunks, chunk_size, retries,
-                                run.report, progress)
+                view, samples = _run_job(dask_client, job, pair if source is None else None, chunks, chunk_size,
+                                         retries, run.report, progress)
         finally:
             # Workers that died mid-frame (a kill, a closed local cluster) left temporary files.
             remove_stale_temporaries([item["path"] for item in run.todo])
-    summary = run.summary(settings, view, settings["samples"], None)
+    summary = run.summary(settings, view, samples, None)
     summary.update(workers=n_workers, chunks=len(chunks))
     return summary
 
@@ -328,10 +328,13 @@ def _run_job(client, job, pair, chunks, chunk_size, retries, report, progress):
         chunk_of = {future.key: chunk for future, chunk in zip(futures, chunks)}
         show = sys.stderr.isatty() if progress is None else bool(progress)
         total = sum(len(chunk) for chunk in chunks)
+        drawn = []  # each chunk's MSAA samples, where it drew
         with tqdm(total=total, unit="frame", file=sys.stderr, disable=not show, leave=False) as bar:
             for future, result, error in _finished(futures):
                 if error is None:
-                    chunk_records, caught = result
+                    chunk_records, caught, samples = result
+                    if samples is not None:
+                        drawn.append(samples)
                 else:  # the chunk failed on every try: its frames are listed
                     message = f"chunk of frames {format_frames(chunk_of[future.key])}: {describe_error(error)}"
                     plan = plan_frames(job["output"], job["count"], chunk_of[future.key], ease=job["ease"],
@@ -341,7 +344,7 @@ def _run_job(client, job, pair, chunks, chunk_size, retries, report, progress):
                 for record in chunk_records:
                     bar.update(1)
                     report(record)
-        return view
+        return view, (min(drawn) if drawn else 0)
     except BaseException:
         # Interrupted, or the client failed: no chunk should go on without us.
         with contextlib.suppress(Exception), held_signals():

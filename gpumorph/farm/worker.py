@@ -191,7 +191,8 @@ def bounds_task(job: dict, frames: list[int], pair=None):
 
 
 def render_task(job: dict, frames: list[int], pair=None):
-    """On a worker: render the frames of one chunk that are not there yet; (their records, warnings)."""
+    """On a worker: render the frames of one chunk that are not there yet; (their records,
+    warnings, the MSAA samples they drew with, or None where none was drawn)."""
     state = worker_state()
     with state.lock, warnings.catch_warnings(record=True) as caught:
         times = job_times(job)
@@ -199,9 +200,11 @@ def render_task(job: dict, frames: list[int], pair=None):
                            times=times)
         records = [frame_record(item, "skipped") for item in plan if item["action"] == "skip"]
         todo = [item for item in plan if item["action"] == "render"]
+        samples = None
         if todo:
             morph = state.morph_for(job, pair)
             renderer = state.renderer_for(job, morph)
+            samples = renderer.samples  # what this worker's GL device offers of those asked
             remove_stale_temporaries([item["path"] for item in todo])
             render_items(morph, renderer, todo, on_record=records.append, times=times,
                          allow_unconverged=job["allow_unconverged"])
@@ -209,4 +212,4 @@ def render_task(job: dict, frames: list[int], pair=None):
         for record in records:
             record["worker"] = name
         records.sort(key=lambda record: record["frame"])
-    return records, [(warning.category, str(warning.message)) for warning in caught]
+    return records, [(warning.category, str(warning.message)) for warning in caught], samples
