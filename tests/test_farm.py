@@ -438,7 +438,8 @@ def test_a_client_renders_the_same_files_with_one_morph_per_worker(client, pair_
     assert sum(after.values()) - sum(before.values()) >= 1
 
 
-def test_a_farm_summary_gives_the_msaa_samples_its_workers_drew_with(client, pair_npz, tmp_path, gl_context):
+def test_a_farm_summary_gives_the_msaa_samples_its_workers_drew_with(client, pair_npz, tmp_path, gl_context,
+                                                                     capsys):
     from gpumorph.render import msaa_samples
 
     most = msaa_samples(gl_context("egl"), 1 << 20)
@@ -449,6 +450,11 @@ def test_a_farm_summary_gives_the_msaa_samples_its_workers_drew_with(client, pai
     again = farm.render_farm({"paths": [str(pair_npz)]}, tmp_path / "f_####.png", client=client, chunk_size=4,
                              **options)
     assert again["skipped"] == COUNT and again["samples"] == 0  # none drew, as in one process
+    # the command line says so, as for one process
+    out = tmp_path / "cli" / "f_####.png"
+    assert main(render_args(pair_npz, out, "--scheduler", client.scheduler.address, "--samples", 4 * most)) == 0
+    assert (f"gpumorph: note: the frames drew with {most} MSAA samples, not the {4 * most} asked ({most} is the "
+            "most a worker's GL device offers)") in capsys.readouterr().err
 
 
 def test_a_killed_worker_does_not_change_the_result(client, pair_npz, tmp_path, reference):

@@ -211,12 +211,16 @@ def report_outcome(args, summary: dict, **extra) -> int:
 
 def _samples_note(asked, summary: dict) -> str | None:
     """The line that says the frames drew with fewer MSAA samples than --samples asked, or None
-    (none drew here, as on a farm, or they drew with what was asked; 1 means none, as 0)."""
+    (no frame drew, or they drew with what was asked; 1 means none, as 0). On a farm (a summary
+    with "workers") the count is the fewest a worker drew with, 0 where none drew."""
     used = summary.get("samples")
-    if summary.get("renderer") is None or asked is None or asked <= 1 or used == asked:
+    farm = "workers" in summary
+    drew = bool(used) if farm else summary.get("renderer") is not None
+    if not drew or asked is None or asked <= 1 or used == asked:
         return None
     power = 1 << (int(asked).bit_length() - 1)
-    why = "MSAA takes powers of two" if used == power else f"{used} is the most {summary['renderer']} offers"
+    devices = "a worker's GL device" if farm else summary["renderer"]
+    why = "MSAA takes powers of two" if used == power else f"{used} is the most {devices} offers"
     return f"gpumorph: note: the frames drew with {used} MSAA samples, not the {asked} asked ({why})"
 
 
