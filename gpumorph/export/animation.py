@@ -10,6 +10,7 @@ from collections import deque
 
 import numpy as np
 
+from gpumorph.arguments import is_whole
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export.chunked import encode_settings, open_video_writer
 from gpumorph.export.files import check_output_path, remove_stale_temporaries
@@ -41,11 +42,6 @@ def fit_frames(box, size) -> tuple[float, float, float, float]:
     return fit_view(box, size)
 
 
-def _whole(value) -> bool:
-    """An int (numpy's too), not a bool: int() would cut 2.5 to 2 and take True as 1."""
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-
-
 def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fps: float = 30,
                     quality: int | None = None, colormap: str = "cyclic", wireframe: bool = False,
                     highlight_degenerate: bool = True, background=DEFAULT_BACKGROUND,
@@ -60,11 +56,11 @@ def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fp
         raise UsageError(f"colormap {colormap!r} is not one of {', '.join(COLORMAPS)}")
     background = as_color(background)
     fps = check_fps(kind, fps)
-    if quality is not None and not (_whole(quality) and 0 <= quality <= 10):
+    if quality is not None and not (is_whole(quality) and 0 <= quality <= 10):
         raise UsageError(f"quality {quality!r} must be a whole number from 0 to 10")
     if preset not in PRESETS:
         raise UsageError(f"preset {preset!r} is not one of {', '.join(PRESETS)}")
-    if not _whole(samples) or samples < 0:
+    if not is_whole(samples) or samples < 0:
         raise UsageError(f"samples {samples!r} must be a whole number >= 0")
     for name, flag in (("wireframe", wireframe), ("highlight_degenerate", highlight_degenerate)):
         if not isinstance(flag, (bool, np.bool_)):

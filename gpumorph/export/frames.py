@@ -6,7 +6,6 @@ Nothing here is sized by the frame count: times are computed when asked for
 of them (an animation may have up to :data:`MAX_COUNT`)."""
 from __future__ import annotations
 
-import numbers
 import operator
 import os
 import re
@@ -14,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from gpumorph.arguments import whole_number
 from gpumorph.easing import EASE_NAMES, Ease
 from gpumorph.errors import RenderError, UsageError
 
@@ -60,7 +60,7 @@ def check_count(count: int, what: str | None = None) -> int:
     """``count`` frames of an animation, checked to be 1 to MAX_COUNT (UsageError otherwise);
     ``what`` says where the count came from in the message (default "count N"). A count that
     is not a whole number (a float, a bool, a string) is a UsageError too, not truncated."""
-    count = _whole(count, what or "count")
+    count = whole_number(count, what or "count", error=UsageError)
     what = what or f"count {count}"
     if count < 1:
         raise UsageError(f"{what} must be at least 1")
@@ -68,13 +68,6 @@ def check_count(count: int, what: str | None = None) -> int:
         raise UsageError(f"{what} makes {count:,} frames, more than the longest animation, {MAX_COUNT:,} "
                          "(2^53; beyond it frame numbers are not exact in float64)")
     return count
-
-
-def _whole(value, what: str) -> int:
-    """``value`` as an int where it is an integer (not a bool); a UsageError naming ``what``."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise UsageError(f"{what} must be a whole number, got {value!r} ({type(value).__name__})")
-    return int(value)
 
 
 def _too_many(requested: int, what: str) -> UsageError:
@@ -185,7 +178,7 @@ def frame_path(template, index: int, count: int | None = None) -> str:
     whose file name has no ``#`` gets ``_####`` (wider where ``count`` needs it) before its
     extension.
     """
-    index = _whole(index, "frame index")
+    index = whole_number(index, "frame index", error=UsageError)
     if index < 0 or (count is not None and index >= count):
         raise UsageError(f"frame index {index} is out of range"
                          + (f" for {count} frames (valid: 0 to {count - 1})" if count is not None else ""))
@@ -227,7 +220,7 @@ def parse_frames(text, count: int, what: str | None = None) -> list[int]:
     if not isinstance(text, str):
         indices = set()
         for index in text:
-            indices.add(_whole(index, "a frame index"))
+            indices.add(whole_number(index, "a frame index", error=UsageError))
             if len(indices) > MAX_FRAMES:
                 raise _too_many(len(indices), what or "frames")
         indices = sorted(indices)

@@ -30,8 +30,8 @@ from gpumorph.gallery.pairs import curl, rigid, ring, spiral
 from gpumorph.gallery.vortex import vortex
 from gpumorph.mesh import MAX_EXAMPLE_TRIANGLES, MeshPair
 
-__all__ = ["DEFAULT_TRIANGLES", "EXAMPLES", "MAX_EXAMPLE_TRIANGLES", "UnknownExampleError", "curl", "example", "ring", "rigid", "spiral",
-           "vortex"]
+__all__ = ["DEFAULT_TRIANGLES", "EXAMPLES", "MAX_EXAMPLE_TRIANGLES", "UnknownExampleError", "curl", "example",
+           "ring", "rigid", "spiral", "vortex"]
 
 
 class UnknownExampleError(KeyError, ValueError):

@@ -22,9 +22,10 @@ in float64 keeps areas finite and normal, far from overflow and underflow.
 
 Modules: ``pair`` (MeshPair, load/save), ``validate`` (the validator), ``halfedges``
 (manifold and orientation checks, edge adjacency), ``embedding`` (no bowtie, no overlap) with
-``spatial`` (its grids), ``arrays`` (input arrays), ``sizes`` (the largest meshes the package builds), ``files`` (what every format shares, the size
-limit), ``formats`` (one mesh file by suffix), ``npz``, ``obj``, ``off``, ``ply`` (one format each;
-``obj`` also reads per-vertex texture coordinates, :func:`load_obj_uv`).
+``spatial`` (its grids), ``arrays`` (input arrays), ``sizes`` (the largest meshes the package
+builds), ``files`` (what every format shares, the size limit), ``formats`` (one mesh file by
+suffix), ``npz``, ``obj``, ``off``, ``ply`` (one format each; ``obj`` also reads per-vertex
+texture coordinates, :func:`load_obj_uv`).
 """
 from gpumorph.errors import MeshError
 from gpumorph.mesh.arrays import MAX_COORDINATE, MIN_EXTENT
@@ -32,7 +33,7 @@ from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, MESH_SUFFIXES, PAIR_SUF
 from gpumorph.mesh.halfedges import edge_structure, edge_triangle_adjacency
 from gpumorph.mesh.obj import load_obj_uv, read_obj_uv
 from gpumorph.mesh.pair import MeshPair
-from gpumorph.mesh.sizes import MAX_EXAMPLE_TRIANGLES, MAX_OUTLINE_POINTS, POINTS_WHY
+from gpumorph.mesh.sizes import MAX_EXAMPLE_TRIANGLES, MAX_OUTLINE_POINTS
 
 __all__ = [
     "DEFAULT_MAX_INPUT_BYTES",
@@ -42,7 +43,6 @@ __all__ = [
     "MESH_SUFFIXES",
     "MIN_EXTENT",
     "PAIR_SUFFIXES",
-    "POINTS_WHY",
     "MeshError",
     "MeshPair",
     "edge_structure",

@@ -9,24 +9,11 @@ import numbers
 import numpy as np
 import warp as wp
 
+from gpumorph.arguments import whole_number
 from gpumorph.mesh import MeshPair
 
 __all__ = ["checked_batch", "checked_indices", "checked_pair", "checked_root", "checked_time", "checked_times",
-           "checked_vertices", "whole_number"]
-
-
-def whole_number(value, name: str, low: int | None = None, high: int | None = None, why: str = "") -> int:
-    """``value`` as an int: an integer (not a bool, not a float, however whole) from ``low`` to
-    ``high`` (None: unbounded); TypeError or ValueError naming ``name`` otherwise. ``why``
-    follows "at most high" in the message."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be a whole number (an int), got {value!r} ({type(value).__name__})")
-    value = int(value)
-    if low is not None and value < low:
-        raise ValueError(f"{name} must be at least {low:,}, got {value:,}")
-    if high is not None and value > high:
-        raise ValueError(f"{name} must be at most {high:,}{why}, got {value:,}")
-    return value
+           "checked_vertices"]
 
 
 def checked_time(t, name: str = "t") -> float:

@@ -9,7 +9,8 @@ from gpumorph import topology
 from gpumorph.devices import checked_device, init_quiet
 from gpumorph.errors import UsageError
 from gpumorph.mesh import MeshPair
-from gpumorph.morph.checks import checked_pair, checked_root, whole_number
+from gpumorph.arguments import whole_number
+from gpumorph.morph.checks import checked_pair, checked_root
 from gpumorph.morph.morph import Morph
 from gpumorph.morph.polar import ANGLE_MODES, Polar, check_mode, make_report
 

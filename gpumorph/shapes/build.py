@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from gpumorph.arguments import whole_number
 from gpumorph.errors import UsageError
 from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshError, MeshPair
 from gpumorph.mesh.files import checked_max_bytes
@@ -196,13 +197,13 @@ def _checked_options(points, triangles, max_area, threshold):
     if triangles is not None and max_area is not None:
         raise UsageError("give either triangles or max_area, not both")
     if points is not None:
-        points = _whole(points, "points")
+        points = whole_number(points, "points", error=UsageError)
         if points < 3:
             raise UsageError(f"points must be at least 3, got {points}")
         if points > MAX_OUTLINE_POINTS:
             raise UsageError(f"points {points:,} must be at most {MAX_OUTLINE_POINTS:,}{POINTS_WHY}")
     if triangles is not None:
-        triangles = _whole(triangles, "triangles")
+        triangles = whole_number(triangles, "triangles", error=UsageError)
         if triangles < 1:
             raise UsageError(f"triangles must be positive, got {triangles}")
         if triangles > MAX_EXAMPLE_TRIANGLES:
@@ -226,12 +227,6 @@ def _check_max_area(max_area: float, area: float) -> None:
         raise UsageError(f"max_area {max_area:g}: the source's area, {area:.6g}, makes that about {wanted:,.0f} "
                          f"triangles, more than the largest pair, {MAX_EXAMPLE_TRIANGLES:,}: give max_area "
                          f"{1.01 * area / MAX_EXAMPLE_TRIANGLES:.3g} or more")
-
-
-def _whole(value, name: str) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise UsageError(f"{name} must be a whole number, got {value!r} ({type(value).__name__})")
-    return int(value)
 
 
 def _real(value, name: str) -> float:

@@ -11,6 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 import warp as wp
 
+from gpumorph.arguments import is_whole
 from gpumorph.kernels import solver_kernels as K
 from gpumorph.solve.hierarchy import DROP, STRENGTH
 from gpumorph.solve.info import SolveInfo
@@ -29,7 +30,7 @@ def _check_options(tol, max_iter, check_every) -> None:
     if tol is not None and (isinstance(tol, bool) or not isinstance(tol, numbers.Real) or not 0 < tol < math.inf):
         raise ValueError(f"solver option tol must be a finite number > 0, got {tol!r}")
     for name, value in (("max_iter", max_iter), ("check_every", check_every)):
-        if value is not None and (isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1):
+        if value is not None and (not is_whole(value) or value < 1):
             raise ValueError(f"solver option {name} must be a whole number >= 1, got {value!r}")
 
 
