@@ -82,16 +82,12 @@ def _check_size(args) -> None:
     """The pair asked for is at most MAX_EXAMPLE_TRIANGLES triangles (for --max-area: the
     source's area over it), and its build fits in memory (--max-memory); UsageError otherwise."""
     from gpumorph.shapes import read_outline
-    from gpumorph.shapes.build import DEFAULT_TRIANGLES
+    from gpumorph.shapes.build import DEFAULT_TRIANGLES, check_max_area
 
     wanted = args.triangles or DEFAULT_TRIANGLES
     if args.max_area is not None:
         area = abs(read_outline(args.source, path_id=args.path, threshold=args.threshold).area)
-        wanted = area / args.max_area
-        if wanted > MAX_EXAMPLE_TRIANGLES:
-            raise UsageError(f"--max-area {args.max_area:g}: the source's area, {area:.6g}, makes that about "
-                             f"{wanted:,.0f} triangles, more than the largest pair, {MAX_EXAMPLE_TRIANGLES:,}: give "
-                             f"--max-area {1.01 * area / MAX_EXAMPLE_TRIANGLES:.3g} or more")
+        wanted = check_max_area(args.max_area, area, "--max-area")
     least = max(wanted, COARSE_TRIANGLES_PER_POINT * (args.points or 0))
     estimate = MemoryEstimate()
     estimate.add("Python and the outline readers", "host", PYTHON_BYTES)

@@ -7,9 +7,10 @@ import warp as wp
 
 from gpumorph import topology
 from gpumorph.devices import checked_device, init_quiet
+from gpumorph.arguments import whole_number
 from gpumorph.errors import UsageError
 from gpumorph.mesh import MeshPair
-from gpumorph.arguments import whole_number
+from gpumorph.morph.chain import MorphChain
 from gpumorph.morph.checks import checked_pair, checked_root
 from gpumorph.morph.morph import Morph
 from gpumorph.morph.polar import ANGLE_MODES, Polar, check_mode, make_report
@@ -27,10 +28,7 @@ SAMPLED_FRAMES_WHY = " (each sampled frame is a solve; t steps of 10^-5 resolve 
 def sample_count(count, least: int, name: str = "count") -> int:
     """``count`` sampled frames as an int: a whole number (not a bool or a float) from ``least``
     to MAX_SAMPLED_FRAMES; a UsageError (a ValueError) naming ``name`` otherwise."""
-    try:
-        return whole_number(count, name, least, MAX_SAMPLED_FRAMES, SAMPLED_FRAMES_WHY)
-    except (TypeError, ValueError) as error:
-        raise UsageError(str(error)) from None
+    return whole_number(count, name, least, MAX_SAMPLED_FRAMES, SAMPLED_FRAMES_WHY, error=UsageError)
 
 
 def checked_morph(morph) -> None:
@@ -38,7 +36,7 @@ def checked_morph(morph) -> None:
     MorphChain's keyframes each have their own source areas)."""
     if not isinstance(morph, Morph):
         raise TypeError(f"morph must be a gpumorph.Morph, got {type(morph).__name__}"
-                        + (" (measure each Morph in its .segments)" if type(morph).__name__ == "MorphChain" else ""))
+                        + (" (measure each Morph in its .segments)" if isinstance(morph, MorphChain) else ""))
 
 
 def degenerate_frames(morph, count: int = SAMPLED_FRAMES) -> dict:

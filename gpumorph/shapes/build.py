@@ -120,7 +120,7 @@ def compatible_pair(
     landmarks = parse_landmarks(match)
     given_area = max_area
     if max_area is not None:
-        _check_max_area(max_area, math.ldexp(abs(source.area), 2 * source_exponent))
+        check_max_area(max_area, math.ldexp(abs(source.area), 2 * source_exponent))
         max_area = math.ldexp(max_area, -2 * source_exponent)
 
     area_p, area_q = abs(source.area), abs(target.area)
@@ -142,8 +142,8 @@ def compatible_pair(
     # outline, and each level quarters every triangle: 2000 points and 20,000 triangles asked
     # once made 990,720. Fewer levels (a finer coarse interior) while that brings the count
     # down. Measured, not predicted: refining is far slower than subdividing (4000 points and
-    # 1M asked: 1.7M triangles in 52 s this way; 0.97M in 263 s with the levels predicted from
-    # the outline's spacing, which leaves no level).
+    # 1M asked, before the angle rule below: 1.7M triangles in 52 s this way; 0.97M in 263 s
+    # with the levels predicted from the outline's spacing, which leaves no level).
     while levels > 0 and (made := len(mesh.F) * 4**levels) > OVERSHOOT * wanted:
         # As many levels fewer as the excess is powers of four, at least one.
         fewer = max(0, levels - max(1, int(math.log(made / wanted, 4))))
@@ -220,13 +220,15 @@ def _checked_options(points, triangles, max_area, threshold):
     return points, triangles, max_area, threshold
 
 
-def _check_max_area(max_area: float, area: float) -> None:
-    """max_area asks for at most MAX_EXAMPLE_TRIANGLES triangles of the source's ``area``."""
+def check_max_area(max_area: float, area: float, option: str = "max_area") -> float:
+    """The triangles ``max_area`` asks of a source of ``area`` (about area / max_area); a
+    UsageError naming ``option`` where that is more than MAX_EXAMPLE_TRIANGLES."""
     wanted = area / max_area
     if wanted > MAX_EXAMPLE_TRIANGLES:
-        raise UsageError(f"max_area {max_area:g}: the source's area, {area:.6g}, makes that about {wanted:,.0f} "
-                         f"triangles, more than the largest pair, {MAX_EXAMPLE_TRIANGLES:,}: give max_area "
+        raise UsageError(f"{option} {max_area:g}: the source's area, {area:.6g}, makes that about {wanted:,.0f} "
+                         f"triangles, more than the largest pair, {MAX_EXAMPLE_TRIANGLES:,}: give {option} "
                          f"{1.01 * area / MAX_EXAMPLE_TRIANGLES:.3g} or more")
+    return wanted
 
 
 def _real(value, name: str) -> float:
