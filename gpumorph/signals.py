@@ -7,6 +7,10 @@ future or queue. The lock is then left in a state that its release refuses ("can
 un-acquired lock"), and that error, not the interruption, reaches the user. Code that waits on
 threads runs inside :func:`held_signals`; an interruption arriving there is raised when the
 section ends.
+
+An exception raised while a finalizer (``__del__``) runs is printed by Python as "Exception
+ignored" and dropped, and the run would go on as if no signal had come: :func:`in_finalizer`
+tells a handler so, and the handler tries again a moment later.
 """
 from __future__ import annotations
 
@@ -15,7 +19,7 @@ import contextlib
 import signal
 import threading
 
-__all__ = ["Interrupted", "held_signals", "interrupt", "result_of"]
+__all__ = ["Interrupted", "held_signals", "in_finalizer", "interrupt", "result_of"]
 
 
 class Interrupted(KeyboardInterrupt):
@@ -40,6 +44,16 @@ def interrupt(signum: int) -> None:
         _held["signum"] = int(signum)
         return
     raise Interrupted(signum)
+
+
+def in_finalizer(frame) -> bool:
+    """Whether ``frame`` (a signal handler's second argument) runs inside a ``__del__``, where
+    Python drops any exception raised (the interrupted code's callers are its f_back chain)."""
+    while frame is not None:
+        if frame.f_code.co_name == "__del__":
+            return True
+        frame = frame.f_back
+    return False
 
 
 @contextlib.contextmanager

@@ -634,6 +634,58 @@ def test_a_signal_while_waiting_on_a_thread_is_an_interruption():
     assert raised.value.signum == signal.SIGTERM and time.perf_counter() - started < 5
 
 
+def test_a_signal_that_lands_in_a_finalizer_is_raised_again():
+    """A signal handled while a __del__ runs (Warp frees its arrays there) raised an exception
+    that Python printed as "Exception ignored" and dropped: `gpumorph report` then ran to the
+    end and exited 0. The handler now raises it again a moment later, outside the finalizer."""
+    import os
+    import signal
+    import time
+
+    from gpumorph.export import Interrupted, stop_on_signals
+
+    class Dying:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):  # the handler runs between these bytecodes, in __del__
+                pass
+
+    alarm = signal.getsignal(signal.SIGALRM)
+    started = time.perf_counter()
+    with pytest.raises(Interrupted) as raised:
+        with stop_on_signals():
+            Dying()
+            while time.perf_counter() - started < 5:
+                pass
+    assert raised.value.signum == signal.SIGTERM and time.perf_counter() - started < 2
+    assert signal.getsignal(signal.SIGALRM) is alarm  # put back, and no alarm left running
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
+
+
+def test_an_interruption_caught_on_its_way_is_raised_when_the_section_ends():
+    """Code that catches everything (BaseException) swallows the Interrupted the handler
+    raised; the section raises it again when it ends, so the run does not pass for finished."""
+    import os
+    import signal
+    import time
+
+    from gpumorph.export import Interrupted, stop_on_signals
+
+    reached = []
+    with pytest.raises(Interrupted) as raised:
+        with stop_on_signals():
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(1.0)
+            except BaseException:
+                pass
+            reached.append("after")
+    assert reached == ["after"] and raised.value.signum == signal.SIGINT
+    with stop_on_signals():
+        reached.append("quiet")  # no signal: nothing raised
+    assert reached == ["after", "quiet"]
+
+
 @pytest.mark.parametrize("extra", [0, 3])
 def test_a_png_sequence_holds_a_frame_per_thread_and_pending_extra_more(tmp_path, monkeypatch, extra):
     import threading

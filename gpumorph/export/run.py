@@ -12,13 +12,16 @@ import time
 import numpy as np
 
 from gpumorph.export.frames import FrameTimes, frame_record, frame_template, is_complete, output_kind, plan_frames
-from gpumorph.signals import Interrupted, interrupt
+from gpumorph.signals import Interrupted, in_finalizer, interrupt
 
 __all__ = ["LOG_FORMATS", "Interrupted", "Run", "start_run", "stop_on_signals", "summary_line", "summary_record"]
 
 # human: a progress bar and a summary line; json: one JSON object per finished frame, then
 # summary_record, on stderr
 LOG_FORMATS = ("human", "json")
+
+# how long after a signal that landed in a finalizer it is raised again
+RETRY_SECONDS = 0.02
 
 
 class Run:
@@ -132,22 +135,49 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     :func:`~gpumorph.signals.held_signals` sections it waits for their end.
 
     A farm manager stops a task with SIGTERM; Python's default for it ends the process at once.
-    Later signals are ignored while the run cleans up.
+    Later signals are ignored while the run cleans up. A signal that lands in a finalizer
+    (``__del__``, where Python would print the exception and drop it) is raised again
+    ``RETRY_SECONDS`` later, through SIGALRM; and should an interruption still be lost (caught
+    by code that catches everything), the section raises it when it ends.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    fired = []
+    fired = []  # the signal, once it has been raised (or handed to a held section)
+    waiting = []  # a signal that landed in a finalizer, to raise at the next SIGALRM
+    retry = hasattr(signal, "setitimer")
 
     def handler(signum, frame):
         if fired:
             return
+        if retry and in_finalizer(frame):
+            waiting[:] = [signum]
+            signal.setitimer(signal.ITIMER_REAL, RETRY_SECONDS)
+            return
         fired.append(signum)
         interrupt(signum)  # at once, or where the main thread waits on threads, once it is done
 
+    def again(_signum, frame):
+        if waiting:
+            handler(waiting[0], frame)
+
     previous = {number: signal.signal(number, handler) for number in signals}
+    if retry:
+        previous[signal.SIGALRM] = signal.signal(signal.SIGALRM, again)
     try:
         yield
+    except Interrupted:
+        raise
+    except BaseException:
+        if not (fired or waiting):
+            raise
+        lost = True
+    else:
+        lost = bool(fired or waiting)
     finally:
+        if retry:
+            signal.setitimer(signal.ITIMER_REAL, 0)
         for number, old in previous.items():
             signal.signal(number, old)
+    if lost:  # the interruption was dropped on its way (a finalizer, a catch-all): raise it now
+        raise Interrupted((fired or waiting)[0])
