@@ -215,6 +215,7 @@ def test_png_sequence(tmp_path, morph, backend, gl_context):
     assert isinstance(summary["renderer"], str) and summary["renderer"]
     line = summary_line(summary)
     assert line.startswith("rendered 4 frames (64x48) in ") and "frames/s" in line and "frame_####.png" in line
+    assert summary_line({**summary, "frames": 1}).startswith("rendered 1 frame (64x48) in ")
 
 
 def test_png_without_hashes_and_transparent(tmp_path, morph, ctx):

@@ -179,7 +179,8 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--strict", action="store_true", help="exit 1, rendering nothing, when check has a finding "
                        "about the pair (angles not coherent, inverted target triangles)")
     group.add_argument("-o", "--output", required=True,
-                       help="frames/frame_####.png (# runs become the frame number), out.mp4 or out.gif")
+                       help="frames/frame_####.png (# runs become the frame number; without #, _#### goes "
+                       "before .png), out.mp4 or out.gif")
     group.add_argument("--count", type=frame_count, default=60,
                        help=f"number of frames; frame k of N has t = k/(N-1) (default 60, at most 2^53); one "
                             f"run renders at most {MAX_FRAMES:,} of them: --frames picks those")

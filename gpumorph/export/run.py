@@ -101,7 +101,7 @@ def summary_line(summary: dict) -> str:
     failed = f", {len(summary['failed'])} FAILED" if summary.get("failed") else ""
     unconverged = f", {len(summary['unconverged'])} not converged" if summary.get("unconverged") else ""
     return (
-        f"rendered {summary['frames']} frames{skipped}{failed}{unconverged} ({width}x{height}) in "
+        f"rendered {summary['frames']} frame{'' if summary['frames'] == 1 else 's'}{skipped}{failed}{unconverged} ({width}x{height}) in "
         f"{summary['seconds']:.2f} s ({summary['frames_per_second']:.1f} frames/s) -> {summary['output']}"
     )
 
