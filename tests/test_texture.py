@@ -355,6 +355,48 @@ def test_an_image_over_the_texture_size_limit_is_a_usage_error(ctx):
         Renderer(ctx, F, np.zeros(2), texture=Texturing(wide, fit_uv(V)), size=(16, 16))
 
 
+def test_image_files_are_read_in_rgb_and_upright(tmp_path):
+    """load_image reads what viewers show: a CMYK JPEG in RGB (its K channel was taken for
+    alpha, and the texture drew nothing), a photo turned by its EXIF orientation, a palette's
+    transparent entry as alpha; 16-bit grey scaled to 8 bits; several frames refused."""
+    from PIL import Image
+
+    from gpumorph.render import load_image
+
+    rgb = np.zeros((40, 60, 3), np.uint8)
+    rgb[:20, :30] = (220, 40, 30)  # a red top-left quarter on a light blue field
+    rgb[20:, :] = rgb[:20, 30:] = (150, 200, 240)
+    Image.fromarray(rgb).convert("CMYK").save(tmp_path / "cmyk.jpg", quality=95)
+    got = load_image(tmp_path / "cmyk.jpg")
+    assert got.shape == (40, 60, 4) and (got[..., 3] == 255).all()
+    assert np.abs(got[..., :3].astype(int) - rgb).mean() < 8
+
+    photo = Image.fromarray(rgb)
+    exif = photo.getexif()
+    exif[0x0112] = 6  # "rotate 90 degrees clockwise to show"
+    photo.save(tmp_path / "photo.jpg", exif=exif, quality=95)
+    upright = load_image(tmp_path / "photo.jpg")
+    assert upright.shape == (60, 40, 4)
+    assert np.abs(upright[:20, -15:, :3].astype(int) - (220, 40, 30)).mean() < 20  # red now top right
+
+    palette = Image.fromarray(rgb).convert("P")
+    palette.info["transparency"] = palette.getpixel((0, 0))
+    palette.save(tmp_path / "palette.png", transparency=palette.getpixel((0, 0)))
+    alpha = load_image(tmp_path / "palette.png")[..., 3]
+    assert alpha[0, 0] == 0 and alpha[-1, -1] == 255
+
+    Image.fromarray(np.full((4, 5), 65535, np.uint16)).save(tmp_path / "grey16.png")
+    assert (load_image(tmp_path / "grey16.png")[..., :3] == 255).all()
+
+    frames = [Image.fromarray(rgb), Image.fromarray(rgb[::-1])]
+    frames[0].save(tmp_path / "two.gif", save_all=True, append_images=frames[1:])
+    with pytest.raises(UsageError, match="two.gif: holds 2 frames; give a single image"):
+        load_image(tmp_path / "two.gif")
+    (tmp_path / "cut.png").write_bytes((tmp_path / "palette.png").read_bytes()[:60])
+    with pytest.raises(UsageError, match="cut.png: cannot read it as an image"):
+        load_image(tmp_path / "cut.png")
+
+
 # --- OBJ texture coordinates --------------------------------------------------------------------
 
 
