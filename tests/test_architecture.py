@@ -8,7 +8,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "gpumorph"
 # Stages in the order data flows; a module may import its own stage and those before it.
 # errors, arguments, signals, devices, kernels and shaders are for everyone.
-STAGES = ["errors", "arguments", "signals", "devices", "easing", "kernels", "shaders", "mesh", "topology", "gallery", "shapes", "solve", "morph",
+STAGES = ["errors", "arguments", "pictures", "signals", "devices", "easing", "kernels", "shaders", "mesh", "topology", "gallery", "shapes", "solve", "morph",
           "render", "plots", "export", "farm", "cli"]
 MAX_LINES = 400
 

@@ -224,6 +224,29 @@ def test_png_reader_alpha_threshold_and_holes(tmp_path):
         read_outline(tmp_path / "junk.png")
 
 
+def test_png_silhouettes_are_read_as_viewers_show_them(tmp_path):
+    """A PNG with an EXIF orientation is traced upright, as its texture is read (pictures.py):
+    a pair made from it and textured from it (--uv pixels) line up."""
+    from PIL import Image
+
+    from gpumorph.render import load_image
+
+    rgba = np.zeros((40, 60, 4), np.uint8)
+    rgba[2:12, 3:33] = (255, 0, 0, 255)  # a 30 x 10 bar near the top left of a 60 x 40 image
+    picture = Image.fromarray(rgba)
+    exif = picture.getexif()
+    exif[0x0112] = 6  # shown turned a quarter clockwise: 40 wide, 60 high
+    picture.save(tmp_path / "turned.png", exif=exif)
+    bar = read_outline(tmp_path / "turned.png")
+    (x0, y0), (x1, y1) = bar.outer.min(axis=0), bar.outer.max(axis=0)
+    assert x1 - x0 == pytest.approx(10, abs=1.5) and y1 - y0 == pytest.approx(30, abs=1.5)  # upright: tall
+    shown = load_image(tmp_path / "turned.png")
+    assert shown.shape[:2] == (60, 40)
+    rows, columns = np.nonzero(shown[..., 3])
+    height = shown.shape[0]  # pixels with y up, as --uv pixels reads them
+    assert x0 == pytest.approx(columns.min(), abs=1.5) and y1 == pytest.approx(height - rows.min(), abs=1.5)
+
+
 @pytest.mark.parametrize(
     "text, message",
     [

@@ -20,6 +20,7 @@ import numpy as np
 from gpumorph.easing import Ease
 from gpumorph.errors import UsageError
 from gpumorph.mesh.arrays import column_bounds
+from gpumorph.pictures import SeveralFrames, read_picture
 
 __all__ = ["DEFAULT_ANISOTROPY", "UV_FITS", "Texturing", "as_rgba8", "fit_uv", "load_image", "pixel_uv", "premultiply",
            "uv_for"]
@@ -60,42 +61,11 @@ def as_rgba8(image, what: str = "the image") -> np.ndarray:
     return rgba
 
 
-# Pillow modes whose channels are not RGB(A): read as they are, CMYK's four channels became RGB
-# and a K channel taken for alpha (a CMYK JPEG drew nothing at all). Pillow converts them.
-_TO_RGB = ("CMYK", "YCbCr", "LAB", "HSV")
-
-
 def _unreadable(name: str, error: BaseException) -> UsageError:
     text = " ".join(str(error).split())
     detail = "no image reader knows its format" if "Could not find a backend" in text else \
         (text[:120] or type(error).__name__)
     return UsageError(f"texture {name}: cannot read it as an image ({detail})")
-
-
-def _read_with_pillow(name: str):
-    """The picture as an array, upright (a photo's EXIF orientation applied, as viewers show
-    it) and in RGB(A) or grey channels; None where Pillow does not know the format."""
-    from PIL import Image, ImageOps, UnidentifiedImageError
-
-    try:
-        picture = Image.open(name)
-    except UnidentifiedImageError:
-        return None
-    with picture:
-        frames = getattr(picture, "n_frames", 1)
-        if frames > 1:
-            raise UsageError(f"texture {name}: holds {frames} frames; give a single image")
-        upright = ImageOps.exif_transpose(picture)
-        if upright.mode in _TO_RGB:
-            upright = upright.convert("RGB")
-        elif upright.mode in ("P", "PA"):  # a palette, perhaps with transparent entries
-            upright = upright.convert("RGBA")
-        elif upright.mode == "1":
-            upright = upright.convert("L")
-        array = np.asarray(upright)
-    if array.dtype.kind == "i" and array.size and 0 <= array.min() and array.max() <= 65535:
-        array = array.astype(np.uint16)  # 16-bit grey, which older Pillows read as 32-bit mode I
-    return array
 
 
 def load_image(path) -> np.ndarray:
@@ -111,13 +81,13 @@ def load_image(path) -> np.ndarray:
     if os.path.isdir(name):
         raise UsageError(f"texture {name}: is a folder, not an image")
     try:
-        image = _read_with_pillow(name)
+        image = read_picture(name)
         if image is None:
             with warnings.catch_warnings():  # imageio warns of its deprecated plugins as it tries them
                 warnings.simplefilter("ignore")
                 image = iio.imread(name)
-    except UsageError:
-        raise
+    except SeveralFrames as error:
+        raise UsageError(f"texture {name}: {error}") from None
     except Exception as error:  # the readers raise many kinds for a file they cannot read
         raise _unreadable(name, error) from None
     if np.ndim(image) == 4:

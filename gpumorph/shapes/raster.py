@@ -13,6 +13,7 @@ import numpy as np
 from scipy import ndimage
 
 from gpumorph.mesh import MeshError
+from gpumorph.pictures import read_picture
 from gpumorph.shapes import geometry as geo
 from gpumorph.shapes.outline import Outline, make_outline
 
@@ -55,12 +56,12 @@ _ORIENTED = _oriented_cases()
 def read_png(path, *, threshold: float | None = None, data: bytes | None = None) -> Outline:
     """The silhouette outline of the image at ``path`` (see the module docstring), or of the
     file's bytes ``data`` already read (``path`` then only names it)."""
-    import imageio.v3 as iio
-
     try:
-        image = np.asarray(iio.imread(path if data is None else data, plugin="pillow"))
-    except Exception as error:  # imageio raises many kinds for unreadable images
+        image = read_picture(path if data is None else data)
+    except Exception as error:  # Pillow raises many kinds for unreadable images
         raise MeshError(f"{path}: cannot read it as an image ({type(error).__name__}: {error})") from None
+    if image is None:
+        raise MeshError(f"{path}: cannot read it as an image (not a format Pillow knows)")
     field, level, how = silhouette_field(image, threshold, path)
     return trace_outline(field, level, name=str(path), how=how)
 
