@@ -196,7 +196,7 @@ def test_svg_reader_commands_and_transforms(tmp_path):
     assert read_outline(svg, path_id="qt").area == pytest.approx(4.0, rel=1e-4)
     with pytest.raises(MeshError, match="no closed subpath"):
         read_outline(svg, path_id="open")
-    with pytest.raises(MeshError, match="no <path> or <polygon> with id 'nope'"):
+    with pytest.raises(MeshError, match="no <path>, <polygon>, <rect>, <circle> or <ellipse> with id 'nope'"):
         read_outline(svg, path_id="nope")
 
 
@@ -284,6 +284,45 @@ def test_bad_json_outlines_are_one_line_errors(tmp_path, capsys, text, message):
     assert main(["pair", str(path), str(square), "-o", str(tmp_path / "p.npz")]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"gpumorph: error: {path}: ") and err.count("\n") == 1, err
+
+
+def test_svg_basic_shapes_are_the_paths_svg_defines(tmp_path):
+    """<rect> (rounded too), <circle> and <ellipse>: what a drawing program writes for the
+    simplest shapes, with their units and transforms; a shape of no area is passed over."""
+    svg = tmp_path / "basic.svg"
+    svg.write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg" width="200mm" height="100mm">'
+        '<rect id="flat" x="1" y="1" width="0" height="5"/>'
+        '<rect id="box" x="10" y="20" width="30" height="40"/>'
+        '<rect id="rounded" width="40" height="20" rx="5"/>'
+        '<rect id="capped" width="40" height="20" ry="50"/>'
+        '<circle id="disc" cx="5" cy="5" r="10"/>'
+        '<ellipse id="oval" rx="20" ry="10" transform="rotate(90)"/>'
+        '<ellipse id="round" rx="3"/>'
+        '<circle id="inch" r="1in"/><circle id="mm" r="25.4mm"/>'
+        '<circle id="relative" r="50%"/>'
+        "</svg>"
+    )
+    box = read_outline(svg)  # the first with any area: "flat" is passed over
+    assert box.name.endswith("rect id='box'") and box.area == pytest.approx(1200.0) and len(box.nodes) == 4
+    assert box.outer.min(axis=0) == pytest.approx([10, -60]) and box.outer.max(axis=0) == pytest.approx([40, -20])
+    rounded = read_outline(svg, path_id="rounded")  # ry takes rx's value
+    assert rounded.area == pytest.approx(800 - (4 - np.pi) * 25, rel=1e-5) and len(rounded.nodes) == 8
+    capped = read_outline(svg, path_id="capped")  # rx = ry = 50, each clamped to half its side: an ellipse
+    assert capped.area == pytest.approx(np.pi * 20 * 10, rel=1e-5)
+    disc = read_outline(svg, path_id="disc")
+    assert disc.area == pytest.approx(np.pi * 100, rel=1e-5) and len(disc.nodes) == 4
+    assert disc.outer.max(axis=0) == pytest.approx([15, 5], abs=1e-9)
+    oval = read_outline(svg, path_id="oval")  # turned a quarter: tall
+    assert oval.area == pytest.approx(np.pi * 200, rel=1e-5)
+    assert oval.outer.max(axis=0) == pytest.approx([10, 20], abs=1e-6)
+    assert read_outline(svg, path_id="round").area == pytest.approx(np.pi * 9, rel=1e-5)
+    inch = read_outline(svg, path_id="inch").area
+    assert inch == pytest.approx(np.pi * 96**2, rel=1e-5) and read_outline(svg, path_id="mm").area == pytest.approx(inch)
+    with pytest.raises(MeshError, match="rect id='flat' has no area"):
+        read_outline(svg, path_id="flat")
+    with pytest.raises(MeshError, match=r"circle id='relative': cannot read its r='50%'"):
+        read_outline(svg, path_id="relative")
 
 
 def test_svg_groups_nested_deeper_than_python_recurses(tmp_path):

@@ -1,7 +1,7 @@
 """`gpumorph pair SRC DST -o pair.npz`: a compatible pair from two outlines.
 
 SRC and DST are outline files: .csv/.txt/.xy point lists, .json, .svg (the first closed path,
-or --path ID), .png (the alpha silhouette, or --threshold on luminance). The pair is written
+polygon, rect, circle or ellipse, or --path ID), .png (the alpha silhouette, or --threshold on luminance). The pair is written
 with its provenance (a JSON string under the key "provenance", which MeshPair.load ignores).
 """
 from __future__ import annotations
@@ -44,7 +44,7 @@ def add_pair_command(subparsers) -> argparse.ArgumentParser:
                            f"{MAX_EXAMPLE_TRIANGLES:,})")
     parser.add_argument("--match", metavar="I:J,...",
                         help="landmarks: node I of SRC onto node J of DST (comma-separated), or a file of pairs")
-    parser.add_argument("--path", metavar="ID", help="the id of the SVG <path> or <polygon> to read")
+    parser.add_argument("--path", metavar="ID", help="the id of the SVG shape to read (<path>, <polygon>, <rect>, <circle> or <ellipse>)")
     parser.add_argument("--threshold", type=unit_float, metavar="X",
                         help="PNG: inside where luminance < X (default: alpha >= 0.5)")
     parser.add_argument("--overwrite", action="store_true", help="replace -o if it exists")

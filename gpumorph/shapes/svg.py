@@ -1,5 +1,6 @@
-"""Outlines from SVG: a <path> (commands M L H V C S Q T A Z, absolute and relative) or a
-<polygon>, with the transforms of the element and its ancestors, sampled into a polyline.
+"""Outlines from SVG: a <path> (commands M L H V C S Q T A Z, absolute and relative), a
+<polygon>, or a <rect> (rounded corners too), <circle> or <ellipse> (as the path SVG defines
+each to be), with the transforms of the element and its ancestors, sampled into a polyline.
 
 Straight segments keep exactly their end points; curves are sampled finely (at least every
 1/1000 of the drawing's size), and :mod:`~gpumorph.shapes.correspond` resamples the result by
@@ -23,12 +24,16 @@ _SAMPLES_PER_SIZE = 1000
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 _TRANSFORM = re.compile(r"(matrix|translate|scale|rotate|skewX|skewY)\s*\(([^)]*)\)")
 _ARGS = {"M": 2, "L": 2, "H": 1, "V": 1, "C": 6, "S": 4, "Q": 4, "T": 2, "A": 7, "Z": 0}
+SHAPES = ("path", "polygon", "rect", "circle", "ellipse")
+_LENGTH = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(px|in|cm|mm|pt|pc)?\s*")
+# user units (px) per unit of an absolute length, as CSS defines them
+_UNITS = {None: 1.0, "px": 1.0, "in": 96.0, "cm": 96.0 / 2.54, "mm": 96.0 / 25.4, "pt": 96.0 / 72.0, "pc": 16.0}
 
 
 def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
-    """The first <path> or <polygon> with a closed subpath, or the element with id
-    ``path_id``. Its largest closed subpath is the outline, the closed subpaths inside it its
-    holes."""
+    """The first shape (SHAPES: <path>, <polygon>, <rect>, <circle>, <ellipse>) with a closed
+    subpath, or the element with id ``path_id``. Its largest closed subpath is the outline,
+    the closed subpaths inside it its holes."""
     try:
         root = ET.fromstring(text)
     except ET.ParseError as error:
@@ -36,7 +41,7 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
     ids = []
     for element, matrix in _walk(root, np.eye(3)):
         tag = element.tag.rsplit("}", 1)[-1]
-        if tag not in ("path", "polygon"):
+        if tag not in SHAPES:
             continue
         ident = element.get("id")
         if ident:
@@ -44,17 +49,23 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
         if path_id is not None and ident != path_id:
             continue
         where = f"{path}: {tag}" + (f" id={ident!r}" if ident else "")
-        subpaths = _polygon(element, where) if tag == "polygon" else _parse_path(element.get("d", ""), where)
+        if tag == "polygon":
+            subpaths = _polygon(element, where)
+        else:
+            d = element.get("d", "") if tag == "path" else _basic_shape(element, tag, where)
+            subpaths = _parse_path(d, where)
         closed = [s for s in subpaths if s[2]]
         if not closed:
             if path_id is not None:
-                raise MeshError(f"{where} has no closed subpath (end it with Z)")
+                raise MeshError(f"{where} has no closed subpath (end it with Z)" if tag == "path"
+                                else f"{where} has no area (a width, height or radius of 0)")
             continue
         return _outline(closed, matrix, where)
     if path_id is not None:
         listed = ", ".join(ids[:10]) if ids else "none"
-        raise MeshError(f"{path}: no <path> or <polygon> with id {path_id!r} (ids found: {listed})")
-    raise MeshError(f"{path}: no closed <path> or <polygon> found")
+        raise MeshError(f"{path}: no <path>, <polygon>, <rect>, <circle> or <ellipse> with id {path_id!r} "
+                        f"(ids found: {listed})")
+    raise MeshError(f"{path}: no closed <path>, <polygon>, <rect>, <circle> or <ellipse> found")
 
 
 def _walk(element, matrix):
@@ -207,6 +218,58 @@ def _parse_path(d: str, where: str):
     if segments:
         subpaths.append((segments, start, bool(np.all(current == start))))
     return subpaths
+
+
+def _length(element, name: str, where: str) -> float | None:
+    """The attribute ``name`` as a length in user units (a number, or px, in, cm, mm, pt, pc);
+    None where it is absent or "auto"."""
+    text = element.get(name)
+    if text is None or text.strip() == "auto":
+        return None
+    match = _LENGTH.fullmatch(text)
+    if not match:
+        raise MeshError(f"{where}: cannot read its {name}={text!r} (give a number, or px, in, cm, mm, pt, pc; "
+                        f"not a percentage or em)")
+    value = float(match.group(1)) * _UNITS[match.group(2)]
+    if not math.isfinite(value) or value < 0 and name not in ("x", "y", "cx", "cy"):
+        raise MeshError(f"{where}: its {name}={text!r} is " + ("negative" if value < 0 else "not finite"))
+    return value
+
+
+def _basic_shape(element, tag: str, where: str) -> str:
+    """The path data that SVG defines a <rect>, <circle> or <ellipse> to be ("" for one of no
+    area), its corners or quadrant points the nodes; clockwise on screen, as SVG draws them."""
+    def get(name):
+        value = _length(element, name, where)
+        return 0.0 if value is None else value
+
+    if tag == "rect":
+        x, y, w, h = get("x"), get("y"), get("width"), get("height")
+        rx, ry = _length(element, "rx", where), _length(element, "ry", where)
+        if rx is None:
+            rx = ry
+        if ry is None:
+            ry = rx
+        rx, ry = min(rx or 0.0, w / 2), min(ry or 0.0, h / 2)
+        if w <= 0 or h <= 0:
+            return ""
+        if rx <= 0 or ry <= 0:
+            return f"M{x!r},{y!r} H{x + w!r} V{y + h!r} H{x!r} Z"
+        arc = f"A{rx!r},{ry!r} 0 0 1"
+        return (f"M{x + rx!r},{y!r} H{x + w - rx!r} {arc} {x + w!r},{y + ry!r} V{y + h - ry!r} "
+                f"{arc} {x + w - rx!r},{y + h!r} H{x + rx!r} {arc} {x!r},{y + h - ry!r} V{y + ry!r} "
+                f"{arc} {x + rx!r},{y!r} Z")
+    cx, cy = get("cx"), get("cy")
+    if tag == "circle":
+        rx = ry = get("r")
+    else:  # SVG 2: a missing or "auto" radius of an ellipse takes the other's value
+        rx, ry = _length(element, "rx", where), _length(element, "ry", where)
+        rx, ry = (ry if rx is None else rx) or 0.0, (rx if ry is None else ry) or 0.0
+    if rx <= 0 or ry <= 0:
+        return ""
+    arc = f"A{rx!r},{ry!r} 0 0 1"
+    return (f"M{cx + rx!r},{cy!r} {arc} {cx!r},{cy + ry!r} {arc} {cx - rx!r},{cy!r} "
+            f"{arc} {cx!r},{cy - ry!r} {arc} {cx + rx!r},{cy!r} Z")
 
 
 def _polygon(element, where: str):
