@@ -325,6 +325,24 @@ def test_svg_basic_shapes_are_the_paths_svg_defines(tmp_path):
         read_outline(svg, path_id="relative")
 
 
+def test_svg_outlines_come_from_what_is_drawn(tmp_path):
+    """Illustrator writes a clip path's <rect> in <defs>, Inkscape keeps hidden layers: neither
+    is drawn, so neither is the outline."""
+    svg = tmp_path / "exported.svg"
+    svg.write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg"><defs><clipPath id="clip"><rect width="500" height="500"/>'
+        '</clipPath></defs><symbol id="sym"><circle r="7"/></symbol>'
+        '<g id="layer1" style="fill:red; display: none"><rect width="3" height="3"/></g>'
+        '<rect id="off" width="2" height="2" display="none"/>'
+        '<g clip-path="url(#clip)"><circle id="drawn" cx="50" cy="50" r="40"/></g></svg>'
+    )
+    outline = read_outline(svg)
+    assert outline.name.endswith("circle id='drawn'") and outline.area == pytest.approx(np.pi * 1600, rel=1e-5)
+    for hidden in ("off", "clip", "sym"):
+        with pytest.raises(MeshError, match=f"the element with id '{hidden}' is not drawn"):
+            read_outline(svg, path_id=hidden)
+
+
 def test_svg_groups_nested_deeper_than_python_recurses(tmp_path):
     svg = tmp_path / "deep.svg"
     depth = 5000

@@ -62,18 +62,36 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
             continue
         return _outline(closed, matrix, where)
     if path_id is not None:
+        if any(element.get("id") == path_id for element in root.iter()):
+            raise MeshError(f"{path}: the element with id {path_id!r} is not drawn (it is inside <defs>, a "
+                            f"<clipPath>, <mask>, <symbol> or the like, or hidden by display: none)")
         listed = ", ".join(ids[:10]) if ids else "none"
         raise MeshError(f"{path}: no <path>, <polygon>, <rect>, <circle> or <ellipse> with id {path_id!r} "
                         f"(ids found: {listed})")
     raise MeshError(f"{path}: no closed <path>, <polygon>, <rect>, <circle> or <ellipse> found")
 
 
+# Containers whose contents are not drawn where they stand (a clip path's rectangle, a symbol,
+# a gradient): an outline is never taken from inside them.
+_NOT_DRAWN = ("defs", "clipPath", "mask", "marker", "pattern", "symbol", "metadata", "title", "desc", "style",
+              "linearGradient", "radialGradient", "filter")
+_HIDDEN = re.compile(r"(?:^|;)\s*display\s*:\s*none\s*(?:;|$)")
+
+
+def _hidden(element) -> bool:
+    """display="none" (as an attribute or in style): the element and its children are not drawn."""
+    return element.get("display", "").strip() == "none" or bool(_HIDDEN.search(element.get("style", "")))
+
+
 def _walk(element, matrix):
-    """(element, its full transform) for the element and its descendants, in document order."""
+    """(element, its full transform) for the element and its descendants that are drawn, in
+    document order (not inside _NOT_DRAWN containers, not hidden by display: none)."""
     # a stack, not recursion: groups nested thousands deep are still read
     stack = [(element, matrix)]
     while stack:
         element, matrix = stack.pop()
+        if not isinstance(element.tag, str) or element.tag.rsplit("}", 1)[-1] in _NOT_DRAWN or _hidden(element):
+            continue
         matrix = matrix @ _parse_transform(element.get("transform", ""))
         yield element, matrix
         stack.extend((child, matrix) for child in reversed(element))
