@@ -303,7 +303,7 @@ def test_svg_basic_shapes_are_the_paths_svg_defines(tmp_path):
         '<circle id="relative" r="50%"/>'
         "</svg>"
     )
-    box = read_outline(svg)  # the first with any area: "flat" is passed over
+    box = read_outline(svg)  # no path or polygon: the first basic shape with any area ("flat" has none)
     assert box.name.endswith("rect id='box'") and box.area == pytest.approx(1200.0) and len(box.nodes) == 4
     assert box.outer.min(axis=0) == pytest.approx([10, -60]) and box.outer.max(axis=0) == pytest.approx([40, -20])
     rounded = read_outline(svg, path_id="rounded")  # ry takes rx's value
@@ -341,6 +341,20 @@ def test_svg_outlines_come_from_what_is_drawn(tmp_path):
     for hidden in ("off", "clip", "sym"):
         with pytest.raises(MeshError, match=f"the element with id '{hidden}' is not drawn"):
             read_outline(svg, path_id=hidden)
+
+
+def test_svg_paths_win_over_a_background_rectangle(tmp_path):
+    """Drawings often start with a background <rect> (width="100%" or the page's size): the
+    first path or polygon is the outline, as before rects were read; a rect only where the
+    file has no path or polygon."""
+    svg = tmp_path / "drawing.svg"
+    for background in ('<rect width="100%" height="100%" fill="white"/>', '<rect width="800" height="600"/>'):
+        svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg">{background}'
+                       '<polygon id="shape" points="0,0 4,0 0,3"/><circle r="5"/></svg>')
+        assert read_outline(svg).name.endswith("polygon id='shape'")
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><rect width="100%" height="50"/></svg>')
+    with pytest.raises(MeshError, match=r"no closed .* found; passed over rect: cannot read its width='100%'"):
+        read_outline(svg)
 
 
 def test_svg_groups_nested_deeper_than_python_recurses(tmp_path):

@@ -1,8 +1,8 @@
 """`gpumorph pair SRC DST -o pair.npz`: a compatible pair from two outlines.
 
-SRC and DST are outline files: .csv/.txt/.xy point lists, .json, .svg (the first closed path,
-polygon, rect, circle or ellipse, or --path ID), .png (the alpha silhouette, or --threshold on luminance). The pair is written
-with its provenance (a JSON string under the key "provenance", which MeshPair.load ignores).
+SRC and DST are outline files: .csv/.txt/.xy point lists, .json, .svg (the first closed path or
+polygon, else the first rect, circle or ellipse, or --path ID), .png (the alpha silhouette, or
+--threshold on luminance). The pair is written with its provenance (a JSON string under the key "provenance", which MeshPair.load ignores).
 """
 from __future__ import annotations
 

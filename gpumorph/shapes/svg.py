@@ -31,14 +31,15 @@ _UNITS = {None: 1.0, "px": 1.0, "in": 96.0, "cm": 96.0 / 2.54, "mm": 96.0 / 25.4
 
 
 def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
-    """The first shape (SHAPES: <path>, <polygon>, <rect>, <circle>, <ellipse>) with a closed
-    subpath, or the element with id ``path_id``. Its largest closed subpath is the outline,
-    the closed subpaths inside it its holes."""
+    """The element with id ``path_id``, or else the first drawn <path> or <polygon> with a
+    closed subpath, or, where there is none, the first <rect>, <circle> or <ellipse> of some
+    area (so that a background rectangle does not win over the drawing's paths). Its largest
+    closed subpath is the outline, the closed subpaths inside it its holes."""
     try:
         root = ET.fromstring(text)
     except ET.ParseError as error:
         raise MeshError(f"{path}: not a readable SVG file ({error})") from None
-    ids = []
+    ids, basic, passed = [], None, None
     for element, matrix in _walk(root, np.eye(3)):
         tag = element.tag.rsplit("}", 1)[-1]
         if tag not in SHAPES:
@@ -49,18 +50,29 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
         if path_id is not None and ident != path_id:
             continue
         where = f"{path}: {tag}" + (f" id={ident!r}" if ident else "")
-        if tag == "polygon":
-            subpaths = _polygon(element, where)
+        if tag in ("path", "polygon"):
+            subpaths = _polygon(element, where) if tag == "polygon" else _parse_path(element.get("d", ""), where)
+        elif path_id is None and basic is not None:
+            continue
         else:
-            d = element.get("d", "") if tag == "path" else _basic_shape(element, tag, where)
-            subpaths = _parse_path(d, where)
+            try:
+                subpaths = _parse_path(_basic_shape(element, tag, where), where)
+            except MeshError as error:  # e.g. a background rect of width="100%"
+                if path_id is not None:
+                    raise
+                passed = passed or str(error)
+                continue
         closed = [s for s in subpaths if s[2]]
         if not closed:
             if path_id is not None:
                 raise MeshError(f"{where} has no closed subpath (end it with Z)" if tag == "path"
                                 else f"{where} has no area (a width, height or radius of 0)")
             continue
-        return _outline(closed, matrix, where)
+        if tag in ("path", "polygon") or path_id is not None:
+            return _outline(closed, matrix, where)
+        basic = (closed, matrix, where)
+    if basic is not None:
+        return _outline(*basic)
     if path_id is not None:
         if any(element.get("id") == path_id for element in root.iter()):
             raise MeshError(f"{path}: the element with id {path_id!r} is not drawn (it is inside <defs>, a "
@@ -68,7 +80,8 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
         listed = ", ".join(ids[:10]) if ids else "none"
         raise MeshError(f"{path}: no <path>, <polygon>, <rect>, <circle> or <ellipse> with id {path_id!r} "
                         f"(ids found: {listed})")
-    raise MeshError(f"{path}: no closed <path>, <polygon>, <rect>, <circle> or <ellipse> found")
+    raise MeshError(f"{path}: no closed <path>, <polygon>, <rect>, <circle> or <ellipse> found"
+                    + (f"; passed over {passed.removeprefix(f'{path}: ')}" if passed else ""))
 
 
 # Containers whose contents are not drawn where they stand (a clip path's rectangle, a symbol,
