@@ -170,6 +170,27 @@ def test_point_list_and_json_readers(tmp_path):
     assert read_outline(tmp_path / "b.json").area == pytest.approx(9 - 0.5)
 
 
+def test_point_lists_as_spreadsheets_write_them(tmp_path):
+    """Excel's "CSV UTF-8" starts with a byte-order mark: its first point was taken for a
+    header and silently dropped (a square became a triangle). Quoted cells are numbers; a
+    first line with any number in it is a point, never a header; a blank line that splits an
+    outline says so."""
+    square = "0,0\n4,0\n4,3\n0,3\n"
+    (tmp_path / "bom.csv").write_bytes(b"\xef\xbb\xbf" + square.encode())
+    assert read_outline(tmp_path / "bom.csv").area == pytest.approx(12.0)
+    (tmp_path / "bom.json").write_bytes(b"\xef\xbb\xbf[[0, 0], [4, 0], [4, 3]]")
+    assert read_outline(tmp_path / "bom.json").area == pytest.approx(6.0)
+    (tmp_path / "quoted.csv").write_text('"x","y"\n' + "".join(f'"{a}","{b}"\n' for a, b in
+                                                               (p.split(",") for p in square.split())))
+    assert read_outline(tmp_path / "quoted.csv").area == pytest.approx(12.0)
+    (tmp_path / "typo.csv").write_text("0,0a\n" + square[4:])
+    with pytest.raises(MeshError, match=r"typo.csv line 1: cannot read '0,0a' as x,y numbers"):
+        read_outline(tmp_path / "typo.csv")
+    (tmp_path / "split.csv").write_text("# a comment\n0,0\n4,0\n\n4,3\n0,3\n")
+    with pytest.raises(MeshError, match=r"split.csv lines 2-3: the outline has 2 distinct point\(s\).* a blank line ends a ring"):
+        read_outline(tmp_path / "split.csv")
+
+
 def test_svg_reader_commands_and_transforms(tmp_path):
     svg = tmp_path / "shapes.svg"
     svg.write_text(

@@ -66,13 +66,20 @@ def read_outline(path: str | os.PathLike, *, path_id: str | None = None, thresho
 
 def _decoded(path: pathlib.Path, data: bytes) -> str:
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")  # a spreadsheet's "CSV UTF-8" starts with a byte-order mark
     except UnicodeDecodeError:
         raise MeshError(f"{path}: not a text file (cannot decode it as UTF-8)") from None
 
 
+def _number(part: str) -> float | None:
+    try:
+        return float(part.strip("\"'"))  # spreadsheets may quote every cell
+    except ValueError:
+        return None
+
+
 def _point_rings(path: pathlib.Path, text: str) -> list[np.ndarray]:
-    rings, current = [], []
+    rings, current, lines = [], [], []  # lines: each ring's first and last line numbers
     header_allowed = True
     for number, line in enumerate(text.splitlines(), start=1):
         body = line.split("#", 1)[0].strip()
@@ -82,21 +89,29 @@ def _point_rings(path: pathlib.Path, text: str) -> list[np.ndarray]:
                 current = []
             continue
         parts = [p for p in _SEPARATOR.split(body) if p]
-        try:
-            values = [float(p) for p in parts]
-        except ValueError:
-            if header_allowed:
+        values = [_number(p) for p in parts]
+        if any(v is None for v in values):
+            if header_allowed and all(v is None for v in values):  # a header such as "x,y"
                 header_allowed = False
                 continue
             raise MeshError(f"{path} line {number}: cannot read {body!r} as x,y numbers") from None
         header_allowed = False
         if len(values) != 2:
             raise MeshError(f"{path} line {number}: expected 2 numbers (x, y), got {len(values)}")
+        if not current:
+            lines.append([number, number])
+        lines[-1][1] = number
         current.append(values)
     if current:
         rings.append(current)
     if not rings:
         raise MeshError(f"{path}: no points (one x,y pair per line expected)")
+    for k, (ring, (first, last)) in enumerate(zip(rings, lines)):
+        if len(rings) > 1 and len({tuple(p) for p in ring}) < 3:
+            what = "the outline" if k == 0 else f"hole {k - 1}"
+            raise MeshError(f"{path} lines {first}-{last}: {what} has {len({tuple(p) for p in ring})} distinct "
+                            f"point(s), and a ring needs at least 3; a blank line ends a ring (the next is a "
+                            f"hole), so keep an outline's points together")
     return [np.array(r, dtype=np.float64) for r in rings]
 
 
