@@ -607,12 +607,24 @@ def bad_files(tmp_path, kind):
 
 
 @pytest.mark.parametrize("kind, error", [("z", r": vertex 2 has z = 0\.5"),
-                                         ("quad", r".*face 1 has 4 vertices; only triangles")])
+                                         ("quad", r".*face 1 has 4 vertices; only triangles are supported: "
+                                                  r"triangulate the mesh \(Blender: Triangulate Faces")])
 @pytest.mark.parametrize("k", range(4))
 def test_nonzero_z_and_quads_are_rejected_in_every_format(tmp_path, kind, error, k):
     path = bad_files(tmp_path, kind)[k]
     with pytest.raises(MeshError, match=esc(path) + error):
         MeshPair.load(path, path)
+
+
+@pytest.mark.parametrize("name, text", [("bom.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n"),
+                                        ("bom.off", "OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n3 0 2 3\n")])
+def test_a_byte_order_mark_is_not_part_of_the_first_line(tmp_path, name, text):
+    """Windows editors start UTF-8 files with a byte-order mark: the OBJ reader took its first
+    vertex line for an unknown one and lost the vertex ("face 1 refers to vertex 4")."""
+    path = tmp_path / name
+    path.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    pair = MeshPair.load(path, path)
+    assert pair.source.shape == (4, 2) and pair.triangles.shape == (2, 3)
 
 
 def test_off_with_comments_colours_and_counts_on_the_header_line(tmp_path):

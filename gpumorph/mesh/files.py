@@ -25,6 +25,8 @@ _INT64 = np.iinfo(np.int64)
 _PIECE = 1 << 24
 
 LIMIT_HINT = "--max-input to raise it"
+# what a face of more than three corners is told: the readers take triangles only
+TRIANGLES_ONLY = "only triangles are supported: triangulate the mesh (Blender: Triangulate Faces in the export)"
 """What the size-limit messages say to do, by default (the command line's option)."""
 
 _KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a pipe (FIFO)"), (stat.S_ISCHR, "a character device"),

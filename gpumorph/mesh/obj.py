@@ -8,12 +8,13 @@ import pathlib
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import DEFAULT_MAX_INPUT_BYTES, floats, numbers, read_bytes, text_sniff, write_text_mesh
+from gpumorph.mesh.files import (DEFAULT_MAX_INPUT_BYTES, TRIANGLES_ONLY, floats, numbers, read_bytes, text_sniff,
+                                  write_text_mesh)
 
 
 def read_obj(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (n, 3) float64, triangles (m, 3) int64, 0-based), in file order."""
-    text = data.decode("utf-8", errors="replace").replace("\\\n", " ")
+    text = data.decode("utf-8-sig", errors="replace").replace("\\\n", " ")
     xs, ys, zs, v_lines = [], [], [], []
     corners: list[str] = []
     f_lines: list[int] = []
@@ -36,7 +37,7 @@ def read_obj(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
             if len(parts) != 4:
                 raise MeshError(
                     f"{path} line {lineno}: face {len(f_lines)} has {len(parts) - 1} vertices; "
-                    f"only triangles are supported"
+                    f"{TRIANGLES_ONLY}"
                 )
             corners.extend(parts[1:])
             f_lines.append(lineno)
@@ -79,7 +80,7 @@ def read_obj_uv(path, data: bytes) -> np.ndarray | None:
     ``vt``. Only per-vertex coordinates are kept: a MeshError where some vertex has corners with
     different (u, v) (a texture seam), a corner without one while others have one, or a ``vt``
     index out of range. Vertices are in file order, as :func:`read_obj` gives them."""
-    text = data.decode("utf-8", errors="replace").replace("\\\n", " ")
+    text = data.decode("utf-8-sig", errors="replace").replace("\\\n", " ")
     us, vs, vt_lines = [], [], []
     n_vertices = 0
     vertex_tokens, uv_tokens, f_lines, f_seen = [], [], [], []

@@ -6,14 +6,14 @@ import re
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import floats, numbers, quoted, write_text_mesh
+from gpumorph.mesh.files import TRIANGLES_ONLY, floats, numbers, quoted, write_text_mesh
 
 _OFF_HEADERS = ("OFF", "COFF", "NOFF", "CNOFF", "STOFF", "STCOFF", "STNOFF")
 
 
 def read_off(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (n, 3) float64, triangles (m, 3) int64), in file order."""
-    text = data.decode("utf-8", errors="replace")
+    text = data.decode("utf-8-sig", errors="replace")
     if "#" in text:
         text = re.sub(r"#[^\n\r]*", "", text)
     lines = [line for line in text.splitlines() if line and not line.isspace()]
@@ -74,7 +74,7 @@ def _off_faces(path, rows: list[str]) -> np.ndarray:
         parts = row.split()
         if parts[0] != "3":
             count = parts[0] if len(parts[0]) <= 12 else quoted(parts[0])
-            raise MeshError(f"{path}: face {t} has {count} vertices; only triangles are supported")
+            raise MeshError(f"{path}: face {t} has {count} vertices; {TRIANGLES_ONLY}")
         if len(parts) < 4:
             raise MeshError(f"{path}: face {t} lists fewer than 3 vertex indices")
         corners.extend(parts[1:4])

@@ -7,7 +7,7 @@ import struct
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import quoted, write_text_mesh
+from gpumorph.mesh.files import TRIANGLES_ONLY, quoted, write_text_mesh
 
 _PLY_TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
@@ -163,7 +163,7 @@ def _ascii_elements(path, values: np.ndarray, elements):
                 if list_type:
                     c = _list_length(path, elem, k, float(values[pos]))
                     if elem == "face" and name in ("vertex_indices", "vertex_index") and c != 3:
-                        raise MeshError(f"{path}: face {k} has {c} vertices; only triangles are supported")
+                        raise MeshError(f"{path}: face {k} has {c} vertices; {TRIANGLES_ONLY}")
                     if pos + 1 + c > len(values):
                         raise MeshError(f"{path}: the file ends early, in {elem} {k}")
                     out[name].append(values[pos + 1 : pos + 1 + c])
@@ -221,7 +221,7 @@ def _binary_elements(path, body: bytes, elements, byte_order: str):
                         pos += struct.calcsize(fmt)
                         if elem == "face" and name in ("vertex_indices", "vertex_index") and c != 3:
                             raise MeshError(
-                                f"{path}: face {k} has {c} vertices; only triangles are supported"
+                                f"{path}: face {k} has {c} vertices; {TRIANGLES_ONLY}"
                             )
                         if pos + c * np.dtype(item).itemsize > len(body):
                             raise struct.error
