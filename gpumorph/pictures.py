@@ -38,8 +38,10 @@ def read_picture(source: str | os.PathLike | bytes) -> np.ndarray | None:
         upright = ImageOps.exif_transpose(picture)
         if upright.mode in _TO_RGB:
             upright = upright.convert("RGB")
-        elif upright.mode in ("P", "PA"):  # a palette, perhaps with transparent entries
-            upright = upright.convert("RGBA")
+        elif upright.mode == "PA" or upright.mode == "P" and "transparency" in upright.info:
+            upright = upright.convert("RGBA")  # a palette with transparent entries
+        elif upright.mode == "P":
+            upright = upright.convert("RGB")  # an opaque palette: no alpha channel to trace
         elif upright.mode == "1":
             upright = upright.convert("L")
         array = np.asarray(upright)

@@ -245,6 +245,29 @@ def test_png_reader_alpha_threshold_and_holes(tmp_path):
         read_outline(tmp_path / "junk.png")
 
 
+@pytest.mark.parametrize("suffix", [".jpg", ".webp", ".bmp", ".tif", ".gif"])
+def test_silhouettes_from_other_pictures(tmp_path, suffix):
+    """A scanned drawing is a JPEG, not a PNG: dark on light, traced by luminance like a PNG
+    without alpha."""
+    from PIL import Image
+
+    grey = np.full((60, 80), 250, np.uint8)
+    grey[10:40, 20:70] = 5  # a dark 50 x 30 block
+    Image.fromarray(grey).save(tmp_path / f"scan{suffix}")
+    block = read_outline(tmp_path / f"scan{suffix}")
+    assert block.area == pytest.approx(50 * 30, rel=0.03) and not block.holes
+
+
+def test_an_opaque_alpha_channel_is_no_silhouette(tmp_path):
+    """An RGBA export whose alpha is 255 everywhere traced the whole image's border; its
+    luminance holds the drawing."""
+    rgba = np.full((60, 80, 4), 250, np.uint8)
+    rgba[..., 3] = 255
+    rgba[10:40, 20:70, :3] = 5
+    iio.imwrite(tmp_path / "opaque.png", rgba)
+    assert read_outline(tmp_path / "opaque.png").area == pytest.approx(50 * 30, rel=0.03)
+
+
 def test_png_silhouettes_are_read_as_viewers_show_them(tmp_path):
     """A PNG with an EXIF orientation is traced upright, as its texture is read (pictures.py):
     a pair made from it and textured from it (--uv pixels) line up."""

@@ -1,8 +1,8 @@
 """`gpumorph pair SRC DST -o pair.npz`: a compatible pair from two outlines.
 
 SRC and DST are outline files: .csv/.txt/.xy point lists, .json, .svg (the first closed path or
-polygon, else the first rect, circle or ellipse, or --path ID), .png (the alpha silhouette, or
---threshold on luminance). The pair is written with its provenance (a JSON string under the key "provenance", which MeshPair.load ignores).
+polygon, else the first rect, circle or ellipse, or --path ID), .png or another picture (the
+alpha silhouette, or --threshold on luminance). The pair is written with its provenance (a JSON string under the key "provenance", which MeshPair.load ignores).
 """
 from __future__ import annotations
 
@@ -30,7 +30,8 @@ def add_pair_command(subparsers) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "pair", help="build a compatible pair from two outlines (point list, JSON, SVG or PNG)",
         description="Build compatible triangulations of two outlines, valid in both, and write them as a pair.")
-    parser.add_argument("source", metavar="SRC", help="source outline: .csv/.txt/.xy, .json, .svg or .png")
+    parser.add_argument("source", metavar="SRC",
+                        help="source outline: .csv/.txt/.xy, .json, .svg, or a picture (.png, .jpg, ...)")
     parser.add_argument("target", metavar="DST", help="target outline, any of the same kinds")
     parser.add_argument("-o", "--output", required=True, help="the pair file to write (.npz)")
     parser.add_argument("--points", type=bounded_int(3, MAX_OUTLINE_POINTS, "", POINTS_WHY), metavar="N",

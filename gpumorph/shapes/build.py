@@ -92,7 +92,7 @@ def compatible_pair(
 ) -> MeshPair:
     """A compatible pair of triangulations of two outlines, valid in both.
 
-    src, dst: outline files (.csv/.txt/.xy point lists, .json, .svg, .png), Outline objects,
+    src, dst: outline files (.csv/.txt/.xy point lists, .json, .svg, .png and other pictures), Outline objects,
         (n, 2) arrays of the outer ring, or {"outer": ..., "holes": [...]} dicts.
     points: points on each resampled outline (default: enough for triangles of even size,
         between 12 and 256). The mesh's first vertices are these points, outline then holes.

@@ -1,7 +1,8 @@
 """Outlines from images: the silhouette of a PNG's alpha channel (or of a luminance
 threshold), traced by marching squares and simplified.
 
-Inside is alpha >= 1/2 or, with ``threshold`` X (or in an image without alpha, X = 1/2),
+Inside is alpha >= 1/2 or, with ``threshold`` X (or in an image without alpha, or whose alpha
+is opaque everywhere, X = 1/2),
 luminance < X after compositing over white: a dark drawing on a light ground. The largest
 4-connected region is the shape; the regions of background it encloses are its holes, except
 those smaller than ``MIN_HOLE_FRACTION`` of its area (filled: specks, not holes). Pixel (row r,
@@ -78,7 +79,7 @@ def silhouette_field(image: np.ndarray, threshold, path) -> tuple[np.ndarray, fl
     has_alpha = channels in (2, 4)
     colour = x[..., :-1] if has_alpha else x
     alpha = x[..., -1] if has_alpha else np.ones(x.shape[:2])
-    if threshold is None and has_alpha:
+    if threshold is None and has_alpha and (alpha < 0.5).any():
         return alpha, 0.5, "alpha >= 0.5"
     if threshold is not None and not 0.0 <= threshold <= 1.0:
         raise MeshError(f"{path}: --threshold must lie in [0, 1], got {threshold}")

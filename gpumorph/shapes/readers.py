@@ -22,7 +22,7 @@ from gpumorph.shapes.outline import Outline, make_outline
 POINT_SUFFIXES = (".csv", ".txt", ".xy")
 JSON_SUFFIXES = (".json",)
 SVG_SUFFIXES = (".svg",)
-IMAGE_SUFFIXES = (".png",)
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp", ".bmp", ".tif", ".tiff", ".gif")  # silhouettes
 SUFFIXES = POINT_SUFFIXES + JSON_SUFFIXES + SVG_SUFFIXES + IMAGE_SUFFIXES
 
 _SEPARATOR = re.compile(r"[,;\s]+")
