@@ -324,6 +324,7 @@ def test_frame_paths_and_indices_are_checked():
     ({"quality": 11}, r"quality 11 must be a whole number from 0 to 10"),
     ({"wireframe": "yes"}, r"wireframe must be True or False, got 'yes'"),
     ({"highlight_degenerate": 1}, r"highlight_degenerate must be True or False, got 1"),
+    ({"colormap": ["cyclic"]}, r"colormap \['cyclic'\] is not one of cyclic, sequential, sequential-frame \(or a Colormap\)"),
 ])
 def test_render_settings_refuse_what_int_and_bool_would_bend(options, message):
     """int() cut 2.5 samples to 2 and took True as 1; bool() took "yes" (and "no") as True."""
@@ -335,6 +336,16 @@ def test_render_settings_refuse_what_int_and_bool_would_bend(options, message):
     settings = render_settings("out.mp4", size=(np.int64(64), 48.0), samples=np.int32(2), quality=5,
                                wireframe=np.bool_(True))
     assert settings["size"] == (64, 48) and settings["samples"] == 2 and settings["wireframe"] is True
+
+
+def test_a_solid_colormap_is_three_numbers_in_0_1():
+    from gpumorph.export import render_settings
+    from gpumorph.render import solid_colormap
+
+    assert render_settings("out.mp4", colormap=solid_colormap((1, 0.5, 0)))["colormap"].name == "solid"
+    for bad in ((1, 2, 0), (1, 0), "red", None, (np.nan, 0, 0)):
+        with pytest.raises(UsageError, match="fill colour .* must be three numbers in"):
+            solid_colormap(bad)
 
 
 def test_the_sampled_measures_take_a_morph_and_say_so():

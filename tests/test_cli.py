@@ -141,6 +141,27 @@ def test_render_warns_when_no_morph_without_degenerate_triangles_exists(tmp_path
     assert "not coherent" not in capsys.readouterr().err
 
 
+def test_render_fill_draws_the_shape_in_one_colour(tmp_path, capsys):
+    """--fill: the shape itself morphing, in the artwork's colour: without MSAA every pixel is
+    the fill or the background; a fill with --colormap, or a transparent fill, is refused."""
+    import imageio.v3 as iio
+
+    common = ["--example", "ring", "--example-size", "300", "--count", "3", "--size", "96x64", "--device", "cpu",
+              "--samples", "0"]
+    assert main(["render", *common, "-o", str(tmp_path / "f_#.png"), "--fill", "#cc3322"]) == 0
+    for k in range(3):
+        colours, counts = np.unique(iio.imread(tmp_path / f"f_{k}.png").reshape(-1, 3), axis=0, return_counts=True)
+        assert [tuple(c) for c in colours] == [(204, 51, 34), (255, 255, 255)] and counts.min() > 300
+    capsys.readouterr()
+    for extra, message in ((["--fill", "red", "--colormap", "sequential"], "--fill red and --colormap sequential"),
+                           (["--fill", "none"], "--fill none: give a colour"),
+                           (["--fill", "2,0,0"], "colour '2,0,0'")):
+        assert main(["render", *common, "-o", str(tmp_path / "bad" / "f_#.png"), *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and message in err, err
+    assert not (tmp_path / "bad").exists()
+
+
 def test_render_says_when_it_drew_with_fewer_msaa_samples_than_asked(tmp_path, capsys, gl_context):
     from gpumorph.render import msaa_samples
 

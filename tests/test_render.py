@@ -125,8 +125,14 @@ def test_covered_pixels_on_an_opaque_background(ctx):
     assert covered == pytest.approx(1.3 * 1.3 / (2.0 / 200) ** 2, rel=0.01)
 
 
-@pytest.mark.parametrize("colormap", ["cyclic", "sequential", "sequential-frame"])
+@pytest.mark.parametrize("colormap", ["cyclic", "sequential", "sequential-frame", "solid"])
 def test_centroid_colours_match_the_colormap_of_t_times_a(ctx, colormap):
+    from gpumorph.render import solid_colormap
+
+    if colormap == "solid":  # render --fill: one colour whatever the angle
+        colormap = solid_colormap((0.8, 0.2, 0.6))
+        np.testing.assert_allclose(colormap_colors(colormap, [-40.0, 0.0, 3.0], 0.7), [[0.8, 0.2, 0.6]] * 3,
+                                   atol=1e-6)
     rng = np.random.default_rng(7)
     V, F = grid(8)
     angles = rng.uniform(-3 * math.pi, 4 * math.pi, len(F))

@@ -43,7 +43,7 @@ from gpumorph.export.frames import MAX_FRAMES
 from gpumorph.farm import DEFAULT_CHUNK_SIZE, DEFAULT_RETRIES
 from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshPair
 from gpumorph.morph import ANGLE_MODES, WEIGHT_MODES, parse_anchor
-from gpumorph.render import BACKENDS, COLORMAPS
+from gpumorph.render import BACKENDS, COLORMAPS, solid_colormap
 from gpumorph.solve import SOLVERS
 
 __all__ = [
@@ -215,6 +215,9 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--colormap", choices=tuple(COLORMAPS), default="cyclic",
                        help="cyclic: angle t*a, one turn per cycle (default); sequential: over the morph's "
                             "angle range; sequential-frame: over each frame's range")
+    group.add_argument("--fill", default=None, metavar="COLOUR",
+                       help="every triangle in this colour instead of a colormap (a name, #rrggbb or r,g,b in "
+                            "[0, 1]): the shape itself morphing")
     group.add_argument("--wireframe", action="store_true", help="draw the mesh edges")
     group.add_argument("--highlight-degenerate", action=argparse.BooleanOptionalAction, default=True,
                        help="draw triangles with signed area <= 0 in the highlight colour (default on)")
@@ -359,6 +362,18 @@ def check_render_output(args) -> None:
         check_new_file(args.output, args.overwrite, make_folders=True, touch=touch)
 
 
+def fill_colormap(args):
+    """--colormap's name, or the solid colormap of --fill (not both)."""
+    if getattr(args, "fill", None) is None:
+        return args.colormap
+    if args.colormap != "cyclic":
+        raise UsageError(f"--fill {args.fill} and --colormap {args.colormap}: give one, not both")
+    color = parse_color(args.fill)
+    if color is None:
+        raise UsageError(f"--fill {args.fill}: give a colour (a transparent mesh draws nothing)")
+    return solid_colormap(color)
+
+
 def render_settings_from(args) -> dict:
     """The checked drawing settings (export.render_settings) of the parsed render options."""
     return render_settings(
@@ -368,7 +383,7 @@ def render_settings_from(args) -> dict:
         view=parse_view(args.view) if args.view is not None else None,
         fps=args.fps,
         quality=args.quality,
-        colormap=args.colormap,
+        colormap=fill_colormap(args),
         wireframe=args.wireframe,
         highlight_degenerate=args.highlight_degenerate,
         background=parse_color(args.background),

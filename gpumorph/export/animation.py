@@ -21,7 +21,6 @@ from gpumorph.export.video import DEFAULT_PRESET, PRESETS, check_fps
 from gpumorph.morph.sequence import frame_bounds, renders_on_device, solved_frames
 from gpumorph.render import (
     BACKENDS,
-    COLORMAPS,
     DEFAULT_BACKGROUND,
     Renderer,
     Texturing,
@@ -30,6 +29,7 @@ from gpumorph.render import (
     check_view,
     create_context,
     fit_view,
+    get_colormap,
 )
 
 __all__ = ["fit_frames", "frame_colouring", "make_renderer", "render_animation", "render_items", "render_settings"]
@@ -52,8 +52,7 @@ def render_settings(output, *, size=(1280, 720), samples: int = 4, view=None, fp
     """
     kind = output_kind(output)
     size = as_size(size)
-    if colormap not in COLORMAPS:
-        raise UsageError(f"colormap {colormap!r} is not one of {', '.join(COLORMAPS)}")
+    get_colormap(colormap)  # a name of COLORMAPS, or a Colormap (render.solid_colormap: --fill)
     background = as_color(background)
     fps = check_fps(kind, fps)
     if quality is not None and not (is_whole(quality) and 0 <= quality <= 10):

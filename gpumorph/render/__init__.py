@@ -14,7 +14,7 @@ colours, the back-face test), ``programs`` (GL programs from gpumorph.shaders), 
 (the Renderer), ``yuv420`` (the GPU YUV 4:2:0 pass), ``gl_interop`` (CUDA vertices into GL),
 ``texture`` (images and UVs of textured morphs: :class:`Texturing`) and ``texture_draw`` (their draw).
 """
-from gpumorph.render.colormaps import COLORMAPS, Colormap, colormap_colors, colormap_range, get_colormap
+from gpumorph.render.colormaps import COLORMAPS, Colormap, colormap_colors, colormap_range, get_colormap, solid_colormap
 from gpumorph.render.context import (
     BACKENDS,
     REQUIRED_GL_VERSION,
@@ -103,6 +103,7 @@ __all__ = [
     "msaa_samples",
     "pixel_uv",
     "premultiply",
+    "solid_colormap",
     "uv_for",
     "vertex_bounds",
 ]

@@ -9,7 +9,7 @@ import numpy as np
 
 from gpumorph.errors import UsageError
 
-__all__ = ["COLORMAPS", "Colormap", "colormap_colors", "colormap_range", "get_colormap"]
+__all__ = ["COLORMAPS", "Colormap", "colormap_colors", "colormap_range", "get_colormap", "solid_colormap"]
 
 def _oklab_to_linear_srgb(lab: np.ndarray) -> np.ndarray:
     L, a, b = lab[..., 0], lab[..., 1], lab[..., 2]
@@ -99,13 +99,26 @@ COLORMAPS = {
 
 
 def get_colormap(colormap) -> Colormap:
-    """A name from :data:`COLORMAPS` (or a :class:`Colormap`) -> :class:`Colormap`."""
+    """A name from :data:`COLORMAPS` (or a :class:`Colormap`, e.g. :func:`solid_colormap`'s) ->
+    :class:`Colormap`."""
     if isinstance(colormap, Colormap):
         return colormap
-    if colormap not in COLORMAPS:
-        raise UsageError(f"colormap {colormap!r} is not one of {', '.join(COLORMAPS)}")
+    if not isinstance(colormap, str) or colormap not in COLORMAPS:
+        raise UsageError(f"colormap {colormap!r} is not one of {', '.join(COLORMAPS)} (or a Colormap)")
     span, build = COLORMAPS[colormap]
     return Colormap(name=colormap, table=build().astype(np.float32), span=span)
+
+
+def solid_colormap(color) -> Colormap:
+    """Every triangle in one colour, (r, g, b) sRGB in [0, 1] (``render --fill``): a two-entry
+    table of that colour, whatever the angles."""
+    try:
+        rgb = np.array([float(v) for v in color], dtype=np.float64)
+    except (TypeError, ValueError):
+        rgb = None
+    if rgb is None or rgb.shape != (3,) or not np.all((rgb >= 0.0) & (rgb <= 1.0)):
+        raise UsageError(f"fill colour {color!r} must be three numbers in [0, 1]")
+    return Colormap(name="solid", table=np.array([rgb, rgb], dtype=np.float32), span="morph")
 
 
 def colormap_range(colormap, angles, t: float) -> tuple[float, float]:
