@@ -399,6 +399,9 @@ def test_svg_paths_win_over_a_background_rectangle(tmp_path):
     svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><rect width="100%" height="50"/></svg>')
     with pytest.raises(MeshError, match=r"no closed .* found; passed over rect: cannot read its width='100%'"):
         read_outline(svg)
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><text x="0" y="10">Logo</text></svg>')
+    with pytest.raises(MeshError, match=r"no closed .* found; its <text> is not an outline: convert it to paths"):
+        read_outline(svg)
 
 
 def test_svg_groups_nested_deeper_than_python_recurses(tmp_path):

@@ -81,7 +81,19 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
         raise MeshError(f"{path}: no <path>, <polygon>, <rect>, <circle> or <ellipse> with id {path_id!r} "
                         f"(ids found: {listed})")
     raise MeshError(f"{path}: no closed <path>, <polygon>, <rect>, <circle> or <ellipse> found"
-                    + (f"; passed over {passed.removeprefix(f'{path}: ')}" if passed else ""))
+                    + (f"; passed over {passed.removeprefix(f'{path}: ')}" if passed else "") + _hint(root))
+
+
+def _hint(root) -> str:
+    """What to do with a drawing whose shapes are text, references or embedded pictures."""
+    tags = {element.tag.rsplit("}", 1)[-1] for element in root.iter() if isinstance(element.tag, str)}
+    if "text" in tags:
+        return "; its <text> is not an outline: convert it to paths (Inkscape: Path > Object to Path)"
+    if "use" in tags:
+        return "; its shapes are <use> references: unlink the clones (Inkscape: Edit > Clone > Unlink Clone)"
+    if "image" in tags:
+        return "; it holds an embedded picture: give the picture itself (a PNG silhouette) instead"
+    return ""
 
 
 # Containers whose contents are not drawn where they stand (a clip path's rectangle, a symbol,
