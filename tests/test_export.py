@@ -762,3 +762,88 @@ def test_a_frame_written_while_an_interruption_waits_is_counted(tmp_path, monkey
             finally:
                 writer.close(cancel=True)
     assert written and sorted(r["path"] for r in done if r["status"] == "rendered") == sorted(written)
+
+
+def _live_ffmpeg_children() -> list:
+    """This process's children that run ffmpeg and have not ended (zombies are not running)."""
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/stat") as handle:
+                fields = handle.read().rsplit(")", 1)[1].split()
+            with open(f"/proc/{pid}/cmdline", "rb") as handle:
+                command = handle.read()
+        except OSError:
+            continue
+        if int(fields[1]) == os.getpid() and fields[0] != "Z" and b"ffmpeg" in command:
+            found.append(int(pid))
+    return found
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc")
+@pytest.mark.parametrize("writer_kind, where, nth", [
+    # nth: which Popen (in_popen: 1 is `ffmpeg -version`, imageio-ffmpeg's check of its binary;
+    # chunked: 2 and 3 the segments' encoders, 4 their join) or which one that runs at-fork callbacks
+    ("one", "after_fork", 1), ("one", "in_popen", 1), ("one", "in_popen", 2),
+    ("chunked", "in_popen", 1), ("chunked", "in_popen", 2), ("chunked", "in_popen", 4),
+])
+def test_a_signal_while_ffmpeg_starts_stops_it_and_leaves_no_file(tmp_path, monkeypatch, writer_kind, where, nth):
+    """A SIGTERM that landed while ffmpeg was being started: inside subprocess.Popen, after the
+    fork, it left ffmpeg running, unknown to the writer (which had not got hold of its process
+    yet), and ffmpeg wrote the temporary video again after the writer had removed it (seen in a
+    stress sweep of `render -o out.mp4`: exit 130 and a .out.mp4...tmp.mp4 left); inside the
+    at-fork callbacks that imageio-ffmpeg's Popen runs (logging registers some) Python printed
+    it as 'Exception ignored' into ffmpeg's log and dropped it: the video was written, and the
+    run then said it was not. Now ffmpeg starts in held sections: the interruption is raised
+    once ffmpeg is the writer's to stop."""
+    import signal
+    import subprocess
+
+    from gpumorph.export import Interrupted, stop_on_signals
+    from gpumorph.export.chunked import ChunkedVideoWriter
+    from gpumorph.export.video import VideoWriter
+
+    import imageio_ffmpeg._utils
+
+    armed = []  # the Popen calls still to go before the signal (armed[0] == 1: this one)
+    imageio_ffmpeg._utils._get_ffmpeg_exe.cache_clear()  # its check of the binary runs again
+    popens = []
+
+    def signal_now():
+        if armed:
+            armed[0] -= 1
+            if not armed[0]:
+                armed.clear()
+                os.kill(os.getpid(), signal.SIGTERM)
+                for _ in range(1000):  # the handler runs between these bytecodes
+                    pass
+
+    if where == "after_fork":
+        os.register_at_fork(after_in_parent=signal_now)  # cannot be unregistered: harmless unarmed
+    else:
+        execute_child = subprocess.Popen._execute_child
+
+        def signalled_after_the_fork(self, *args, **kwargs):
+            execute_child(self, *args, **kwargs)
+            popens.append(args[0])
+            signal_now()
+
+        monkeypatch.setattr(subprocess.Popen, "_execute_child", signalled_after_the_fork)
+    output = tmp_path / "out.mp4"
+    with pytest.raises(Interrupted):
+        with stop_on_signals():
+            if writer_kind == "one":
+                writer = VideoWriter(output, "mp4", 24, None, False)
+            else:
+                writer = ChunkedVideoWriter(output, 24, None, frames=2, jobs=2)
+            try:
+                armed.append(nth)
+                for index in range(2):
+                    writer.write(index, np.zeros((16, 16, 3), np.uint8))  # starts ffmpeg
+                writer.close()
+            except BaseException:
+                writer.close(discard=True)
+                raise
+    assert not armed and not _live_ffmpeg_children(), popens
+    time.sleep(0.5)  # an ffmpeg left running would have written its file by now
+    assert sorted(os.listdir(tmp_path)) == []

@@ -205,9 +205,12 @@ class ChunkedVideoWriter:
             self._segments.append(segment)
             command = encoder_command(path, self._size, self._format, self._fps, self._quality, self._preset,
                                       self._encoder, self._threads if self._encoder == "x264" else None)
-            # a session of its own: a Ctrl-C at the terminal reaches us, and we stop the encoders
-            segment.process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                                               stderr=segment.log, start_new_session=True)
+            # a session of its own: a Ctrl-C at the terminal reaches us, and we stop the encoders;
+            # an interruption waits until it is ours to stop (raised inside Popen, after the
+            # fork, it left ffmpeg running, to write the segment after its removal)
+            with held_signals():
+                segment.process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                                   stderr=segment.log, start_new_session=True)
         except OSError as error:
             self._slots.release()
             raise RenderError(f"writing {self._final}: cannot start ffmpeg: {error.strerror or error}") from None
@@ -322,12 +325,14 @@ class ChunkedVideoWriter:
         with tempfile.TemporaryFile() as log:
             command = [ffmpeg_executable(), "-y", "-v", "error", "-f", "concat", "-safe", "0", "-i", listing,
                        "-map", "0:v", "-c", "copy", joined]
-            process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=log,
-                                       start_new_session=True)
+            process = None
             try:
+                with held_signals():  # as for the segments' encoders: ffmpeg is ours to stop first
+                    process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                               stderr=log, start_new_session=True)
                 code = process.wait()
             finally:
-                if process.poll() is None:
+                if process is not None and process.poll() is None:
                     process.kill()
                     process.wait()
             if code != 0:

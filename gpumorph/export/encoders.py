@@ -10,6 +10,7 @@ import subprocess
 from fractions import Fraction
 
 from gpumorph.errors import UsageError
+from gpumorph.signals import held_signals
 
 __all__ = ["ENCODERS", "crf_of", "encoder_command", "ffmpeg_executable", "nvenc_unavailable_reason", "require_encoder"]
 
@@ -26,7 +27,10 @@ def ffmpeg_executable() -> str:
     """The ffmpeg binary that writes MP4s: imageio-ffmpeg's (IMAGEIO_FFMPEG_EXE overrides it)."""
     import imageio_ffmpeg
 
-    return imageio_ffmpeg.get_ffmpeg_exe()
+    # Its first call runs `ffmpeg -version`: an interruption inside that Popen, after the fork,
+    # left the process running; it waits until the call is done.
+    with held_signals():
+        return imageio_ffmpeg.get_ffmpeg_exe()
 
 
 def crf_of(quality: int) -> int:

@@ -118,12 +118,17 @@ class VideoWriter:
             quality=None, macro_block_size=1, ffmpeg_log_level="error",
             output_params=["-crf", str(crf_of(self._quality)), "-preset", self._preset],
         )
-        with _stderr_into(self._log):
-            self._encoder.send(None)  # starts ffmpeg
-        # imageio-ffmpeg keeps its process in the generator: we need it to check ffmpeg's exit
-        # status (imageio-ffmpeg does not) and to stop it when a video is discarded.
-        frame = getattr(self._encoder, "gi_frame", None)
-        self._process = frame.f_locals.get("p") if frame is not None else None
+        # An interruption waits until ffmpeg has started and is ours to stop: raised inside
+        # subprocess.Popen after the fork, it left ffmpeg running, unknown to _stop, to write the
+        # temporary file again after its removal; raised in the at-fork callbacks that Popen
+        # runs (logging has some), Python printed it and dropped it.
+        with held_signals():
+            with _stderr_into(self._log):
+                self._encoder.send(None)  # starts ffmpeg
+            # imageio-ffmpeg keeps its process in the generator: we need it to check ffmpeg's
+            # exit status (imageio-ffmpeg does not) and to stop it when a video is discarded.
+            frame = getattr(self._encoder, "gi_frame", None)
+            self._process = frame.f_locals.get("p") if frame is not None else None
 
     def write(self, index: int, image: np.ndarray):
         """Append frame ``index`` (an RGB(A) image, or YUV 4:2:0 bytes for a yuv420 MP4)."""
