@@ -1,5 +1,6 @@
 """The installable package, and the rendered image against an independent rasterization."""
 import json
+import os
 import pathlib
 import subprocess
 import sys
@@ -143,3 +144,48 @@ sys.exit(entry())
             {"event": "error", "error": "interrupted", "message": "", "exit_code": 130}]
     else:
         assert lines == ["gpumorph: interrupted"]
+
+
+
+def _run_module(tmp_path, setup: str):
+    """``python -m gpumorph example --list`` (what a user or a farm runs) with ``setup`` run
+    first, from a sitecustomize module: the -m route is the one where Python ends by SIGINT
+    after a KeyboardInterrupt raised in an eval(), even one that was caught."""
+    (tmp_path / "sitecustomize.py").write_text("import os, signal, sys\n" + setup)
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    return subprocess.run([sys.executable, "-m", "gpumorph", "example", "--list"], capture_output=True, text=True,
+                          timeout=120, env=env, cwd=tmp_path)
+
+
+_SIGNAL_DURING_IMPORT = """
+class Stop:  # a signal that lands while gpumorph.cli is being imported
+    def find_spec(self, name, path=None, target=None):
+        if name == "gpumorph.cli":
+            {send}
+            for _ in range(100000):  # the handler runs between these bytecodes
+                pass
+sys.meta_path.insert(0, Stop())
+"""
+
+
+@pytest.mark.parametrize("send, code", [
+    ("os.kill(os.getpid(), signal.SIGTERM)", 143),
+    # collections.namedtuple builds its classes with eval(): a KeyboardInterrupt raised inside one
+    # made Python end by SIGINT after our line, not exit 130
+    ("eval('__import__(\"os\").kill(__import__(\"os\").getpid(), 2) or [0 for _ in range(100000)]')", 130),
+])
+def test_a_signal_while_the_command_line_loads_is_one_line_and_its_exit_code(tmp_path, send, code):
+    # SIGTERM kept Python's default until a command's own handlers were set: a SIGTERM during
+    # the imports (most of a short command's run) ended it at once, with no line, killed (-15).
+    result = _run_module(tmp_path, _SIGNAL_DURING_IMPORT.format(send=send))
+    assert result.returncode == code and result.stderr.splitlines() == ["gpumorph: interrupted"], result
+
+
+@pytest.mark.parametrize("signum", ["SIGTERM", "SIGINT"])
+def test_a_signal_while_a_finished_command_exits_leaves_its_exit_code(tmp_path, signum):
+    # Once a command returned, Python's defaults were back: a signal during the interpreter's
+    # exit (Warp's and the GL driver's clean-up) killed a command that had finished, silently.
+    setup = ("import atexit\n"
+             f"atexit.register(lambda: [os.kill(os.getpid(), signal.{signum})] + [0 for _ in range(100000)])\n")
+    result = _run_module(tmp_path, setup)
+    assert result.returncode == 0 and "spiral" in result.stdout and result.stderr == "", result
