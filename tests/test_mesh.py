@@ -606,14 +606,70 @@ def bad_files(tmp_path, kind):
     return paths
 
 
-@pytest.mark.parametrize("kind, error", [("z", r": vertex 2 has z = 0\.5"),
-                                         ("quad", r".*face 1 has 4 vertices; only triangles are supported: "
-                                                  r"triangulate the mesh \(Blender: Triangulate Faces")])
 @pytest.mark.parametrize("k", range(4))
-def test_nonzero_z_and_quads_are_rejected_in_every_format(tmp_path, kind, error, k):
-    path = bad_files(tmp_path, kind)[k]
-    with pytest.raises(MeshError, match=esc(path) + error):
+def test_nonzero_z_is_rejected_in_every_format(tmp_path, k):
+    path = bad_files(tmp_path, "z")[k]
+    with pytest.raises(MeshError, match=esc(path) + r": vertex 2 has z = 0\.5"):
         MeshPair.load(path, path)
+
+
+STRIP = [(0, 0, 0), (1, 0, 0), (2, 0, 0), (0, 1, 0), (1, 1, 0), (2, 1, 0)]  # two unit squares side by side
+
+
+def polygon_files(tmp_path, faces, name="strip", vertices=STRIP):
+    """The mesh of ``faces`` (lists of any length) as OBJ, OFF, ASCII and binary PLY."""
+    obj = "".join(f"v {x} {y} {z}\n" for x, y, z in vertices) + "".join(
+        "f " + " ".join(str(i + 1) for i in face) + "\n" for face in faces)
+    off = f"OFF\n{len(vertices)} {len(faces)} 0\n" + "".join(f"{x} {y} {z}\n" for x, y, z in vertices) + "".join(
+        f"{len(face)} " + " ".join(map(str, face)) + "\n" for face in faces)
+    ply = (f"ply\nformat ascii 1.0\nelement vertex {len(vertices)}\nproperty float x\nproperty float y\n"
+           f"property float z\nelement face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
+           + "".join(f"{x} {y} {z}\n" for x, y, z in vertices)
+           + "".join(f"{len(face)} " + " ".join(map(str, face)) + "\n" for face in faces))
+    paths = []
+    for suffix, content in ((".obj", obj), (".off", off), (".ply", ply), ("b.ply", ply_binary(vertices, faces))):
+        path = tmp_path / f"{name}{suffix}"
+        path.write_bytes(content if isinstance(content, bytes) else content.encode())
+        paths.append(path)
+    return paths
+
+
+HEXAGON = [(np.cos(a).round(6), np.sin(a).round(6), 0) for a in np.arange(6) * np.pi / 3]
+
+
+@pytest.mark.parametrize("faces, triangles, vertices", [
+    ([(0, 1, 4, 3), (1, 2, 5, 4)], [[0, 1, 4], [0, 4, 3], [1, 2, 5], [1, 5, 4]], STRIP),  # quads: the fast paths
+    ([(0, 1, 4, 3), (1, 2, 5), (1, 5, 4)], [[0, 1, 4], [0, 4, 3], [1, 2, 5], [1, 5, 4]], STRIP),  # mixed
+    ([tuple(range(6))], [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 5]], HEXAGON),
+])
+@pytest.mark.parametrize("k", range(4))
+def test_faces_of_more_corners_are_split_into_fans_in_every_format(tmp_path, faces, triangles, vertices, k):
+    """Blender exports quads unless told otherwise: each face of k corners becomes the fan of
+    k - 2 triangles from its first corner, in every format, and the pair says so."""
+    path = polygon_files(tmp_path, faces, vertices=vertices)[k]
+    pair = MeshPair.load(path, path)
+    np.testing.assert_array_equal(pair.triangles, triangles)
+    split = sum(len(face) > 3 for face in faces)
+    assert any(f"{split} face(s) of more than 3 corners split into" in note for note in pair.notes)
+
+
+def test_a_face_that_folds_as_a_fan_is_refused_and_the_two_files_must_list_faces_alike(tmp_path):
+    dart = [(0, 0, 0), (2, 0, 0), (0.5, 0.5, 0), (0, 2, 0)]  # not convex at vertex 2
+    folds = polygon_files(tmp_path, [(1, 2, 3, 0)], "folds", dart)[0]
+    with pytest.raises(MeshError, match=esc(folds) + r": face 0 \(4 corners\) is not convex seen from its first "
+                                                       r"corner: .* it folds; triangulate the mesh"):
+        MeshPair.load(folds, folds)
+    convex_from_2 = polygon_files(tmp_path, [(2, 3, 0, 1)], "fine", dart)[0]  # from the reflex corner: no fold
+    assert MeshPair.load(convex_from_2, convex_from_2).n_triangles == 2
+    quads = polygon_files(tmp_path, [(0, 1, 4, 3), (1, 2, 5, 4)], "quads")[0]
+    rotated = polygon_files(tmp_path, [(1, 4, 3, 0), (1, 2, 5, 4)], "rotated")[0]
+    with pytest.raises(MeshError, match="list each from the same corner in both files"):
+        MeshPair.load(quads, rotated)
+    triangles = polygon_files(tmp_path, [(0, 1, 4), (0, 4, 3), (1, 2, 5)], "fewer")[0]
+    with pytest.raises(MeshError, match=r"only .*quads.obj has faces of more than 3 corners; triangulate the mesh"):
+        MeshPair.load(quads, triangles)
+    with pytest.raises(MeshError, match=r"line 7: face 0 has 2 vertices; a face needs at least 3"):
+        MeshPair.load(*[polygon_files(tmp_path, [(0, 1)], "two")[0]] * 2)
 
 
 @pytest.mark.parametrize("name, text", [("bom.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n"),

@@ -25,8 +25,8 @@ _INT64 = np.iinfo(np.int64)
 _PIECE = 1 << 24
 
 LIMIT_HINT = "--max-input to raise it"
-# what a face of more than three corners is told: the readers take triangles only
-TRIANGLES_ONLY = "only triangles are supported: triangulate the mesh (Blender: Triangulate Faces in the export)"
+# what a polygon that folds when split from its first corner is told
+TRIANGULATE_HINT = "triangulate the mesh (Blender: Triangulate Faces in the export)"
 """What the size-limit messages say to do, by default (the command line's option)."""
 
 _KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
@@ -173,3 +173,48 @@ def write_text_mesh(path: pathlib.Path, head: str, vertex_format: str, face_form
         f.write("\n")
         f.write("\n".join(map(face_format.format, *F.T.tolist())))
         f.write("\n")
+
+
+def fan_triangles(path, corners: np.ndarray, counts: np.ndarray, where=None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Faces of 3 or more corners (``corners`` flat int64, ``counts`` per face) -> (triangles
+    (m, 3) int64, the face of each triangle or None where every face is a triangle). A face of
+    k corners c0 ... c(k-1) becomes the fan (c0, cj, cj+1), j = 1 ... k-2: a rule of the file's
+    listing alone, so two files that list the same faces split them alike (a pair's source
+    then checks that no fan folds: :func:`check_fans`). ``where(t)`` names face t in errors."""
+    counts = np.asarray(counts, dtype=np.int64)
+    small = counts < 3
+    if small.any():
+        t = int(np.argmax(small))
+        place = where(t) if where else f"face {t}"
+        raise MeshError(f"{path}: {place} has {int(counts[t])} vertices; a face needs at least 3")
+    corners = np.asarray(corners, dtype=np.int64)
+    if (counts == 3).all():
+        return corners.reshape(-1, 3), None
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    face = np.repeat(np.arange(len(counts)), counts - 2)
+    j = np.arange(len(face)) - np.repeat(np.cumsum(counts - 2) - (counts - 2), counts - 2)
+    first = starts[face]
+    F = np.stack([corners[first], corners[first + j + 1], corners[first + j + 2]], axis=1)
+    return F, face
+
+
+def check_fans(path, X: np.ndarray, F: np.ndarray, face_of: np.ndarray | None) -> list[str]:
+    """The fans of a mesh's polygons (:func:`fan_triangles`) in its positions ``X``: a MeshError
+    naming the first face whose fan folds (triangles of both orientations, or of no area: a
+    face that is not convex seen from its first corner); else the note on what was split."""
+    if face_of is None:
+        return []
+    a, b, c = X[F[:, 0]], X[F[:, 1]], X[F[:, 2]]
+    area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    split = np.bincount(face_of) > 1
+    faces = int(split.sum())
+    positive = np.bincount(face_of, weights=area > 0, minlength=len(split))
+    negative = np.bincount(face_of, weights=area < 0, minlength=len(split))
+    size = np.bincount(face_of, minlength=len(split))
+    folds = split & ~((positive == size) | (negative == size))
+    if folds.any():
+        t = int(np.argmax(folds))
+        raise MeshError(f"{path}: face {t} ({int(size[t]) + 2} corners) is not convex seen from its first corner: "
+                        f"split into a fan from there, it folds; {TRIANGULATE_HINT}")
+    return [f"{path}: {faces} face(s) of more than 3 corners split into {int(size[split].sum())} triangles "
+            f"(a fan from each face's first corner)"] if faces else []

@@ -24,15 +24,18 @@ def _ply_sniff(head: bytes, piece: bytes) -> str | None:
 _SNIFFS = {".obj": text_sniff("OBJ"), ".off": text_sniff("OFF"), ".ply": _ply_sniff}
 
 
-def read_mesh(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> tuple[np.ndarray, np.ndarray]:
+def read_mesh(path: pathlib.Path, max_bytes: int = DEFAULT_MAX_INPUT_BYTES
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """One mesh file of at most ``max_bytes``: (vertices (n, 2) float64, triangles (m, 3)
-    int64), in file order."""
+    int64, the face of each triangle where some face had more corners, else None), in file
+    order. Faces of more corners are split into fans from their first corner
+    (files.fan_triangles)."""
     reader = _READERS.get(path.suffix.lower())
     if reader is None:
         raise unknown_suffix(path, MESH_SUFFIXES)
     data = read_bytes(path, max_bytes, sniff=_SNIFFS[path.suffix.lower()])
-    X, F = reader(path, data)
-    return planar(path, X), F
+    X, F, face_of = reader(path, data)
+    return planar(path, X), F, face_of
 
 
 def planar(path: pathlib.Path, X: np.ndarray) -> np.ndarray:
@@ -48,9 +51,10 @@ def planar(path: pathlib.Path, X: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(X[:, :2], dtype=np.float64)
 
 
-def compare_meshes(src, P, F, dst, Q, G) -> list[str]:
+def compare_meshes(src, P, F, dst, Q, G, split: bool = False) -> list[str]:
     """Two mesh files of one pair must have the same vertex count and the same triangles;
-    returns notes on what differs harmlessly (corner order)."""
+    returns notes on what differs harmlessly (corner order). ``split``: some faces were split
+    into fans (then both files must list each such face from the same corner)."""
     if len(P) != len(Q):
         raise MeshError(f"{src} has {len(P)} vertices but {dst} has {len(Q)}")
     if len(F) != len(G):
@@ -61,6 +65,8 @@ def compare_meshes(src, P, F, dst, Q, G) -> list[str]:
         raise MeshError(
             f"{src} and {dst} have different triangles: triangle {t} is {tuple(F[t].tolist())} in {src} "
             f"but {tuple(G[t].tolist())} in {dst} ({int(differ.sum())} triangles differ)"
+            + ("; faces of more than 3 corners are split from their first corner, so list each from the same "
+               "corner in both files" if split else "")
         )
     reordered = int((F != G).any(axis=1).sum())
     if reordered:

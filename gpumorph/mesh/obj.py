@@ -1,5 +1,6 @@
-"""Wavefront OBJ: ``v x y [z [w]]`` and ``f a b c`` lines (1-based or negative indices,
-``a/b/c`` forms); everything else is skipped by the mesh reader. :func:`read_obj_uv` reads the
+"""Wavefront OBJ: ``v x y [z [w]]`` and ``f a b c ...`` lines (1-based or negative indices,
+``a/b/c`` forms; faces of more corners split into fans, see files.fan_triangles); everything
+else is skipped by the mesh reader. :func:`read_obj_uv` reads the
 ``vt u v`` texture coordinates the faces refer to (``a/b``, ``a/b/c``), one per vertex."""
 from __future__ import annotations
 
@@ -8,15 +9,17 @@ import pathlib
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import (DEFAULT_MAX_INPUT_BYTES, TRIANGLES_ONLY, floats, numbers, read_bytes, text_sniff,
+from gpumorph.mesh.files import (DEFAULT_MAX_INPUT_BYTES, fan_triangles, floats, numbers, read_bytes, text_sniff,
                                   write_text_mesh)
 
 
-def read_obj(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices (n, 3) float64, triangles (m, 3) int64, 0-based), in file order."""
+def read_obj(path, data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(vertices (n, 3) float64, triangles (m, 3) int64, 0-based, the face of each triangle or
+    None where all faces are triangles), in file order."""
     text = data.decode("utf-8-sig", errors="replace").replace("\\\n", " ")
     xs, ys, zs, v_lines = [], [], [], []
     corners: list[str] = []
+    counts: list[int] = []
     f_lines: list[int] = []
     f_seen: list[int] = []  # vertices defined before each face, for negative (relative) indices
     for lineno, line in enumerate(text.splitlines(), 1):
@@ -34,12 +37,11 @@ def read_obj(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
             zs.append(parts[3] if len(parts) > 3 else "0")
             v_lines.append(lineno)
         elif tag == "f":
-            if len(parts) != 4:
-                raise MeshError(
-                    f"{path} line {lineno}: face {len(f_lines)} has {len(parts) - 1} vertices; "
-                    f"{TRIANGLES_ONLY}"
-                )
+            if len(parts) < 4:
+                raise MeshError(f"{path} line {lineno}: face {len(f_lines)} has {len(parts) - 1} vertices; "
+                                f"a face needs at least 3")
             corners.extend(parts[1:])
+            counts.append(len(parts) - 1)
             f_lines.append(lineno)
             f_seen.append(len(xs))
     n = len(xs)
@@ -50,28 +52,33 @@ def read_obj(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
         return f"line {v_lines[k]}, vertex {k}"
 
     X = np.stack([floats(path, xs, where), floats(path, ys, where), floats(path, zs, where)], axis=1)
+    counts = np.array(counts, dtype=np.int64)
+    face_of_corner = np.repeat(np.arange(len(counts)), counts)
     try:
-        idx = np.array(corners, dtype=np.int64).reshape(-1, 3)
+        idx = np.array(corners, dtype=np.int64)
     except (ValueError, OverflowError):
         # 'a/b/c', 'a//c', 'a/b': the vertex index is the part before the first slash.
-        idx = _obj_indices(path, [c.partition("/")[0] for c in corners], f_lines)
-    seen = np.array(f_seen, dtype=np.int64)[:, None]
-    F = np.where(idx < 0, seen + idx, idx - 1)
-    bad = (idx == 0) | (F < 0) | (F >= n)
+        idx = _obj_indices(path, [c.partition("/")[0] for c in corners], f_lines, face_of_corner)
+    seen = np.array(f_seen, dtype=np.int64)[face_of_corner]
+    corner_vertices = np.where(idx < 0, seen + idx, idx - 1)
+    bad = (idx == 0) | (corner_vertices < 0) | (corner_vertices >= n)
     if bad.any():
-        t, corner = divmod(int(np.argmax(bad)), 3)
+        k = int(np.argmax(bad))
+        t = int(face_of_corner[k])
         raise MeshError(
-            f"{path} line {f_lines[t]}: face {t} refers to vertex {int(idx[t, corner])}, "
-            f"but {'OBJ indices start at 1' if idx[t, corner] == 0 else f'the file has {n} vertices'}"
+            f"{path} line {f_lines[t]}: face {t} refers to vertex {int(idx[k])}, "
+            f"but {'OBJ indices start at 1' if idx[k] == 0 else f'the file has {n} vertices'}"
         )
-    return X, F
+    F, face_of = fan_triangles(path, corner_vertices, counts, lambda t: f"line {f_lines[t]}: face {t}")
+    return X, F, face_of
 
 
-def _obj_indices(path, corners: list, f_lines: list) -> np.ndarray:
+def _obj_indices(path, corners: list, f_lines: list, face_of_corner: np.ndarray) -> np.ndarray:
     def describe(k, c):
-        return f"{path} line {f_lines[k // 3]}: face {k // 3}: cannot read vertex index {c}"
+        t = int(face_of_corner[k])
+        return f"{path} line {f_lines[t]}: face {t}: cannot read vertex index {c}"
 
-    return numbers(corners, np.int64, describe).reshape(-1, 3)
+    return numbers(corners, np.int64, describe)
 
 
 def read_obj_uv(path, data: bytes) -> np.ndarray | None:
@@ -83,7 +90,7 @@ def read_obj_uv(path, data: bytes) -> np.ndarray | None:
     text = data.decode("utf-8-sig", errors="replace").replace("\\\n", " ")
     us, vs, vt_lines = [], [], []
     n_vertices = 0
-    vertex_tokens, uv_tokens, f_lines, f_seen = [], [], [], []
+    vertex_tokens, uv_tokens, f_lines, f_seen, face_of_corner = [], [], [], [], []
     for lineno, line in enumerate(text.splitlines(), 1):
         parts = line.split()
         if not parts:
@@ -97,20 +104,27 @@ def read_obj_uv(path, data: bytes) -> np.ndarray | None:
             us.append(parts[1])
             vs.append(parts[2])
             vt_lines.append(lineno)
-        elif tag == "f" and len(parts) == 4:
+        elif tag == "f" and len(parts) >= 4:
             for corner in parts[1:]:
                 vertex, _, rest = corner.partition("/")
                 vertex_tokens.append(vertex)
                 uv_tokens.append(rest.partition("/")[0])
+                face_of_corner.append(len(f_lines))
             f_lines.append(lineno)
             f_seen.append((n_vertices, len(us)))
     named = [bool(token) for token in uv_tokens]
     if not any(named):
         return None
+    face_of_corner = np.array(face_of_corner, dtype=np.int64)
+
+    def face(k):  # "line L: face t" of corner k
+        t = int(face_of_corner[k])
+        return f"line {f_lines[t]}: face {t}"
+
     if not all(named):
         k = named.index(False)
-        raise MeshError(f"{path} line {f_lines[k // 3]}: face {k // 3} has a corner without a texture "
-                        "coordinate (vt) while other faces have them")
+        raise MeshError(f"{path} {face(k)} has a corner without a texture coordinate (vt) while other faces "
+                        "have them")
 
     def where(k):
         return f"line {vt_lines[k]}, texture coordinate {k}"
@@ -119,28 +133,27 @@ def read_obj_uv(path, data: bytes) -> np.ndarray | None:
     if not np.isfinite(UV).all():
         k = int(np.argmax(~np.isfinite(UV).all(axis=1)))
         raise MeshError(f"{path}: {where(k)} is not finite")
-    seen = np.repeat(np.array(f_seen, dtype=np.int64), 3, axis=0)
-    corners = _obj_indices(path, vertex_tokens, f_lines).ravel()
-    uv_index = _obj_indices(path, uv_tokens, f_lines).ravel()
+    seen = np.array(f_seen, dtype=np.int64)[face_of_corner]
+    corners = _obj_indices(path, vertex_tokens, f_lines, face_of_corner)
+    uv_index = _obj_indices(path, uv_tokens, f_lines, face_of_corner)
     vertex = np.where(corners < 0, seen[:, 0] + corners, corners - 1)
     uv = np.where(uv_index < 0, seen[:, 1] + uv_index, uv_index - 1)
     bad = (uv_index == 0) | (uv < 0) | (uv >= len(UV))
     if bad.any():
         k = int(np.argmax(bad))
         why = "OBJ indices start at 1" if uv_index[k] == 0 else f"the file has {len(UV)} texture coordinates"
-        raise MeshError(f"{path} line {f_lines[k // 3]}: face {k // 3} refers to texture coordinate "
-                        f"{int(uv_index[k])}, but {why}")
+        raise MeshError(f"{path} {face(k)} refers to texture coordinate {int(uv_index[k])}, but {why}")
     bad = (corners == 0) | (vertex < 0) | (vertex >= n_vertices)
     if bad.any():
         k = int(np.argmax(bad))
-        raise MeshError(f"{path} line {f_lines[k // 3]}: face {k // 3} refers to vertex {int(corners[k])}, "
+        raise MeshError(f"{path} {face(k)} refers to vertex {int(corners[k])}, "
                         f"but {'OBJ indices start at 1' if corners[k] == 0 else f'the file has {n_vertices} vertices'}")
     per_vertex = np.full((n_vertices, 2), np.nan)
     per_vertex[vertex] = UV[uv]
     differ = (per_vertex[vertex] != UV[uv]).any(axis=1)
     if differ.any():
         k = int(np.argmax(differ))
-        raise MeshError(f"{path} line {f_lines[k // 3]}: vertex {int(vertex[k])} has more than one texture "
+        raise MeshError(f"{path} line {f_lines[int(face_of_corner[k])]}: vertex {int(vertex[k])} has more than one texture "
                         f"coordinate (a seam): only one (u, v) per vertex can be morphed")
     if np.isnan(per_vertex).any():  # a vertex on no face: the pair's validation rejects it
         per_vertex[np.isnan(per_vertex)] = 0.0

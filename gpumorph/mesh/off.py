@@ -1,4 +1,5 @@
-"""Object File Format: OFF and its colour/normal variants, triangles only."""
+"""Object File Format: OFF and its colour/normal variants; faces of more than 3 corners are split
+into fans (files.fan_triangles)."""
 from __future__ import annotations
 
 import re
@@ -6,13 +7,14 @@ import re
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import TRIANGLES_ONLY, floats, numbers, quoted, write_text_mesh
+from gpumorph.mesh.files import fan_triangles, floats, numbers, quoted, write_text_mesh
 
 _OFF_HEADERS = ("OFF", "COFF", "NOFF", "CNOFF", "STOFF", "STCOFF", "STNOFF")
 
 
-def read_off(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices (n, 3) float64, triangles (m, 3) int64), in file order."""
+def read_off(path, data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(vertices (n, 3) float64, triangles (m, 3) int64, the face of each triangle or None
+    where all faces are triangles), in file order."""
     text = data.decode("utf-8-sig", errors="replace")
     if "#" in text:
         text = re.sub(r"#[^\n\r]*", "", text)
@@ -54,8 +56,8 @@ def read_off(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
             with np.errstate(invalid="ignore"):
                 F = faces[:, 1:].astype(np.int64)
             if (faces[:, 0] == 3).all() and (F == faces[:, 1:]).all():
-                return X, F
-    return _off_vertices(path, v_rows), _off_faces(path, f_rows)
+                return X, F, None
+    return (_off_vertices(path, v_rows), *_off_faces(path, f_rows))
 
 
 def _off_vertices(path, rows: list[str]) -> np.ndarray:
@@ -68,21 +70,27 @@ def _off_vertices(path, rows: list[str]) -> np.ndarray:
     return floats(path, coords, lambda i: f"vertex {i // 3}").reshape(-1, 3)
 
 
-def _off_faces(path, rows: list[str]) -> np.ndarray:
-    corners = []
+def _off_faces(path, rows: list[str]) -> tuple[np.ndarray, np.ndarray | None]:
+    corners, counts, face_of_corner = [], [], []
     for t, row in enumerate(rows):
         parts = row.split()
-        if parts[0] != "3":
-            count = parts[0] if len(parts[0]) <= 12 else quoted(parts[0])
-            raise MeshError(f"{path}: face {t} has {count} vertices; {TRIANGLES_ONLY}")
-        if len(parts) < 4:
-            raise MeshError(f"{path}: face {t} lists fewer than 3 vertex indices")
-        corners.extend(parts[1:4])
+        try:
+            count = int(parts[0])
+        except ValueError:
+            count = None
+        if count is None or count < 3:
+            shown = parts[0] if len(parts[0]) <= 12 else quoted(parts[0])
+            raise MeshError(f"{path}: face {t} has {shown} vertices; a face needs at least 3")
+        if len(parts) < 1 + count:
+            raise MeshError(f"{path}: face {t} lists fewer than {count} vertex indices")
+        corners.extend(parts[1 : 1 + count])
+        counts.append(count)
+        face_of_corner.extend([t] * count)
 
     def describe(k, c):
-        return f"{path}: face {k // 3}: cannot read vertex index {c}"
+        return f"{path}: face {face_of_corner[k]}: cannot read vertex index {c}"
 
-    return numbers(corners, np.int64, describe).reshape(-1, 3)
+    return fan_triangles(path, numbers(corners, np.int64, describe), np.array(counts, dtype=np.int64))
 
 
 def write_off(path, X: np.ndarray, F: np.ndarray, *, what: str) -> None:

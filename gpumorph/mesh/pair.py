@@ -12,6 +12,8 @@ from gpumorph.mesh.files import (
     DEFAULT_MAX_INPUT_BYTES,
     MESH_SUFFIXES,
     PAIR_SUFFIXES,
+    TRIANGULATE_HINT,
+    check_fans,
     checked_max_bytes,
     unknown_suffix,
 )
@@ -101,8 +103,10 @@ class MeshPair:
 
         The two mesh files must list the same triangles (each the same three vertices, in any
         order within the triangle; the source file's order is kept) and the same number of
-        vertices. Any problem, in reading or in validation, is a MeshError whose message starts
-        with the file name(s).
+        vertices. Faces of more corners (quads) are split into fans from their first corner, so
+        both files must list such a face from the same corner, and the source's fans must not
+        fold (files.check_fans; pair.notes says what was split). Any problem, in reading or in
+        validation, is a MeshError whose message starts with the file name(s).
 
         ``max_bytes`` caps each file's size and what a .npz's arrays inflate to (checked from
         their headers before they are inflated); a ValueError unless a positive integer.
@@ -126,9 +130,14 @@ class MeshPair:
         for p in (path, target_path):
             if p.suffix.lower() not in MESH_SUFFIXES:
                 raise unknown_suffix(p, MESH_SUFFIXES)
-        P, F = read_mesh(path, max_bytes)
-        Q, G = read_mesh(target_path, max_bytes)
-        notes = compare_meshes(path, P, F, target_path, Q, G)
+        P, F, split = read_mesh(path, max_bytes)
+        Q, G, target_split = read_mesh(target_path, max_bytes)
+        if len(F) != len(G) and (split is None) != (target_split is None):
+            polygons = path if target_split is None else target_path
+            raise MeshError(f"{path} and {target_path} have different faces: only {polygons} has faces of more "
+                            f"than 3 corners; {TRIANGULATE_HINT}, both files alike")
+        notes = compare_meshes(path, P, F, target_path, Q, G, split=split is not None or target_split is not None)
+        notes += check_fans(path, P, F, split)
         pair = _construct(cls, P, Q, F, f"{path.stem}_to_{target_path.stem}", f"{path}, {target_path}")
         pair.notes[:0] = notes
         return pair

@@ -7,7 +7,7 @@ import struct
 import numpy as np
 
 from gpumorph.errors import MeshError
-from gpumorph.mesh.files import TRIANGLES_ONLY, quoted, write_text_mesh
+from gpumorph.mesh.files import fan_triangles, quoted, write_text_mesh
 
 _PLY_TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
@@ -18,8 +18,9 @@ _PLY_TYPES = {
 _STRUCT_CODES = {"i1": "b", "u1": "B", "i2": "h", "u2": "H", "i4": "i", "u4": "I", "f4": "f", "f8": "d"}
 
 
-def read_ply(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices (n, 2 or 3) float64, triangles (m, 3) int64), in file order."""
+def read_ply(path, data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(vertices (n, 2 or 3) float64, triangles (m, 3) int64, the face of each triangle or None
+    where all faces are triangles; larger faces are split into fans), in file order."""
     end = data.find(b"end_header")
     if not data.startswith(b"ply") or end < 0:
         raise MeshError(f"{path}: not a PLY file (no 'ply' ... 'end_header' header)")
@@ -55,7 +56,18 @@ def read_ply(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     key = "vertex_indices" if "vertex_indices" in face else "vertex_index" if "vertex_index" in face else None
     if key is None or not kinds["face", key]:
         raise MeshError(f"{path}: the face element has no vertex_indices list")
-    return X, _face_indices(path, face[key])
+    corners, counts = _face_lists(face[key])
+    return (X, *fan_triangles(path, _face_indices(path, corners, counts), counts))
+
+
+def _face_lists(faces) -> tuple[np.ndarray, np.ndarray]:
+    """(every corner, flat; each face's count) of the faces' vertex index lists: an (m, k) array,
+    or a list of lists of different lengths."""
+    if isinstance(faces, np.ndarray) and faces.ndim == 2:
+        return faces.ravel(), np.full(len(faces), faces.shape[1], dtype=np.int64)
+    counts = np.array([len(f) for f in faces], dtype=np.int64)
+    corners = np.concatenate([np.asarray(f) for f in faces]) if len(faces) else np.zeros(0)
+    return corners, counts
 
 
 def _header(path, lines: list[str]) -> tuple[str | None, list]:
@@ -89,20 +101,26 @@ def _header(path, lines: list[str]) -> tuple[str | None, list]:
     return fmt, elements
 
 
-def _face_indices(path, indices) -> np.ndarray:
-    """The faces' vertex index lists (m, 3) (any number type) as int64, each an integer."""
-    indices = np.asarray(indices)
-    if indices.dtype.kind == "f":
+def _face_indices(path, corners, counts) -> np.ndarray:
+    """The faces' corners (flat, any number type; ``counts`` per face) as int64, each an integer."""
+    corners = np.asarray(corners)
+    if corners.dtype.kind == "f":
+        starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
+        def listed(k):  # the vertex list of the face of corner k
+            t = int(np.searchsorted(starts, k, side="right")) - 1
+            return t, corners[starts[t] : starts[t + 1]].tolist()
+
         with np.errstate(invalid="ignore"):
-            fractional = ~(indices == np.round(indices)).all(axis=1)  # NaN too; inf is huge
+            fractional = ~(corners == np.round(corners))  # NaN too; inf is huge
         if fractional.any():
-            t = int(np.argmax(fractional))
-            raise MeshError(f"{path}: face {t} has a vertex index that is not an integer: {indices[t].tolist()}")
-        huge = (np.abs(indices) >= 2.0**63).any(axis=1)
+            t, values = listed(int(np.argmax(fractional)))
+            raise MeshError(f"{path}: face {t} has a vertex index that is not an integer: {values}")
+        huge = np.abs(corners) >= 2.0**63
         if huge.any():
-            t = int(np.argmax(huge))
-            raise MeshError(f"{path}: face {t} has a vertex index beyond the 64-bit range: {indices[t].tolist()}")
-    return indices.astype(np.int64)
+            t, values = listed(int(np.argmax(huge)))
+            raise MeshError(f"{path}: face {t} has a vertex index beyond the 64-bit range: {values}")
+    return corners.astype(np.int64)
 
 
 def _ends_early(path, elem: str, count: int, need: int, have: int) -> MeshError | None:
@@ -120,6 +138,24 @@ def _list_length(path, elem: str, k: int, c) -> int:
     return int(c)
 
 
+def _first_lengths(values: np.ndarray, pos: int, props) -> dict | None:
+    """The list lengths of the ASCII record at ``pos`` ({name: length}), or None where it
+    cannot be read so (too short, or a length that is no count)."""
+    lengths = {}
+    for name, _, list_type in props:
+        if pos >= len(values):
+            return None
+        if list_type:
+            c = values[pos]
+            if not (math.isfinite(c) and 0 <= c <= len(values) and c == int(c)):
+                return None
+            lengths[name] = int(c)
+            pos += 1 + int(c)
+        else:
+            pos += 1
+    return lengths
+
+
 def _ascii_elements(path, values: np.ndarray, elements):
     parsed, pos = {}, 0
     for elem, count, props in elements:
@@ -131,24 +167,26 @@ def _ascii_elements(path, values: np.ndarray, elements):
         if error:
             raise error
         has_list = any(p[2] for p in props)
-        # Fast path: every list of three items (triangles); checked below, else walk one by one.
-        width = sum(4 if p[2] else 1 for p in props)
+        # Fast path: each list as long in every record as in the first (triangles, quads);
+        # checked below, else walk one by one.
+        lengths = _first_lengths(values, pos, props) or {}
+        width = sum(1 + lengths.get(name, -1) if list_type else 1 for name, _, list_type in props)
         block = values[pos : pos + count * width]
-        fast = len(block) == count * width
+        fast = bool(lengths) == has_list and width > 0 and len(block) == count * width
         if fast and has_list:
             block = block.reshape(count, width)
             col = 0
             for name, _, list_type in props:
-                if list_type and not (block[:, col] == 3).all():
+                if list_type and not (block[:, col] == lengths[name]).all():
                     fast = False
-                col += 4 if list_type else 1
+                col += 1 + lengths[name] if list_type else 1
         if fast:
             block = block.reshape(count, width)
             out, col = {}, 0
             for name, _, list_type in props:
                 if list_type:
-                    out[name] = block[:, col + 1 : col + 4]
-                    col += 4
+                    out[name] = block[:, col + 1 : col + 1 + lengths[name]]
+                    col += 1 + lengths[name]
                 else:
                     out[name] = block[:, col]
                     col += 1
@@ -162,8 +200,6 @@ def _ascii_elements(path, values: np.ndarray, elements):
                     raise MeshError(f"{path}: the file ends early, in {elem} {k}")
                 if list_type:
                     c = _list_length(path, elem, k, float(values[pos]))
-                    if elem == "face" and name in ("vertex_indices", "vertex_index") and c != 3:
-                        raise MeshError(f"{path}: face {k} has {c} vertices; {TRIANGLES_ONLY}")
                     if pos + 1 + c > len(values):
                         raise MeshError(f"{path}: the file ends early, in {elem} {k}")
                     out[name].append(values[pos + 1 : pos + 1 + c])
@@ -175,17 +211,39 @@ def _ascii_elements(path, values: np.ndarray, elements):
     return parsed
 
 
+def _first_binary_lengths(body: bytes, pos: int, props, byte_order: str) -> dict:
+    """The list lengths of the binary record at ``pos`` ({name: length}, each at least 1 and
+    within the body); {} where it cannot be read so."""
+    lengths = {}
+    try:
+        for name, item, list_type in props:
+            if list_type:
+                fmt = byte_order + _STRUCT_CODES[list_type]
+                (c,) = struct.unpack_from(fmt, body, pos)
+                if not (isinstance(c, int) or float(c).is_integer()) or not 1 <= c <= len(body):
+                    return {}
+                lengths[name] = int(c)
+                pos += struct.calcsize(fmt) + int(c) * np.dtype(item).itemsize
+            else:
+                pos += np.dtype(item).itemsize
+    except (struct.error, ValueError, OverflowError):
+        return {}
+    return lengths
+
+
 def _binary_elements(path, body: bytes, elements, byte_order: str):
     parsed, pos = {}, 0
     for elem, count, props in elements:
         if not props:
             parsed[elem] = {}
             continue
+        # Fast path: each list as long in every record as in the first (triangles, quads)
+        lengths = _first_binary_lengths(body, pos, props, byte_order)
         fields = []
         for name, item, list_type in props:
             if list_type:
                 fields.append((name + "\0count", byte_order + list_type))
-                fields.append((name, byte_order + item, (3,)))
+                fields.append((name, byte_order + item, (lengths.get(name, 3),)))
             else:
                 fields.append((name, byte_order + item))
         try:
@@ -196,7 +254,7 @@ def _binary_elements(path, body: bytes, elements, byte_order: str):
         records = None
         if pos + count * dtype.itemsize <= len(body):
             records = np.frombuffer(body, dtype=dtype, count=count, offset=pos)
-            if has_list and not all((records[p[0] + "\0count"] == 3).all() for p in props if p[2]):
+            if has_list and not all((records[p[0] + "\0count"] == lengths.get(p[0], 3)).all() for p in props if p[2]):
                 records = None
         if records is not None:
             parsed[elem] = {name: records[name] for name, _, _ in props}
@@ -219,10 +277,6 @@ def _binary_elements(path, body: bytes, elements, byte_order: str):
                         (c,) = struct.unpack_from(fmt, body, pos)
                         c = _list_length(path, elem, k, c)
                         pos += struct.calcsize(fmt)
-                        if elem == "face" and name in ("vertex_indices", "vertex_index") and c != 3:
-                            raise MeshError(
-                                f"{path}: face {k} has {c} vertices; {TRIANGLES_ONLY}"
-                            )
                         if pos + c * np.dtype(item).itemsize > len(body):
                             raise struct.error
                         fmt = f"{byte_order}{c}{_STRUCT_CODES[item]}"
