@@ -663,6 +663,39 @@ def test_a_signal_that_lands_in_a_finalizer_is_raised_again():
     assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
 
 
+def test_an_interruption_while_a_temporary_file_is_made_leaves_none(tmp_path, monkeypatch):
+    """A signal between mkstemp and the return of the name (stress sweep: a .tmp left in the
+    output folder after exit 143) is held to the end of the file's making, which removes it;
+    the probe of check_output_path likewise."""
+    import signal
+
+    from gpumorph.export import Interrupted
+    from gpumorph.export import files
+    from gpumorph.signals import interrupt
+
+    real = files.os.fchmod
+
+    def signal_arrives(descriptor, mode):
+        real(descriptor, mode)
+        interrupt(signal.SIGTERM)  # as the handler would, here inside the held section
+
+    monkeypatch.setattr(files.os, "fchmod", signal_arrives)
+    with pytest.raises(Interrupted):
+        files.open_temporary(tmp_path / "out.png")
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+    real_close = files.os.close
+
+    def close_then_signal(descriptor):
+        real_close(descriptor)
+        interrupt(signal.SIGINT)
+
+    monkeypatch.setattr(files.os, "close", close_then_signal)
+    with pytest.raises(Interrupted):
+        files.check_output_path(tmp_path / "out.mp4")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_an_interruption_caught_on_its_way_is_raised_when_the_section_ends():
     """Code that catches everything (BaseException) swallows the Interrupted the handler
     raised; the section raises it again when it ends, so the run does not pass for finished."""

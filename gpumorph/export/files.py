@@ -11,6 +11,7 @@ import socket
 import tempfile
 
 from gpumorph.errors import UsageError
+from gpumorph.signals import held_signals
 
 __all__ = [
     "TEMPORARY_SUFFIX",
@@ -51,15 +52,23 @@ def open_temporary(path, kind: str | None = None):
     open() would give a new file."""
     path = os.fspath(path)
     suffix = TEMPORARY_SUFFIX if kind is None else f"{TEMPORARY_SUFFIX}.{kind}"
-    descriptor, temporary = tempfile.mkstemp(prefix=temporary_prefix(path), suffix=suffix,
-                                             dir=os.path.dirname(path) or ".")
+    made = []  # (descriptor, name, file) as far as they exist
     try:
-        os.fchmod(descriptor, 0o666 & ~_UMASK)
-        return os.fdopen(descriptor, "wb"), temporary
+        # an interruption between the file's creation and the return of its name left it behind:
+        # it is held to the section's end, where the file is removed again
+        with held_signals():
+            made += tempfile.mkstemp(prefix=temporary_prefix(path), suffix=suffix, dir=os.path.dirname(path) or ".")
+            os.fchmod(made[0], 0o666 & ~_UMASK)
+            made.append(os.fdopen(made[0], "wb"))
     except BaseException:
-        os.close(descriptor)
-        remove_quietly(temporary)
+        if len(made) == 3:
+            made[2].close()
+        elif made:
+            os.close(made[0])
+        if made:
+            remove_quietly(made[1])
         raise
+    return made[2], made[1]
 
 
 def check_output_path(path, *, make_folders: bool = False, touch: bool = True) -> None:
@@ -85,12 +94,13 @@ def check_output_path(path, *, make_folders: bool = False, touch: bool = True) -
         if not os.access(existing, os.W_OK | os.X_OK):
             raise UsageError(f"output {path!r}: folder {existing} is not writable")
         return
-    try:
-        descriptor, probe = tempfile.mkstemp(prefix=temporary_prefix(path), suffix=TEMPORARY_SUFFIX, dir=existing)
-    except OSError as error:
-        raise UsageError(f"output {path!r}: cannot write in folder {existing}: {error.strerror or error}") from None
-    os.close(descriptor)
-    remove_quietly(probe)
+    with held_signals():  # the probe is made and removed whole, or not at all
+        try:
+            descriptor, probe = tempfile.mkstemp(prefix=temporary_prefix(path), suffix=TEMPORARY_SUFFIX, dir=existing)
+        except OSError as error:
+            raise UsageError(f"output {path!r}: cannot write in folder {existing}: {error.strerror or error}") from None
+        os.close(descriptor)
+        remove_quietly(probe)
 
 
 def remove_quietly(path) -> None:
