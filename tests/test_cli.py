@@ -162,6 +162,30 @@ def test_render_fill_draws_the_shape_in_one_colour(tmp_path, capsys):
     assert not (tmp_path / "bad").exists()
 
 
+@pytest.mark.parametrize("name", ["out.gif", "out.mp4"])
+def test_a_signal_after_the_video_is_in_place_keeps_it_and_says_so(tmp_path, capsys, monkeypatch, name):
+    """The helper's stress sweep: a signal just after the video's rename reported 'was not
+    written' (exit 143) beside a whole video. Now the run says it is kept and exits 0."""
+    import imageio.v3 as iio
+
+    from gpumorph.export import video
+    from gpumorph.signals import interrupt
+
+    real = video.mark_written
+
+    def then_a_signal(path):
+        real(path)
+        interrupt(signal.SIGTERM)  # in the rename's held section: raised as it ends
+
+    monkeypatch.setattr(video, "mark_written", then_a_signal)
+    out = tmp_path / name
+    code = main(["render", "--example", "ring", "--example-size", "300", "--count", "3", "--size", "64x48",
+                 "--device", "cpu", "-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 0 and err[-1] == f"gpumorph: SIGTERM arrived after {out} was written whole (3 frames); it is kept"
+    assert len(iio.imread(out, index=None)) == 3
+
+
 def test_render_says_when_it_drew_with_fewer_msaa_samples_than_asked(tmp_path, capsys, gl_context):
     from gpumorph.render import msaa_samples
 

@@ -21,6 +21,7 @@ from gpumorph.export import (
     plan_frames,
     summary_line,
     summary_record,
+    written_whole,
 )
 
 __all__ = [
@@ -226,9 +227,18 @@ def _samples_note(asked, summary: dict) -> str | None:
 
 def report_interrupted(args, error: Interrupted, done: int) -> int:
     """Print how a run was stopped (``done`` frames finished: kept as PNG files, or for a video
-    encoded and then discarded with it); the exit code, 128 + the signal's number."""
+    encoded and then discarded with it); the exit code, 128 + the signal's number. A video that
+    was already in place, whole, when the signal came is kept and said so: exit 0."""
     name = signal.Signals(error.signum).name
     video = output_kind(args.output) != "png"
+    if video and written_whole(args.output):  # it came after the video was finished: nothing is lost
+        if args.log_format == "json":
+            emit_json({"event": "summary", "interrupted": name, "finished": done, "written": str(args.output),
+                       "exit_code": 0})
+        else:
+            print(f"gpumorph: {name} arrived after {args.output} was written whole ({done} frames); it is kept",
+                  file=sys.stderr)
+        return 0
     if args.log_format == "json":
         record = {"event": "summary", "interrupted": name, "finished": 0 if video else done}
         if video:

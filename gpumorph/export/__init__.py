@@ -21,12 +21,14 @@ from gpumorph.export.files import (
     TEMPORARY_SUFFIX,
     check_output_path,
     host_tag,
+    mark_written,
     open_temporary,
     remove_quietly,
     remove_stale_temporaries,
     replaced_atomically,
     temporary_prefix,
     write_atomically,
+    written_whole,
 )
 from gpumorph.export.frames import (
     EASES,
@@ -100,6 +102,7 @@ __all__ = [
     "host_tag",
     "is_complete",
     "make_renderer",
+    "mark_written",
     "open_temporary",
     "output_kind",
     "parse_frames",
@@ -122,4 +125,5 @@ __all__ = [
     "view_frames",
     "write_atomically",
     "write_png",
+    "written_whole",
 ]

@@ -33,7 +33,7 @@ import numpy as np
 
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export.encoders import encoder_command, ffmpeg_executable, require_encoder
-from gpumorph.export.files import open_temporary, remove_quietly, remove_stale_temporaries
+from gpumorph.export.files import mark_written, open_temporary, remove_quietly, remove_stale_temporaries
 from gpumorph.export.mp4boxes import avc_configuration
 from gpumorph.export.video import DEFAULT_PRESET, DEFAULT_QUALITY, VideoWriter, check_fps
 from gpumorph.signals import held_signals
@@ -289,7 +289,9 @@ class ChunkedVideoWriter:
                 if segment.error is not None or segment.code != 0:
                     raise self._failure(segment)
             if len(self._segments) == 1:
-                os.replace(self._segments[0].path, self._final)
+                with held_signals():  # the video in place and known to be so, or neither
+                    os.replace(self._segments[0].path, self._final)
+                    mark_written(self._final)
             else:
                 self._join()
         except OSError as error:
@@ -339,7 +341,9 @@ class ChunkedVideoWriter:
                 message = _last_line(log)
                 raise RenderError(f"writing {self._final}: joining its {len(self._segments)} segments failed "
                                   f"(ffmpeg exit status {code})" + (f": {message}" if message else ""))
-        os.replace(joined, self._final)
+        with held_signals():
+            os.replace(joined, self._final)
+            mark_written(self._final)
 
     def _stop(self) -> None:
         """Kill the encoders that still run, end the feeder threads, remove the temporaries."""

@@ -17,12 +17,14 @@ __all__ = [
     "TEMPORARY_SUFFIX",
     "check_output_path",
     "host_tag",
+    "mark_written",
     "open_temporary",
     "remove_quietly",
     "remove_stale_temporaries",
     "replaced_atomically",
     "temporary_prefix",
     "write_atomically",
+    "written_whole",
 ]
 
 # A temporary file ends in .tmp, or .tmp.<kind> for videos (ffmpeg picks the format by it).
@@ -101,6 +103,21 @@ def check_output_path(path, *, make_folders: bool = False, touch: bool = True) -
             raise UsageError(f"output {path!r}: cannot write in folder {existing}: {error.strerror or error}") from None
         os.close(descriptor)
         remove_quietly(probe)
+
+
+# The outputs this process has put in place whole (a video renamed to its final name): a signal
+# that arrives after that stops nothing that is left to do, and the run says so.
+_WRITTEN: set[str] = set()
+
+
+def mark_written(path) -> None:
+    """Record that ``path`` is in place, whole (call in the held section of its os.replace)."""
+    _WRITTEN.add(os.path.abspath(os.fspath(path)))
+
+
+def written_whole(path) -> bool:
+    """Whether this process put ``path`` in place whole (:func:`mark_written`)."""
+    return os.path.abspath(os.fspath(path)) in _WRITTEN
 
 
 def remove_quietly(path) -> None:

@@ -17,7 +17,7 @@ import numpy as np
 
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export.encoders import crf_of
-from gpumorph.export.files import open_temporary, remove_quietly, remove_stale_temporaries
+from gpumorph.export.files import mark_written, open_temporary, remove_quietly, remove_stale_temporaries
 from gpumorph.signals import held_signals, result_of
 
 __all__ = ["DEFAULT_PRESET", "DEFAULT_QUALITY", "FPS_RANGES", "PRESETS", "VideoWriter", "check_fps"]
@@ -161,7 +161,9 @@ class VideoWriter:
             with held_signals():
                 self._pool.shutdown(wait=True)
             self._finish()
-            os.replace(self._temporary, self._final)
+            with held_signals():  # the video in place and known to be so, or neither
+                os.replace(self._temporary, self._final)
+                mark_written(self._final)
         except OSError as error:
             self._stop()
             raise self._failure(error) from None
