@@ -14,6 +14,7 @@ import sys
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _pending = []  # a signal that landed in a finalizer while the imports ran (Python drops what it raises there)
+_raised = []  # a signal this handler raised while the imports ran
 
 
 def _stop(signum, frame):
@@ -25,6 +26,7 @@ def _stop(signum, frame):
     if in_finalizer(frame):
         _pending[:] = [signum]
         return
+    _raised[:] = [signum]
     raise Interrupted(signum)
 
 
@@ -56,6 +58,13 @@ def _run() -> int:
             raise Interrupted(_pending[0])
     except KeyboardInterrupt as error:
         return _interrupted(error)
+    except Exception:
+        # an extension module's import that the interruption cut short may raise its own error
+        # instead (numpy's C import of datetime: "ImportError: PyCapsule_Import could not
+        # import module"): that is the interruption, not a broken install
+        if not _raised:
+            raise
+        return _interrupted(Interrupted(_raised[0]))
     return main()
 
 

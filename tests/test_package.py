@@ -181,6 +181,31 @@ def test_a_signal_while_the_command_line_loads_is_one_line_and_its_exit_code(tmp
     assert result.returncode == code and result.stderr.splitlines() == ["gpumorph: interrupted"], result
 
 
+def test_an_import_error_that_an_interruption_caused_is_the_interruption(tmp_path):
+    # Stress sweep: a Ctrl-C inside numpy's C import of datetime came out as "ImportError:
+    # PyCapsule_Import could not import module" and a traceback, exit 1.
+    setup = """
+class Stop:
+    def find_spec(self, name, path=None, target=None):
+        if name == "gpumorph.cli":
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                for _ in range(100000):
+                    pass
+            except KeyboardInterrupt:  # as a C extension's import turns it into its own error
+                raise ImportError('PyCapsule_Import could not import module "datetime"') from None
+sys.meta_path.insert(0, Stop())
+"""
+    result = _run_module(tmp_path, setup)
+    assert result.returncode == 130 and result.stderr.splitlines() == ["gpumorph: interrupted"], result
+    # without a signal, an import error is a real one: its traceback stays
+    broken = "class Broken:\n    def find_spec(self, name, path=None, target=None):\n" \
+             "        if name == 'gpumorph.cli':\n            raise ImportError('broken install')\n" \
+             "sys.meta_path.insert(0, Broken())\n"
+    result = _run_module(tmp_path, broken)
+    assert result.returncode == 1 and "ImportError: broken install" in result.stderr
+
+
 @pytest.mark.parametrize("signum", ["SIGTERM", "SIGINT"])
 def test_a_signal_while_a_finished_command_exits_leaves_its_exit_code(tmp_path, signum):
     # Once a command returned, Python's defaults were back: a signal during the interpreter's
