@@ -663,6 +663,34 @@ def test_a_signal_that_lands_in_a_finalizer_is_raised_again():
     assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
 
 
+def test_a_second_signal_while_a_nested_stop_is_reported_starts_no_second_stop():
+    """render's own section sits inside the command line's: its interruption is reported by
+    the code between the two, and a second signal then reached the outer section's handler,
+    which raised again (a second line). Later signals are ignored until the outermost section
+    ends; the next run stops afresh."""
+    import os
+    import signal
+    import time
+
+    from gpumorph.export import Interrupted, stop_on_signals
+
+    reported = []
+    with stop_on_signals():
+        try:
+            with stop_on_signals():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(1.0)
+        except Interrupted:
+            os.kill(os.getpid(), signal.SIGINT)  # while the first stop is being reported
+            time.sleep(0.2)
+            reported.append("once")
+    assert reported == ["once"]
+    with pytest.raises(Interrupted):
+        with stop_on_signals():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+
+
 def test_an_interruption_while_a_temporary_file_is_made_leaves_none(tmp_path, monkeypatch):
     """A signal between mkstemp and the return of the name (stress sweep: a .tmp left in the
     output folder after exit 143) is held to the end of the file's making, which removes it;

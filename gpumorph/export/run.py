@@ -22,6 +22,10 @@ LOG_FORMATS = ("human", "json")
 
 # how long after a signal that landed in a finalizer it is raised again
 RETRY_SECONDS = 0.02
+# stop_on_signals sections open in this process, and whether one of them has fired: a nested
+# section's interruption is being handled by the code around it, and a second signal then must
+# not start a second stop (a second line) through the outer section's handler
+_SECTIONS = {"depth": 0, "stopping": False}
 
 
 class Run:
@@ -135,7 +139,7 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     :func:`~gpumorph.signals.held_signals` sections it waits for their end.
 
     A farm manager stops a task with SIGTERM; Python's default for it ends the process at once.
-    Later signals are ignored while the run cleans up. A signal that lands in a finalizer
+    Later signals are ignored while the run cleans up, also by the sections around this one. A signal that lands in a finalizer
     (``__del__``, where Python would print the exception and drop it) is raised again
     ``RETRY_SECONDS`` later, through SIGALRM; and should an interruption still be lost (caught
     by code that catches everything), the section raises it when it ends.
@@ -148,13 +152,14 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     retry = hasattr(signal, "setitimer")
 
     def handler(signum, frame):
-        if fired:
+        if fired or _SECTIONS["stopping"]:
             return
         if retry and in_finalizer(frame):
             waiting[:] = [signum]
             signal.setitimer(signal.ITIMER_REAL, RETRY_SECONDS)
             return
         fired.append(signum)
+        _SECTIONS["stopping"] = True
         interrupt(signum)  # at once, or where the main thread waits on threads, once it is done
 
     def again(_signum, frame):
@@ -164,6 +169,7 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     previous = {number: signal.signal(number, handler) for number in signals}
     if retry:
         previous[signal.SIGALRM] = signal.signal(signal.SIGALRM, again)
+    _SECTIONS["depth"] += 1
     try:
         yield
     except Interrupted:
@@ -179,5 +185,8 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
             signal.setitimer(signal.ITIMER_REAL, 0)
         for number, old in previous.items():
             signal.signal(number, old)
+        _SECTIONS["depth"] -= 1
+        if not _SECTIONS["depth"]:
+            _SECTIONS["stopping"] = False  # the process's stop is over: a later run stops afresh
     if lost:  # the interruption was dropped on its way (a finalizer, a catch-all): raise it now
         raise Interrupted((fired or waiting)[0])
