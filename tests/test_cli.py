@@ -162,6 +162,37 @@ def test_render_fill_draws_the_shape_in_one_colour(tmp_path, capsys):
     assert not (tmp_path / "bad").exists()
 
 
+def test_render_target_fill_dissolves_one_colour_into_another(tmp_path, capsys):
+    """--fill A --target-fill B: the shape in A at t = 0, B at t = 1, between as --dissolve says
+    (two one-texel images on the texture path)."""
+    import imageio.v3 as iio
+
+    common = ["--example", "ring", "--example-size", "300", "--count", "5", "--size", "96x64", "--device", "cpu",
+              "--samples", "0", "--fill", "#ff0000", "--target-fill", "#0000ff"]
+    for ease, middle in (("linear", (128, 0, 128)), ("ease-in", None)):
+        out = tmp_path / ease / "f_#.png"
+        assert main(["render", *common, "-o", str(out), "--dissolve", ease]) == 0
+        shapes = [np.unique(iio.imread(tmp_path / ease / f"f_{k}.png").reshape(-1, 3), axis=0) for k in range(5)]
+        assert all(len(colours) == 2 and tuple(colours[-1]) == (255, 255, 255) for colours in shapes)
+        fills = [tuple(int(v) for v in colours[0]) for colours in shapes]
+        assert fills[0] == (255, 0, 0) and fills[-1] == (0, 0, 255)
+        if middle:
+            assert fills[2] == middle
+        else:  # ease-in: more red than blue half-way (CSS ease-in gives 0.31 of the way at t = 1/2)
+            assert fills[2][0] == pytest.approx(255 * 0.69, abs=6) and fills[2][0] + fills[2][2] == pytest.approx(255, abs=2)
+    capsys.readouterr()
+    for extra, message in ((["--target-fill", "blue"], "give --fill COLOUR too"),
+                           (["--fill", "red", "--target-fill", "none"], "--target-fill none: give a colour"),
+                           (["--fill", "red", "--target-fill", "blue", "--tint", "0.5"], "--tint applies to a textured"),
+                           (["--fill", "red", "--target-fill", "blue", "--workers", "2"], "--target-fill renders in one"),
+                           (["--dissolve", "smoothstep"], "or --fill A --target-fill B")):
+        args = ["render", "--example", "ring", "--example-size", "300", "--count", "2", "--size", "64x48",
+                "--device", "cpu", "-o", str(tmp_path / "bad" / "f_#.png"), *extra]
+        assert main(args) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and message in err, err
+
+
 @pytest.mark.parametrize("name", ["out.gif", "out.mp4"])
 def test_a_signal_after_the_video_is_in_place_keeps_it_and_says_so(tmp_path, capsys, monkeypatch, name):
     """The helper's stress sweep: a signal just after the video's rename reported 'was not

@@ -232,9 +232,10 @@ def cmd_render(args) -> int:
     if timeline is not None:
         make_morph, pairs = chain_morph(args, load_pair, build_morph)
         texture = None
-        if getattr(args, "texture", None):
+        if getattr(args, "texture", None) or getattr(args, "target_fill", None):
             if len(pairs) > 1:
-                raise UsageError("--texture takes a pair (a .npz, two mesh files or --example), not a keyframe chain")
+                flag = "--texture" if getattr(args, "texture", None) else "--target-fill"
+                raise UsageError(f"{flag} takes a pair (a .npz, two mesh files or --example), not a keyframe chain")
             texture = _texture_for(args, pairs[0], on_farm)
         if args.dry_run:
             return run_dry_run(args, _farm_chunks(args) if on_farm else None)
@@ -261,7 +262,8 @@ def _texture_for(args, pair, on_farm: bool):
     bad one is exit 2 before any work; the farm does not take textures."""
     texture = texturing_from(args, pair)
     if texture is not None and on_farm:
-        raise UsageError("--texture renders in one process: the render farm (--workers, --scheduler) "
+        flag = "--texture" if getattr(args, "texture", None) else "--target-fill"
+        raise UsageError(f"{flag} renders in one process: the render farm (--workers, --scheduler) "
                          "does not take it")
     return texture
 

@@ -1,5 +1,6 @@
 """The texture options of ``gpumorph render``: --texture, --target-texture, --dissolve, --uv,
---tint, --anisotropy, and the :class:`~gpumorph.render.Texturing` they mean for a pair."""
+--tint, --anisotropy, and the :class:`~gpumorph.render.Texturing` they mean for a pair; and
+--target-fill, a dissolve of one colour (--fill) into another, drawn as two one-texel images."""
 from __future__ import annotations
 
 import argparse
@@ -7,7 +8,9 @@ import math
 import os
 import warnings
 
-from gpumorph.cli.values import ease_argument, unit_float
+import numpy as np
+
+from gpumorph.cli.values import ease_argument, parse_color, unit_float
 from gpumorph.errors import UsageError
 from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshError, load_obj_uv
 from gpumorph.render import DEFAULT_ANISOTROPY, Texturing, load_image, uv_for
@@ -40,9 +43,13 @@ def add_texture_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--target-texture", metavar="DST.png",
                        help="a second image, mapped onto the target mesh and cross-dissolved into along the "
                             "morph (a two-image morph; needs --texture)")
+    group.add_argument("--target-fill", default=None, metavar="COLOUR",
+                       help="cross-dissolve --fill's colour into this one along the morph (--dissolve sets "
+                            "how; one process, a pair)")
     group.add_argument("--dissolve", type=ease_argument, default=None, metavar="EASE",
-                       help="the target image's share of frame t is EASE(t): linear (default), smoothstep, "
-                            "ease-in, ease-out, ease-in-out or cubic:x1,y1,x2,y2 (needs --target-texture)")
+                       help="the target image's (or --target-fill's) share of frame t is EASE(t): linear "
+                            "(default), smoothstep, ease-in, ease-out, ease-in-out or cubic:x1,y1,x2,y2 (needs "
+                            "--target-texture or --target-fill)")
     group.add_argument("--uv", choices=UV_MODES, default=None,
                        help="where each vertex samples the images: fit: the source mesh's bounding box onto "
                             "the whole --texture (and the target mesh's onto --target-texture); pixels: the "
@@ -62,10 +69,15 @@ def texturing_from(args, pair) -> Texturing | None:
     MeshError (exit 2) before any work."""
     texture = getattr(args, "texture", None)
     target = getattr(args, "target_texture", None)
+    if getattr(args, "target_fill", None) is not None:
+        return _fill_dissolve(args, texture, pair)
     if texture is None:
         given = [flag for flag, value in (("--target-texture", target), ("--dissolve", args.dissolve),
                                           ("--uv", args.uv), ("--tint", args.tint),
                                           ("--anisotropy", args.anisotropy)) if value is not None]
+        if given == ["--dissolve"]:
+            raise UsageError("--dissolve sets how one image or colour dissolves into another: give --texture "
+                             "SRC.png --target-texture DST.png, or --fill A --target-fill B")
         if given:
             raise UsageError(f"{given[0]} applies to a textured morph: give --texture SRC.png too")
         return None
@@ -85,6 +97,27 @@ def texturing_from(args, pair) -> Texturing | None:
     target_image = load_image(target)
     target_uv = _uv(mode, pair.target, target_image, files[1], "--target-texture", "target", limit)
     return Texturing(image, uv, target_image=target_image, target_uv=target_uv, **options)
+
+
+def _fill_dissolve(args, texture, pair) -> Texturing:
+    """--fill A --target-fill B: every triangle in A at t = 0, B at t = 1, dissolved by --dissolve
+    (one texel of each colour, every vertex sampling it)."""
+    if getattr(args, "fill", None) is None:
+        raise UsageError("--target-fill dissolves --fill's colour into another: give --fill COLOUR too")
+    if texture is not None:
+        raise UsageError("--target-fill colours the shape, --texture pictures it: give one")
+    given = [flag for flag, value in (("--uv", args.uv), ("--tint", args.tint), ("--anisotropy", args.anisotropy))
+             if value is not None]
+    if given:
+        raise UsageError(f"{given[0]} applies to a textured morph (--texture), not to --target-fill")
+    colours = []
+    for flag, text in (("--fill", args.fill), ("--target-fill", args.target_fill)):
+        colour = parse_color(text)
+        if colour is None:
+            raise UsageError(f"{flag} {text}: give a colour (a transparent mesh draws nothing)")
+        colours.append(np.full((1, 1, 3), np.round(np.array(colour) * 255.0), dtype=np.uint8))
+    uv = np.full((len(pair.source), 2), 0.5)  # the middle of the one texel
+    return Texturing(colours[0], uv, target_image=colours[1], target_uv=uv, dissolve=args.dissolve or "linear")
 
 
 def _uv(mode: str, points, image, path, flag: str, which: str, limit: int):
