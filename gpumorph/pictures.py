@@ -45,6 +45,8 @@ def read_picture(source: str | os.PathLike | bytes) -> np.ndarray | None:
         elif upright.mode == "1":
             upright = upright.convert("L")
         array = np.asarray(upright)
+    if not array.dtype.isnative:  # big-endian 16-bit grey (TIFF's I;16B)
+        array = array.astype(array.dtype.newbyteorder("="))
     if array.dtype.kind == "i" and array.size and 0 <= array.min() and array.max() <= 65535:
         array = array.astype(np.uint16)  # 16-bit grey, which Pillow may read as 32-bit mode I
     return array

@@ -387,6 +387,9 @@ def test_image_files_are_read_in_rgb_and_upright(tmp_path):
 
     Image.fromarray(np.full((4, 5), 65535, np.uint16)).save(tmp_path / "grey16.png")
     assert (load_image(tmp_path / "grey16.png")[..., :3] == 255).all()
+    big_endian = Image.frombytes("I;16B", (5, 4), np.full((4, 5), 32896, ">u2").tobytes())  # TIFF's byte order
+    big_endian.save(tmp_path / "grey16b.tif")
+    assert (load_image(tmp_path / "grey16b.tif")[..., :3] == 128).all()
 
     frames = [Image.fromarray(rgb), Image.fromarray(rgb[::-1])]
     frames[0].save(tmp_path / "two.gif", save_all=True, append_images=frames[1:])
