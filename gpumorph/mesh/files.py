@@ -25,9 +25,9 @@ _INT64 = np.iinfo(np.int64)
 _PIECE = 1 << 24
 
 LIMIT_HINT = "--max-input to raise it"
+"""What the size-limit messages say to do, by default (the command line's option)."""
 # what a polygon that folds when split from its first corner is told
 TRIANGULATE_HINT = "triangulate the mesh (Blender: Triangulate Faces in the export)"
-"""What the size-limit messages say to do, by default (the command line's option)."""
 
 _KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
           (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))

@@ -61,13 +61,6 @@ def as_rgba8(image, what: str = "the image") -> np.ndarray:
     return rgba
 
 
-def _unreadable(name: str, error: BaseException) -> UsageError:
-    text = " ".join(str(error).split())
-    detail = "no image reader knows its format" if "Could not find a backend" in text else \
-        (text[:120] or type(error).__name__)
-    return UsageError(f"texture {name}: cannot read it as an image ({detail})")
-
-
 def load_image(path) -> np.ndarray:
     """The picture in the file at ``path`` (PNG, JPEG, TIFF, ... as Pillow reads them, else as
     imageio does) as (h, w, 4) uint8 straight RGBA, upright as its EXIF orientation says, CMYK
@@ -89,7 +82,10 @@ def load_image(path) -> np.ndarray:
     except SeveralFrames as error:
         raise UsageError(f"texture {name}: {error}") from None
     except Exception as error:  # the readers raise many kinds for a file they cannot read
-        raise _unreadable(name, error) from None
+        text = " ".join(str(error).split())
+        detail = "no image reader knows its format" if "Could not find a backend" in text else \
+            (text[:120] or type(error).__name__)
+        raise UsageError(f"texture {name}: cannot read it as an image ({detail})") from None
     if np.ndim(image) == 4:
         raise UsageError(f"texture {name}: holds {len(image)} frames; give a single image")
     return as_rgba8(image, f"texture {name}")
