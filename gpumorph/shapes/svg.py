@@ -39,9 +39,11 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
         root = ET.fromstring(text)
     except ET.ParseError as error:
         raise MeshError(f"{path}: not a readable SVG file ({error})") from None
-    ids, basic, passed = [], None, None
+    ids, basic, passed, drawn = [], None, None, {}
     for element, matrix in _walk(root, np.eye(3)):
         tag = element.tag.rsplit("}", 1)[-1]
+        if element.get("id") is not None:
+            drawn.setdefault(element.get("id"), tag)
         if tag not in SHAPES:
             continue
         ident = element.get("id")
@@ -69,11 +71,18 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
                                 else f"{where} has no area (a width, height or radius of 0)")
             continue
         if tag in ("path", "polygon") or path_id is not None:
-            return _outline(closed, matrix, where)
+            rings = _rings(closed, matrix)
+            if path_id is None and _no_area(rings):  # e.g. a stroked line "M0 0 L10 0 Z" before the shape
+                passed = passed or f"{where}, which encloses no area"
+                continue
+            return _outline(closed, matrix, where, rings)
         basic = (closed, matrix, where)
     if basic is not None:
         return _outline(*basic)
     if path_id is not None:
+        if path_id in drawn:
+            raise MeshError(f"{path}: the element with id {path_id!r} is a <{drawn[path_id]}>, not a <path>, "
+                            f"<polygon>, <rect>, <circle> or <ellipse>" + (f" (ids found: {', '.join(ids[:10])})" if ids else ""))
         if any(element.get("id") == path_id for element in root.iter()):
             raise MeshError(f"{path}: the element with id {path_id!r} is not drawn (it is inside <defs>, a "
                             f"<clipPath>, <mask>, <symbol> or the like, or hidden by display: none)")
@@ -100,7 +109,7 @@ def _hint(root) -> str:
 # a gradient): an outline is never taken from inside them.
 _NOT_DRAWN = ("defs", "clipPath", "mask", "marker", "pattern", "symbol", "metadata", "title", "desc", "style",
               "linearGradient", "radialGradient", "filter")
-_HIDDEN = re.compile(r"(?:^|;)\s*display\s*:\s*none\s*(?:;|$)")
+_HIDDEN = re.compile(r"(?:^|;)\s*display\s*:\s*none\s*(?:!\s*important\s*)?(?:;|$)", re.IGNORECASE)
 
 
 def _hidden(element) -> bool:
@@ -344,10 +353,12 @@ def _sample_segment(segment, spacing: float) -> np.ndarray:
     return (1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * c1 + 3 * (1 - t) * t**2 * c2 + t**3 * p1
 
 
-def _sample_arc(p0, rx, ry, phi, large, sweep, p1, spacing):
-    """The elliptical arc by its centre parameterisation (SVG 1.1, appendix F.6.5)."""
+def _arc_centre(p0, rx, ry, phi, large, sweep, p1):
+    """The arc's centre parameterisation (SVG 1.1, appendix F.6.5): (centre, rx, ry, theta0,
+    delta), radii scaled up where they are too small to reach p1; None for a straight line (a
+    radius of 0) or no segment at all (p0 == p1)."""
     if rx == 0 or ry == 0 or np.all(p0 == p1):
-        return p1[None, :]
+        return None
     cos_p, sin_p = math.cos(phi), math.sin(phi)
     hx, hy = (p0 - p1) / 2.0
     x1, y1 = cos_p * hx + sin_p * hy, -sin_p * hx + cos_p * hy
@@ -359,13 +370,24 @@ def _sample_arc(p0, rx, ry, phi, large, sweep, p1, spacing):
     coef = math.sqrt(max(0.0, num / den)) * (1.0 if large != sweep else -1.0)
     cx1, cy1 = coef * rx * y1 / ry, -coef * ry * x1 / rx
     mid = (p0 + p1) / 2.0
-    cx, cy = cos_p * cx1 - sin_p * cy1 + mid[0], sin_p * cx1 + cos_p * cy1 + mid[1]
+    centre = np.array([cos_p * cx1 - sin_p * cy1 + mid[0], sin_p * cx1 + cos_p * cy1 + mid[1]])
     theta0 = math.atan2((y1 - cy1) / ry, (x1 - cx1) / rx)
     theta1 = math.atan2((-y1 - cy1) / ry, (-x1 - cx1) / rx)
     delta = (theta1 - theta0) % (2 * math.pi)
     if not sweep and delta > 0:
         delta -= 2 * math.pi
-    k = max(2, int(math.ceil(abs(delta) * max(rx, ry) / spacing)))
+    return centre, rx, ry, theta0, delta
+
+
+def _arc_points(p0, rx, ry, phi, large, sweep, p1, k=None, spacing=None):
+    """Points of the arc after p0 up to and including p1: k of them, or as many as spacing asks."""
+    centre = _arc_centre(p0, rx, ry, phi, large, sweep, p1)
+    if centre is None:
+        return p1[None, :]
+    (cx, cy), rx, ry, theta0, delta = centre
+    if k is None:
+        k = max(2, int(math.ceil(abs(delta) * max(rx, ry) / spacing)))
+    cos_p, sin_p = math.cos(phi), math.sin(phi)
     theta = theta0 + delta * np.linspace(0.0, 1.0, k + 1)[1:]
     x = cx + rx * cos_p * np.cos(theta) - ry * sin_p * np.sin(theta)
     y = cy + rx * sin_p * np.cos(theta) + ry * cos_p * np.sin(theta)
@@ -374,9 +396,32 @@ def _sample_arc(p0, rx, ry, phi, large, sweep, p1, spacing):
     return points
 
 
-def _outline(closed, matrix: np.ndarray, where: str) -> Outline:
-    extent = np.array([p for segments, _, _ in closed for s in segments for p in s[1:] if np.ndim(p) == 1])
-    spacing = geo.scale_of(extent) / _SAMPLES_PER_SIZE
+def _sample_arc(p0, rx, ry, phi, large, sweep, p1, spacing):
+    """The elliptical arc by its centre parameterisation (SVG 1.1, appendix F.6.5)."""
+    return _arc_points(p0, rx, ry, phi, large, sweep, p1, spacing=spacing)
+
+
+def _extent(closed) -> np.ndarray:
+    """Points whose bounding box is the drawing's: the segments' end and control points, and
+    for an arc points along it (its end points alone may lie close together on a large circle)."""
+    points = []
+    for segments, _, _ in closed:
+        for s in segments:
+            points.extend(p for p in s[1:] if np.ndim(p) == 1)
+            if s[0] == "A":
+                points.extend(_arc_points(*s[1:], k=64))
+    return np.array(points)
+
+
+def _no_area(rings) -> bool:
+    """Whether every ring is flat (collinear points), by make_outline's own measure."""
+    scale = geo.scale_of(*[X for X, _ in rings])
+    return max(abs(geo.ring_area(X)) for X, _ in rings) <= 1e-9 * scale * scale
+
+
+def _rings(closed, matrix: np.ndarray):
+    """Each closed subpath sampled, transformed and upright: (points, nodes)."""
+    spacing = geo.scale_of(_extent(closed)) / _SAMPLES_PER_SIZE
     rings = []
     for segments, start, _ in closed:
         pieces, nodes = [start[None, :]], [0]
@@ -391,6 +436,11 @@ def _outline(closed, matrix: np.ndarray, where: str) -> Outline:
         X[:, 1] = -X[:, 1]
         nodes = np.array(nodes[:-1] if len(nodes) > 1 else nodes)  # the last end is the start again
         rings.append((X, nodes))
+    return rings
+
+
+def _outline(closed, matrix: np.ndarray, where: str, rings=None) -> Outline:
+    rings = _rings(closed, matrix) if rings is None else rings
     areas = [abs(geo.ring_area(X)) for X, _ in rings]
     k = int(np.argmax(areas))
     outer, nodes = rings[k]

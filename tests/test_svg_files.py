@@ -1,0 +1,149 @@
+"""SVG as tools write it: path data, transforms and exporters' files (a robustness sweep)."""
+import time
+
+import numpy as np
+import pytest
+
+from gpumorph.errors import MeshError
+from gpumorph.shapes.readers import read_outline
+
+
+def _read(tmp_path, body, **kwargs):
+    svg = tmp_path / "drawing.svg"
+    svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg">{body}</svg>')
+    return read_outline(svg, **kwargs)
+
+
+@pytest.mark.parametrize("gap", [0.1, 1e-6])
+def test_an_arc_whose_end_points_nearly_meet_is_sampled_by_its_own_size(tmp_path, gap):
+    # The sampling's spacing came from the end points alone: a gap of 0.1 gave 313k points (minutes),
+    # 1e-6 a MemoryError. The arc's own extent counts now.
+    start = time.perf_counter()
+    outline = _read(tmp_path, f'<path d="M0 0A5 5 0 1 0 {gap} 0z"/>')
+    assert time.perf_counter() - start < 5
+    assert len(outline.outer) < 10000
+    assert outline.area == pytest.approx(np.pi * 25, rel=1e-4)
+    assert np.ptp(outline.outer, axis=0) == pytest.approx([10, 10], rel=1e-4)
+
+
+def test_path_data_grammar(tmp_path):
+    cases = {
+        "M0 0 10 0 10 10 0 10z": 100,  # pairs after a moveto are linetos
+        "m0 0 10 0 0 10 -10 0z": 100,
+        "M-.5.5L.5.5.5-.5-.5-.5z": 1,  # numbers glued together
+        "M0 0L10-5 20 0z": 50,
+        "M0,0L1e-3-2 3,0z": 3,
+        "M0 0L10. 0L10. .1e2z": 50,
+        "M0 0a1 1 0 102 0a1 1 0 10-2 0z": np.pi,  # compact arc flags
+        "M0 0a1 1 0 0110 0a1 1 0 01-10 0z": np.pi * 25,
+        "M0 0A1 1 0 0 0 10 0z": np.pi * 25 / 2,  # radii too small: scaled up
+        "M0 0A0 5 0 0 1 10 0L10 10L0 10z": 100,  # a radius of 0: a line
+        "M0 0h10v10h-10z m2 2 v2 h2 v-2 z": 96,  # relative after z: from the subpath's start
+        "M0 0L10 0T0 10z": 50,  # T after a line: its control point is the current point
+    }
+    for d, area in cases.items():
+        outline = _read(tmp_path, f'<path d="{d}"/>')
+        assert outline.area == pytest.approx(area, rel=1e-4), d
+
+
+def test_transform_lists(tmp_path):
+    shape = 'd="M0 0H10V5H0Z"'
+    cases = {
+        "rotate(90 5 5)": (5, -10, 10, 0),
+        "translate(5)": (5, -5, 15, 0),
+        "scale(2)": (0, -10, 20, 0),
+        "translate(10,0),scale(2)": (10, -10, 30, 0),
+        "scale(2) translate(10,0)": (20, -10, 40, 0),
+        "matrix(1,0,0,1,-3-4)": (-3, -1, 7, 4),
+    }
+    for transform, box in cases.items():
+        X = _read(tmp_path, f'<g transform="translate(0)"><path transform="{transform}" {shape}/></g>').outer
+        assert [X[:, 0].min(), X[:, 1].min(), X[:, 0].max(), X[:, 1].max()] == pytest.approx(box, abs=1e-9), transform
+
+
+def test_a_flat_path_before_the_shape_is_passed_over(tmp_path):
+    # A closed subpath of no area (a stroked line) was the outline and failed; basic shapes of no
+    # area were already passed over.
+    outline = _read(tmp_path, '<path d="M0 0L10 0Z"/><polygon points="0,0 5,0"/><path d="M0 0h10v10h-10z"/>')
+    assert outline.area == pytest.approx(100)
+    with pytest.raises(MeshError, match="passed over path, which encloses no area"):
+        _read(tmp_path, '<path d="M0 0L10 0Z"/>')
+    with pytest.raises(MeshError, match="encloses no area"):  # named, it is still refused
+        _read(tmp_path, '<path id="line" d="M0 0L10 0L20 0Z"/><path d="M0 0h10v10h-10z"/>', path_id="line")
+
+
+def test_path_id_of_a_group_says_so(tmp_path):
+    # It said the group was "not drawn (inside <defs>, ...)".
+    with pytest.raises(MeshError, match=r"'grp' is a <g>, not a <path>"):
+        _read(tmp_path, '<g id="grp"><path id="p" d="M0 0h10v10h-10z"/></g>', path_id="grp")
+    with pytest.raises(MeshError, match="is not drawn"):
+        _read(tmp_path, '<g style="display:none"><path id="h" d="M0 0h10v10h-10z"/></g><path d="M0 0h1v1h-1z"/>',
+              path_id="h")
+
+
+@pytest.mark.parametrize("style", ["display: none !important", "DISPLAY:NONE", "opacity:1;display:none;"])
+def test_hidden_layer_styles(tmp_path, style):
+    outline = _read(tmp_path, f'<g style="{style}"><path d="M0 0h500v500h-500z"/></g><path d="M0 0h10v10h-10z"/>')
+    assert outline.area == pytest.approx(100)
+
+
+INKSCAPE = """<?xml version="1.0" encoding="UTF-8" standalone="no"?>
+<!-- Created with Inkscape (http://www.inkscape.org/) -->
+<svg width="210mm" height="297mm" viewBox="0 0 210 297" version="1.1" id="svg5"
+   xmlns:inkscape="http://www.inkscape.org/namespaces/inkscape"
+   xmlns:sodipodi="http://sodipodi.sourceforge.net/DTD/sodipodi-0.dtd"
+   xmlns="http://www.w3.org/2000/svg" xmlns:svg="http://www.w3.org/2000/svg">
+  <sodipodi:namedview id="namedview7" pagecolor="#ffffff" inkscape:document-units="mm"/>
+  <defs id="defs2"><rect x="0" y="0" width="999" height="999" id="rect-in-defs"/></defs>
+  <g inkscape:label="Hidden" inkscape:groupmode="layer" id="layer0" style="display:none">
+    <path style="fill:#ff0000" d="M 0,0 H 500 V 500 H 0 Z" id="hiddenpath"/>
+  </g>
+  <g inkscape:label="Layer 1" inkscape:groupmode="layer" id="layer1" transform="translate(-10.5,-20.25)">
+    <path style="fill:#000000;stroke:none" d="m 20.5,30.25 h 40 v 30 h -40 z m 10,10 v 10 h 20 v -10 z" id="path111"/>
+  </g>
+</svg>"""
+
+ILLUSTRATOR = """<?xml version="1.0" encoding="utf-8"?>
+<!-- Generator: Adobe Illustrator 27.0.0, SVG Export Plug-In . SVG Version: 6.00 Build 0)  -->
+<!DOCTYPE svg PUBLIC "-//W3C//DTD SVG 1.1//EN" "http://www.w3.org/Graphics/SVG/1.1/DTD/svg11.dtd" [
+	<!ENTITY ns_ai "http://ns.adobe.com/AdobeIllustrator/10.0/">
+	<!ENTITY ns_svg "http://www.w3.org/2000/svg">
+	<!ENTITY ns_xlink "http://www.w3.org/1999/xlink">
+]>
+<svg version="1.1" xmlns:i="&ns_ai;" xmlns="&ns_svg;" xmlns:xlink="&ns_xlink;" x="0px" y="0px"
+	 viewBox="0 0 200 100" style="enable-background:new 0 0 200 100;" xml:space="preserve">
+<style type="text/css"><![CDATA[
+	.st0{fill:#FFFFFF;}
+	.st1{clip-path:url(#SVGID_2_);}
+]]></style>
+<rect class="st0" width="200" height="100"/>
+<g>
+	<defs><rect id="SVGID_1_" x="10" y="10" width="180" height="80"/></defs>
+	<clipPath id="SVGID_2_"><use xlink:href="#SVGID_1_"  style="overflow:visible;"/></clipPath>
+	<g class="st1"><polygon points="20,20 60,20 60,80 20,80 	"/></g>
+</g>
+</svg>"""
+
+FIGMA = """<svg width="100" height="100" viewBox="0 0 100 100" fill="none" xmlns="http://www.w3.org/2000/svg">
+<g clip-path="url(#clip0_1_2)">
+<rect width="100" height="100" fill="white"/>
+<path fill-rule="evenodd" clip-rule="evenodd" d="M10 10H90V90H10V10ZM30 30V70H70V30H30Z" fill="#D9D9D9"/>
+</g>
+<defs><clipPath id="clip0_1_2"><rect width="100" height="100" fill="white"/></clipPath></defs>
+</svg>"""
+
+
+@pytest.mark.parametrize("text, area, holes, box", [
+    (INKSCAPE, 1000, 1, (10, -40, 50, -10)),
+    ("\ufeff" + ILLUSTRATOR, 2400, 0, (20, -80, 60, -20)),
+    (FIGMA, 4800, 1, (10, -90, 90, -10)),
+])
+def test_exporters_files(tmp_path, text, area, holes, box):
+    svg = tmp_path / "exported.svg"
+    svg.write_bytes(text.encode("utf-8"))
+    outline = read_outline(svg)
+    X = outline.outer
+    assert outline.area == pytest.approx(area) and len(outline.holes) == holes
+    assert [X[:, 0].min(), X[:, 1].min(), X[:, 0].max(), X[:, 1].max()] == pytest.approx(box)
+    x, y = X[:, 0], X[:, 1]
+    assert np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0  # counter-clockwise
