@@ -2,7 +2,8 @@
 
 SRC and DST are outline files: .csv/.txt/.xy point lists, .json, .svg (the first closed path or
 polygon, else the first rect, circle or ellipse, or --path ID), .png or another picture (the
-alpha silhouette, or --threshold on luminance). The pair is written with its provenance (a JSON string under the key "provenance", which MeshPair.load ignores).
+alpha silhouette, or --threshold on luminance). The pair is written with its provenance (a JSON
+string under the key "provenance", which MeshPair.load ignores).
 """
 from __future__ import annotations
 

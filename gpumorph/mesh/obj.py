@@ -153,8 +153,8 @@ def read_obj_uv(path, data: bytes) -> np.ndarray | None:
     differ = (per_vertex[vertex] != UV[uv]).any(axis=1)
     if differ.any():
         k = int(np.argmax(differ))
-        raise MeshError(f"{path} line {f_lines[int(face_of_corner[k])]}: vertex {int(vertex[k])} has more than one texture "
-                        f"coordinate (a seam): only one (u, v) per vertex can be morphed")
+        raise MeshError(f"{path} line {f_lines[int(face_of_corner[k])]}: vertex {int(vertex[k])} has more than one "
+                        f"texture coordinate (a seam): only one (u, v) per vertex can be morphed")
     if np.isnan(per_vertex).any():  # a vertex on no face: the pair's validation rejects it
         per_vertex[np.isnan(per_vertex)] = 0.0
     return per_vertex

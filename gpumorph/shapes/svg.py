@@ -81,8 +81,9 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
         return _outline(*basic)
     if path_id is not None:
         if path_id in drawn:
+            found = f" (ids found: {', '.join(ids[:10])})" if ids else ""
             raise MeshError(f"{path}: the element with id {path_id!r} is a <{drawn[path_id]}>, not a <path>, "
-                            f"<polygon>, <rect>, <circle> or <ellipse>" + (f" (ids found: {', '.join(ids[:10])})" if ids else ""))
+                            f"<polygon>, <rect>, <circle> or <ellipse>{found}")
         if any(element.get("id") == path_id for element in root.iter()):
             raise MeshError(f"{path}: the element with id {path_id!r} is not drawn (it is inside <defs>, a "
                             f"<clipPath>, <mask>, <symbol> or the like, or hidden by display: none)")
