@@ -404,6 +404,25 @@ def test_svg_paths_win_over_a_background_rectangle(tmp_path):
         read_outline(svg)
 
 
+def test_svg_filled_shapes_win_over_outlines_drawn_with_fill_none(tmp_path):
+    """A page frame or a guide drawn as a line (fill="none", as an attribute, in style or from
+    a group) before the shape became the outline; a filled path or polygon wins now, then an
+    unfilled one (line art), then the basic shapes likewise."""
+    svg = tmp_path / "framed.svg"
+    frame = '<path id="frame" d="M-50 -50 H150 V150 H-50 Z" style="fill:none;stroke:#000"/>'
+    shape = '<polygon id="shape" points="0,0 40,0 0,30"/>'
+    for before in (frame, '<g fill="none">' + frame.replace(' style="fill:none;stroke:#000"', "") + "</g>"):
+        svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg">{before}{shape}</svg>')
+        assert read_outline(svg).name.endswith("polygon id='shape'")
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><rect width="500" height="500" fill="white"/>'
+                   f'{frame}<path id="line" d="M0 0 H10 V10 Z" fill="none"/></svg>')
+    assert read_outline(svg).name.endswith("path id='frame'")  # line art: the first, over the background
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><g fill="none"><rect id="guide" width="9" height="9"/>'
+                   '<circle id="dot" r="2" fill="#c00"/></g></svg>')
+    assert read_outline(svg).name.endswith("circle id='dot'")  # its own fill over its group's
+    assert read_outline(svg, path_id="guide").area == pytest.approx(81)  # --path takes what it names
+
+
 def test_svg_groups_nested_deeper_than_python_recurses(tmp_path):
     svg = tmp_path / "deep.svg"
     depth = 5000

@@ -32,15 +32,17 @@ _UNITS = {None: 1.0, "px": 1.0, "in": 96.0, "cm": 96.0 / 2.54, "mm": 96.0 / 25.4
 
 def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
     """The element with id ``path_id``, or else the first drawn <path> or <polygon> with a
-    closed subpath, or, where there is none, the first <rect>, <circle> or <ellipse> of some
-    area (so that a background rectangle does not win over the drawing's paths). Its largest
-    closed subpath is the outline, the closed subpaths inside it its holes."""
+    closed subpath of some area, or, where there is none, the first <rect>, <circle> or
+    <ellipse> of some area (so that a background rectangle does not win over the drawing's
+    paths); of each kind a filled one before one with fill="none" (a frame or a guide drawn as
+    a line). Its largest closed subpath is the outline, the closed subpaths inside it its holes."""
     try:
         root = ET.fromstring(text)
     except ET.ParseError as error:
         raise MeshError(f"{path}: not a readable SVG file ({error})") from None
     ids, basic, passed, drawn = [], None, None, {}
-    for element, matrix in _walk(root, np.eye(3)):
+    unfilled = {"path": None, "basic": None}  # the first of each kind with fill="none"
+    for element, matrix, no_fill in _walk(root, np.eye(3)):
         tag = element.tag.rsplit("}", 1)[-1]
         if element.get("id") is not None:
             drawn.setdefault(element.get("id"), tag)
@@ -54,7 +56,7 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
         where = f"{path}: {tag}" + (f" id={ident!r}" if ident else "")
         if tag in ("path", "polygon"):
             subpaths = _polygon(element, where) if tag == "polygon" else parse_path(element.get("d", ""), where)
-        elif path_id is None and basic is not None:
+        elif path_id is None and (basic is not None or no_fill and unfilled["basic"] is not None):
             continue
         else:
             try:
@@ -75,10 +77,17 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
             if path_id is None and _no_area(rings):  # e.g. a stroked line "M0 0 L10 0 Z" before the shape
                 passed = passed or f"{where}, which encloses no area"
                 continue
+            if path_id is None and no_fill:
+                unfilled["path"] = unfilled["path"] or (closed, matrix, where, rings)
+                continue
             return _outline(closed, matrix, where, rings)
-        basic = (closed, matrix, where)
-    if basic is not None:
-        return _outline(*basic)
+        if no_fill:
+            unfilled["basic"] = (closed, matrix, where)
+        else:
+            basic = (closed, matrix, where)
+    for found in (unfilled["path"], basic, unfilled["basic"]):
+        if found is not None:
+            return _outline(*found)
     if path_id is not None:
         if path_id in drawn:
             found = f" (ids found: {', '.join(ids[:10])})" if ids else ""
@@ -118,18 +127,31 @@ def _hidden(element) -> bool:
     return element.get("display", "").strip() == "none" or bool(_HIDDEN.search(element.get("style", "")))
 
 
+_FILL = re.compile(r"(?:^|;)\s*fill\s*:\s*([^;!]+)", re.IGNORECASE)
+
+
+def _no_fill(element, inherited: bool) -> bool:
+    """Whether the element is drawn with fill="none" (its fill attribute or style, else its
+    parent's: SVG inherits fill)."""
+    style = _FILL.search(element.get("style", ""))
+    value = style.group(1) if style else element.get("fill")
+    return inherited if value is None else value.strip().lower() == "none"
+
+
 def _walk(element, matrix):
-    """(element, its full transform) for the element and its descendants that are drawn, in
-    document order (not inside _NOT_DRAWN containers, not hidden by display: none)."""
+    """(element, its full transform, whether it has fill="none") for the element and its
+    descendants that are drawn, in document order (not inside _NOT_DRAWN containers, not
+    hidden by display: none)."""
     # a stack, not recursion: groups nested thousands deep are still read
-    stack = [(element, matrix)]
+    stack = [(element, matrix, False)]
     while stack:
-        element, matrix = stack.pop()
+        element, matrix, no_fill = stack.pop()
         if not isinstance(element.tag, str) or element.tag.rsplit("}", 1)[-1] in _NOT_DRAWN or _hidden(element):
             continue
         matrix = matrix @ _parse_transform(element.get("transform", ""))
-        yield element, matrix
-        stack.extend((child, matrix) for child in reversed(element))
+        no_fill = _no_fill(element, no_fill)
+        yield element, matrix, no_fill
+        stack.extend((child, matrix, no_fill) for child in reversed(element))
 
 
 def _parse_transform(text: str) -> np.ndarray:
