@@ -423,6 +423,32 @@ def test_svg_filled_shapes_win_over_outlines_drawn_with_fill_none(tmp_path):
     assert read_outline(svg, path_id="guide").area == pytest.approx(81)  # --path takes what it names
 
 
+def test_svg_style_sheets_hide_and_unfill_as_exporters_write_them(tmp_path):
+    """Illustrator writes its styles as classes in a <style> sheet (often in CDATA): a class
+    with display:none hides a layer, one with fill:none marks a frame; an id rule outranks a
+    class, a class a tag, and the style attribute all of them."""
+    svg = tmp_path / "illustrator.svg"
+    svg.write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg"><defs><style><![CDATA[ /* exported */ .st0{fill:none;stroke:#000;}'
+        ' .st1 { fill: #C00 } .off, .gone{display: NONE !important} path{fill:none} #keep{display:inline} ]]>'
+        '</style></defs>'
+        '<g class="off"><polygon id="hidden" points="0,0 90,0 0,90"/></g>'
+        '<rect class="st0" id="frame" x="-9" y="-9" width="99" height="99"/>'
+        '<path id="plain" d="M0 0 H5 V5 Z"/>'  # unfilled by the tag rule
+        '<path id="shape" class="st1" d="M0 0 H20 V10 Z"/>'  # the class outranks the tag rule
+        '<polygon id="keep" class="gone" points="0,0 7,0 0,7"/>'  # the id rule outranks the class
+        "</svg>"
+    )
+    assert read_outline(svg).name.endswith("path id='shape'")
+    with pytest.raises(MeshError, match="the element with id 'hidden' is not drawn"):
+        read_outline(svg, path_id="hidden")
+    assert read_outline(svg, path_id="keep").area == pytest.approx(24.5)
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><style>.a{fill:none}</style>'
+                   '<path id="one" class="a" d="M0 0 H5 V5 Z" style="fill:red"/>'
+                   '<path id="two" d="M0 0 H9 V9 Z"/></svg>')
+    assert read_outline(svg).name.endswith("path id='one'")  # the style attribute outranks the sheet
+
+
 def test_svg_groups_nested_deeper_than_python_recurses(tmp_path):
     svg = tmp_path / "deep.svg"
     depth = 5000

@@ -6,7 +6,8 @@ Straight segments keep exactly their end points; curves are sampled finely (at l
 1/1000 of the drawing's size), and :mod:`~gpumorph.shapes.correspond` resamples the result by
 arc length. SVG's y axis points down: y is negated, so the outline is upright in the mesh.
 The outline's nodes (what landmark indices count) are the segments' end points, in order.
-The path data itself is read and sampled in :mod:`gpumorph.shapes.svg_path`.
+The path data itself is read and sampled in :mod:`gpumorph.shapes.svg_path`, and styles
+(display, fill) come from :mod:`gpumorph.shapes.svg_style`.
 """
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from gpumorph.mesh import MeshError
 from gpumorph.shapes import geometry as geo
 from gpumorph.shapes.outline import Outline, make_outline
 from gpumorph.shapes.svg_path import NUMBER, extent, parse_path, sample_segment
+from gpumorph.shapes.svg_style import Styles
 
 # Curves are sampled at least this finely, relative to the drawing's bounding box.
 _SAMPLES_PER_SIZE = 1000
@@ -119,37 +121,19 @@ def _hint(root) -> str:
 # a gradient): an outline is never taken from inside them.
 _NOT_DRAWN = ("defs", "clipPath", "mask", "marker", "pattern", "symbol", "metadata", "title", "desc", "style",
               "linearGradient", "radialGradient", "filter")
-_HIDDEN = re.compile(r"(?:^|;)\s*display\s*:\s*none\s*(?:!\s*important\s*)?(?:;|$)", re.IGNORECASE)
-
-
-def _hidden(element) -> bool:
-    """display="none" (as an attribute or in style): the element and its children are not drawn."""
-    return element.get("display", "").strip() == "none" or bool(_HIDDEN.search(element.get("style", "")))
-
-
-_FILL = re.compile(r"(?:^|;)\s*fill\s*:\s*([^;!]+)", re.IGNORECASE)
-
-
-def _no_fill(element, inherited: bool) -> bool:
-    """Whether the element is drawn with fill="none" (its fill attribute or style, else its
-    parent's: SVG inherits fill)."""
-    style = _FILL.search(element.get("style", ""))
-    value = style.group(1) if style else element.get("fill")
-    return inherited if value is None else value.strip().lower() == "none"
-
-
 def _walk(element, matrix):
     """(element, its full transform, whether it has fill="none") for the element and its
     descendants that are drawn, in document order (not inside _NOT_DRAWN containers, not
-    hidden by display: none)."""
+    hidden by display: none; styles as svg_style reads them)."""
+    styles = Styles(element)
     # a stack, not recursion: groups nested thousands deep are still read
     stack = [(element, matrix, False)]
     while stack:
         element, matrix, no_fill = stack.pop()
-        if not isinstance(element.tag, str) or element.tag.rsplit("}", 1)[-1] in _NOT_DRAWN or _hidden(element):
+        if not isinstance(element.tag, str) or element.tag.rsplit("}", 1)[-1] in _NOT_DRAWN or styles.hidden(element):
             continue
         matrix = matrix @ _parse_transform(element.get("transform", ""))
-        no_fill = _no_fill(element, no_fill)
+        no_fill = styles.no_fill(element, no_fill)
         yield element, matrix, no_fill
         stack.extend((child, matrix, no_fill) for child in reversed(element))
 
