@@ -449,6 +449,24 @@ def test_svg_style_sheets_hide_and_unfill_as_exporters_write_them(tmp_path):
     assert read_outline(svg).name.endswith("path id='one'")  # the style attribute outranks the sheet
 
 
+def test_svg_holes_follow_the_fill_rule(tmp_path):
+    """Under nonzero (SVG's default) an inner subpath that winds the same way as the outline is
+    filled, not a hole: it was taken for one. Under evenodd (attribute, style, a class, or a
+    group's) every inner subpath is a hole; one winding the other way is a hole under both."""
+    same = "M0 0 H10 V10 H0 Z M2 2 H4 V4 H2 Z"  # both subpaths wind the same way
+    other = "M0 0 H10 V10 H0 Z M2 2 V4 H4 V2 Z"
+    svg = tmp_path / "rule.svg"
+    cases = [(f'<path d="{same}"/>', 100, 0), (f'<path d="{other}"/>', 96, 1),
+             (f'<path d="{same}" fill-rule="evenodd"/>', 96, 1),
+             (f'<path d="{same}" style="fill-rule:evenodd"/>', 96, 1),
+             (f'<style>.e{{fill-rule:evenodd}}</style><g class="e"><path d="{same}"/></g>', 96, 1),
+             (f'<g fill-rule="evenodd"><path d="{same}" fill-rule="nonzero"/></g>', 100, 0)]
+    for body, area, holes in cases:
+        svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg">{body}</svg>')
+        outline = read_outline(svg)
+        assert (outline.area, len(outline.holes)) == (pytest.approx(area), holes), body
+
+
 def test_svg_groups_nested_deeper_than_python_recurses(tmp_path):
     svg = tmp_path / "deep.svg"
     depth = 5000

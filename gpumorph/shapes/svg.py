@@ -7,7 +7,7 @@ Straight segments keep exactly their end points; curves are sampled finely (at l
 arc length. SVG's y axis points down: y is negated, so the outline is upright in the mesh.
 The outline's nodes (what landmark indices count) are the segments' end points, in order.
 The path data itself is read and sampled in :mod:`gpumorph.shapes.svg_path`, and styles
-(display, fill) come from :mod:`gpumorph.shapes.svg_style`.
+(display, fill, fill-rule) come from :mod:`gpumorph.shapes.svg_style`.
 """
 from __future__ import annotations
 
@@ -37,14 +37,15 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
     closed subpath of some area, or, where there is none, the first <rect>, <circle> or
     <ellipse> of some area (so that a background rectangle does not win over the drawing's
     paths); of each kind a filled one before one with fill="none" (a frame or a guide drawn as
-    a line). Its largest closed subpath is the outline, the closed subpaths inside it its holes."""
+    a line). Its largest closed subpath is the outline, the closed subpaths inside it that its
+    fill-rule leaves unfilled its holes (_outline)."""
     try:
         root = ET.fromstring(text)
     except ET.ParseError as error:
         raise MeshError(f"{path}: not a readable SVG file ({error})") from None
     ids, basic, passed, drawn = [], None, None, {}
     unfilled = {"path": None, "basic": None}  # the first of each kind with fill="none"
-    for element, matrix, no_fill in _walk(root, np.eye(3)):
+    for element, matrix, no_fill, evenodd in _walk(root, np.eye(3)):
         tag = element.tag.rsplit("}", 1)[-1]
         if element.get("id") is not None:
             drawn.setdefault(element.get("id"), tag)
@@ -80,13 +81,13 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
                 passed = passed or f"{where}, which encloses no area"
                 continue
             if path_id is None and no_fill:
-                unfilled["path"] = unfilled["path"] or (closed, matrix, where, rings)
+                unfilled["path"] = unfilled["path"] or (closed, matrix, where, rings, evenodd)
                 continue
-            return _outline(closed, matrix, where, rings)
+            return _outline(closed, matrix, where, rings, evenodd)
         if no_fill:
-            unfilled["basic"] = (closed, matrix, where)
+            unfilled["basic"] = (closed, matrix, where, None, evenodd)
         else:
-            basic = (closed, matrix, where)
+            basic = (closed, matrix, where, None, evenodd)
     for found in (unfilled["path"], basic, unfilled["basic"]):
         if found is not None:
             return _outline(*found)
@@ -122,20 +123,23 @@ def _hint(root) -> str:
 _NOT_DRAWN = ("defs", "clipPath", "mask", "marker", "pattern", "symbol", "metadata", "title", "desc", "style",
               "linearGradient", "radialGradient", "filter")
 def _walk(element, matrix):
-    """(element, its full transform, whether it has fill="none") for the element and its
-    descendants that are drawn, in document order (not inside _NOT_DRAWN containers, not
-    hidden by display: none; styles as svg_style reads them)."""
+    """(element, its full transform, whether it has fill="none", whether its fill-rule is
+    evenodd) for the element and its descendants that are drawn, in document order (not inside
+    _NOT_DRAWN containers, not hidden by display: none; styles as svg_style reads them, fill
+    and fill-rule inherited as SVG does)."""
     styles = Styles(element)
     # a stack, not recursion: groups nested thousands deep are still read
-    stack = [(element, matrix, False)]
+    stack = [(element, matrix, False, False)]
     while stack:
-        element, matrix, no_fill = stack.pop()
+        element, matrix, no_fill, evenodd = stack.pop()
         if not isinstance(element.tag, str) or element.tag.rsplit("}", 1)[-1] in _NOT_DRAWN or styles.hidden(element):
             continue
         matrix = matrix @ _parse_transform(element.get("transform", ""))
         no_fill = styles.no_fill(element, no_fill)
-        yield element, matrix, no_fill
-        stack.extend((child, matrix, no_fill) for child in reversed(element))
+        rule = styles.value(element, "fill-rule")
+        evenodd = evenodd if rule is None else rule.strip().lower() == "evenodd"
+        yield element, matrix, no_fill, evenodd
+        stack.extend((child, matrix, no_fill, evenodd) for child in reversed(element))
 
 
 def _parse_transform(text: str) -> np.ndarray:
@@ -257,12 +261,16 @@ def _rings(closed, matrix: np.ndarray):
     return rings
 
 
-def _outline(closed, matrix: np.ndarray, where: str, rings=None) -> Outline:
+def _outline(closed, matrix: np.ndarray, where: str, rings=None, evenodd: bool = False) -> Outline:
+    """The outline of an element's closed subpaths: the largest, and as holes the subpaths
+    inside it that its fill-rule leaves unfilled: under evenodd every one, under nonzero (SVG's
+    default) those that wind the other way (one that winds the same way is filled anyway)."""
     rings = _rings(closed, matrix) if rings is None else rings
-    areas = [abs(geo.ring_area(X)) for X, _ in rings]
-    k = int(np.argmax(areas))
+    signed = [geo.ring_area(X) for X, _ in rings]
+    k = int(np.argmax(np.abs(signed)))
     outer, nodes = rings[k]
-    holes = [X for j, (X, _) in enumerate(rings) if j != k and geo.points_in_ring(X[:1], outer)[0]]
+    holes = [X for j, (X, _) in enumerate(rings) if j != k and geo.points_in_ring(X[:1], outer)[0]
+             and (evenodd or np.sign(signed[j]) != np.sign(signed[k]))]
     # Nested deeper than a hole (an island in a hole) is not part of this outline.
     holes = [h for h in holes if not any(o is not h and geo.points_in_ring(h[:1], o)[0] for o in holes)]
     return make_outline(outer, holes, name=where, kind="svg", nodes=nodes)
