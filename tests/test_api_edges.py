@@ -118,6 +118,14 @@ def test_batch_is_a_whole_number_of_frames(morph, chain, batch, error, message):
             sequence.frames([0.0, 1.0], batch=batch)
 
 
+def test_a_batch_larger_than_the_sequence_is_one_block_of_it(morph, chain):
+    """frame_sequence(batch=10**9) allocated a billion frames' buffers for two frames; the block
+    is the sequence's length at most, and the frames are the same."""
+    for sequence in (morph, chain):
+        expected = sequence.frames([0.0, 0.5, 1.0], batch=3)
+        np.testing.assert_array_equal(sequence.frames([0.0, 0.5, 1.0], batch=10**9), expected)
+
+
 @pytest.mark.parametrize("index", [-1, 2, 5])
 def test_frame_indices_lie_in_the_sequence(morph, chain, index):
     for sequence in (morph, chain):

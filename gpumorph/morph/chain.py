@@ -160,7 +160,7 @@ class MorphChain:
         one solution."""
         count = len(times)
         indices = checked_indices(indices, count)
-        size = checked_batch(batch) or (8 if wp.get_device(self.device).is_cuda else 1)
+        size = min(checked_batch(batch) or (8 if wp.get_device(self.device).is_cuda else 1), max(count, 1))
         block, solved = None, None
         for k in indices:
             if k // size != block:

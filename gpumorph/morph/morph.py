@@ -312,7 +312,8 @@ class Morph:
         """
         count = len(times)
         indices = checked_indices(indices, count)
-        size = checked_batch(batch) or (8 if wp.get_device(self.device).is_cuda else 1)
+        # a block never holds more frames than the sequence: a huge batch allocated its buffers
+        size = min(checked_batch(batch) or (8 if wp.get_device(self.device).is_cuda else 1), max(count, 1))
         keys = self.key_frames_for(count, size)
         block, solved = None, None
         for k in indices:
