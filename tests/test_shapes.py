@@ -659,6 +659,21 @@ def run_pair_command(argv):
     return args.run(args)
 
 
+def test_pair_max_area_reads_the_source_once(tmp_path, monkeypatch, capsys):
+    """pair --max-area read the source outline for its size check and again to build."""
+    from gpumorph.shapes import readers
+
+    square = tmp_path / "square.csv"
+    square.write_text("0,0\n4,0\n4,4\n0,4\n")
+    reads = []
+    real = readers.read_bytes
+    monkeypatch.setattr(readers, "read_bytes", lambda path, *a, **k: reads.append(str(path)) or real(path, *a, **k))
+    out = tmp_path / "pair.npz"
+    assert run_pair_command([str(square), str(square), "-o", str(out), "--max-area", "0.5"]) == 0
+    assert reads == [str(square), str(square)]  # the source once, the target once
+    assert MeshPair.load(out).n_triangles >= 32
+
+
 def test_pair_command_svg_to_png_with_provenance(tmp_path, capsys):
     write_svg(tmp_path / "a.svg", bar(length=6.0, turn=1.0) * 20)
     yy, xx = np.mgrid[:100, :160]

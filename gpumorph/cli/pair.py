@@ -63,9 +63,9 @@ def cmd_pair(args) -> int:
     if not output.lower().endswith(".npz"):
         raise UsageError(f"-o {output!r}: `gpumorph pair` writes a .npz pair file")
     check_new_file(output, args.overwrite)  # before any work
-    _check_size(args)
+    source = _check_size(args)
     pair = compatible_pair(
-        args.source,
+        source,
         args.target,
         points=args.points,
         triangles=args.triangles,
@@ -80,18 +80,20 @@ def cmd_pair(args) -> int:
     return 0
 
 
-def _check_size(args) -> None:
+def _check_size(args):
     """The pair asked for is at most MAX_EXAMPLE_TRIANGLES triangles (for --max-area: the
-    source's area over it), and its build fits in memory (--max-memory); UsageError otherwise."""
+    source's area over it), and its build fits in memory (--max-memory); UsageError otherwise.
+    Returns the source to build from: its Outline where --max-area read it, else its path."""
     from gpumorph.shapes import read_outline
     from gpumorph.shapes.build import DEFAULT_TRIANGLES, check_max_area
 
-    wanted = args.triangles or DEFAULT_TRIANGLES
-    if args.max_area is not None:
-        area = abs(read_outline(args.source, path_id=args.path, threshold=args.threshold).area)
-        wanted = check_max_area(args.max_area, area, "--max-area")
+    wanted, source = args.triangles or DEFAULT_TRIANGLES, args.source
+    if args.max_area is not None:  # read once, here, and built from
+        source = read_outline(args.source, path_id=args.path, threshold=args.threshold)
+        wanted = check_max_area(args.max_area, abs(source.area), "--max-area")
     least = max(wanted, COARSE_TRIANGLES_PER_POINT * (args.points or 0))
     estimate = MemoryEstimate()
     estimate.add("Python and the outline readers", "host", PYTHON_BYTES)
     estimate.add("building the pair", "host", PAIR_BYTES_PER_TRIANGLE * least)
     check_memory(estimate, "cpu", args.max_memory)
+    return source
