@@ -204,9 +204,10 @@ def test_a_signal_after_the_video_is_in_place_keeps_it_and_says_so(tmp_path, cap
 
     real = video.mark_written
 
-    def then_a_signal(path):
-        real(path)
-        interrupt(signal.SIGTERM)  # in the rename's held section: raised as it ends
+    def then_a_signal(path, whole=True):
+        real(path, whole)
+        if whole:
+            interrupt(signal.SIGTERM)  # in the rename's held section: raised as it ends
 
     monkeypatch.setattr(video, "mark_written", then_a_signal)
     out = tmp_path / name
@@ -215,6 +216,14 @@ def test_a_signal_after_the_video_is_in_place_keeps_it_and_says_so(tmp_path, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 0 and err[-1] == f"gpumorph: SIGTERM arrived after {out} was written whole (3 frames); it is kept"
     assert len(iio.imread(out, index=None)) == 3
+    # the next run of the same video in this process, stopped before its video is in place,
+    # says it was not written: the first run's record does not answer for it
+    monkeypatch.setattr(video, "mark_written", real)
+    monkeypatch.setattr(video.VideoWriter, "write", lambda *a, **k: interrupt(signal.SIGTERM))
+    code = main(["render", "--example", "ring", "--example-size", "300", "--count", "5", "--size", "64x48",
+                 "--device", "cpu", "-o", str(out), "--overwrite"])
+    assert code == 143 and "was not written" in capsys.readouterr().err
+    assert len(iio.imread(out, index=None)) == 3  # the first run's video, untouched
 
 
 def test_render_says_when_it_drew_with_fewer_msaa_samples_than_asked(tmp_path, capsys, gl_context):

@@ -724,6 +724,31 @@ def test_an_interruption_while_a_temporary_file_is_made_leaves_none(tmp_path, mo
     assert list(tmp_path.iterdir()) == []
 
 
+def test_an_interruption_as_a_temporary_file_is_closed_leaves_none(tmp_path, monkeypatch):
+    """A signal raised once the temporary file's close() returns (Python runs handlers after
+    the next C call) came before its name was registered for removal (review)."""
+    import signal
+
+    from gpumorph.export import Interrupted, files
+    from gpumorph.signals import Interrupted as Stop
+
+    real = files.open_temporary
+
+    class Closing:
+        def __init__(self, handle):
+            self.handle = handle
+
+        def close(self):
+            self.handle.close()
+            raise Stop(signal.SIGTERM)
+
+    monkeypatch.setattr(files, "open_temporary", lambda *a, **k: (lambda h, n: (Closing(h), n))(*real(*a, **k)))
+    with pytest.raises(Interrupted):
+        with files.replaced_atomically(tmp_path / "sheet.png"):
+            pass
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_an_interruption_caught_on_its_way_is_raised_when_the_section_ends():
     """Code that catches everything (BaseException) swallows the Interrupted the handler
     raised; the section raises it again when it ends, so the run does not pass for finished."""

@@ -41,6 +41,7 @@ from gpumorph.cli.values import parse_times
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.export import (
     Interrupted,
+    mark_written,
     plan_frames,
     render_animation,
     replaced_atomically,
@@ -288,6 +289,7 @@ def _render_and_report(args, render, *summary_keys) -> int:
     finished frame (JSON), report the outcome (with ``summary_keys`` of the summary); the exit code."""
     log_format = getattr(args, "log_format", "human")
     finished = []
+    mark_written(args.output, whole=False)  # a video this process wrote before is not this run's
 
     def on_frame(record):
         finished.append(record)

@@ -135,6 +135,7 @@ class ChunkedVideoWriter:
         if int(frames) < 1:
             raise UsageError(f"a video needs at least one frame, got {frames}")
         self._final = os.fspath(path)
+        mark_written(self._final, whole=False)  # this run's video is not in place until it is
         self._fps = check_fps("mp4", fps)
         self._quality = quality if quality is not None else DEFAULT_QUALITY
         self._preset, self._encoder = preset, encoder
@@ -198,8 +199,8 @@ class ChunkedVideoWriter:
         self._slots.acquire()
         try:
             handle, path = open_temporary(self._final, "mp4")  # with one segment, it is the video
+            self._temporaries.append(path)  # first: a signal raised once close returns must not leave it
             handle.close()
-            self._temporaries.append(path)
             capacity = end - start if self._jobs > 1 else 2
             segment = _Segment(start, end, path, capacity)
             self._segments.append(segment)
@@ -322,8 +323,8 @@ class ChunkedVideoWriter:
                 name = os.path.basename(segment.path).replace("'", "'\\''")
                 handle.write(f"file '{name}'\nduration {duration}us\n".encode())
         out_handle, joined = open_temporary(self._final, "mp4")
-        out_handle.close()
         self._temporaries.append(joined)
+        out_handle.close()
         with tempfile.TemporaryFile() as log:
             command = [ffmpeg_executable(), "-y", "-v", "error", "-f", "concat", "-safe", "0", "-i", listing,
                        "-map", "0:v", "-c", "copy", joined]

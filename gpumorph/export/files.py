@@ -110,9 +110,14 @@ def check_output_path(path, *, make_folders: bool = False, touch: bool = True) -
 _WRITTEN: set[str] = set()
 
 
-def mark_written(path) -> None:
-    """Record that ``path`` is in place, whole (call in the held section of its os.replace)."""
-    _WRITTEN.add(os.path.abspath(os.fspath(path)))
+def mark_written(path, whole: bool = True) -> None:
+    """Record that ``path`` is in place, whole (call in the held section of its os.replace), or
+    with ``whole=False`` that a new writing of it has begun (it is not, yet)."""
+    name = os.path.abspath(os.fspath(path))
+    if whole:
+        _WRITTEN.add(name)
+    else:
+        _WRITTEN.discard(name)
 
 
 def written_whole(path) -> bool:
@@ -149,8 +154,8 @@ def replaced_atomically(path, kind: str | None = None):
     the block ends, removed when it raises."""
     path = os.fspath(path)
     handle, temporary = open_temporary(path, kind)
-    handle.close()
     try:
+        handle.close()  # inside: a signal raised once close returns must not leave the file
         yield temporary
         os.replace(temporary, path)
     except BaseException:
