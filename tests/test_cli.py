@@ -146,6 +146,8 @@ def test_render_fill_draws_the_shape_in_one_colour(tmp_path, capsys):
     the fill or the background; a fill with --colormap, or a transparent fill, is refused."""
     import imageio.v3 as iio
 
+    picture = tmp_path / "picture.png"
+    iio.imwrite(picture, np.full((8, 8, 3), 90, np.uint8))
     common = ["--example", "ring", "--example-size", "300", "--count", "3", "--size", "96x64", "--device", "cpu",
               "--samples", "0"]
     assert main(["render", *common, "-o", str(tmp_path / "f_#.png"), "--fill", "#cc3322"]) == 0
@@ -155,7 +157,8 @@ def test_render_fill_draws_the_shape_in_one_colour(tmp_path, capsys):
     capsys.readouterr()
     for extra, message in ((["--fill", "red", "--colormap", "sequential"], "--fill red and --colormap sequential"),
                            (["--fill", "none"], "--fill none: give a colour"),
-                           (["--fill", "2,0,0"], "colour '2,0,0'")):
+                           (["--fill", "2,0,0"], "colour '2,0,0'"),
+                           (["--fill", "red", "--texture", str(picture)], "colours only --tint's share")):
         assert main(["render", *common, "-o", str(tmp_path / "bad" / "f_#.png"), *extra]) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and message in err, err

@@ -447,6 +447,9 @@ def test_svg_style_sheets_hide_and_unfill_as_exporters_write_them(tmp_path):
                    '<path id="one" class="a" d="M0 0 H5 V5 Z" style="fill:red"/>'
                    '<path id="two" d="M0 0 H9 V9 Z"/></svg>')
     assert read_outline(svg).name.endswith("path id='one'")  # the style attribute outranks the sheet
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><style>@media print { .p{display:none} } .q{fill:none}'
+                   '</style><path id="one" class="p" d="M0 0 H5 V5 Z"/><path class="q" d="M0 0 H9 V9 Z"/></svg>')
+    assert read_outline(svg).name.endswith("path id='one'")  # a print-only rule does not hide it on screen
 
 
 def test_svg_holes_follow_the_fill_rule(tmp_path):

@@ -368,6 +368,9 @@ def fill_colormap(args):
         return args.colormap
     if args.colormap != "cyclic":
         raise UsageError(f"--fill {args.fill} and --colormap {args.colormap}: give one, not both")
+    if getattr(args, "texture", None) is not None and getattr(args, "tint", None) is None:
+        raise UsageError(f"--fill {args.fill} with --texture colours only --tint's share of the picture: give "
+                         f"--tint X too, or leave --fill out")
     color = parse_color(args.fill)
     if color is None:
         raise UsageError(f"--fill {args.fill}: give a colour (a transparent mesh draws nothing)")

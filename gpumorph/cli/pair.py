@@ -46,9 +46,11 @@ def add_pair_command(subparsers) -> argparse.ArgumentParser:
                            f"{MAX_EXAMPLE_TRIANGLES:,})")
     parser.add_argument("--match", metavar="I:J,...",
                         help="landmarks: node I of SRC onto node J of DST (comma-separated), or a file of pairs")
-    parser.add_argument("--path", metavar="ID", help="the id of the SVG shape to read (<path>, <polygon>, <rect>, <circle> or <ellipse>)")
+    parser.add_argument("--path", metavar="ID",
+                        help="the id of the SVG shape to read (<path>, <polygon>, <rect>, <circle> or <ellipse>)")
     parser.add_argument("--threshold", type=unit_float, metavar="X",
-                        help="PNG: inside where luminance < X (default: alpha >= 0.5)")
+                        help="pictures: inside where luminance < X (default: alpha >= 0.5; without alpha, or "
+                             "where alpha is 0.5 or more everywhere, luminance < 0.5)")
     parser.add_argument("--overwrite", action="store_true", help="replace -o if it exists")
     add_memory_argument(parser)
     add_verbose_argument(parser)

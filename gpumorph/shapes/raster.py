@@ -2,7 +2,7 @@
 threshold), traced by marching squares and simplified.
 
 Inside is alpha >= 1/2 or, with ``threshold`` X (or in an image without alpha, or whose alpha
-is opaque everywhere, X = 1/2),
+is 1/2 or more everywhere, X = 1/2),
 luminance < X after compositing over white: a dark drawing on a light ground. The largest
 4-connected region is the shape; the regions of background it encloses are its holes, except
 those smaller than ``MIN_HOLE_FRACTION`` of its area (filled: specks, not holes). Pixel (row r,

@@ -10,6 +10,8 @@ import re
 __all__ = ["Styles"]
 
 _COMMENT = re.compile(r"/\*.*?\*/", re.S)
+# @media print { ... } and other at-rule blocks: not the screen's rules; not read
+_AT_BLOCK = re.compile(r"@[^{};]*\{(?:[^{}]*\{[^{}]*\})*[^{}]*\}")
 _RULE = re.compile(r"([^{}]+)\{([^{}]*)\}")
 _SIMPLE = re.compile(r"([.#]?)([A-Za-z_][\w-]*)")
 
@@ -34,7 +36,8 @@ class Styles:
         for element in root.iter():
             if not isinstance(element.tag, str) or element.tag.rsplit("}", 1)[-1] != "style":
                 continue
-            for selectors, body in _RULE.findall(_COMMENT.sub("", "".join(element.itertext()))):
+            sheet = _AT_BLOCK.sub("", _COMMENT.sub("", "".join(element.itertext())))
+            for selectors, body in _RULE.findall(sheet):
                 declarations = _declarations(body)
                 for selector in selectors.split(","):
                     match = _SIMPLE.fullmatch(selector.strip())
