@@ -463,7 +463,11 @@ def test_svg_holes_follow_the_fill_rule(tmp_path):
              (f'<path d="{same}" fill-rule="evenodd"/>', 96, 1),
              (f'<path d="{same}" style="fill-rule:evenodd"/>', 96, 1),
              (f'<style>.e{{fill-rule:evenodd}}</style><g class="e"><path d="{same}"/></g>', 96, 1),
-             (f'<g fill-rule="evenodd"><path d="{same}" fill-rule="nonzero"/></g>', 100, 0)]
+             (f'<g fill-rule="evenodd"><path d="{same}" fill-rule="nonzero"/></g>', 100, 0),
+             # a reversed ring inside a same-way one: winding 2 - 1 = 1 there, filled (review)
+             ('<path d="M0 0H10V10H0Z M1 1H9V9H1Z M3 3V7H7V3Z"/>', 100, 0),
+             # a reversed ring inside a reversed one (the hole's island) is no hole of the outline
+             ('<path d="M0 0H10V10H0Z M1 1V9H9V1Z M3 3H7V7H3Z"/>', 100 - 64, 1)]
     for body, area, holes in cases:
         svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg">{body}</svg>')
         outline = read_outline(svg)

@@ -264,13 +264,18 @@ def _rings(closed, matrix: np.ndarray):
 def _outline(closed, matrix: np.ndarray, where: str, rings=None, evenodd: bool = False) -> Outline:
     """The outline of an element's closed subpaths: the largest, and as holes the subpaths
     inside it that its fill-rule leaves unfilled: under evenodd every one, under nonzero (SVG's
-    default) those that wind the other way (one that winds the same way is filled anyway)."""
+    default) those whose inside has winding number 0 (one that winds the same way as the
+    rings around it is filled)."""
     rings = _rings(closed, matrix) if rings is None else rings
-    signed = [geo.ring_area(X) for X, _ in rings]
-    k = int(np.argmax(np.abs(signed)))
+    signs = [float(np.sign(geo.ring_area(X))) for X, _ in rings]
+    k = int(np.argmax([abs(geo.ring_area(X)) for X, _ in rings]))
     outer, nodes = rings[k]
+
+    def around(j):  # the winding number just outside ring j: the rings that contain it
+        return sum(signs[i] for i, (X, _) in enumerate(rings) if i != j and geo.points_in_ring(rings[j][0][:1], X)[0])
+
     holes = [X for j, (X, _) in enumerate(rings) if j != k and geo.points_in_ring(X[:1], outer)[0]
-             and (evenodd or np.sign(signed[j]) != np.sign(signed[k]))]
+             and (evenodd or (around(j) != 0 and around(j) + signs[j] == 0))]
     # Nested deeper than a hole (an island in a hole) is not part of this outline.
     holes = [h for h in holes if not any(o is not h and geo.points_in_ring(h[:1], o)[0] for o in holes)]
     return make_outline(outer, holes, name=where, kind="svg", nodes=nodes)
