@@ -414,9 +414,18 @@ def test_svg_filled_shapes_win_over_outlines_drawn_with_fill_none(tmp_path):
     for before in (frame, '<g fill="none">' + frame.replace(' style="fill:none;stroke:#000"', "") + "</g>"):
         svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg">{before}{shape}</svg>')
         assert read_outline(svg).name.endswith("polygon id='shape'")
-    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><rect width="500" height="500" fill="white"/>'
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg" viewBox="-50 -50 200 200">'
+                   '<rect x="-50" y="-50" width="200" height="200" fill="white"/>'
                    f'{frame}<path id="line" d="M0 0 H10 V10 Z" fill="none"/></svg>')
-    assert read_outline(svg).name.endswith("path id='frame'")  # line art: the first, over the background
+    assert read_outline(svg).name.endswith("path id='frame'")  # line art: the first, over the canvas's background
+    # a filled basic shape comes before a frame drawn as a line (review), and a canvas-sized
+    # background rect (Figma writes one for a frame's fill) comes last
+    svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" width="200mm" height="100mm" viewBox="0 0 200 100">'
+                   f'<rect width="200" height="100" fill="#fff"/>{frame}<circle id="dot" cx="50" cy="50" r="20"/></svg>')
+    assert read_outline(svg).name.endswith("circle id='dot'")
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg" width="200" height="100"><rect id="bg" width="200" '
+                   'height="100"/></svg>')
+    assert read_outline(svg).name.endswith("rect id='bg'")  # the background, where it is all there is
     svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><g fill="none"><rect id="guide" width="9" height="9"/>'
                    '<circle id="dot" r="2" fill="#c00"/></g></svg>')
     assert read_outline(svg).name.endswith("circle id='dot'")  # its own fill over its group's

@@ -33,18 +33,19 @@ _UNITS = {None: 1.0, "px": 1.0, "in": 96.0, "cm": 96.0 / 2.54, "mm": 96.0 / 25.4
 
 
 def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
-    """The element with id ``path_id``, or else the first drawn <path> or <polygon> with a
-    closed subpath of some area, or, where there is none, the first <rect>, <circle> or
-    <ellipse> of some area (so that a background rectangle does not win over the drawing's
-    paths); of each kind a filled one before one with fill="none" (a frame or a guide drawn as
-    a line). Its largest closed subpath is the outline, the closed subpaths inside it that its
-    fill-rule leaves unfilled its holes (_outline)."""
+    """The element with id ``path_id``, or else the first drawn shape in this order: a filled
+    <path> or <polygon> with a closed subpath of some area; a filled <rect>, <circle> or
+    <ellipse> of some area; the same with fill="none" (a frame or a guide drawn as a line); last
+    a rect that covers the whole canvas (a background). Its largest closed subpath is the
+    outline, the closed subpaths inside it that its fill-rule leaves unfilled its holes
+    (_outline)."""
     try:
         root = ET.fromstring(text)
     except ET.ParseError as error:
         raise MeshError(f"{path}: not a readable SVG file ({error})") from None
     ids, basic, passed, drawn = [], None, None, {}
     unfilled = {"path": None, "basic": None}  # the first of each kind with fill="none"
+    background, canvas = None, _canvas(root)  # a rect that covers the whole canvas
     for element, matrix, no_fill, evenodd in _walk(root, np.eye(3)):
         tag = element.tag.rsplit("}", 1)[-1]
         if element.get("id") is not None:
@@ -84,11 +85,16 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
                 unfilled["path"] = unfilled["path"] or (closed, matrix, where, rings, evenodd)
                 continue
             return _outline(closed, matrix, where, rings, evenodd)
-        if no_fill:
-            unfilled["basic"] = (closed, matrix, where, None, evenodd)
+        found = (closed, matrix, where, None, evenodd)
+        if tag == "rect" and canvas is not None and _covers(_rings(closed, matrix), canvas):
+            background = background or found
+        elif no_fill:
+            unfilled["basic"] = unfilled["basic"] or found
         else:
-            basic = (closed, matrix, where, None, evenodd)
-    for found in (unfilled["path"], basic, unfilled["basic"]):
+            basic = basic or found
+    # filled before unfilled (a frame or a guide drawn as a line), paths before basic shapes, a
+    # background rectangle last
+    for found in (basic, unfilled["path"], unfilled["basic"], background):
         if found is not None:
             return _outline(*found)
     if path_id is not None:
@@ -233,6 +239,27 @@ def _polygon(element, where: str):
         return []
     segments = [("L", points[k], points[(k + 1) % len(points)]) for k in range(len(points))]
     return [(segments, points[0], True)]
+
+
+def _canvas(root) -> tuple[float, float, float, float] | None:
+    """(x0, x1, y0, y1) of the drawing's canvas, upright (y negated), from the root's viewBox,
+    else its width and height; None where neither says."""
+    box = [float(v) for v in NUMBER.findall(root.get("viewBox", ""))]
+    if len(box) == 4 and box[2] > 0 and box[3] > 0:
+        return box[0], box[0] + box[2], -(box[1] + box[3]), -box[1]
+    try:
+        width, height = _length(root, "width", "svg"), _length(root, "height", "svg")
+    except MeshError:  # width="100%": no size of its own
+        return None
+    return (0.0, width, -height, 0.0) if width and height else None
+
+
+def _covers(rings, canvas) -> bool:
+    """Whether the ring covers the whole canvas (to a millionth of its size): a background."""
+    X = rings[0][0]
+    (x0, y0), (x1, y1) = X.min(axis=0), X.max(axis=0)
+    slack = 1e-6 * max(canvas[1] - canvas[0], canvas[3] - canvas[2])
+    return x0 <= canvas[0] + slack and x1 >= canvas[1] - slack and y0 <= canvas[2] + slack and y1 >= canvas[3] - slack
 
 
 def _no_area(rings) -> bool:
