@@ -459,6 +459,11 @@ def test_svg_style_sheets_hide_and_unfill_as_exporters_write_them(tmp_path):
     svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><style>@media print { .p{display:none} } .q{fill:none}'
                    '</style><path id="one" class="p" d="M0 0 H5 V5 Z"/><path class="q" d="M0 0 H9 V9 Z"/></svg>')
     assert read_outline(svg).name.endswith("path id='one'")  # a print-only rule does not hide it on screen
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><g style="visibility:hidden"><path id="off" '
+                   'd="M0 0 H50 V50 Z"/><path id="back" d="M0 0 H5 V5 Z" visibility="visible"/></g></svg>')
+    assert read_outline(svg).name.endswith("path id='back'")  # visibility: hidden, and a child shown again
+    with pytest.raises(MeshError, match="the element with id 'off' is not drawn"):
+        read_outline(svg, path_id="off")
 
 
 def test_svg_holes_follow_the_fill_rule(tmp_path):

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import re
 import xml.etree.ElementTree as ET
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,8 +47,10 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
     ids, basic, passed, drawn = [], None, None, {}
     unfilled = {"path": None, "basic": None}  # the first of each kind with fill="none"
     background, canvas = None, _canvas(root)  # a rect that covers the whole canvas
-    for element, matrix, no_fill, evenodd in _walk(root, np.eye(3)):
+    for element, matrix, (no_fill, evenodd, invisible) in _walk(root, np.eye(3)):
         tag = element.tag.rsplit("}", 1)[-1]
+        if invisible and tag in SHAPES:  # visibility: hidden
+            continue
         if element.get("id") is not None:
             drawn.setdefault(element.get("id"), tag)
         if tag not in SHAPES:
@@ -104,7 +107,8 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
                             f"<polygon>, <rect>, <circle> or <ellipse>{found}")
         if any(element.get("id") == path_id for element in root.iter()):
             raise MeshError(f"{path}: the element with id {path_id!r} is not drawn (it is inside <defs>, a "
-                            f"<clipPath>, <mask>, <symbol> or the like, or hidden by display: none)")
+                            f"<clipPath>, <mask>, <symbol> or the like, or hidden by display: none or "
+                            f"visibility: hidden)")
         listed = ", ".join(ids[:10]) if ids else "none"
         raise MeshError(f"{path}: no <path>, <polygon>, <rect>, <circle> or <ellipse> with id {path_id!r} "
                         f"(ids found: {listed})")
@@ -128,24 +132,35 @@ def _hint(root) -> str:
 # a gradient): an outline is never taken from inside them.
 _NOT_DRAWN = ("defs", "clipPath", "mask", "marker", "pattern", "symbol", "metadata", "title", "desc", "style",
               "linearGradient", "radialGradient", "filter")
+
+
+class Paint(NamedTuple):
+    """How an element is painted, as far as choosing an outline needs it (inherited, as SVG's
+    fill, fill-rule and visibility are)."""
+
+    no_fill: bool = False  # fill: none
+    evenodd: bool = False  # fill-rule: evenodd
+    invisible: bool = False  # visibility: hidden or collapse (a child may be visible again)
+
+
 def _walk(element, matrix):
-    """(element, its full transform, whether it has fill="none", whether its fill-rule is
-    evenodd) for the element and its descendants that are drawn, in document order (not inside
-    _NOT_DRAWN containers, not hidden by display: none; styles as svg_style reads them, fill
-    and fill-rule inherited as SVG does)."""
+    """(element, its full transform, its Paint) for the element and its descendants that are
+    drawn, in document order (not inside _NOT_DRAWN containers, not hidden by display: none;
+    styles as svg_style reads them)."""
     styles = Styles(element)
     # a stack, not recursion: groups nested thousands deep are still read
-    stack = [(element, matrix, False, False)]
+    stack = [(element, matrix, Paint())]
     while stack:
-        element, matrix, no_fill, evenodd = stack.pop()
+        element, matrix, paint = stack.pop()
         if not isinstance(element.tag, str) or element.tag.rsplit("}", 1)[-1] in _NOT_DRAWN or styles.hidden(element):
             continue
         matrix = matrix @ _parse_transform(element.get("transform", ""))
-        no_fill = styles.no_fill(element, no_fill)
-        rule = styles.value(element, "fill-rule")
-        evenodd = evenodd if rule is None else rule.strip().lower() == "evenodd"
-        yield element, matrix, no_fill, evenodd
-        stack.extend((child, matrix, no_fill, evenodd) for child in reversed(element))
+        rule, visibility = styles.value(element, "fill-rule"), styles.value(element, "visibility")
+        paint = Paint(styles.no_fill(element, paint.no_fill),
+                      paint.evenodd if rule is None else rule.strip().lower() == "evenodd",
+                      paint.invisible if visibility is None else visibility.strip().lower() in ("hidden", "collapse"))
+        yield element, matrix, paint
+        stack.extend((child, matrix, paint) for child in reversed(element))
 
 
 def _parse_transform(text: str) -> np.ndarray:
