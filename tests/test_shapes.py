@@ -217,7 +217,7 @@ def test_svg_reader_commands_and_transforms(tmp_path):
     assert read_outline(svg, path_id="qt").area == pytest.approx(4.0, rel=1e-4)
     with pytest.raises(MeshError, match="no closed subpath"):
         read_outline(svg, path_id="open")
-    with pytest.raises(MeshError, match="no <path>, <polygon>, <rect>, <circle> or <ellipse> with id 'nope'"):
+    with pytest.raises(MeshError, match="no <path>, <polygon>, <polyline>, <rect>, <circle> or <ellipse> with id 'nope'"):
         read_outline(svg, path_id="nope")
 
 
@@ -486,6 +486,16 @@ def test_svg_holes_follow_the_fill_rule(tmp_path):
         svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg">{body}</svg>')
         outline = read_outline(svg)
         assert (outline.area, len(outline.holes)) == (pytest.approx(area), holes), body
+
+
+def test_svg_polylines_are_outlines_where_they_close(tmp_path):
+    svg = tmp_path / "lines.svg"
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><polyline id="open" points="0,0 9,0 9,9"/>'
+                   '<polyline id="closed" points="0,0 4,0 4,3 0,3 0,0"/></svg>')
+    closed = read_outline(svg)  # the open one is passed over
+    assert closed.name.endswith("polyline id='closed'") and closed.area == pytest.approx(12) and len(closed.nodes) == 4
+    with pytest.raises(MeshError, match="polyline id='open' is open: its last point is not its first"):
+        read_outline(svg, path_id="open")
 
 
 def test_svg_groups_nested_deeper_than_python_recurses(tmp_path):

@@ -47,7 +47,8 @@ def add_pair_command(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--match", metavar="I:J,...",
                         help="landmarks: node I of SRC onto node J of DST (comma-separated), or a file of pairs")
     parser.add_argument("--path", metavar="ID",
-                        help="the id of the SVG shape to read (<path>, <polygon>, <rect>, <circle> or <ellipse>)")
+                        help="the id of the SVG shape to read (<path>, <polygon>, <polyline>, <rect>, <circle> or "
+                             "<ellipse>)")
     parser.add_argument("--threshold", type=unit_float, metavar="X",
                         help="pictures: inside where luminance < X (default: alpha >= 0.5; without alpha, or "
                              "where alpha is 0.5 or more everywhere, luminance < 0.5)")

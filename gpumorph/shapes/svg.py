@@ -27,7 +27,8 @@ from gpumorph.shapes.svg_style import Styles
 # Curves are sampled at least this finely, relative to the drawing's bounding box.
 _SAMPLES_PER_SIZE = 1000
 _TRANSFORM = re.compile(r"(matrix|translate|scale|rotate|skewX|skewY)\s*\(([^)]*)\)")
-SHAPES = ("path", "polygon", "rect", "circle", "ellipse")
+SHAPES = ("path", "polygon", "polyline", "rect", "circle", "ellipse")
+_SHAPE_NAMES = "<path>, <polygon>, <polyline>, <rect>, <circle> or <ellipse>"
 _LENGTH = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(px|in|cm|mm|pt|pc)?\s*")
 # user units (px) per unit of an absolute length, as CSS defines them
 _UNITS = {None: 1.0, "px": 1.0, "in": 96.0, "cm": 96.0 / 2.54, "mm": 96.0 / 25.4, "pt": 96.0 / 72.0, "pc": 16.0}
@@ -61,8 +62,8 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
         if path_id is not None and ident != path_id:
             continue
         where = f"{path}: {tag}" + (f" id={ident!r}" if ident else "")
-        if tag in ("path", "polygon"):
-            subpaths = _polygon(element, where) if tag == "polygon" else parse_path(element.get("d", ""), where)
+        if tag in ("path", "polygon", "polyline"):
+            subpaths = parse_path(element.get("d", ""), where) if tag == "path" else _polygon(element, where, tag)
         elif path_id is None and (basic is not None or no_fill and unfilled["basic"] is not None):
             continue
         else:
@@ -76,10 +77,12 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
         closed = [s for s in subpaths if s[2]]
         if not closed:
             if path_id is not None:
-                raise MeshError(f"{where} has no closed subpath (end it with Z)" if tag == "path"
-                                else f"{where} has no area (a width, height or radius of 0)")
+                raise MeshError(f"{where} has no closed subpath (end it with Z)" if tag == "path" else
+                                f"{where} is open: its last point is not its first (close it, or make it a "
+                                f"<polygon>)" if tag == "polyline" else
+                                f"{where} has no area (a width, height or radius of 0)")
             continue
-        if tag in ("path", "polygon") or path_id is not None:
+        if tag in ("path", "polygon", "polyline") or path_id is not None:
             rings = _rings(closed, matrix)
             if path_id is None and _no_area(rings):  # e.g. a stroked line "M0 0 L10 0 Z" before the shape
                 passed = passed or f"{where}, which encloses no area"
@@ -103,16 +106,16 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
     if path_id is not None:
         if path_id in drawn:
             found = f" (ids found: {', '.join(ids[:10])})" if ids else ""
-            raise MeshError(f"{path}: the element with id {path_id!r} is a <{drawn[path_id]}>, not a <path>, "
-                            f"<polygon>, <rect>, <circle> or <ellipse>{found}")
+            raise MeshError(f"{path}: the element with id {path_id!r} is a <{drawn[path_id]}>, not a "
+                            f"{_SHAPE_NAMES}{found}")
         if any(element.get("id") == path_id for element in root.iter()):
             raise MeshError(f"{path}: the element with id {path_id!r} is not drawn (it is inside <defs>, a "
                             f"<clipPath>, <mask>, <symbol> or the like, or hidden by display: none or "
                             f"visibility: hidden)")
         listed = ", ".join(ids[:10]) if ids else "none"
-        raise MeshError(f"{path}: no <path>, <polygon>, <rect>, <circle> or <ellipse> with id {path_id!r} "
+        raise MeshError(f"{path}: no {_SHAPE_NAMES} with id {path_id!r} "
                         f"(ids found: {listed})")
-    raise MeshError(f"{path}: no closed <path>, <polygon>, <rect>, <circle> or <ellipse> found"
+    raise MeshError(f"{path}: no closed {_SHAPE_NAMES} found"
                     + (f"; passed over {passed.removeprefix(f'{path}: ')}" if passed else "") + _hint(root))
 
 
@@ -245,15 +248,21 @@ def _basic_shape(element, tag: str, where: str) -> str:
             f"{arc} {cx!r},{cy - ry!r} {arc} {cx + rx!r},{cy!r} Z")
 
 
-def _polygon(element, where: str):
+def _polygon(element, where: str, tag: str = "polygon"):
+    """The one subpath of a <polygon> (closed) or a <polyline> (closed where its last point is
+    its first, else open: an outline is never closed by guesswork)."""
     values = [float(x) for x in NUMBER.findall(element.get("points", ""))]
     if len(values) % 2:
         raise MeshError(f"{where}: its points attribute has an odd count of numbers")
     points = np.array(values, dtype=float).reshape(-1, 2)
+    closed = True
+    if tag == "polyline":
+        closed = len(points) > 1 and bool(np.all(points[0] == points[-1]))
+        points = points[:-1] if closed else points
     if len(points) < 1:
         return []
-    segments = [("L", points[k], points[(k + 1) % len(points)]) for k in range(len(points))]
-    return [(segments, points[0], True)]
+    segments = [("L", points[k], points[(k + 1) % len(points)]) for k in range(len(points) - (not closed))]
+    return [(segments, points[0], closed)]
 
 
 def _canvas(root) -> tuple[float, float, float, float] | None:
