@@ -196,6 +196,30 @@ def test_render_target_fill_dissolves_one_colour_into_another(tmp_path, capsys):
         assert len(err.splitlines()) == 1 and message in err, err
 
 
+def test_render_fill_auto_takes_the_drawings_colours(tmp_path, capsys):
+    """`gpumorph pair` records each drawing's colour; --fill auto draws the source's and
+    dissolves into the target's; a pair that records none, or no .npz, is refused."""
+    import imageio.v3 as iio
+
+    (tmp_path / "a.svg").write_text('<svg xmlns="http://www.w3.org/2000/svg"><circle r="20" fill="#ff0000"/></svg>')
+    (tmp_path / "b.svg").write_text('<svg xmlns="http://www.w3.org/2000/svg"><rect width="40" height="20" '
+                                    'style="fill:#0000ff"/></svg>')
+    pair = tmp_path / "pair.npz"
+    assert main(["pair", str(tmp_path / "a.svg"), str(tmp_path / "b.svg"), "-o", str(pair), "--triangles", "400"]) == 0
+    common = ["--count", "3", "--size", "96x64", "--device", "cpu", "--samples", "0"]
+    assert main(["render", str(pair), "-o", str(tmp_path / "f_#.png"), *common, "--fill", "auto"]) == 0
+    fills = [[tuple(int(v) for v in c) for c in np.unique(iio.imread(tmp_path / f"f_{k}.png").reshape(-1, 3), axis=0)]
+             for k in range(3)]
+    assert fills == [[(255, 0, 0), (255, 255, 255)], [(128, 0, 128), (255, 255, 255)], [(0, 0, 255), (255, 255, 255)]]
+    capsys.readouterr()
+    gallery.example("ring", 300).save(tmp_path / "ring.npz")
+    for source, message in (([str(tmp_path / "ring.npz")], "records no colour of its source drawing"),
+                            (["--example", "ring"], "takes the colours `gpumorph pair` records in a .npz")):
+        assert main(["render", *source, "-o", str(tmp_path / "x" / "f_#.png"), *common, "--fill", "auto"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and message in err, err
+
+
 @pytest.mark.parametrize("name", ["out.gif", "out.mp4"])
 def test_a_signal_after_the_video_is_in_place_keeps_it_and_says_so(tmp_path, capsys, monkeypatch, name):
     """The helper's stress sweep: a signal just after the video's rename reported 'was not

@@ -498,6 +498,28 @@ def test_svg_polylines_are_outlines_where_they_close(tmp_path):
         read_outline(svg, path_id="open")
 
 
+def test_outlines_keep_the_drawings_colour(tmp_path):
+    """The colour a drawing is painted in (render --fill auto): an SVG shape's fill as written,
+    inherited or from a sheet (none for a gradient; SVG's black where no fill is given), and a
+    picture's mean colour inside its silhouette."""
+    svg = tmp_path / "colours.svg"
+    cases = [('<path d="M0 0H4V4Z" fill="#c00"/>', (0.8, 0.0, 0.0)),
+             ('<g style="fill: rgb(10%, 20%, 30%)"><path d="M0 0H4V4Z"/></g>', (0.1, 0.2, 0.3)),
+             ('<style>.a{fill:navy}</style><path class="a" d="M0 0H4V4Z"/>', (0.0, 0.0, 128 / 255)),
+             ('<path d="M0 0H4V4Z" fill="url(#gradient)"/>', None),
+             ('<path d="M0 0H4V4Z"/>', (0.0, 0.0, 0.0))]
+    for body, colour in cases:
+        svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg">{body}</svg>')
+        got = read_outline(svg).colour
+        assert (got is None) if colour is None else got == pytest.approx(colour, abs=1e-9), body
+    rgb = np.full((40, 60, 3), 255, np.uint8)
+    rgb[5:35, 10:50] = (20, 120, 200)
+    iio.imwrite(tmp_path / "blue.png", rgb)
+    assert read_outline(tmp_path / "blue.png").colour == pytest.approx((20 / 255, 120 / 255, 200 / 255), abs=1e-6)
+    pair = compatible_pair(tmp_path / "blue.png", svg, triangles=200)
+    assert pair.provenance["colours"] == [[round(20 / 255, 6), round(120 / 255, 6), round(200 / 255, 6)], [0, 0, 0]]
+
+
 def test_svg_groups_nested_deeper_than_python_recurses(tmp_path):
     svg = tmp_path / "deep.svg"
     depth = 5000

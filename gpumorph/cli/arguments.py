@@ -26,6 +26,7 @@ from gpumorph.cli.values import (
     size_argument,
 )
 from gpumorph.devices import default_device, init_quiet
+from gpumorph.cli.fill import fill_colormap
 from gpumorph.errors import UsageError
 from gpumorph.export import (
     DEFAULT_PRESET,
@@ -43,7 +44,7 @@ from gpumorph.export.frames import MAX_FRAMES
 from gpumorph.farm import DEFAULT_CHUNK_SIZE, DEFAULT_RETRIES
 from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshPair
 from gpumorph.morph import ANGLE_MODES, WEIGHT_MODES, parse_anchor
-from gpumorph.render import BACKENDS, COLORMAPS, solid_colormap
+from gpumorph.render import BACKENDS, COLORMAPS
 from gpumorph.solve import SOLVERS
 
 __all__ = [
@@ -217,7 +218,8 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
                             "angle range; sequential-frame: over each frame's range")
     group.add_argument("--fill", default=None, metavar="COLOUR",
                        help="every triangle in this colour instead of a colormap (a name, #rrggbb or r,g,b in "
-                            "[0, 1]): the shape itself morphing")
+                            "[0, 1]): the shape itself morphing; auto: the colours `gpumorph pair` recorded of "
+                            "the drawings (dissolving from the source's to the target's)")
     group.add_argument("--wireframe", action="store_true", help="draw the mesh edges")
     group.add_argument("--highlight-degenerate", action=argparse.BooleanOptionalAction, default=True,
                        help="draw triangles with signed area <= 0 in the highlight colour (default on)")
@@ -360,21 +362,6 @@ def check_render_output(args) -> None:
         check_output_path(frame_template(args.output, args.count), make_folders=True, touch=touch)
     else:
         check_new_file(args.output, args.overwrite, make_folders=True, touch=touch)
-
-
-def fill_colormap(args):
-    """--colormap's name, or the solid colormap of --fill (not both)."""
-    if getattr(args, "fill", None) is None:
-        return args.colormap
-    if args.colormap != "cyclic":
-        raise UsageError(f"--fill {args.fill} and --colormap {args.colormap}: give one, not both")
-    if getattr(args, "texture", None) is not None and getattr(args, "tint", None) is None:
-        raise UsageError(f"--fill {args.fill} with --texture colours only --tint's share of the picture: give "
-                         f"--tint X too, or leave --fill out")
-    color = parse_color(args.fill)
-    if color is None:
-        raise UsageError(f"--fill {args.fill}: give a colour (a transparent mesh draws nothing)")
-    return solid_colormap(color)
 
 
 def render_settings_from(args) -> dict:

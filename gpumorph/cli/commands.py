@@ -24,6 +24,7 @@ from gpumorph.cli.arguments import (
     solver_options_from,
 )
 from gpumorph.cli.encode import encode_options_from
+from gpumorph.cli.fill import resolve_auto_fill
 from gpumorph.cli.chain import chain_morph, chain_source, chain_timeline, describe_count, warn_segments
 from gpumorph.cli.output import (
     emit_json,
@@ -220,6 +221,7 @@ def cmd_example(args) -> int:
 def cmd_render(args) -> int:
     # bad options, an output that cannot be written and a bad input are exit 2 before any work,
     # in a dry run too
+    resolve_auto_fill(args)
     render_settings_from(args)
     encode_options_from(args)
     count = args.count

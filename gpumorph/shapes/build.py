@@ -170,6 +170,8 @@ def compatible_pair(
         "method": METHOD,
         "source": source.name,
         "target": target.name,
+        # the drawings' colours where their files say (render --fill auto), else None
+        "colours": [None if o.colour is None else [round(c, 6) for c in o.colour] for o in (source, target)],
         "outline_points": corr.counts,
         "boundary_vertices": int(boundary.sum()),
         "ring_vertices": int(ring_count),

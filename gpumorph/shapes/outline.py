@@ -29,6 +29,8 @@ class Outline:
             indices refer to.
         name: the file (or "source"/"target" for arrays), for messages and provenance.
         kind: how it was read ("points", "json", "svg", "png", "array").
+        colour: (r, g, b) sRGB in [0, 1] of the drawing, where the file says (an SVG shape's
+            fill, a picture's mean colour inside its silhouette), else None.
     """
 
     outer: np.ndarray
@@ -36,6 +38,7 @@ class Outline:
     nodes: np.ndarray | None = None
     name: str = "outline"
     kind: str = "array"
+    colour: tuple | None = None
 
     @property
     def perimeter(self) -> float:

@@ -64,7 +64,18 @@ def read_png(path, *, threshold: float | None = None, data: bytes | None = None)
     if image is None:
         raise MeshError(f"{path}: cannot read it as an image (not a format Pillow knows)")
     field, level, how = silhouette_field(image, threshold, path)
-    return trace_outline(field, level, name=str(path), how=how)
+    return trace_outline(field, level, name=str(path), how=how, colours=picture_colours(image))
+
+
+def picture_colours(image: np.ndarray) -> np.ndarray | None:
+    """The picture's (H, W, 3) colours in [0, 1] (grey repeated), or None for another shape."""
+    if image.ndim == 2:
+        image = image[..., None]
+    if image.ndim != 3 or image.shape[2] not in (1, 2, 3, 4):
+        return None
+    peak = float(np.iinfo(image.dtype).max) if image.dtype.kind in "ui" else 1.0
+    colour = image[..., :3] if image.shape[2] >= 3 else image[..., :1].repeat(3, axis=2)
+    return np.clip(colour.astype(np.float64) / peak, 0.0, 1.0)
 
 
 def silhouette_field(image: np.ndarray, threshold, path) -> tuple[np.ndarray, float, str]:
@@ -89,8 +100,9 @@ def silhouette_field(image: np.ndarray, threshold, path) -> tuple[np.ndarray, fl
     return -luminance, -level, f"luminance < {level:g}"
 
 
-def trace_outline(field: np.ndarray, level: float, *, name: str = "image", how: str = "") -> Outline:
-    """The outline of the largest region where field > level, with its holes."""
+def trace_outline(field: np.ndarray, level: float, *, name: str = "image", how: str = "", colours=None) -> Outline:
+    """The outline of the largest region where field > level, with its holes; with ``colours``
+    (H, W, 3), its ``colour`` is their mean over the region (render --fill auto)."""
     inside = field > level
     labels, count = ndimage.label(inside)
     if count == 0:
@@ -121,7 +133,10 @@ def trace_outline(field: np.ndarray, level: float, *, name: str = "image", how: 
     areas = np.array([abs(geo.ring_area(r)) for r in rings])
     k = int(np.argmax(areas))
     holes = [r for j, r in enumerate(rings) if j != k]
-    return make_outline(rings[k], holes, name=name, kind="png")
+    outline = make_outline(rings[k], holes, name=name, kind="png")
+    if colours is not None:
+        outline.colour = tuple(float(c) for c in colours[shape].mean(axis=0))
+    return outline
 
 
 def marching_squares(value: np.ndarray, level: float) -> list[np.ndarray]:

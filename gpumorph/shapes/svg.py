@@ -22,7 +22,7 @@ from gpumorph.mesh import MeshError
 from gpumorph.shapes import geometry as geo
 from gpumorph.shapes.outline import Outline, make_outline
 from gpumorph.shapes.svg_path import NUMBER, extent, parse_path, sample_segment
-from gpumorph.shapes.svg_style import Styles
+from gpumorph.shapes.svg_style import Styles, parse_colour
 
 # Curves are sampled at least this finely, relative to the drawing's bounding box.
 _SAMPLES_PER_SIZE = 1000
@@ -48,9 +48,10 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
     ids, basic, passed, drawn = [], None, None, {}
     unfilled = {"path": None, "basic": None}  # the first of each kind with fill="none"
     background, canvas = None, _canvas(root)  # a rect that covers the whole canvas
-    for element, matrix, (no_fill, evenodd, invisible) in _walk(root, np.eye(3)):
+    for element, matrix, paint in _walk(root, np.eye(3)):
         tag = element.tag.rsplit("}", 1)[-1]
-        if invisible and tag in SHAPES:  # visibility: hidden
+        no_fill, evenodd = paint.no_fill, paint.evenodd
+        if paint.invisible and tag in SHAPES:  # visibility: hidden
             continue
         if element.get("id") is not None:
             drawn.setdefault(element.get("id"), tag)
@@ -88,10 +89,10 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
                 passed = passed or f"{where}, which encloses no area"
                 continue
             if path_id is None and no_fill:
-                unfilled["path"] = unfilled["path"] or (closed, matrix, where, rings, evenodd)
+                unfilled["path"] = unfilled["path"] or (closed, matrix, where, rings, evenodd, None)
                 continue
-            return _outline(closed, matrix, where, rings, evenodd)
-        found = (closed, matrix, where, None, evenodd)
+            return _outline(closed, matrix, where, rings, evenodd, None if no_fill else paint.colour)
+        found = (closed, matrix, where, None, evenodd, None if no_fill else paint.colour)
         if tag == "rect" and canvas is not None and _covers(_rings(closed, matrix), canvas):
             background = background or found
         elif no_fill:
@@ -141,9 +142,18 @@ class Paint(NamedTuple):
     """How an element is painted, as far as choosing an outline needs it (inherited, as SVG's
     fill, fill-rule and visibility are)."""
 
-    no_fill: bool = False  # fill: none
+    fill: str | None = None  # the fill as written (None: not given anywhere, SVG's black)
     evenodd: bool = False  # fill-rule: evenodd
     invisible: bool = False  # visibility: hidden or collapse (a child may be visible again)
+
+    @property
+    def no_fill(self) -> bool:
+        return self.fill is not None and self.fill.strip().lower() == "none"
+
+    @property
+    def colour(self) -> tuple | None:
+        """The fill as (r, g, b) in [0, 1], or None where it says no colour (a gradient)."""
+        return (0.0, 0.0, 0.0) if self.fill is None else parse_colour(self.fill)
 
 
 def _walk(element, matrix):
@@ -158,8 +168,8 @@ def _walk(element, matrix):
         if not isinstance(element.tag, str) or element.tag.rsplit("}", 1)[-1] in _NOT_DRAWN or styles.hidden(element):
             continue
         matrix = matrix @ _parse_transform(element.get("transform", ""))
-        rule, visibility = styles.value(element, "fill-rule"), styles.value(element, "visibility")
-        paint = Paint(styles.no_fill(element, paint.no_fill),
+        fill, rule, visibility = (styles.value(element, name) for name in ("fill", "fill-rule", "visibility"))
+        paint = Paint(paint.fill if fill is None else fill,
                       paint.evenodd if rule is None else rule.strip().lower() == "evenodd",
                       paint.invisible if visibility is None else visibility.strip().lower() in ("hidden", "collapse"))
         yield element, matrix, paint
@@ -312,7 +322,7 @@ def _rings(closed, matrix: np.ndarray):
     return rings
 
 
-def _outline(closed, matrix: np.ndarray, where: str, rings=None, evenodd: bool = False) -> Outline:
+def _outline(closed, matrix: np.ndarray, where: str, rings=None, evenodd: bool = False, colour=None) -> Outline:
     """The outline of an element's closed subpaths: the largest, and as holes the subpaths
     inside it that its fill-rule leaves unfilled: under evenodd every one, under nonzero (SVG's
     default) those whose inside has winding number 0 (one that winds the same way as the
@@ -329,4 +339,6 @@ def _outline(closed, matrix: np.ndarray, where: str, rings=None, evenodd: bool =
              and (evenodd or (around(j) != 0 and around(j) + signs[j] == 0))]
     # Nested deeper than a hole (an island in a hole) is not part of this outline.
     holes = [h for h in holes if not any(o is not h and geo.points_in_ring(h[:1], o)[0] for o in holes)]
-    return make_outline(outer, holes, name=where, kind="svg", nodes=nodes)
+    outline = make_outline(outer, holes, name=where, kind="svg", nodes=nodes)
+    outline.colour = colour  # the fill's, where it is a colour (render --fill auto)
+    return outline

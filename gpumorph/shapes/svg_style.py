@@ -7,7 +7,14 @@ from __future__ import annotations
 
 import re
 
-__all__ = ["Styles"]
+__all__ = ["Styles", "parse_colour"]
+
+# the SVG colour keywords a drawing program writes most (the CSS basic colours)
+_NAMED = {"black": "000000", "white": "ffffff", "red": "ff0000", "lime": "00ff00", "green": "008000",
+          "blue": "0000ff", "yellow": "ffff00", "cyan": "00ffff", "aqua": "00ffff", "magenta": "ff00ff",
+          "fuchsia": "ff00ff", "gray": "808080", "grey": "808080", "silver": "c0c0c0", "maroon": "800000",
+          "olive": "808000", "purple": "800080", "teal": "008080", "navy": "000080", "orange": "ffa500"}
+_RGB = re.compile(r"rgba?\(\s*([\d.]+)(%?)\s*[,\s]\s*([\d.]+)(%?)\s*[,\s]\s*([\d.]+)(%?)\s*(?:[,/][^)]*)?\)")
 
 _COMMENT = re.compile(r"/\*.*?\*/", re.S)
 # @media print { ... } and other at-rule blocks: not the screen's rules; not read
@@ -65,7 +72,21 @@ class Styles:
         value = self.value(element, "display")
         return value is not None and value.strip().lower() == "none"
 
-    def no_fill(self, element, inherited: bool) -> bool:
-        """Whether the element is drawn with fill: none (its own fill, else its parent's)."""
-        value = self.value(element, "fill")
-        return inherited if value is None else value.strip().lower() == "none"
+
+
+def parse_colour(text: str | None) -> tuple[float, float, float] | None:
+    """An SVG paint (#rgb, #rrggbb, rgb(...), a basic colour name) as (r, g, b) in [0, 1]; None
+    for none, a gradient (url(...)), currentColor and what else it cannot say."""
+    if text is None:
+        return None
+    key = text.strip().lower()
+    key = "#" + _NAMED[key] if key in _NAMED else key
+    match = re.fullmatch(r"#([0-9a-f]{3}|[0-9a-f]{6})", key)
+    if match:
+        digits = match.group(1) if len(match.group(1)) == 6 else "".join(c * 2 for c in match.group(1))
+        return tuple(int(digits[i : i + 2], 16) / 255.0 for i in (0, 2, 4))
+    match = _RGB.fullmatch(key)
+    if match:
+        values = [float(match.group(i)) / (100.0 if match.group(i + 1) else 255.0) for i in (1, 3, 5)]
+        return tuple(min(max(v, 0.0), 1.0) for v in values)
+    return None
