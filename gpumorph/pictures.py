@@ -38,8 +38,8 @@ def read_picture(source: str | os.PathLike | bytes) -> np.ndarray | None:
         upright = ImageOps.exif_transpose(picture)
         if upright.mode in _TO_RGB:
             upright = upright.convert("RGB")
-        elif upright.mode == "PA" or upright.mode == "P" and "transparency" in upright.info:
-            upright = upright.convert("RGBA")  # a palette with transparent entries
+        elif upright.mode in ("PA", "LA") or upright.mode in ("P", "L", "RGB") and "transparency" in upright.info:
+            upright = upright.convert("RGBA")  # a palette or a colour key (PNG's tRNS) with transparent entries
         elif upright.mode == "P":
             upright = upright.convert("RGB")  # an opaque palette: no alpha channel to trace
         elif upright.mode == "1":

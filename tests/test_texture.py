@@ -384,6 +384,9 @@ def test_image_files_are_read_in_rgb_and_upright(tmp_path):
     palette.save(tmp_path / "palette.png", transparency=palette.getpixel((0, 0)))
     alpha = load_image(tmp_path / "palette.png")[..., 3]
     assert alpha[0, 0] == 0 and alpha[-1, -1] == 255
+    Image.fromarray(rgb).save(tmp_path / "keyed.png", transparency=(220, 40, 30))  # an RGB colour key (tRNS)
+    alpha = load_image(tmp_path / "keyed.png")[..., 3]
+    assert alpha[0, 0] == 0 and alpha[-1, -1] == 255
 
     Image.fromarray(np.full((4, 5), 65535, np.uint16)).save(tmp_path / "grey16.png")
     assert (load_image(tmp_path / "grey16.png")[..., :3] == 255).all()
