@@ -507,6 +507,8 @@ def test_outlines_keep_the_drawings_colour(tmp_path):
              ('<g style="fill: rgb(10%, 20%, 30%)"><path d="M0 0H4V4Z"/></g>', (0.1, 0.2, 0.3)),
              ('<style>.a{fill:navy}</style><path class="a" d="M0 0H4V4Z"/>', (0.0, 0.0, 128 / 255)),
              ('<path d="M0 0H4V4Z" fill="url(#gradient)"/>', None),
+             ('<path d="M0 0H4V4Z" fill="none" stroke="#00ff00"/>', (0.0, 1.0, 0.0)),  # line art: its stroke
+             ('<path d="M0 0H4V4Z" fill="none"/>', None),
              ('<path d="M0 0H4V4Z"/>', (0.0, 0.0, 0.0))]
     for body, colour in cases:
         svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg">{body}</svg>')

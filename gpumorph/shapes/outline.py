@@ -30,7 +30,8 @@ class Outline:
         name: the file (or "source"/"target" for arrays), for messages and provenance.
         kind: how it was read ("points", "json", "svg", "png", "array").
         colour: (r, g, b) sRGB in [0, 1] of the drawing, where the file says (an SVG shape's
-            fill, a picture's mean colour inside its silhouette), else None.
+            fill, or its stroke where it has none; a picture's mean colour inside its
+            silhouette), else None.
     """
 
     outer: np.ndarray

@@ -89,10 +89,10 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
                 passed = passed or f"{where}, which encloses no area"
                 continue
             if path_id is None and no_fill:
-                unfilled["path"] = unfilled["path"] or (closed, matrix, where, rings, evenodd, None)
+                unfilled["path"] = unfilled["path"] or (closed, matrix, where, rings, evenodd, paint.colour)
                 continue
-            return _outline(closed, matrix, where, rings, evenodd, None if no_fill else paint.colour)
-        found = (closed, matrix, where, None, evenodd, None if no_fill else paint.colour)
+            return _outline(closed, matrix, where, rings, evenodd, paint.colour)
+        found = (closed, matrix, where, None, evenodd, paint.colour)
         if tag == "rect" and canvas is not None and _covers(_rings(closed, matrix), canvas):
             background = background or found
         elif no_fill:
@@ -145,6 +145,7 @@ class Paint(NamedTuple):
     fill: str | None = None  # the fill as written (None: not given anywhere, SVG's black)
     evenodd: bool = False  # fill-rule: evenodd
     invisible: bool = False  # visibility: hidden or collapse (a child may be visible again)
+    stroke: str | None = None  # the stroke as written (the colour of line art)
 
     @property
     def no_fill(self) -> bool:
@@ -152,7 +153,10 @@ class Paint(NamedTuple):
 
     @property
     def colour(self) -> tuple | None:
-        """The fill as (r, g, b) in [0, 1], or None where it says no colour (a gradient)."""
+        """The fill as (r, g, b) in [0, 1] (for fill: none, the stroke's: line art), or None
+        where it says no colour (a gradient, no stroke)."""
+        if self.no_fill:
+            return parse_colour(self.stroke)
         return (0.0, 0.0, 0.0) if self.fill is None else parse_colour(self.fill)
 
 
@@ -168,10 +172,12 @@ def _walk(element, matrix):
         if not isinstance(element.tag, str) or element.tag.rsplit("}", 1)[-1] in _NOT_DRAWN or styles.hidden(element):
             continue
         matrix = matrix @ _parse_transform(element.get("transform", ""))
-        fill, rule, visibility = (styles.value(element, name) for name in ("fill", "fill-rule", "visibility"))
+        fill, rule, visibility, stroke = (styles.value(element, name)
+                                          for name in ("fill", "fill-rule", "visibility", "stroke"))
         paint = Paint(paint.fill if fill is None else fill,
                       paint.evenodd if rule is None else rule.strip().lower() == "evenodd",
-                      paint.invisible if visibility is None else visibility.strip().lower() in ("hidden", "collapse"))
+                      paint.invisible if visibility is None else visibility.strip().lower() in ("hidden", "collapse"),
+                      paint.stroke if stroke is None else stroke)
         yield element, matrix, paint
         stack.extend((child, matrix, paint) for child in reversed(element))
 
