@@ -258,6 +258,14 @@ def test_silhouettes_from_other_pictures(tmp_path, suffix):
     assert block.area == pytest.approx(50 * 30, rel=0.03) and not block.holes
 
 
+def test_a_float_picture_beyond_0_1_is_refused_not_misread(tmp_path):
+    from PIL import Image
+
+    Image.fromarray(np.full((20, 30), 200.0, np.float32)).save(tmp_path / "float.tif")
+    with pytest.raises(MeshError, match=r"float.tif: its floating-point values reach 200"):
+        read_outline(tmp_path / "float.tif")
+
+
 def test_an_opaque_alpha_channel_is_no_silhouette(tmp_path):
     """An RGBA export whose alpha is 255 everywhere traced the whole image's border; its
     luminance holds the drawing."""

@@ -394,6 +394,11 @@ def test_image_files_are_read_in_rgb_and_upright(tmp_path):
     big_endian.save(tmp_path / "grey16b.tif")
     assert (load_image(tmp_path / "grey16b.tif")[..., :3] == 128).all()
 
+    Image.fromarray(np.full((4, 5), 200.0, np.float32)).save(tmp_path / "float255.tif")  # mode F, 0-255 data
+    with pytest.raises(UsageError, match=r"float255.tif: its floating-point values reach 200, and a float"):
+        load_image(tmp_path / "float255.tif")
+    Image.fromarray(np.full((4, 5), 0.5, np.float32)).save(tmp_path / "float1.tif")
+    assert (load_image(tmp_path / "float1.tif")[..., :3] == 128).all()
     frames = [Image.fromarray(rgb), Image.fromarray(rgb[::-1])]
     frames[0].save(tmp_path / "two.gif", save_all=True, append_images=frames[1:])
     with pytest.raises(UsageError, match="two.gif: holds 2 frames; give a single image"):

@@ -88,6 +88,10 @@ def load_image(path) -> np.ndarray:
         raise UsageError(f"texture {name}: cannot read it as an image ({detail})") from None
     if np.ndim(image) == 4:
         raise UsageError(f"texture {name}: holds {len(image)} frames; give a single image")
+    image = np.asarray(image)
+    if image.dtype.kind == "f" and image.size and np.nanmax(image) > 1.001:  # clipped, it came out white
+        raise UsageError(f"texture {name}: its floating-point values reach {float(np.nanmax(image)):g}, and a "
+                         f"float picture's lie in [0, 1]; save it with 8 or 16 bits a channel")
     return as_rgba8(image, f"texture {name}")
 
 

@@ -63,6 +63,9 @@ def read_png(path, *, threshold: float | None = None, data: bytes | None = None)
         raise MeshError(f"{path}: cannot read it as an image ({type(error).__name__}: {error})") from None
     if image is None:
         raise MeshError(f"{path}: cannot read it as an image (not a format Pillow knows)")
+    if image.dtype.kind == "f" and image.size and np.nanmax(image) > 1.001:
+        raise MeshError(f"{path}: its floating-point values reach {float(np.nanmax(image)):g}, and a float "
+                        f"picture's lie in [0, 1]; save it with 8 or 16 bits a channel")
     field, level, how = silhouette_field(image, threshold, path)
     return trace_outline(field, level, name=str(path), how=how, colours=picture_colours(image))
 
