@@ -10,10 +10,11 @@ import os
 
 import numpy as np
 
-__all__ = ["SeveralFrames", "read_picture"]
+__all__ = ["PictureError", "read_picture"]
 
-class SeveralFrames(ValueError):
-    """The file holds an animation or a stack, not one picture."""
+class PictureError(ValueError):
+    """A picture gpumorph does not take: an animation or a stack of several frames, or floats
+    beyond [0, 1] (clipped, a TIFF of 0-255 floats came out white)."""
 
 
 # Pillow modes whose channels are not RGB(A); Pillow converts them
@@ -23,7 +24,8 @@ _TO_RGB = ("CMYK", "YCbCr", "LAB", "HSV")
 def read_picture(source: str | os.PathLike | bytes) -> np.ndarray | None:
     """The picture in the file ``source`` (a path, or the file's bytes) as an (h, w) or
     (h, w, 2-4) array: uint8, uint16 for 16-bit grey, bool-free (1-bit becomes grey). None
-    where Pillow does not know the format. SeveralFrames for a file of several frames; Pillow's
+    where Pillow does not know the format. PictureError for several frames or floats beyond
+    [0, 1]; Pillow's
     own errors (OSError for a truncated file, ...) pass through."""
     from PIL import Image, ImageOps, UnidentifiedImageError
 
@@ -34,7 +36,7 @@ def read_picture(source: str | os.PathLike | bytes) -> np.ndarray | None:
     with picture:
         frames = getattr(picture, "n_frames", 1)
         if frames > 1:
-            raise SeveralFrames(f"holds {frames} frames; give a single image")
+            raise PictureError(f"holds {frames} frames; give a single image")
         upright = ImageOps.exif_transpose(picture)
         if upright.mode in _TO_RGB:
             upright = upright.convert("RGB")
@@ -47,6 +49,9 @@ def read_picture(source: str | os.PathLike | bytes) -> np.ndarray | None:
         array = np.asarray(upright)
     if not array.dtype.isnative:  # big-endian 16-bit grey (TIFF's I;16B)
         array = array.astype(array.dtype.newbyteorder("="))
+    if array.dtype.kind == "f" and array.size and np.nanmax(array) > 1.001:
+        raise PictureError(f"its floating-point values reach {float(np.nanmax(array)):g}, and a float picture's "
+                           f"lie in [0, 1]; save it with 8 or 16 bits a channel")
     if array.dtype.kind == "i" and array.size and 0 <= array.min() and array.max() <= 65535:
         array = array.astype(np.uint16)  # 16-bit grey, which Pillow may read as 32-bit mode I
     return array

@@ -6,7 +6,15 @@ from gpumorph.cli.values import parse_color
 from gpumorph.errors import UsageError
 from gpumorph.render import solid_colormap
 
-__all__ = ["fill_colormap", "resolve_auto_fill"]
+__all__ = ["fill_colormap", "fill_colour", "resolve_auto_fill"]
+
+
+def fill_colour(flag: str, text: str) -> tuple[float, float, float]:
+    """The colour of --fill or --target-fill (parse_color's forms); UsageError for none."""
+    colour = parse_color(text)
+    if colour is None:
+        raise UsageError(f"{flag} {text}: give a colour (a transparent mesh draws nothing)")
+    return colour
 
 
 def resolve_auto_fill(args) -> None:
@@ -46,7 +54,4 @@ def fill_colormap(args):
     if getattr(args, "texture", None) is not None and getattr(args, "tint", None) is None:
         raise UsageError(f"--fill {args.fill} with --texture colours only --tint's share of the picture: give "
                          f"--tint X too, or leave --fill out")
-    color = parse_color(args.fill)
-    if color is None:
-        raise UsageError(f"--fill {args.fill}: give a colour (a transparent mesh draws nothing)")
-    return solid_colormap(color)
+    return solid_colormap(fill_colour("--fill", args.fill))

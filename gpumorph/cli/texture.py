@@ -10,7 +10,8 @@ import warnings
 
 import numpy as np
 
-from gpumorph.cli.values import ease_argument, parse_color, unit_float
+from gpumorph.cli.fill import fill_colour
+from gpumorph.cli.values import ease_argument, unit_float
 from gpumorph.errors import UsageError
 from gpumorph.mesh import DEFAULT_MAX_INPUT_BYTES, MeshError, load_obj_uv
 from gpumorph.render import DEFAULT_ANISOTROPY, Texturing, load_image, uv_for
@@ -110,12 +111,8 @@ def _fill_dissolve(args, texture, pair) -> Texturing:
              if value is not None]
     if given:
         raise UsageError(f"{given[0]} applies to a textured morph (--texture), not to --target-fill")
-    colours = []
-    for flag, text in (("--fill", args.fill), ("--target-fill", args.target_fill)):
-        colour = parse_color(text)
-        if colour is None:
-            raise UsageError(f"{flag} {text}: give a colour (a transparent mesh draws nothing)")
-        colours.append(np.full((1, 1, 3), np.round(np.array(colour) * 255.0), dtype=np.uint8))
+    colours = [np.full((1, 1, 3), np.round(np.array(fill_colour(flag, text)) * 255.0), dtype=np.uint8)
+               for flag, text in (("--fill", args.fill), ("--target-fill", args.target_fill))]
     uv = np.full((len(pair.source), 2), 0.5)  # the middle of the one texel
     return Texturing(colours[0], uv, target_image=colours[1], target_uv=uv, dissolve=args.dissolve or "linear")
 

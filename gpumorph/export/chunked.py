@@ -135,7 +135,6 @@ class ChunkedVideoWriter:
         if int(frames) < 1:
             raise UsageError(f"a video needs at least one frame, got {frames}")
         self._final = os.fspath(path)
-        mark_written(self._final, whole=False)  # this run's video is not in place until it is
         self._fps = check_fps("mp4", fps)
         self._quality = quality if quality is not None else DEFAULT_QUALITY
         self._preset, self._encoder = preset, encoder

@@ -106,7 +106,8 @@ def check_output_path(path, *, make_folders: bool = False, touch: bool = True) -
 
 
 # The outputs this process has put in place whole (a video renamed to its final name): a signal
-# that arrives after that stops nothing that is left to do, and the run says so.
+# that arrives after that stops nothing that is left to do, and the run says so. A run clears
+# its output's entry as it starts (cli/commands.py), so an earlier run's does not answer for it.
 _WRITTEN: set[str] = set()
 
 

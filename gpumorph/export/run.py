@@ -105,7 +105,8 @@ def summary_line(summary: dict) -> str:
     failed = f", {len(summary['failed'])} FAILED" if summary.get("failed") else ""
     unconverged = f", {len(summary['unconverged'])} not converged" if summary.get("unconverged") else ""
     return (
-        f"rendered {summary['frames']} frame{'' if summary['frames'] == 1 else 's'}{skipped}{failed}{unconverged} ({width}x{height}) in "
+        f"rendered {summary['frames']} frame{'' if summary['frames'] == 1 else 's'}{skipped}{failed}{unconverged} "
+        f"({width}x{height}) in "
         f"{summary['seconds']:.2f} s ({summary['frames_per_second']:.1f} frames/s) -> {summary['output']}"
     )
 
@@ -139,10 +140,11 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     :func:`~gpumorph.signals.held_signals` sections it waits for their end.
 
     A farm manager stops a task with SIGTERM; Python's default for it ends the process at once.
-    Later signals are ignored while the run cleans up, also by the sections around this one. A signal that lands in a finalizer
-    (``__del__``, where Python would print the exception and drop it) is raised again
-    ``RETRY_SECONDS`` later, through SIGALRM; and should an interruption still be lost (caught
-    by code that catches everything), the section raises it when it ends.
+    Later signals are ignored while the run cleans up, also by the sections around this one. A
+    signal that lands in a finalizer (``__del__``, where Python would print the exception and
+    drop it) is raised again ``RETRY_SECONDS`` later, through SIGALRM; and should an
+    interruption still be lost (caught by code that catches everything), the section raises it
+    when it ends.
     """
     if threading.current_thread() is not threading.main_thread():
         yield

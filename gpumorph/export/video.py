@@ -80,7 +80,6 @@ class VideoWriter:
                  preset: str = DEFAULT_PRESET, yuv420_size=None):
         self.kind = kind
         self._final = os.fspath(path)
-        mark_written(self._final, whole=False)  # this run's video is not in place until it is
         self._fps = check_fps(kind, fps)
         self._quality = quality if quality is not None else DEFAULT_QUALITY
         self._transparent = bool(transparent)

@@ -20,7 +20,7 @@ import numpy as np
 from gpumorph.easing import Ease
 from gpumorph.errors import UsageError
 from gpumorph.mesh.arrays import column_bounds
-from gpumorph.pictures import SeveralFrames, read_picture
+from gpumorph.pictures import PictureError, read_picture
 
 __all__ = ["DEFAULT_ANISOTROPY", "UV_FITS", "Texturing", "as_rgba8", "fit_uv", "load_image", "pixel_uv", "premultiply",
            "uv_for"]
@@ -79,7 +79,7 @@ def load_image(path) -> np.ndarray:
             with warnings.catch_warnings():  # imageio warns of its deprecated plugins as it tries them
                 warnings.simplefilter("ignore")
                 image = iio.imread(name)
-    except SeveralFrames as error:
+    except PictureError as error:
         raise UsageError(f"texture {name}: {error}") from None
     except Exception as error:  # the readers raise many kinds for a file they cannot read
         text = " ".join(str(error).split())
@@ -88,10 +88,6 @@ def load_image(path) -> np.ndarray:
         raise UsageError(f"texture {name}: cannot read it as an image ({detail})") from None
     if np.ndim(image) == 4:
         raise UsageError(f"texture {name}: holds {len(image)} frames; give a single image")
-    image = np.asarray(image)
-    if image.dtype.kind == "f" and image.size and np.nanmax(image) > 1.001:  # clipped, it came out white
-        raise UsageError(f"texture {name}: its floating-point values reach {float(np.nanmax(image)):g}, and a "
-                         f"float picture's lie in [0, 1]; save it with 8 or 16 bits a channel")
     return as_rgba8(image, f"texture {name}")
 
 

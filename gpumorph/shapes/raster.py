@@ -14,7 +14,7 @@ import numpy as np
 from scipy import ndimage
 
 from gpumorph.mesh import MeshError
-from gpumorph.pictures import read_picture
+from gpumorph.pictures import PictureError, read_picture
 from gpumorph.shapes import geometry as geo
 from gpumorph.shapes.outline import Outline, make_outline
 
@@ -59,36 +59,32 @@ def read_png(path, *, threshold: float | None = None, data: bytes | None = None)
     file's bytes ``data`` already read (``path`` then only names it)."""
     try:
         image = read_picture(path if data is None else data)
+    except PictureError as error:
+        raise MeshError(f"{path}: {error}") from None
     except Exception as error:  # Pillow raises many kinds for unreadable images
         raise MeshError(f"{path}: cannot read it as an image ({type(error).__name__}: {error})") from None
     if image is None:
         raise MeshError(f"{path}: cannot read it as an image (not a format Pillow knows)")
-    if image.dtype.kind == "f" and image.size and np.nanmax(image) > 1.001:
-        raise MeshError(f"{path}: its floating-point values reach {float(np.nanmax(image)):g}, and a float "
-                        f"picture's lie in [0, 1]; save it with 8 or 16 bits a channel")
-    field, level, how = silhouette_field(image, threshold, path)
-    return trace_outline(field, level, name=str(path), how=how, colours=picture_colours(image))
+    x = _unit(image, path)
+    field, level, how = silhouette_field(x, threshold, path)
+    return trace_outline(field, level, name=str(path), how=how, colours=x[..., :3] if x.shape[2] >= 3 else x[..., :1])
 
 
-def picture_colours(image: np.ndarray) -> np.ndarray | None:
-    """The picture's (H, W, 3) colours in [0, 1] (grey repeated), or None for another shape."""
-    if image.ndim == 2:
-        image = image[..., None]
-    if image.ndim != 3 or image.shape[2] not in (1, 2, 3, 4):
-        return None
-    peak = float(np.iinfo(image.dtype).max) if image.dtype.kind in "ui" else 1.0
-    colour = image[..., :3] if image.shape[2] >= 3 else image[..., :1].repeat(3, axis=2)
-    return np.clip(colour.astype(np.float64) / peak, 0.0, 1.0)
-
-
-def silhouette_field(image: np.ndarray, threshold, path) -> tuple[np.ndarray, float, str]:
-    """(value (H, W), level, description): inside where value > level."""
+def _unit(image: np.ndarray, path) -> np.ndarray:
+    """The image as (H, W, channels) floats, 1 the full scale of its type."""
     if image.ndim == 2:
         image = image[..., None]
     if image.ndim != 3 or image.shape[2] not in (1, 2, 3, 4):
         raise MeshError(f"{path}: not a grey, grey+alpha, RGB or RGBA image (shape {image.shape})")
+    if image.dtype == np.float64:
+        return image  # already so (read_png's, passed on to silhouette_field)
     peak = float(np.iinfo(image.dtype).max) if image.dtype.kind in "ui" else 1.0
-    x = image.astype(np.float64) / peak
+    return image.astype(np.float64) / peak
+
+
+def silhouette_field(image: np.ndarray, threshold, path) -> tuple[np.ndarray, float, str]:
+    """(value (H, W), level, description): inside where value > level."""
+    x = _unit(image, path)
     channels = x.shape[2]
     has_alpha = channels in (2, 4)
     colour = x[..., :-1] if has_alpha else x
@@ -105,7 +101,8 @@ def silhouette_field(image: np.ndarray, threshold, path) -> tuple[np.ndarray, fl
 
 def trace_outline(field: np.ndarray, level: float, *, name: str = "image", how: str = "", colours=None) -> Outline:
     """The outline of the largest region where field > level, with its holes; with ``colours``
-    (H, W, 3), its ``colour`` is their mean over the region (render --fill auto)."""
+    (H, W, 3, or 1 for grey) in [0, 1], its ``colour`` is their mean over the region (render
+    --fill auto)."""
     inside = field > level
     labels, count = ndimage.label(inside)
     if count == 0:
@@ -138,7 +135,8 @@ def trace_outline(field: np.ndarray, level: float, *, name: str = "image", how: 
     holes = [r for j, r in enumerate(rings) if j != k]
     outline = make_outline(rings[k], holes, name=name, kind="png")
     if colours is not None:
-        outline.colour = tuple(float(c) for c in colours[shape].mean(axis=0))
+        mean = np.clip(colours[shape].mean(axis=0), 0.0, 1.0)
+        outline.colour = tuple(float(c) for c in np.resize(mean, 3))
     return outline
 
 

@@ -107,9 +107,10 @@ def _point_rings(path: pathlib.Path, text: str) -> list[np.ndarray]:
     if not rings:
         raise MeshError(f"{path}: no points (one x,y pair per line expected)")
     for k, (ring, (first, last)) in enumerate(zip(rings, lines)):
-        if len(rings) > 1 and len({tuple(p) for p in ring}) < 3:
+        distinct = len({tuple(p) for p in ring})
+        if len(rings) > 1 and distinct < 3:
             what = "the outline" if k == 0 else f"hole {k - 1}"
-            raise MeshError(f"{path} lines {first}-{last}: {what} has {len({tuple(p) for p in ring})} distinct "
+            raise MeshError(f"{path} lines {first}-{last}: {what} has {distinct} distinct "
                             f"point(s), and a ring needs at least 3; a blank line ends a ring (the next is a "
                             f"hole), so keep an outline's points together")
     return [np.array(r, dtype=np.float64) for r in rings]

@@ -134,7 +134,7 @@ def sample_segment(segment, spacing: float) -> np.ndarray:
     if kind == "L":
         return segment[2][None, :]
     if kind == "A":
-        return _sample_arc(*segment[1:], spacing)
+        return _arc_points(*segment[1:], spacing=spacing)
     controls = np.array(segment[1:])
     length = float(np.hypot(*np.diff(controls, axis=0).T).sum())
     k = max(2, int(math.ceil(length / spacing)))
@@ -187,11 +187,6 @@ def _arc_points(p0, rx, ry, phi, large, sweep, p1, k=None, spacing=None):
     points = np.stack([x, y], axis=1)
     points[-1] = p1
     return points
-
-
-def _sample_arc(p0, rx, ry, phi, large, sweep, p1, spacing):
-    """The elliptical arc by its centre parameterisation (SVG 1.1, appendix F.6.5)."""
-    return _arc_points(p0, rx, ry, phi, large, sweep, p1, spacing=spacing)
 
 
 def extent(closed) -> np.ndarray:

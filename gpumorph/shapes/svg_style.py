@@ -39,6 +39,7 @@ class Styles:
     def __init__(self, root):
         # (specificity, order) -> declarations, by selector key ("#id", ".class", "tag")
         self._rules: dict[str, list[tuple[tuple[int, int], dict[str, str]]]] = {}
+        self._cache: dict = {}
         order = 0
         for element in root.iter():
             if not isinstance(element.tag, str) or element.tag.rsplit("}", 1)[-1] != "style":
@@ -55,17 +56,24 @@ class Styles:
 
     def value(self, element, name: str) -> str | None:
         """The element's own value of the property ``name`` (not inherited), or None."""
-        inline = _declarations(element.get("style", ""))
-        if name in inline:
-            return inline[name]
-        if self._rules:
-            keys = [element.tag.rsplit("}", 1)[-1]] + [f".{c}" for c in element.get("class", "").split()]
-            if element.get("id"):
-                keys.append(f"#{element.get('id')}")
-            found = [(rank, decl[name]) for key in keys for rank, decl in self._rules.get(key, []) if name in decl]
-            if found:
-                return max(found)[1]
-        return element.get(name)
+        return self._declared(element).get(name)
+
+    def _declared(self, element) -> dict[str, str]:
+        """Every property the element itself sets: its attributes, then the sheet's matching
+        rules from the least specific (the later of equals over the earlier), then its style
+        attribute; worked out once per element (the walk asks for several properties)."""
+        declared = self._cache.get(element)
+        if declared is None:
+            declared = dict(element.attrib)
+            if self._rules:
+                keys = [element.tag.rsplit("}", 1)[-1]] + [f".{c}" for c in element.get("class", "").split()]
+                if element.get("id"):
+                    keys.append(f"#{element.get('id')}")
+                for _, rule in sorted(rank_rule for key in keys for rank_rule in self._rules.get(key, [])):
+                    declared.update(rule)
+            declared.update(_declarations(element.get("style", "")))
+            self._cache[element] = declared
+        return declared
 
     def hidden(self, element) -> bool:
         """display: none: the element and its children are not drawn."""
