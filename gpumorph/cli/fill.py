@@ -19,7 +19,8 @@ def fill_colour(flag: str, text: str) -> tuple[float, float, float]:
 
 def resolve_auto_fill(args) -> None:
     """--fill auto: the colours `gpumorph pair` recorded for the drawings of a .npz PAIR (an SVG
-    shape's fill, a picture's mean colour in its silhouette) become --fill, and --target-fill
+    shape's fill, or its stroke where it has none; a picture's mean colour in its silhouette)
+    become --fill, and --target-fill
     where the target's differs (unless given); UsageError where the pair records none."""
     if str(getattr(args, "fill", None)).strip().lower() != "auto":
         return
@@ -34,8 +35,9 @@ def resolve_auto_fill(args) -> None:
     except (OSError, ValueError) as error:
         raise UsageError(f"--fill auto: cannot read the provenance of {paths[0]} ({error})") from None
     if colours[0] is None:
-        raise UsageError(f"--fill auto: {paths[0]} records no colour of its source drawing (pairs made by "
-                         f"`gpumorph pair` from a filled SVG shape or a picture have one): give --fill COLOUR")
+        raise UsageError(f"--fill auto: {paths[0]} records no colour of its source drawing (`gpumorph pair` "
+                         f"records one for a picture, or an SVG shape filled or stroked in a plain colour): give "
+                         f"--fill COLOUR")
     hexes = ["#" + "".join(f"{round(255 * c):02x}" for c in colour) if colour else None for colour in colours]
     args.fill = hexes[0]
     if getattr(args, "target_fill", None) is None and hexes[1] not in (None, hexes[0]):
