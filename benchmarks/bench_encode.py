@@ -31,6 +31,7 @@ the route of the host copy (--host-copy);
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import os
 import platform
@@ -88,6 +89,23 @@ def png_ceiling(folder, frames):
         writer.write(item, image, start)
     writer.close()
     return len(frames) / (time.perf_counter() - start), handed[0] - start
+
+
+@contextlib.contextmanager
+def _not_encoded():
+    """PNG frames that the export's writer takes and drops, unencoded (their lent pixel
+    buffers given back at once): the export's rate without its encoders."""
+    saved = png.write_png
+
+    def drop(path, image, compress_level=None, *, on_read=None):
+        if on_read is not None:
+            on_read()
+
+    png.write_png = drop
+    try:
+        yield
+    finally:
+        png.write_png = saved
 
 
 def video_ceiling(path, frames, settings, yuv420_size):
@@ -187,6 +205,13 @@ def main(argv=None):
     parser.add_argument("--pending-extra", type=int, default=None,
                         help=f"frames a PNG writer holds beyond one per thread, ceiling and export alike "
                              f"(default {png.PENDING_EXTRA}; gpumorph.export.png.PENDING_EXTRA)")
+    parser.add_argument("--hold-context", action="store_true",
+                        help="exports keep their GL context current through the loop (animation.HOLD_CONTEXT)")
+    parser.add_argument("--pipeline-depth", type=int, default=None,
+                        help=f"frames in the renderer's pipeline (default {Renderer.PIPELINE_DEPTH})")
+    parser.add_argument("--null-png", action="store_true",
+                        help="the PNG export's frames are not encoded or written: what the export's own "
+                             "thread reaches without encoders (its ratio to the encoders' ceiling)")
     parser.add_argument("--repeat", type=int, default=1, help="best of R runs per row (default 1)")
     parser.add_argument("--folder", default=None, help="where the outputs go (default: a temporary folder)")
     args = parser.parse_args(argv)
@@ -194,6 +219,9 @@ def main(argv=None):
         readback.HOST_COPY = args.host_copy
     if args.pending_extra is not None:
         png.PENDING_EXTRA = args.pending_extra
+    animation.HOLD_CONTEXT = args.hold_context
+    if args.pipeline_depth is not None:
+        Renderer.PIPELINE_DEPTH = args.pipeline_depth
     init_quiet()
     device = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
     size = parse_size(args.size)
@@ -208,7 +236,8 @@ def main(argv=None):
           f"set up in {time.perf_counter() - start:.1f} s, not timed below), {size[0]}x{size[1]}, "
           f"{args.samples}x MSAA, {args.frames} frames at {args.fps:g} fps, "
           f"{'fitted' if args.fit_view else 'fixed'} view, best of {args.repeat}, PNG: {png_workers()} threads "
-          f"and {png.PENDING_EXTRA} frames more")
+          f"and {png.PENDING_EXTRA} frames more; renderer pipeline {Renderer.PIPELINE_DEPTH} frames; "
+          f"context {'held through' if animation.HOLD_CONTEXT else 'made current in each call'}")
     view = fit_view((-1.5, 1.5, -1.5, 1.5), size)
     export_view = None if args.fit_view else view
     start = time.perf_counter()
@@ -240,6 +269,11 @@ def main(argv=None):
             export = best(args.repeat, lambda: export_rate(morph, os.path.join(folder, "e_####.png"), args.frames,
                                                            size, args.samples, export_view))
             row("png", png_workers(), ceiling, export)
+            if args.null_png:
+                with _not_encoded():
+                    export = best(args.repeat, lambda: export_rate(morph, os.path.join(folder, "n_####.png"),
+                                                                   args.frames, size, args.samples, export_view))
+                row("png, not encoded", png_workers(), ceiling, export)
             if args.cold_png:
                 fresh = Morph(pair, device=device)
                 export = export_rate(fresh, os.path.join(folder, "e_cold_####.png"), args.frames, size,

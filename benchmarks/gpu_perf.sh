@@ -36,6 +36,10 @@
 #            the export's main thread timed (submit, collect, write): the frames copied to the host
 #            by moderngl (which holds the GIL) and by ctypes (which does not), then moderngl's
 #            with 14 encoder threads instead of 15, and with 16 frames waiting beyond the threads' instead of 2
+#   pngroute issue 16: bench_encode.py's PNG rows at 1M triangles, 4K, 120 frames, best of 2, each
+#            also without encoding (what the export's thread reaches alone): moderngl's copy, the
+#            persistent buffers lent to the encoders, those with the context held through the
+#            loop, and with a pipeline of 3 frames; then ctypes and moderngl with the context held
 # Each part writes OUTDIR/<name>.txt and a line in OUTDIR/perf.txt. A machine taken back
 # mid-run returns nothing: where that happens, run the parts in separate calls.
 set -uo pipefail
@@ -161,6 +165,16 @@ if want pngmain; then
       --device cuda:0 --presets "" --jobs "" --repeat 2 --host-copy moderngl --pending-extra 16 2>&1 \
       | grep -v WARNING > "$out/bench_encode_png_pending16.txt"
   echo "bench_encode PNG, 16 frames pending beyond the threads: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
+fi
+if want pngroute; then
+  for variant in "moderngl" "persistent" "persistent --hold-context" "persistent --hold-context --pipeline-depth 3" \
+                 "ctypes --hold-context" "moderngl --hold-context"; do
+    name=$(echo "$variant" | tr -d '-' | tr ' ' '_')
+    timeout "$(clip 80)" python3 "$here/bench_encode.py" --size 4k --frames 120 --triangles 1000000 --samples 4 \
+        --device cuda:0 --presets "" --jobs "" --repeat 2 --null-png --host-copy $variant 2>&1 | grep -v WARNING \
+        > "$out/bench_encode_png_$name.txt"
+    echo "bench_encode PNG, $variant: exit ${PIPESTATUS[0]}" | tee -a "$out/perf.txt"
+  done
 fi
 if want gallery; then
   for example in ring spiral curl rigid; do

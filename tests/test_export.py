@@ -780,7 +780,7 @@ def test_a_png_sequence_holds_a_frame_per_thread_and_pending_extra_more(tmp_path
     from gpumorph.export import PngSequence, plan_frames, png
 
     release = threading.Event()
-    monkeypatch.setattr(png, "write_png", lambda path, image: release.wait(30))
+    monkeypatch.setattr(png, "write_png", lambda path, image, on_read=None: release.wait(30))
     monkeypatch.setattr(png, "PENDING_EXTRA", extra)
     done = []
     writer = PngSequence(2, done.append)
@@ -829,7 +829,7 @@ def test_a_frame_written_while_an_interruption_waits_is_counted(tmp_path, monkey
 
     written = []
 
-    def slow_write(path, image):
+    def slow_write(path, image, on_read=None):
         time.sleep(0.3)
         open(path, "wb").close()
         written.append(path)

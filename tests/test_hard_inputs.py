@@ -52,9 +52,13 @@ def test_a_pair_at_either_end_of_the_supported_range_morphs_correctly(device, en
     pair = transformed(plain, scale)
     size = diameter(pair)
     morph = Morph(pair, device=device)
-    np.testing.assert_allclose(morph.vertices(0.0), pair.source, rtol=0, atol=1e-9 * size)
-    np.testing.assert_allclose(morph.vertices(1.0), pair.target, rtol=0, atol=1e-9 * size)
     expected = Morph(plain, device=device)
+    # V(0) = P and V(1) = Q as closely as for the plain pair: 1e-12 of the diameter with the
+    # direct solve (the CPU's), the iterative solve's accuracy (about 1e-9 on CUDA) otherwise
+    ends = max(1e-9, 2 * expected.endpoint_error)
+    np.testing.assert_allclose(morph.vertices(0.0), pair.source, rtol=0, atol=ends * size)
+    np.testing.assert_allclose(morph.vertices(1.0), pair.target, rtol=0, atol=ends * size)
+    assert morph.endpoint_error <= 1.01 * expected.endpoint_error + 1e-12
     np.testing.assert_allclose(morph.frames(TIMES) / scale, expected.frames(TIMES), rtol=0, atol=1e-6 * diameter(plain))
     np.testing.assert_allclose(morph.angles, expected.angles, rtol=0, atol=1e-9)
     np.testing.assert_allclose(morph.source_areas / scale**2, expected.source_areas, rtol=1e-9)

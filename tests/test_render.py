@@ -576,8 +576,9 @@ def test_shader_includes_that_loop_or_are_missing_are_named(tmp_path, monkeypatc
 
 @pytest.mark.parametrize("background", [(1.0, 1.0, 1.0), None], ids=["rgb", "rgba"])
 def test_the_gil_free_host_copy_reads_the_same_frames(ctx, monkeypatch, background):
-    """readback.HOST_COPY "ctypes" (glMapBufferRange through ctypes) gives the frames that
-    moderngl's read_into gives, RGB and RGBA, one frame and several in flight."""
+    """readback.HOST_COPY "ctypes" (glMapBufferRange through ctypes) and "persistent" (buffers
+    mapped for good, a fence a frame) give the frames that moderngl's read_into gives, RGB and
+    RGBA, one frame and several in flight."""
     from gpumorph.render import readback
 
     V, F = grid(6)
@@ -593,9 +594,10 @@ def test_the_gil_free_host_copy_reads_the_same_frames(ctx, monkeypatch, backgrou
                 r.submit(rotate(V, t), t)
             images += [r.collect() for _ in range(2)]
         frames[route] = images
-    for ours, theirs in zip(frames["ctypes"], frames["moderngl"]):
-        assert ours.shape == theirs.shape and ours.any()
-        np.testing.assert_array_equal(ours, theirs)
+    for route in ("ctypes", "persistent"):
+        for ours, theirs in zip(frames[route], frames["moderngl"]):
+            assert ours.shape == theirs.shape and ours.any()
+            np.testing.assert_array_equal(ours, theirs)
 
 
 def test_an_unknown_host_copy_is_refused(ctx):

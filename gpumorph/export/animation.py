@@ -3,6 +3,7 @@ then written (PNG frames in a few threads, video frames from one), and the whole
 one call, :func:`render_animation`."""
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
@@ -33,6 +34,15 @@ from gpumorph.render import (
 )
 
 __all__ = ["fit_frames", "frame_colouring", "make_renderer", "render_animation", "render_items", "render_settings"]
+
+# Whether an export keeps its GL context current through its loop of frames (Renderer.current)
+# rather than making it current and releasing it in each submit and collect; a benchmark's
+# setting (bench_encode.py --hold-context) until measured on a GPU.
+HOLD_CONTEXT = False
+
+
+def _held(renderer):
+    return renderer.current() if HOLD_CONTEXT else contextlib.nullcontext()
 
 
 def fit_frames(box, size) -> tuple[float, float, float, float]:
@@ -147,31 +157,34 @@ def render_items(morph, renderer, items, *, on_record, cache=None, workers: int 
     inflight = deque()  # (item, started, info) of the frames submitted to the renderer, oldest first
     finished = False
 
+    lend = getattr(renderer, "lends_frames", False)  # the encoder threads read the pixel buffers
+
     def collect_one():
         item, started, info = inflight.popleft()
         try:
-            image = renderer.collect()
+            image, release = renderer.collect(lend=True) if lend else (renderer.collect(), None)
         except Exception as error:  # reported with the frame; the other frames go on
             on_record(frame_record(item, "failed", time.perf_counter() - started, error, info))
             return
-        writer.write(item, image, started, info)
+        writer.write(item, image, started, info, release, premultiplied=lend and image.ndim == 3 and image.shape[2] == 4)
 
     try:
         started = time.perf_counter()
-        for item, V, info in _solved_items(morph, items, times, cache, allow_unconverged):
-            try:
-                if isinstance(V, Exception):
-                    raise V
-                # drawn and read back while the next frame is solved (the renderer's pipeline)
-                renderer.submit(V, float(item["t"]), **frame_colouring(morph, item["t"]))
-                inflight.append((item, started, info))
-            except UsageError:
-                raise
-            except Exception as error:  # reported with the frame; the other frames go on
-                on_record(frame_record(item, "failed", time.perf_counter() - started, error, info))
-            started = time.perf_counter()
-            _collect(inflight, renderer.PIPELINE_DEPTH - 1, collect_one)
-        _collect(inflight, 0, collect_one)
+        with _held(renderer):
+            for item, V, info in _solved_items(morph, items, times, cache, allow_unconverged):
+                try:
+                    if isinstance(V, Exception):
+                        raise V
+                    # drawn and read back while the next frame is solved (the renderer's pipeline)
+                    renderer.submit(V, float(item["t"]), **frame_colouring(morph, item["t"]))
+                    inflight.append((item, started, info))
+                except UsageError:
+                    raise
+                except Exception as error:  # reported with the frame; the other frames go on
+                    on_record(frame_record(item, "failed", time.perf_counter() - started, error, info))
+                started = time.perf_counter()
+                _collect(inflight, renderer.PIPELINE_DEPTH - 1, collect_one)
+            _collect(inflight, 0, collect_one)
         finished = True
     finally:
         # Interrupted: frames not yet being encoded are dropped; those being written finish
@@ -194,16 +207,17 @@ def _render_video(morph, renderer, kind, output, todo, settings, cache, finished
 
     try:
         started = time.perf_counter()
-        for item, V, info in _solved_items(morph, todo, times, cache, allow_unconverged):
-            if isinstance(V, Exception):
-                if info is not None:  # unconverged: say which frame
-                    raise RenderError(f"frame {item['frame']}: {V}")
-                raise V
-            renderer.submit(V, float(item["t"]), yuv420, **frame_colouring(morph, item["t"]))
-            inflight.append((item, started, info))
-            started = time.perf_counter()
-            _collect(inflight, renderer.PIPELINE_DEPTH - 1, collect_one)
-        _collect(inflight, 0, collect_one)
+        with _held(renderer):
+            for item, V, info in _solved_items(morph, todo, times, cache, allow_unconverged):
+                if isinstance(V, Exception):
+                    if info is not None:  # unconverged: say which frame
+                        raise RenderError(f"frame {item['frame']}: {V}")
+                    raise V
+                renderer.submit(V, float(item["t"]), yuv420, **frame_colouring(morph, item["t"]))
+                inflight.append((item, started, info))
+                started = time.perf_counter()
+                _collect(inflight, renderer.PIPELINE_DEPTH - 1, collect_one)
+            _collect(inflight, 0, collect_one)
         complete = True
     finally:
         _drop_in_flight(renderer, inflight)  # a failure mid-video

@@ -172,9 +172,13 @@ class _Tap:
             self._planned.popleft()
         self._submitted.append(self._planned.popleft() if self._planned else None)
 
-    def collect(self):
+    def collect(self, lend: bool = False):
         item = self._submitted.popleft() if self._submitted else None
-        image = self._renderer.collect()
+        image = self._renderer.collect()  # a copy: the sheet keeps a tile of it
         if item is not None:
             self._sheet.add(item, image, self._renderer.size)
-        return image
+        return (image, None) if lend else image
+
+    @property
+    def lends_frames(self) -> bool:
+        return False

@@ -14,6 +14,7 @@ import numpy as np
 from gpumorph.errors import UsageError
 from gpumorph.export.files import write_atomically
 from gpumorph.export.frames import frame_record
+from gpumorph.render.readback import unpremultiply
 from gpumorph.signals import held_signals, result_of
 
 __all__ = ["PENDING_EXTRA", "PNG_WORKERS_VARIABLE", "PngSequence", "encode_png", "png_workers", "write_png"]
@@ -24,7 +25,7 @@ PENDING_EXTRA = 2
 _PNG_COLOR_TYPES = {1: 0, 2: 4, 3: 2, 4: 6}  # channels -> PNG colour type (grey, grey+alpha, RGB, RGBA)
 
 
-def encode_png(image: np.ndarray, compress_level: int | None = None) -> bytes:
+def encode_png(image: np.ndarray, compress_level: int | None = None, *, on_read=None) -> bytes:
     """An 8-bit PNG of ``image`` ((h, w), (h, w, 1..4) uint8) with only the IHDR, IDAT and IEND
     chunks: the bytes depend on the pixels alone.
 
@@ -32,7 +33,8 @@ def encode_png(image: np.ndarray, compress_level: int | None = None) -> bytes:
     rows are deflated with zlib's run-length strategy by default: much faster than an
     adaptive-filter encoder on rendered frames, for slightly larger files, so that a few cores
     keep up with 4K frames. ``compress_level`` 0-9 uses zlib's ordinary strategy at that level
-    instead (smaller and slower files).
+    instead (smaller and slower files). ``on_read()``, where given, is called once the image's
+    bytes are read (filtered), before they are deflated: the image may be reused from then on.
     """
     image = np.asarray(image)
     if image.dtype != np.uint8:
@@ -47,6 +49,8 @@ def encode_png(image: np.ndarray, compress_level: int | None = None) -> bytes:
     filtered[:, 0] = 2  # filter type Up
     filtered[0, 1:] = rows[0]
     np.subtract(rows[1:], rows[:-1], out=filtered[1:, 1:])  # modulo 256, as PNG defines it
+    if on_read is not None:
+        on_read()
     if compress_level is None:
         deflate = zlib.compressobj(6, zlib.DEFLATED, 15, 8, zlib.Z_RLE)
     else:
@@ -62,14 +66,25 @@ def encode_png(image: np.ndarray, compress_level: int | None = None) -> bytes:
     return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", data) + chunk(b"IEND", b"")
 
 
-def write_png(path, image: np.ndarray, compress_level: int | None = None) -> None:
-    """Write one PNG (see :func:`encode_png`) atomically: a temporary file in the same folder,
-    then ``os.replace``.
+def write_png(path, image: np.ndarray, compress_level: int | None = None, *, on_read=None) -> None:
+    """Write one PNG (see :func:`encode_png`, also for ``on_read``) atomically: a temporary file
+    in the same folder, then ``os.replace``.
 
     A crash or a kill mid-write never leaves a truncated frame under the final name. The bytes
     depend only on the image (no time stamps or other metadata: IHDR, IDAT, IEND).
     """
-    write_atomically(path, encode_png(image, compress_level))
+    write_atomically(path, encode_png(image, compress_level, on_read=on_read))
+
+
+def _write_frame(path, image: np.ndarray, release, premultiplied: bool) -> None:
+    """A PngSequence frame: straight alpha first where ``premultiplied``; ``release()`` (the
+    lender's, called once) as soon as the image's bytes are read, or on a failure before."""
+    try:
+        if premultiplied:
+            image = unpremultiply(image)
+        write_png(path, image, on_read=release)
+    finally:
+        release()
 
 
 def png_workers() -> int:
@@ -92,6 +107,23 @@ def png_workers() -> int:
     return max(1, min(16, cores - 1))
 
 
+def _once(release):
+    """``release`` callable any number of times, called the first time only (None: nothing)."""
+    if release is None:
+        return _nothing
+    called = []
+
+    def once():
+        if not called:
+            called.append(True)
+            release()
+    return once
+
+
+def _nothing() -> None:
+    pass
+
+
 class PngSequence:
     """PNG frames encoded and written in ``workers`` threads; each finished frame goes to
     ``on_done`` as a :func:`frame_record`, in the order the frames were given."""
@@ -102,14 +134,18 @@ class PngSequence:
         self._limit = workers + PENDING_EXTRA
         self._on_done = on_done
 
-    def write(self, item: dict, image: np.ndarray, started: float, info: dict | None = None):
+    def write(self, item: dict, image: np.ndarray, started: float, info: dict | None = None, release=None,
+              premultiplied: bool = False):
         """Write the frame of plan entry ``item``; ``started``: when its work began
-        (time.perf_counter), ``info``: its solve's morph.info, for the record."""
+        (time.perf_counter), ``info``: its solve's morph.info, for the record. ``release``: where
+        the image is lent (``Renderer.collect(lend=True)``), what gives it back once read (from
+        an encoder thread; once); ``premultiplied``: the image's alpha is premultiplied."""
         # At most a few frames wait for encoding, so memory stays bounded at 8K too.
         while len(self._pending) >= self._limit:
             self._finish_oldest()
         with held_signals():  # the pool's locks, and the frame on the list once submitted
-            self._pending.append((item, started, info, self._pool.submit(write_png, item["path"], image)))
+            future = self._pool.submit(_write_frame, item["path"], image, _once(release), premultiplied)
+            self._pending.append((item, started, info, future))
 
     def _finish_oldest(self):
         """Wait for the oldest frame and report it. An interruption during the wait leaves it

@@ -14,6 +14,7 @@ __all__ = [
     "REQUIRED_GL_VERSION",
     "OSMesaLoader",
     "check_image_size",
+    "color_target",
     "create_context",
     "create_egl_context",
     "create_osmesa_context",
@@ -230,3 +231,21 @@ def msaa_samples(ctx: moderngl.Context, samples: int) -> int:
         raise UsageError(f"samples {samples} must be >= 0")
     most = min(samples, int(ctx.max_samples))
     return 1 << (most.bit_length() - 1) if most > 1 else 0
+
+
+def color_target(ctx: moderngl.Context, size, samples: int, keep) -> moderngl.Framebuffer:
+    """A framebuffer with one RGBA8 renderbuffer of ``size`` and ``samples`` (``keep(obj)``
+    takes each GL object made, for its owner to release); UsageError where the driver refuses."""
+    width, height = size
+    color = keep(ctx.renderbuffer((width, height), 4, samples=samples))
+    try:
+        return keep(ctx.framebuffer(color_attachments=[color]))
+    except moderngl.Error as error:
+        # Within every limit GL reports, yet refused: more memory than the driver allocates.
+        _ = ctx.error  # clears the error flag the refusal may have left
+        gib = width * height * 4 * max(samples, 1) / 2**30
+        what = f"size {width}x{height}" + (f" with {samples} samples" if samples else "")
+        device = ctx.info.get("GL_RENDERER", "this OpenGL device")
+        remedy = "fewer samples or a smaller size" if samples else "a smaller size"
+        raise UsageError(f"{what} ({gib:.1f} GiB of pixels) is more than {device} can allocate "
+                         f"({error}): use {remedy}") from None

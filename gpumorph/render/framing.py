@@ -17,7 +17,9 @@ __all__ = [
     "VIEW_ASPECT_TOLERANCE",
     "as_color",
     "as_size",
+    "as_triangles_and_angles",
     "as_view",
+    "as_wireframe_color",
     "back_face_margin",
     "check_view",
     "fit_view",
@@ -82,6 +84,32 @@ def as_color(color):
 # The widest and narrowest views float32 vertex buffers draw without underflow or overflow:
 # vertices go to the GPU relative to the view's centre, so offsets do not matter, only scale.
 DRAWABLE_EXTENT = (1e-30, 1e30)
+
+
+def as_triangles_and_angles(triangles, angles) -> tuple[np.ndarray, np.ndarray]:
+    """A renderer's triangles ((m, 3) int64, indices below 2**32 - 1) and their angles ((m,)
+    finite float64), checked (UsageError)."""
+    triangles = np.asarray(triangles)
+    if triangles.ndim != 2 or triangles.shape[1] != 3 or not np.issubdtype(triangles.dtype, np.integer):
+        raise UsageError(f"triangles must be an (m, 3) integer array, got {triangles.dtype} {triangles.shape}")
+    if len(triangles) and (triangles.min() < 0 or triangles.max() >= 2**32 - 1):
+        raise UsageError("triangle vertex indices must be in [0, 2**32 - 1)")
+    angles = np.asarray(angles, dtype=np.float64)
+    if angles.shape != (len(triangles),):
+        raise UsageError(f"angles must have shape ({len(triangles)},) (one per triangle), got {angles.shape}")
+    if not np.all(np.isfinite(angles)):
+        raise UsageError(f"angle of triangle {int(np.flatnonzero(~np.isfinite(angles))[0])} is not finite")
+    return triangles.astype(np.int64), angles
+
+
+def as_wireframe_color(color) -> tuple[float, float, float, float]:
+    """(r, g, b[, alpha]) in [0, 1] -> (r, g, b, alpha) (alpha 1 where left out); else UsageError."""
+    rgba = tuple(float(v) for v in color)
+    if len(rgba) == 3:
+        rgba = (*rgba, 1.0)
+    if len(rgba) != 4 or not all(0.0 <= v <= 1.0 for v in rgba):
+        raise UsageError(f"wireframe colour {color!r} must be (r, g, b[, alpha]) in [0, 1]")
+    return rgba
 
 
 def check_drawable(view) -> tuple[float, float, float, float]:

@@ -1,6 +1,7 @@
 """The Renderer: draws frames of one triangulation into images, on one OpenGL context."""
 from __future__ import annotations
 
+import contextlib
 import time
 import warnings
 
@@ -9,10 +10,11 @@ import numpy as np
 
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.render.colormaps import get_colormap
-from gpumorph.render.context import check_image_size, msaa_samples
-from gpumorph.render.framing import as_color, as_size, check_view, fit_view, vertex_bounds
+from gpumorph.render.context import check_image_size, color_target, msaa_samples
+from gpumorph.render.framing import (as_color, as_wireframe_color, as_size, as_triangles_and_angles, check_view, fit_view,
+                                     vertex_bounds)
 from gpumorph.render.gl_interop import WarpGLUpload
-from gpumorph.render.readback import FrameReadback, unpremultiply
+from gpumorph.render.readback import FrameReadback
 from gpumorph.render.texture_draw import mesh_draw_for
 from gpumorph.render.yuv420 import Yuv420Pass
 
@@ -64,18 +66,8 @@ class Renderer:
     ):
         self.ctx = ctx
         self.texture = texture
-        triangles = np.asarray(triangles)
-        if triangles.ndim != 2 or triangles.shape[1] != 3 or not np.issubdtype(triangles.dtype, np.integer):
-            raise UsageError(f"triangles must be an (m, 3) integer array, got {triangles.dtype} {triangles.shape}")
-        if len(triangles) and (triangles.min() < 0 or triangles.max() >= 2**32 - 1):
-            raise UsageError("triangle vertex indices must be in [0, 2**32 - 1)")
-        angles = np.asarray(angles, dtype=np.float64)
-        if angles.shape != (len(triangles),):
-            raise UsageError(f"angles must have shape ({len(triangles)},) (one per triangle), got {angles.shape}")
-        if not np.all(np.isfinite(angles)):
-            raise UsageError(f"angle of triangle {int(np.flatnonzero(~np.isfinite(angles))[0])} is not finite")
-        self.triangles = triangles.astype(np.int64)
-        self.angles = angles
+        self.triangles, self.angles = as_triangles_and_angles(triangles, angles)
+        triangles = self.triangles
         self.min_vertices = int(triangles.max()) + 1 if len(triangles) else 0
         self.size = as_size(size)
         check_image_size(ctx, self.size)
@@ -88,14 +80,10 @@ class Renderer:
         self.highlight_color = as_color(highlight_color)
         if self.highlight_color is None:
             raise UsageError("the highlight colour must be a colour, not none")
-        color = tuple(float(v) for v in wireframe_color)
-        if len(color) == 3:
-            color = (*color, 1.0)
-        if len(color) != 4 or not all(0.0 <= v <= 1.0 for v in color):
-            raise UsageError(f"wireframe colour {wireframe_color!r} must be (r, g, b[, alpha]) in [0, 1]")
-        self.wireframe_color = color
+        self.wireframe_color = as_wireframe_color(wireframe_color)
 
         self._mesh = None
+        self._held = False  # inside current()
         self._yuv = None  # the Yuv420Pass, made on first use
         self._yuv_ok = None
         self._interop = WarpGLUpload(self.triangles)
@@ -158,26 +146,9 @@ class Renderer:
         # left bound makes moderngl's next framebuffer creation fail (GL_INVALID_OPERATION).
         self._zero_fbo = ctx.detect_framebuffer(0)
         # The multisampled target first: the largest, and the one a driver is likeliest to refuse.
-        draw_fbo = self._color_target(self.samples) if self.samples > 1 else None
-        self._resolve_fbo = self._color_target(0)
+        draw_fbo = color_target(ctx, self.size, self.samples, self._keep) if self.samples > 1 else None
+        self._resolve_fbo = color_target(ctx, self.size, 0, self._keep)
         self._draw_fbo = draw_fbo if draw_fbo is not None else self._resolve_fbo
-
-    def _color_target(self, samples: int) -> moderngl.Framebuffer:
-        """A framebuffer with one RGBA8 renderbuffer of the image's size and ``samples``."""
-        ctx = self.ctx
-        width, height = self.size
-        color = self._keep(ctx.renderbuffer((width, height), 4, samples=samples))
-        try:
-            return self._keep(ctx.framebuffer(color_attachments=[color]))
-        except moderngl.Error as error:
-            # Within every limit GL reports, yet refused: more memory than the driver allocates.
-            _ = ctx.error  # clears the error flag the refusal may have left
-            gib = width * height * 4 * max(samples, 1) / 2**30
-            what = f"size {width}x{height}" + (f" with {samples} samples" if samples else "")
-            device = ctx.info.get("GL_RENDERER", "this OpenGL device")
-            remedy = "fewer samples or a smaller size" if samples else "a smaller size"
-            raise UsageError(f"{what} ({gib:.1f} GiB of pixels) is more than {device} can allocate "
-                             f"({error}): use {remedy}") from None
 
     def _vertex_buffer(self, n: int) -> moderngl.Buffer:
         if n < self.min_vertices:
@@ -196,7 +167,7 @@ class Renderer:
             return False
         if self._yuv_ok is None:
             try:
-                with self.ctx:
+                with self._current():
                     self._yuv = Yuv420Pass(self.ctx, self.size, self._keep)
                     self._check_gl("setting up the YUV pass")
                 self._yuv_ok = True
@@ -234,6 +205,11 @@ class Renderer:
     PIPELINE_DEPTH = 2
 
     @property
+    def lends_frames(self) -> bool:
+        """Whether collect(lend=True) lends the pixel buffers (readback route "persistent")."""
+        return self._readback.host_copy == "persistent"
+
+    @property
     def pending(self) -> int:
         """Frames submitted and not yet collected."""
         return len(self._readback)
@@ -251,20 +227,35 @@ class Renderer:
         """
         self._submit(V, t, yuv420, not isinstance(V, np.ndarray) and _is_warp_array(V), back_faces, angles)
 
-    def collect(self) -> np.ndarray:
-        """The oldest submitted frame's pixels (what :meth:`render` returns); waits for its copy."""
+    def collect(self, lend: bool = False):
+        """The oldest submitted frame's pixels (what :meth:`render` returns); waits for its copy.
+        lend: (pixels, release) in place of a copy where the readback route can lend its pixel
+        buffer (see :meth:`FrameReadback.collect <gpumorph.render.readback.FrameReadback.collect>`)."""
         if not len(self._readback):
             raise UsageError("no frame was submitted: call submit() first")
         try:
-            with self.ctx:
-                image = self._readback.collect()
+            with self._current():
+                image = self._readback.collect(lend)
                 self._check_gl("reading a frame back")
         except moderngl.Error as error:
             raise RenderError(f"OpenGL failed to read a frame back: {error}") from None
         self._mark("read")
-        if image.ndim == 3 and image.shape[2] == 4:
-            image = unpremultiply(image)
         return image
+
+    @contextlib.contextmanager
+    def current(self):
+        """Keep the context current through the block, for a loop of frames: inside it the
+        renderer's calls do not make it current and release it each time (eglMakeCurrent twice
+        a call); nothing else may use ``with ctx:`` inside it."""
+        with self.ctx:
+            self._held = True
+            try:
+                yield self
+            finally:
+                self._held = False
+
+    def _current(self):
+        return contextlib.nullcontext() if self._held else self.ctx
 
     def _check_idle(self, what: str) -> None:
         if len(self._readback):
@@ -277,7 +268,7 @@ class Renderer:
             raise UsageError(f"{self.PIPELINE_DEPTH} frames are in flight already: collect() one first")
         if yuv420 and not self.supports_yuv420:
             raise UsageError("YUV 4:2:0 frames need an opaque background and an even width and height")
-        with self.ctx:
+        with self._current():
             self._mark("start")
             view = self._upload_device(V, test_back_faces=back_faces is None) if device else None
             if view is None:
