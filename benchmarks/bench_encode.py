@@ -36,6 +36,7 @@ import datetime
 import os
 import platform
 import shutil
+import sys
 import tempfile
 import time
 
@@ -212,6 +213,8 @@ def main(argv=None):
     parser.add_argument("--null-png", action="store_true",
                         help="the PNG export's frames are not encoded or written: what the export's own "
                              "thread reaches without encoders (its ratio to the encoders' ceiling)")
+    parser.add_argument("--switch-interval", type=float, default=None,
+                        help="Python's thread switch interval in seconds (sys.setswitchinterval; default 0.005)")
     parser.add_argument("--repeat", type=int, default=1, help="best of R runs per row (default 1)")
     parser.add_argument("--folder", default=None, help="where the outputs go (default: a temporary folder)")
     args = parser.parse_args(argv)
@@ -220,6 +223,8 @@ def main(argv=None):
     if args.pending_extra is not None:
         png.PENDING_EXTRA = args.pending_extra
     animation.HOLD_CONTEXT = args.hold_context
+    if args.switch_interval is not None:
+        sys.setswitchinterval(args.switch_interval)
     if args.pipeline_depth is not None:
         Renderer.PIPELINE_DEPTH = args.pipeline_depth
     init_quiet()
@@ -237,7 +242,8 @@ def main(argv=None):
           f"{args.samples}x MSAA, {args.frames} frames at {args.fps:g} fps, "
           f"{'fitted' if args.fit_view else 'fixed'} view, best of {args.repeat}, PNG: {png_workers()} threads "
           f"and {png.PENDING_EXTRA} frames more; renderer pipeline {Renderer.PIPELINE_DEPTH} frames; "
-          f"context {'held through' if animation.HOLD_CONTEXT else 'made current in each call'}")
+          f"context {'held through' if animation.HOLD_CONTEXT else 'made current in each call'}; "
+          f"switch interval {sys.getswitchinterval() * 1e3:g} ms")
     view = fit_view((-1.5, 1.5, -1.5, 1.5), size)
     export_view = None if args.fit_view else view
     start = time.perf_counter()

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import gc
 import json
 import platform
 import time
@@ -43,6 +44,9 @@ def pool_bytes(device) -> tuple[int, int] | None:
 
 
 def run(pair, device: str, hierarchy: str, frames: int) -> tuple[dict, np.ndarray]:
+    # the last row's Morph freed first: arrays held in its reference cycles would otherwise be
+    # freed during this row, and its memory count come out short (once negative, at 1M polar)
+    gc.collect()
     wp.synchronize_device(device)
     before = pool_bytes(device)
     start = time.perf_counter()

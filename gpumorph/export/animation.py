@@ -36,8 +36,9 @@ from gpumorph.render import (
 __all__ = ["fit_frames", "frame_colouring", "make_renderer", "render_animation", "render_items", "render_settings"]
 
 # Whether an export keeps its GL context current through its loop of frames (Renderer.current)
-# rather than making it current and releasing it in each submit and collect; a benchmark's
-# setting (bench_encode.py --hold-context) until measured on a GPU.
+# rather than making it current and releasing it in each submit and collect: a benchmark's
+# setting (bench_encode.py --hold-context). It made no difference on an H200 (BENCHMARKS.md,
+# fifteenth session).
 HOLD_CONTEXT = False
 
 

@@ -18,7 +18,9 @@ __all__ = ["HOST_COPIES", "FrameReadback", "GilFreeCopy", "PersistentBuffers", "
 # (glBufferStorage), a fence per frame: the host reads the pixels where the GPU wrote them,
 # and can lend them to an encoder thread without a copy; see FrameReadback.collect).
 # Read at each renderer's creation, so a benchmark can set it (bench_encode.py --host-copy).
-# Where the context lacks what a route needs, the renderer falls back to "moderngl".
+# Where the context lacks what a route needs, the renderer falls back to "moderngl". On an
+# H200 at 4K the PNG export ran at the same rate on every route (BENCHMARKS.md, fifteenth
+# session): the GPU's draw bounds it there, so the simplest route stays the default.
 HOST_COPIES = ("moderngl", "ctypes", "persistent")
 HOST_COPY = "moderngl"
 
