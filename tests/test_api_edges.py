@@ -371,3 +371,13 @@ def test_the_sampled_measures_take_a_morph_and_say_so():
         with pytest.raises(TypeError, match=r"^morph must be a gpumorph\.Morph, got str$"):
             measure("morph", 3)
     assert degenerate_frames(chain.segments[0], 3)["frames"] == 3
+
+
+def test_meshpair_load_names_an_argument_that_is_no_file_name(tmp_path):
+    from gpumorph import MeshPair
+
+    for args, name, kind in (((5,), "path", "int"), ((None,), "path", "NoneType"),
+                             ((tmp_path / "a.obj", 3.5), "target_path", "float")):
+        with pytest.raises(TypeError, match=rf"^MeshPair.load: {name} must be a file name \(str or os.PathLike\), "
+                                            rf"got {kind}$"):
+            MeshPair.load(*args)

@@ -112,6 +112,10 @@ class MeshPair:
         their headers before they are inflated); a ValueError unless a positive integer.
         """
         max_bytes = checked_max_bytes(max_bytes)
+        for name, value in (("path", path), ("target_path", target_path)):
+            if not isinstance(value, (str, os.PathLike)) and not (name == "target_path" and value is None):
+                raise TypeError(f"MeshPair.load: {name} must be a file name (str or os.PathLike), "
+                                f"got {type(value).__name__}")
         path = pathlib.Path(path)
         suffix = path.suffix.lower()
         if target_path is None:
