@@ -413,6 +413,22 @@ def test_render_animation_with_three_encode_jobs(tmp_path, ctx):
     assert sorted(os.listdir(tmp_path)) == ["chunked.mp4", "one.mp4"]
 
 
+def test_a_morph_on_each_device_exports_the_chunked_mp4_of_one_process_egl(tmp_path, ctx, device):
+    """A real Morph, on the CPU and on CUDA (its vertices filled into GL by Warp there): three
+    encode jobs give every frame once, in order, at k / fps, decoding to the one-process MP4."""
+    from gpumorph import Morph, gallery
+
+    morph = Morph(gallery.example("spiral", 300), device=device)
+    options = {"count": 16, "size": SIZE, "samples": 0, "ctx": ctx, "progress": False, "fps": 16, "quality": 10}
+    assert render_animation(morph, tmp_path / "chunked.mp4", encode_jobs=3, **options)["frames"] == 16
+    render_animation(morph, tmp_path / "one.mp4", **options)
+    chunked, single = decode(tmp_path / "chunked.mp4"), decode(tmp_path / "one.mp4")
+    assert chunked.shape == single.shape == (16, SIZE[1], SIZE[0], 3)
+    assert np.abs(chunked - single).mean() < 1.0 and chunked.std() > 5  # a drawn morph, not blank frames
+    pts, _ = timestamps(tmp_path / "chunked.mp4")
+    assert pts == [Fraction(k, 16) for k in range(16)]
+
+
 def _parser():
     parser = argparse.ArgumentParser(prog="gpumorph render")
     add_render_arguments(parser)
