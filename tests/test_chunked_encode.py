@@ -290,8 +290,10 @@ def test_after_a_sigkill_no_encoder_stays_and_the_next_run_removes_the_segments(
                              env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
     try:
         assert child.stdout.readline().strip() == "fed"
+        # the second segment's encoder, its input open; the first's may have finished already
+        # (14 small frames), so asking for two here failed now and then
         encoders_of_child = _children_of(child.pid)
-        assert len(encoders_of_child) >= 2
+        assert len(encoders_of_child) >= 1
         child.send_signal(signal.SIGKILL)
         child.wait()
     finally:

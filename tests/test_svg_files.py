@@ -147,3 +147,39 @@ def test_exporters_files(tmp_path, text, area, holes, box):
     assert [X[:, 0].min(), X[:, 1].min(), X[:, 0].max(), X[:, 1].max()] == pytest.approx(box)
     x, y = X[:, 0], X[:, 1]
     assert np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0  # counter-clockwise
+
+
+@pytest.mark.parametrize("d, fill_rule, left_out", [
+    ("M10 10 H40 V40 H10 Z", "nonzero", 0),
+    ("M10 10 H40 V40 H10 Z M60 60 H90 V90 H60 Z M60 10 H70 V20 H60 Z", "nonzero", 2),  # two apart
+    ("M10 10 H90 V90 H10 Z M30 30 V70 H70 V30 Z M40 40 H60 V60 H40 Z M45 45 V55 H55 V45 Z", "nonzero", 1),  # island
+    ("M10 10 H90 V90 H10 Z M30 30 H70 V70 H30 Z", "nonzero", 0),  # winds the same way: filled, one piece
+    ("M10 10 H90 V90 H10 Z M30 30 H70 V70 H30 Z M40 40 H60 V60 H40 Z", "evenodd", 1),  # island in a hole
+])
+def test_an_outline_counts_the_separate_pieces_it_leaves_out(tmp_path, d, fill_rule, left_out):
+    outline = _read(tmp_path, f'<path fill-rule="{fill_rule}" d="{d}"/>')
+    assert outline.left_out == left_out
+
+
+def test_pair_says_which_drawing_lost_pieces(tmp_path):
+    """The pair's line names the pieces left out, of the drawing they came from; none, no word."""
+    from PIL import Image
+
+    from gpumorph.shapes import compatible_pair
+
+    two = tmp_path / "two.svg"
+    two.write_text('<svg xmlns="http://www.w3.org/2000/svg"><path d="M10 10 H40 V40 H10 Z M60 60 H90 V90 H60 Z"/></svg>')
+    one = tmp_path / "one.svg"
+    one.write_text('<svg xmlns="http://www.w3.org/2000/svg"><circle cx="50" cy="50" r="30"/></svg>')
+    blobs = np.full((60, 80), 255, np.uint8)
+    blobs[10:50, 5:40] = 0
+    blobs[20:30, 50:60] = blobs[40:45, 65:75] = 0  # two specks beside the shape
+    Image.fromarray(blobs).save(tmp_path / "blobs.png")
+    line = compatible_pair(two, one, triangles=300).notes[-1]
+    assert line.endswith("; left out 1 smaller separate piece of the source (a pair morphs its largest "
+                         "connected shape)")
+    pair = compatible_pair(one, tmp_path / "blobs.png", triangles=300)
+    assert pair.notes[-1].endswith("; left out 2 smaller separate pieces of the target (a pair morphs its "
+                                   "largest connected shape)")
+    assert pair.provenance["pieces_left_out"] == [0, 2]
+    assert "left out" not in compatible_pair(one, one, triangles=300).notes[-1]

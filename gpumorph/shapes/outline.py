@@ -32,6 +32,9 @@ class Outline:
         colour: (r, g, b) sRGB in [0, 1] of the drawing, where the file says (an SVG shape's
             fill, or its stroke where it has none; a picture's mean colour inside its
             silhouette), else None.
+        left_out: how many separate pieces of the drawing the outline leaves out (an SVG
+            shape's other filled subpaths, outside its outline or inside its holes; a
+            picture's other regions): a pair morphs one connected shape.
     """
 
     outer: np.ndarray
@@ -40,6 +43,7 @@ class Outline:
     name: str = "outline"
     kind: str = "array"
     colour: tuple | None = None
+    left_out: int = 0
 
     @property
     def perimeter(self) -> float:

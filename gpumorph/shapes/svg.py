@@ -345,6 +345,12 @@ def _outline(closed, matrix: np.ndarray, where: str, rings=None, evenodd: bool =
              and (evenodd or (around(j) != 0 and around(j) + signs[j] == 0))]
     # Nested deeper than a hole (an island in a hole) is not part of this outline.
     holes = [h for h in holes if not any(o is not h and geo.points_in_ring(h[:1], o)[0] for o in holes)]
+
+    def starts_a_piece(j):  # filled just inside ring j, not just outside it: a piece's own rim
+        outside = sum(1 for i, (X, _) in enumerate(rings) if i != j and geo.points_in_ring(rings[j][0][:1], X)[0])
+        return outside % 2 == 0 if evenodd else around(j) == 0 and signs[j] != 0
+
     outline = make_outline(outer, holes, name=where, kind="svg", nodes=nodes)
     outline.colour = colour  # the fill's, where it is a colour (render --fill auto)
+    outline.left_out = sum(1 for j in range(len(rings)) if j != k and starts_a_piece(j))
     return outline
