@@ -168,7 +168,8 @@ def test_pair_says_which_drawing_lost_pieces(tmp_path):
     from gpumorph.shapes import compatible_pair
 
     two = tmp_path / "two.svg"
-    two.write_text('<svg xmlns="http://www.w3.org/2000/svg"><path d="M10 10 H40 V40 H10 Z M60 60 H90 V90 H60 Z"/></svg>')
+    two.write_text('<svg xmlns="http://www.w3.org/2000/svg">'
+                   '<path d="M10 10 H40 V40 H10 Z M60 60 H90 V90 H60 Z"/></svg>')
     one = tmp_path / "one.svg"
     one.write_text('<svg xmlns="http://www.w3.org/2000/svg"><circle cx="50" cy="50" r="30"/></svg>')
     blobs = np.full((60, 80), 255, np.uint8)

@@ -167,7 +167,8 @@ def render_items(morph, renderer, items, *, on_record, cache=None, workers: int 
         except Exception as error:  # reported with the frame; the other frames go on
             on_record(frame_record(item, "failed", time.perf_counter() - started, error, info))
             return
-        writer.write(item, image, started, info, release, premultiplied=lend and image.ndim == 3 and image.shape[2] == 4)
+        premultiplied = lend and image.ndim == 3 and image.shape[2] == 4  # lent RGBA: straightened by the thread
+        writer.write(item, image, started, info, release, premultiplied=premultiplied)
 
     try:
         started = time.perf_counter()

@@ -11,8 +11,8 @@ import numpy as np
 from gpumorph.errors import RenderError, UsageError
 from gpumorph.render.colormaps import get_colormap
 from gpumorph.render.context import check_image_size, color_target, msaa_samples
-from gpumorph.render.framing import (as_color, as_wireframe_color, as_size, as_triangles_and_angles, check_view, fit_view,
-                                     vertex_bounds)
+from gpumorph.render.framing import (as_color, as_size, as_triangles_and_angles, as_wireframe_color, check_view,
+                                     fit_view, vertex_bounds)
 from gpumorph.render.gl_interop import WarpGLUpload
 from gpumorph.render.readback import FrameReadback
 from gpumorph.render.texture_draw import mesh_draw_for
