@@ -184,3 +184,33 @@ def test_pair_says_which_drawing_lost_pieces(tmp_path):
                                    "largest connected shape)")
     assert pair.provenance["pieces_left_out"] == [0, 2]
     assert "left out" not in compatible_pair(one, one, triangles=300).notes[-1]
+
+
+@pytest.mark.parametrize("body, passed_over", [
+    ('<path d="M10 10 H40 V40 H10 Z"/>', 0),
+    ('<path id="a" d="M10 10 H40 V40 H10 Z"/><path d="M60 60 H90 V90 H60 Z" fill="blue"/>'
+     '<circle cx="20" cy="80" r="5" fill="none" stroke="black"/>', 2),
+    ('<rect width="100" height="100" fill="white"/><path d="M10 10 H40 V40 H10 Z"/>', 0),  # a background
+    ('<path d="M10 10 H40 V40 H10 Z"/><path d="M60 60 H90 V90 H60 Z" style="visibility: hidden"/>'
+     '<g style="display: none"><path d="M60 10 H90 V40 H60 Z"/></g><defs><path d="M0 0 H5 V5 Z"/></defs>', 0),
+])
+def test_an_svg_outline_counts_the_other_shapes_it_passed_over(tmp_path, body, passed_over):
+    svg = tmp_path / "drawing.svg"
+    svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 100">{body}</svg>')
+    assert read_outline(svg).passed_over == passed_over
+    if passed_over:  # an id chooses: nothing passed over
+        assert read_outline(svg, path_id="a").passed_over == 0
+
+
+def test_pair_says_which_drawing_had_shapes_passed_over(tmp_path):
+    from gpumorph.shapes import compatible_pair
+
+    two = tmp_path / "two.svg"
+    two.write_text('<svg xmlns="http://www.w3.org/2000/svg"><path d="M10 10 H40 V40 H10 Z"/>'
+                   '<path d="M60 60 H90 V90 H60 Z"/><path d="M60 10 H90 V40 H60 Z"/></svg>')
+    one = tmp_path / "one.svg"
+    one.write_text('<svg xmlns="http://www.w3.org/2000/svg"><circle cx="50" cy="50" r="30"/></svg>')
+    pair = compatible_pair(one, two, triangles=300)
+    assert pair.notes[-1].endswith("; passed over 2 other shapes of the target drawing (--path reads a shape by "
+                                   "its id)")
+    assert pair.provenance["shapes_passed_over"] == [0, 2]

@@ -174,6 +174,8 @@ def compatible_pair(
         "colours": [None if o.colour is None else [round(c, 6) for c in o.colour] for o in (source, target)],
         # separate pieces of each drawing not in its outline (a pair morphs one connected shape)
         "pieces_left_out": [source.left_out, target.left_out],
+        # other shapes of each SVG drawing, not read (pair --path reads a shape by its id)
+        "shapes_passed_over": [source.passed_over, target.passed_over],
         "outline_points": corr.counts,
         "boundary_vertices": int(boundary.sum()),
         "ring_vertices": int(ring_count),
@@ -270,6 +272,9 @@ def summary(provenance: dict) -> str:
         + "".join(f"; left out {n} smaller separate piece{'s' if n > 1 else ''} of the {which} (a pair morphs "
                   "its largest connected shape)"
                   for n, which in zip(provenance.get("pieces_left_out", (0, 0)), ("source", "target")) if n)
+        + "".join(f"; passed over {n} other shape{'s' if n > 1 else ''} of the {which} drawing (--path reads "
+                  "a shape by its id)"
+                  for n, which in zip(provenance.get("shapes_passed_over", (0, 0)), ("source", "target")) if n)
     )
 
 

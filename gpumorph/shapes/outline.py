@@ -35,6 +35,8 @@ class Outline:
         left_out: how many separate pieces of the drawing the outline leaves out (an SVG
             shape's other filled subpaths, outside its outline or inside its holes; a
             picture's other regions): a pair morphs one connected shape.
+        passed_over: how many other shapes an SVG drawing has besides the one read (a
+            background rect not counted; 0 where an id chose the shape).
     """
 
     outer: np.ndarray
@@ -44,6 +46,7 @@ class Outline:
     kind: str = "array"
     colour: tuple | None = None
     left_out: int = 0
+    passed_over: int = 0
 
     @property
     def perimeter(self) -> float:

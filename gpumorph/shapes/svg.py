@@ -89,11 +89,11 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
                 passed = passed or f"{where}, which encloses no area"
                 continue
             if path_id is None and no_fill:
-                unfilled["path"] = unfilled["path"] or (closed, matrix, where, rings, evenodd, paint.colour)
+                unfilled["path"] = unfilled["path"] or (element, (closed, matrix, where, rings, evenodd, paint.colour))
                 continue
-            return _outline(closed, matrix, where, rings, evenodd, paint.colour)
-        found = (closed, matrix, where, None, evenodd, paint.colour)
-        if tag == "rect" and canvas is not None and _covers(_rings(closed, matrix), canvas):
+            return _chosen(root, element, _outline(closed, matrix, where, rings, evenodd, paint.colour), path_id)
+        found = (element, (closed, matrix, where, None, evenodd, paint.colour))
+        if tag == "rect" and _covers(_rings(closed, matrix), canvas):
             background = background or found
         elif no_fill:
             unfilled["basic"] = unfilled["basic"] or found
@@ -103,7 +103,7 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
     # background rectangle last
     for found in (basic, unfilled["path"], unfilled["basic"], background):
         if found is not None:
-            return _outline(*found)
+            return _chosen(root, found[0], _outline(*found[1]), path_id)
     if path_id is not None:
         if path_id in drawn:
             found = f" (ids found: {', '.join(ids[:10])})" if ids else ""
@@ -118,6 +118,29 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
                         f"(ids found: {listed})")
     raise MeshError(f"{path}: no closed {_SHAPE_NAMES} found"
                     + (f"; passed over {passed.removeprefix(f'{path}: ')}" if passed else "") + _hint(root))
+
+
+def _chosen(root, chosen, outline: Outline, path_id) -> Outline:
+    """The outline read from element ``chosen``, with ``passed_over``: how many other shapes
+    the drawing has (a background rect not counted; none counted where an id chose)."""
+    if path_id is None:
+        canvas = _canvas(root)
+        outline.passed_over = sum(1 for element, matrix, paint in _walk(root, np.eye(3))
+                                  if element is not chosen and not paint.invisible
+                                  and element.tag.rsplit("}", 1)[-1] in SHAPES
+                                  and not _is_background(element, matrix, canvas))
+    return outline
+
+
+def _is_background(element, matrix, canvas) -> bool:
+    """Whether ``element`` is a rect that covers the whole canvas."""
+    if element.tag.rsplit("}", 1)[-1] != "rect":
+        return False
+    try:
+        closed = [s for s in parse_path(_basic_shape(element, "rect", "rect"), "rect") if s[2]]
+    except MeshError:  # e.g. width="100%"
+        return False
+    return bool(closed) and _covers(_rings(closed, matrix), canvas)
 
 
 def _hint(root) -> str:
@@ -295,7 +318,10 @@ def _canvas(root) -> tuple[float, float, float, float] | None:
 
 
 def _covers(rings, canvas) -> bool:
-    """Whether the ring covers the whole canvas (to a millionth of its size): a background."""
+    """Whether the ring covers the whole canvas (to a millionth of its size): a background.
+    False where the drawing gives no canvas."""
+    if canvas is None:
+        return False
     X = rings[0][0]
     (x0, y0), (x1, y1) = X.min(axis=0), X.max(axis=0)
     slack = 1e-6 * max(canvas[1] - canvas[0], canvas[3] - canvas[2])
