@@ -3,6 +3,7 @@ encoder threads, and exports that keep their context current: the same frames, b
 files as the default route, and a lent buffer reused only once given back."""
 import os
 
+import moderngl
 import numpy as np
 import pytest
 
@@ -51,6 +52,64 @@ def test_a_lent_frame_is_the_pixel_buffer_until_given_back(ctx, monkeypatch):
         assert not np.array_equal(first, expected)
 
 
+def test_buffers_made_before_the_persistent_route_gave_out_still_read_right(ctx, monkeypatch):
+    """A persistent buffer that cannot be made (the third, here) leaves moderngl's buffers for
+    the frames after it; those made before keep their fences and mapping, in flight and reused."""
+    monkeypatch.setattr(readback, "HOST_COPY", "persistent")
+    made = []
+    real = readback.PersistentBuffers.make
+
+    def make(self, ctx, nbytes):
+        if len(made) == 2:
+            raise moderngl.Error("out of pinned memory")
+        made.append(nbytes)
+        return real(self, ctx, nbytes)
+
+    monkeypatch.setattr(readback.PersistentBuffers, "make", make)
+    V, F = square()
+    angles, options = np.linspace(0, 4, len(F)), {"size": (40, 30), "view": (-1.5, 1.5, -1.125, 1.125)}
+    scales = [1.0, 0.5, 0.25, 0.75, 0.6]
+    frames = []
+    with Renderer(ctx, F, angles, **options) as r:
+        first, _ = (r.submit(V, 0.5), r.collect(lend=True))[1]  # lent, never given back
+        for scale in scales:
+            r.submit(scale * V, 0.5)
+            r.submit(0.9 * scale * V, 0.5)  # two in flight: more buffers than the two made
+            lent, release = r.collect(lend=True)
+            frames.append(lent.copy())
+            release()
+            frames.append(r.collect())
+        assert len(made) == 2 and r.lends_frames and r._readback._persistent.holds_any
+    monkeypatch.setattr(readback, "HOST_COPY", "moderngl")
+    with Renderer(ctx, F, angles, **options) as plain:
+        expected = [plain.render(s * V, 0.5) for scale in scales for s in (scale, 0.9 * scale)]
+    for ours, theirs in zip(frames, expected, strict=True):
+        np.testing.assert_array_equal(ours, theirs)
+
+
+def test_frames_left_in_flight_have_their_fences_deleted(ctx, monkeypatch):
+    monkeypatch.setattr(readback, "HOST_COPY", "persistent")
+    V, F = square()
+    r = Renderer(ctx, F, np.zeros(len(F)), size=(16, 12), view=(-1.5, 1.5, -1.125, 1.125))
+    r.submit(V, 0.0)
+    r.submit(V, 0.0)
+    persistent = r._readback._persistent
+    assert len(persistent.fences) == 2
+    r.release()
+    assert not persistent.fences
+
+
+def test_a_buffer_given_back_after_the_renderer_let_go_of_its_buffers_is_not_reused(ctx, monkeypatch):
+    monkeypatch.setattr(readback, "HOST_COPY", "persistent")
+    V, F = square()
+    with Renderer(ctx, F, np.zeros(len(F)), size=(16, 12), view=(-1.5, 1.5, -1.125, 1.125)) as r:
+        r.submit(V, 0.0)
+        _, release = r.collect(lend=True)
+        r._readback.clear()  # as release() does, after which its buffers are gone
+        release()
+        assert not r._readback._free
+
+
 def test_the_default_route_lends_nothing(ctx, monkeypatch):
     monkeypatch.setattr(readback, "HOST_COPY", "moderngl")
     V, F = square()
@@ -69,9 +128,25 @@ def test_exports_write_the_same_files_on_every_route_egl(tmp_path, ctx, monkeypa
     current in each call or held through the loop (on CUDA: vertices filled into GL by Warp)."""
     morph = Morph(gallery.example("spiral", 150), device=device)
     written = {}
+    lent, held = [], []
+    collect, current = Renderer.collect, Renderer.current
+
+    def counted_collect(self, lend=False):
+        frame = collect(self, lend)
+        if lend and self.lends_frames:
+            lent.append(1)
+        return frame
+
+    def counted_current(self):
+        held.append(1)
+        return current(self)
+
+    monkeypatch.setattr(Renderer, "collect", counted_collect)
+    monkeypatch.setattr(Renderer, "current", counted_current)
     for route, hold in [("moderngl", False), ("persistent", False), ("persistent", True), ("ctypes", True)]:
         monkeypatch.setattr(readback, "HOST_COPY", route)
         monkeypatch.setattr(animation, "HOLD_CONTEXT", hold)
+        lent.clear(), held.clear()
         folder = tmp_path / f"{route}_{hold}"
         render_animation(morph, folder / "f_####.png", count=5, size=(48, 36), background=background, ctx=ctx,
                          progress=False)
@@ -80,6 +155,8 @@ def test_exports_write_the_same_files_on_every_route_egl(tmp_path, ctx, monkeypa
             render_animation(morph, folder / "m.mp4", count=5, size=(48, 36), ctx=ctx, progress=False)
             outputs["m.mp4"] = (folder / "m.mp4").read_bytes()
         written[route, hold] = outputs
+        assert len(lent) == (5 if route == "persistent" else 0)  # the PNG frames were lent
+        assert len(held) == (1 + (background is not None) if hold else 0)
     reference = written["moderngl", False]
     assert len(reference) == 5 + (background is not None)
     for key, outputs in written.items():
@@ -87,19 +164,20 @@ def test_exports_write_the_same_files_on_every_route_egl(tmp_path, ctx, monkeypa
 
 
 def test_a_lent_frame_is_given_back_once_even_when_its_write_fails(tmp_path):
-    """The encoder thread gives the buffer back after reading it, or when the write fails;
-    never twice."""
+    """The encoder thread gives the buffer back after reading it, or when the write fails
+    before or after reading it; never twice."""
     given = []
     records = []
     writer = PngSequence(2, records.append)
-    good, bad = plan_frames(str(tmp_path / "f_####.png"), 2, overwrite=True)
-    bad = {**bad, "path": str(tmp_path / "missing" / "f_0001.png")}
+    good, unwritable, unreadable = plan_frames(str(tmp_path / "f_####.png"), 3, overwrite=True)
+    unwritable = {**unwritable, "path": str(tmp_path / "missing" / "f_0001.png")}  # fails after the read
     image = np.zeros((4, 6, 3), dtype=np.uint8)
     writer.write(good, image, 0.0, None, lambda: given.append("good"))
-    writer.write(bad, image, 0.0, None, lambda: given.append("bad"))
+    writer.write(unwritable, image, 0.0, None, lambda: given.append("unwritable"))
+    writer.write(unreadable, image.astype(np.float32), 0.0, None, lambda: given.append("unreadable"))  # before
     writer.close()
-    assert sorted(given) == ["bad", "good"]
-    assert [r["status"] for r in records] == ["rendered", "failed"]
+    assert sorted(given) == ["good", "unreadable", "unwritable"]
+    assert [r["status"] for r in records] == ["rendered", "failed", "failed"]
 
 
 def test_a_premultiplied_lent_frame_is_written_with_straight_alpha(tmp_path):

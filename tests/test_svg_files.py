@@ -155,6 +155,9 @@ def test_exporters_files(tmp_path, text, area, holes, box):
     ("M10 10 H90 V90 H10 Z M30 30 V70 H70 V30 Z M40 40 H60 V60 H40 Z M45 45 V55 H55 V45 Z", "nonzero", 1),  # island
     ("M10 10 H90 V90 H10 Z M30 30 H70 V70 H30 Z", "nonzero", 0),  # winds the same way: filled, one piece
     ("M10 10 H90 V90 H10 Z M30 30 H70 V70 H30 Z M40 40 H60 V60 H40 Z", "evenodd", 1),  # island in a hole
+    ("M10 10 H40 V40 H10 Z M60 60 H90 V90 H60 Z", "evenodd", 1),  # two apart
+    ("M10 10 H40 V40 H10 Z M60 60 L90 60 Z", "evenodd", 0),  # a flat subpath paints no area
+    ("M10 10 H40 V40 H10 Z M60 60 L90 60 Z", "nonzero", 0),
 ])
 def test_an_outline_counts_the_separate_pieces_it_leaves_out(tmp_path, d, fill_rule, left_out):
     outline = _read(tmp_path, f'<path fill-rule="{fill_rule}" d="{d}"/>')
@@ -177,11 +180,10 @@ def test_pair_says_which_drawing_lost_pieces(tmp_path):
     blobs[20:30, 50:60] = blobs[40:45, 65:75] = 0  # two specks beside the shape
     Image.fromarray(blobs).save(tmp_path / "blobs.png")
     line = compatible_pair(two, one, triangles=300).notes[-1]
-    assert line.endswith("; left out 1 smaller separate piece of the source (a pair morphs its largest "
-                         "connected shape)")
+    assert line.endswith("; left out 1 other part of the source drawing (a pair morphs one connected shape)")
     pair = compatible_pair(one, tmp_path / "blobs.png", triangles=300)
-    assert pair.notes[-1].endswith("; left out 2 smaller separate pieces of the target (a pair morphs its "
-                                   "largest connected shape)")
+    assert pair.notes[-1].endswith("; left out 2 other parts of the target drawing (a pair morphs one "
+                                   "connected shape)")
     assert pair.provenance["pieces_left_out"] == [0, 2]
     assert "left out" not in compatible_pair(one, one, triangles=300).notes[-1]
 
@@ -191,6 +193,9 @@ def test_pair_says_which_drawing_lost_pieces(tmp_path):
     ('<path id="a" d="M10 10 H40 V40 H10 Z"/><path d="M60 60 H90 V90 H60 Z" fill="blue"/>'
      '<circle cx="20" cy="80" r="5" fill="none" stroke="black"/>', 2),
     ('<rect width="100" height="100" fill="white"/><path d="M10 10 H40 V40 H10 Z"/>', 0),  # a background
+    ('<rect width="100%" height="100%" fill="white"/><path d="M10 10 H40 V40 H10 Z"/>', 0),
+    ('<path d="M10 10 H40 V40 H10 Z"/><rect x="50" y="50" width="9" height="9" fill="none"/>'
+     '<rect id="a" x="70" y="70" width="9" height="9" fill="none" stroke="red"/>', 1),  # paints nothing; a frame
     ('<path d="M10 10 H40 V40 H10 Z"/><path d="M60 60 H90 V90 H60 Z" style="visibility: hidden"/>'
      '<g style="display: none"><path d="M60 10 H90 V40 H60 Z"/></g><defs><path d="M0 0 H5 V5 Z"/></defs>', 0),
 ])

@@ -14,6 +14,7 @@ import numpy as np
 
 from gpumorph.export.files import replaced_atomically
 from gpumorph.plots.canvas import TEXT, font
+from gpumorph.render.readback import unpremultiply
 
 __all__ = ["MAX_TILES", "TILE_WIDTH", "ContactSheet", "downscale", "yuv420_to_rgb"]
 
@@ -173,12 +174,13 @@ class _Tap:
         self._submitted.append(self._planned.popleft() if self._planned else None)
 
     def collect(self, lend: bool = False):
+        """The renderer's collect (lent pixels and their release too); the sheet keeps a tile,
+        made before the pixels go on."""
         item = self._submitted.popleft() if self._submitted else None
-        image = self._renderer.collect()  # a copy: the sheet keeps a tile of it
+        frame = self._renderer.collect(lend=True) if lend else self._renderer.collect()
         if item is not None:
+            image = frame[0] if lend else frame
+            if lend and image.ndim == 3 and image.shape[2] == 4:
+                image = unpremultiply(image)  # lent pixels are premultiplied
             self._sheet.add(item, image, self._renderer.size)
-        return (image, None) if lend else image
-
-    @property
-    def lends_frames(self) -> bool:
-        return False
+        return frame

@@ -91,6 +91,8 @@ class PersistentBuffers:
             "glDeleteSync": (None, ctypes.c_void_p)})
         self._gl = gl
         self._pointers = {}  # GL name of each buffer made -> its mapped address
+        self.fences = set()  # those made and not yet waited for
+        self.growing = True  # False once a buffer could not be made: no more are tried
 
     def make(self, ctx: moderngl.Context, nbytes: int) -> moderngl.Buffer:
         """A moderngl buffer of ``nbytes`` whose storage is host memory, mapped for good."""
@@ -114,7 +116,12 @@ class PersistentBuffers:
         sync = self._gl["glFenceSync"](_GL_SYNC_GPU_COMMANDS_COMPLETE, 0)
         if not sync:
             raise moderngl.Error("glFenceSync failed")
+        self.fences.add(sync)
         return sync
+
+    def delete(self, sync: int) -> None:
+        self.fences.discard(sync)
+        self._gl["glDeleteSync"](sync)
 
     def view(self, buffer: moderngl.Buffer, sync: int, shape) -> np.ndarray:
         """Waits for ``sync`` (then deletes it), then ``buffer``'s first bytes as a uint8 array
@@ -127,7 +134,7 @@ class PersistentBuffers:
                 if state == _GL_WAIT_FAILED:
                     raise moderngl.Error("glClientWaitSync failed while waiting for a frame")
         finally:
-            self._gl["glDeleteSync"](sync)
+            self.delete(sync)
         nbytes = int(np.prod(shape))
         memory = (ctypes.c_ubyte * nbytes).from_address(self._pointers[buffer.glo])
         return np.frombuffer(memory, dtype=np.uint8).reshape(shape)
@@ -135,7 +142,14 @@ class PersistentBuffers:
     def holds(self, buffer: moderngl.Buffer) -> bool:
         return buffer.glo in self._pointers
 
+    @property
+    def holds_any(self) -> bool:
+        return bool(self._pointers)
+
     def forget(self) -> None:
+        """Delete the fences not waited for, and forget the buffers (the owner releases them)."""
+        for sync in list(self.fences):
+            self.delete(sync)
         self._pointers.clear()
 
 
@@ -173,12 +187,13 @@ class FrameReadback:
         with contextlib.suppress(IndexError):
             return self._free.pop()
         width, height = self.size
-        if self._persistent is not None:
+        if self._persistent is not None and self._persistent.growing:
             try:
                 return self._keep(self._persistent.make(self.ctx, width * height * 4))
-            except moderngl.Error:  # this context cannot: moderngl's route from now on
-                self._persistent = None
-                self.host_copy = "moderngl"
+            except moderngl.Error:  # no more of them: moderngl's buffers from now on
+                self._persistent.growing = False
+                if not self._persistent.holds_any:
+                    self.host_copy = "moderngl"
         return self._keep(self.ctx.buffer(reserve=width * height * 4, dynamic=True))
 
     def start(self, source: moderngl.Framebuffer, components: int, yuv420: bool) -> None:
@@ -225,7 +240,8 @@ class FrameReadback:
         return unpremultiply(image) if components == 4 and not yuv420 else image
 
     def clear(self) -> None:
-        """Forget every buffer (the owner has released them)."""
+        """Forget every buffer, and delete the fences of frames not collected (context current;
+        the owner releases the buffers)."""
         self._generation += 1
         self._inflight.clear()
         self._free.clear()

@@ -367,13 +367,13 @@ class Renderer:
         with self.ctx:
             # Unregister from CUDA first: with the context current and the buffer still alive.
             self._interop.forget_buffer()
+            self._readback.clear()  # the fences of frames not collected
             for obj in reversed(self._objects):
                 obj.release()
             if self._mesh is not None:
                 self._mesh.release()
         self._objects.clear()
         self._mesh = None
-        self._readback.clear()
 
     def __enter__(self):
         return self

@@ -172,7 +172,7 @@ def compatible_pair(
         "target": target.name,
         # the drawings' colours where their files say (render --fill auto), else None
         "colours": [None if o.colour is None else [round(c, 6) for c in o.colour] for o in (source, target)],
-        # separate pieces of each drawing not in its outline (a pair morphs one connected shape)
+        # other parts of each drawing not in its outline (a pair morphs one connected shape)
         "pieces_left_out": [source.left_out, target.left_out],
         # other shapes of each SVG drawing, not read (pair --path reads a shape by its id)
         "shapes_passed_over": [source.passed_over, target.passed_over],
@@ -269,8 +269,8 @@ def summary(provenance: dict) -> str:
         + (f" and {holes} hole(s)" if holes else "")
         + f", {how}; smallest angle {provenance['min_angle_source']:.1f} deg in the source, "
         f"{provenance['min_angle_target']:.1f} in the target"
-        + "".join(f"; left out {n} smaller separate piece{'s' if n > 1 else ''} of the {which} (a pair morphs "
-                  "its largest connected shape)"
+        + "".join(f"; left out {n} other part{'s' if n > 1 else ''} of the {which} drawing (a pair morphs one "
+                  "connected shape)"
                   for n, which in zip(provenance.get("pieces_left_out", (0, 0)), ("source", "target")) if n)
         + "".join(f"; passed over {n} other shape{'s' if n > 1 else ''} of the {which} drawing (--path reads "
                   "a shape by its id)"

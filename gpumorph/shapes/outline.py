@@ -32,11 +32,12 @@ class Outline:
         colour: (r, g, b) sRGB in [0, 1] of the drawing, where the file says (an SVG shape's
             fill, or its stroke where it has none; a picture's mean colour inside its
             silhouette), else None.
-        left_out: how many separate pieces of the drawing the outline leaves out (an SVG
-            shape's other filled subpaths, outside its outline or inside its holes; a
-            picture's other regions): a pair morphs one connected shape.
-        passed_over: how many other shapes an SVG drawing has besides the one read (a
-            background rect not counted; 0 where an id chose the shape).
+        left_out: how many other parts of the drawing the outline leaves out: an SVG shape's
+            other subpaths that begin a filled area outside its outline or in its holes (each
+            judged by its first point), a picture's other regions. A pair morphs one connected
+            shape.
+        passed_over: how many other shapes of an SVG drawing paint something, besides the one
+            read (a background rect not counted; 0 where an id chose the shape).
     """
 
     outer: np.ndarray

@@ -122,25 +122,29 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
 
 def _chosen(root, chosen, outline: Outline, path_id) -> Outline:
     """The outline read from element ``chosen``, with ``passed_over``: how many other shapes
-    the drawing has (a background rect not counted; none counted where an id chose)."""
+    the drawing paints (none counted where an id chose)."""
     if path_id is None:
         canvas = _canvas(root)
         outline.passed_over = sum(1 for element, matrix, paint in _walk(root, np.eye(3))
-                                  if element is not chosen and not paint.invisible
-                                  and element.tag.rsplit("}", 1)[-1] in SHAPES
-                                  and not _is_background(element, matrix, canvas))
+                                  if element is not chosen and _painted_shape(element, matrix, paint, canvas))
     return outline
 
 
-def _is_background(element, matrix, canvas) -> bool:
-    """Whether ``element`` is a rect that covers the whole canvas."""
-    if element.tag.rsplit("}", 1)[-1] != "rect":
+def _painted_shape(element, matrix, paint, canvas) -> bool:
+    """Whether ``element`` is a shape that paints something, filled or stroked, other than a
+    background: a visible path, polygon or polyline, or a rect, circle or ellipse of lengths
+    read_svg reads that is not a rect covering the whole canvas."""
+    tag = element.tag.rsplit("}", 1)[-1]
+    stroked = paint.stroke is not None and paint.stroke.strip().lower() != "none"
+    if tag not in SHAPES or paint.invisible or (paint.no_fill and not stroked):
         return False
+    if tag in ("path", "polygon", "polyline"):
+        return True
     try:
-        closed = [s for s in parse_path(_basic_shape(element, "rect", "rect"), "rect") if s[2]]
-    except MeshError:  # e.g. width="100%"
+        closed = [s for s in parse_path(_basic_shape(element, tag, tag), tag) if s[2]]
+    except MeshError:  # e.g. width="100%": a background, or nothing read_svg could read
         return False
-    return bool(closed) and _covers(_rings(closed, matrix), canvas)
+    return bool(closed) and not (tag == "rect" and _covers(_rings(closed, matrix), canvas))
 
 
 def _hint(root) -> str:
@@ -360,23 +364,25 @@ def _outline(closed, matrix: np.ndarray, where: str, rings=None, evenodd: bool =
     default) those whose inside has winding number 0 (one that winds the same way as the
     rings around it is filled)."""
     rings = _rings(closed, matrix) if rings is None else rings
-    signs = [float(np.sign(geo.ring_area(X))) for X, _ in rings]
-    k = int(np.argmax([abs(geo.ring_area(X)) for X, _ in rings]))
+    areas = np.array([geo.ring_area(X) for X, _ in rings])
+    signs = np.sign(areas)
+    k = int(np.argmax(np.abs(areas)))
     outer, nodes = rings[k]
-
-    def around(j):  # the winding number just outside ring j: the rings that contain it
-        return sum(signs[i] for i, (X, _) in enumerate(rings) if i != j and geo.points_in_ring(rings[j][0][:1], X)[0])
-
-    holes = [X for j, (X, _) in enumerate(rings) if j != k and geo.points_in_ring(X[:1], outer)[0]
-             and (evenodd or (around(j) != 0 and around(j) + signs[j] == 0))]
+    # contains[i, j]: ring j's first point lies inside ring i (i != j); each ring tested once
+    firsts = np.array([X[0] for X, _ in rings])
+    contains = np.array([geo.points_in_ring(firsts, X) for X, _ in rings])
+    np.fill_diagonal(contains, False)
+    around = signs @ contains  # the winding number just outside each ring
+    depth = contains.sum(axis=0)  # how many rings contain it
+    holes = [j for j in range(len(rings)) if j != k and contains[k, j]
+             and (evenodd or (around[j] != 0 and around[j] + signs[j] == 0))]
     # Nested deeper than a hole (an island in a hole) is not part of this outline.
-    holes = [h for h in holes if not any(o is not h and geo.points_in_ring(h[:1], o)[0] for o in holes)]
-
-    def starts_a_piece(j):  # filled just inside ring j, not just outside it: a piece's own rim
-        outside = sum(1 for i, (X, _) in enumerate(rings) if i != j and geo.points_in_ring(rings[j][0][:1], X)[0])
-        return outside % 2 == 0 if evenodd else around(j) == 0 and signs[j] != 0
-
-    outline = make_outline(outer, holes, name=where, kind="svg", nodes=nodes)
+    holes = [j for j in holes if not any(contains[i, j] for i in holes)]
+    # other rings filled just inside and not just outside: the rims of pieces the outline leaves
+    # out (apart from it, or islands in its holes)
+    rims = (depth % 2 == 0 if evenodd else around == 0) & (signs != 0)
+    rims[k] = False
+    outline = make_outline(outer, [rings[j][0] for j in holes], name=where, kind="svg", nodes=nodes)
     outline.colour = colour  # the fill's, where it is a colour (render --fill auto)
-    outline.left_out = sum(1 for j in range(len(rings)) if j != k and starts_a_piece(j))
+    outline.left_out = int(rims.sum())
     return outline
