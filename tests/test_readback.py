@@ -192,3 +192,22 @@ def test_a_premultiplied_lent_frame_is_written_with_straight_alpha(tmp_path):
 
     np.testing.assert_array_equal(iio.imread(item["path"])[0, 0], (128, 64, 0, 128))
     assert png.encode_png(readback.unpremultiply(image)) == (tmp_path / "a_0000.png").read_bytes()
+
+
+@pytest.mark.parametrize("background", [(1.0, 1.0, 1.0), None], ids=["rgb", "rgba"])
+def test_a_contact_sheet_of_lent_frames_is_the_sheet_of_copied_ones(tmp_path, ctx, monkeypatch, background):
+    from gpumorph.export.contact_sheet import ContactSheet
+
+    morph = Morph(gallery.example("spiral", 150), device="cpu")
+    sheets = []
+    for route in ("moderngl", "persistent"):
+        monkeypatch.setattr(readback, "HOST_COPY", route)
+        sheet = ContactSheet(tmp_path / f"sheet_{route}.png", tile_width=24)
+        with Renderer(ctx, morph.triangles, morph.angles, size=(8, 6)) as renderer:
+            assert sheet.watch(renderer).lends_frames == (route == "persistent")  # the tap lends as its renderer
+        render_animation(morph, tmp_path / route / "f_####.png", count=6, size=(48, 36), background=background,
+                         ctx=ctx, progress=False, contact_sheet=sheet)
+        assert sheet.write() and sheet.rendered == 6
+        sheets.append((tmp_path / f"sheet_{route}.png").read_bytes())
+        assert sorted(os.listdir(tmp_path / route)) == [f"f_{k:04d}.png" for k in range(6)]
+    assert sheets[0] == sheets[1]
