@@ -196,6 +196,8 @@ def test_pair_says_which_drawing_lost_pieces(tmp_path):
     ('<rect width="100%" height="100%" fill="white"/><path d="M10 10 H40 V40 H10 Z"/>', 0),
     ('<path d="M10 10 H40 V40 H10 Z"/><rect x="50" y="50" width="9" height="9" fill="none"/>'
      '<rect id="a" x="70" y="70" width="9" height="9" fill="none" stroke="red"/>', 1),  # paints nothing; a frame
+    ('<defs><path id="d" d="M0 0 H5 V5 Z"/></defs><path id="a" d="M10 10 H40 V40 H10 Z"/>'
+     '<use href="#d" x="50"/><use href="#d" x="70" style="visibility: hidden"/><text x="5" y="95">label</text>', 1),
     ('<path d="M10 10 H40 V40 H10 Z"/><path d="M60 60 H90 V90 H60 Z" style="visibility: hidden"/>'
      '<g style="display: none"><path d="M60 10 H90 V40 H60 Z"/></g><defs><path d="M0 0 H5 V5 Z"/></defs>', 0),
 ])

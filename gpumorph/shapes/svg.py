@@ -132,9 +132,11 @@ def _chosen(root, chosen, outline: Outline, path_id) -> Outline:
 
 def _painted_shape(element, matrix, paint, canvas) -> bool:
     """Whether ``element`` is a shape that paints something, filled or stroked, other than a
-    background: a visible path, polygon or polyline, or a rect, circle or ellipse of lengths
-    read_svg reads that is not a rect covering the whole canvas."""
+    background: a visible path, polygon or polyline, a rect, circle or ellipse of lengths
+    read_svg reads that is not a rect covering the whole canvas, or a <use> clone."""
     tag = element.tag.rsplit("}", 1)[-1]
+    if tag == "use":  # a clone of a shape, drawn where it stands
+        return not paint.invisible
     stroked = paint.stroke is not None and paint.stroke.strip().lower() != "none"
     if tag not in SHAPES or paint.invisible or (paint.no_fill and not stroked):
         return False
