@@ -159,22 +159,28 @@ def test_exporters_files(tmp_path, text, area, holes, box):
     ("M10 10 H40 V40 H10 Z M60 60 L90 60 Z", "evenodd", 0),  # a flat subpath paints no area
     ("M10 10 H40 V40 H10 Z M60 60 L90 60 Z", "nonzero", 0),
 ])
-def test_an_outline_counts_the_separate_pieces_it_leaves_out(tmp_path, d, fill_rule, left_out):
+def test_an_outline_counts_the_other_parts_it_leaves_out(tmp_path, d, fill_rule, left_out):
     outline = _read(tmp_path, f'<path fill-rule="{fill_rule}" d="{d}"/>')
     assert outline.left_out == left_out
 
 
-def test_pair_says_which_drawing_lost_pieces(tmp_path):
-    """The pair's line names the pieces left out, of the drawing they came from; none, no word."""
+def _svg(tmp_path, name, body):
+    path = tmp_path / name
+    path.write_text(f'<svg xmlns="http://www.w3.org/2000/svg">{body}</svg>')
+    return path
+
+
+def test_pair_says_what_it_left_out_of_which_drawing(tmp_path):
+    """The pair's line names the parts left out and the shapes passed over, of the drawing they
+    came from; none, no word."""
     from PIL import Image
 
     from gpumorph.shapes import compatible_pair
 
-    two = tmp_path / "two.svg"
-    two.write_text('<svg xmlns="http://www.w3.org/2000/svg">'
-                   '<path d="M10 10 H40 V40 H10 Z M60 60 H90 V90 H60 Z"/></svg>')
-    one = tmp_path / "one.svg"
-    one.write_text('<svg xmlns="http://www.w3.org/2000/svg"><circle cx="50" cy="50" r="30"/></svg>')
+    two = _svg(tmp_path, "two.svg", '<path d="M10 10 H40 V40 H10 Z M60 60 H90 V90 H60 Z"/>')
+    three = _svg(tmp_path, "three.svg", '<path d="M10 10 H40 V40 H10 Z"/><path d="M60 60 H90 V90 H60 Z"/>'
+                                        '<path d="M60 10 H90 V40 H60 Z"/>')
+    one = _svg(tmp_path, "one.svg", '<circle cx="50" cy="50" r="30"/>')
     blobs = np.full((60, 80), 255, np.uint8)
     blobs[10:50, 5:40] = 0
     blobs[20:30, 50:60] = blobs[40:45, 65:75] = 0  # two specks beside the shape
@@ -185,6 +191,10 @@ def test_pair_says_which_drawing_lost_pieces(tmp_path):
     assert pair.notes[-1].endswith("; left out 2 other parts of the target drawing (a pair morphs one "
                                    "connected shape)")
     assert pair.provenance["pieces_left_out"] == [0, 2]
+    pair = compatible_pair(one, three, triangles=300)
+    assert pair.notes[-1].endswith("; passed over 2 other shapes of the target drawing (--path reads a shape by "
+                                   "its id)")
+    assert pair.provenance["shapes_passed_over"] == [0, 2]
     assert "left out" not in compatible_pair(one, one, triangles=300).notes[-1]
 
 
@@ -207,17 +217,3 @@ def test_an_svg_outline_counts_the_other_shapes_it_passed_over(tmp_path, body, p
     assert read_outline(svg).passed_over == passed_over
     if passed_over:  # an id chooses: nothing passed over
         assert read_outline(svg, path_id="a").passed_over == 0
-
-
-def test_pair_says_which_drawing_had_shapes_passed_over(tmp_path):
-    from gpumorph.shapes import compatible_pair
-
-    two = tmp_path / "two.svg"
-    two.write_text('<svg xmlns="http://www.w3.org/2000/svg"><path d="M10 10 H40 V40 H10 Z"/>'
-                   '<path d="M60 60 H90 V90 H60 Z"/><path d="M60 10 H90 V40 H60 Z"/></svg>')
-    one = tmp_path / "one.svg"
-    one.write_text('<svg xmlns="http://www.w3.org/2000/svg"><circle cx="50" cy="50" r="30"/></svg>')
-    pair = compatible_pair(one, two, triangles=300)
-    assert pair.notes[-1].endswith("; passed over 2 other shapes of the target drawing (--path reads a shape by "
-                                   "its id)")
-    assert pair.provenance["shapes_passed_over"] == [0, 2]
