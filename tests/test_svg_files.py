@@ -217,3 +217,28 @@ def test_an_svg_outline_counts_the_other_shapes_it_passed_over(tmp_path, body, p
     assert read_outline(svg).passed_over == passed_over
     if passed_over:  # an id chooses: nothing passed over
         assert read_outline(svg, path_id="a").passed_over == 0
+
+
+@pytest.mark.parametrize("body, box", [
+    ('<svg x="50" y="0" width="100" height="100" viewBox="0 0 10 10"><rect x="1" y="1" width="2" height="2"/></svg>',
+     [60, 80, 10, 30]),  # viewBox scaled by 10 into the viewport
+    ('<svg width="100" height="50" viewBox="0 0 10 10"><rect width="10" height="10"/></svg>',
+     [25, 75, 0, 50]),  # xMidYMid meet: scale 5, centred across
+    ('<svg width="100" height="50" viewBox="0 0 10 10" preserveAspectRatio="none"><rect width="10" height="10"/></svg>',
+     [0, 100, 0, 50]),
+    ('<svg width="100" height="50" viewBox="0 0 10 10" preserveAspectRatio="xMinYMin slice">'
+     '<rect width="10" height="10"/></svg>', [0, 100, 0, 100]),
+    ('<svg width="100" height="50" viewBox="0 0 10 10" preserveAspectRatio="xMaxYMax">'
+     '<rect width="10" height="10"/></svg>', [50, 100, 0, 50]),
+    ('<svg x="50%" width="50%" height="100%" viewBox="0 0 10 10"><rect width="10" height="10"/></svg>',
+     [100, 200, 0, 100]),  # percentages of the root's 200 x 100
+    ('<svg x="5" y="5"><rect width="10" height="10"/></svg>', [5, 15, 5, 15]),  # no viewBox: placed only
+    ('<g transform="translate(10 0)"><svg width="20" height="20" viewBox="0 0 2 2"><svg x="1" width="1" height="1" '
+     'viewBox="0 0 4 4"><rect width="4" height="4"/></svg></svg></g>', [20, 30, 0, 10]),  # nested twice
+])
+def test_a_nested_svg_places_its_shapes_in_its_viewport(tmp_path, body, box):
+    svg = tmp_path / "nested.svg"
+    svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 200 100">{body}</svg>')
+    X = read_outline(svg).outer
+    got = [X[:, 0].min(), X[:, 0].max(), -X[:, 1].max(), -X[:, 1].min()]  # x0 x1 y0 y1, y down as in SVG
+    np.testing.assert_allclose(got, box, atol=1e-9)

@@ -23,6 +23,7 @@ from gpumorph.shapes import geometry as geo
 from gpumorph.shapes.outline import Outline, make_outline
 from gpumorph.shapes.svg_path import NUMBER, extent, parse_path, sample_segment
 from gpumorph.shapes.svg_style import Styles, parse_colour
+from gpumorph.shapes.svg_viewport import LENGTH_UNITS, viewport_size, viewport_transform
 
 # Curves are sampled at least this finely, relative to the drawing's bounding box.
 _SAMPLES_PER_SIZE = 1000
@@ -30,8 +31,6 @@ _TRANSFORM = re.compile(r"(matrix|translate|scale|rotate|skewX|skewY)\s*\(([^)]*
 SHAPES = ("path", "polygon", "polyline", "rect", "circle", "ellipse")
 _SHAPE_NAMES = "<path>, <polygon>, <polyline>, <rect>, <circle> or <ellipse>"
 _LENGTH = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(px|in|cm|mm|pt|pc)?\s*")
-# user units (px) per unit of an absolute length, as CSS defines them
-_UNITS = {None: 1.0, "px": 1.0, "in": 96.0, "cm": 96.0 / 2.54, "mm": 96.0 / 25.4, "pt": 96.0 / 72.0, "pc": 16.0}
 
 
 def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
@@ -192,15 +191,20 @@ class Paint(NamedTuple):
 def _walk(element, matrix):
     """(element, its full transform, its Paint) for the element and its descendants that are
     drawn, in document order (not inside _NOT_DRAWN containers, not hidden by display: none;
-    styles as svg_style reads them)."""
+    styles as svg_style reads them; a nested <svg>'s viewport placed as SVG places it)."""
     styles = Styles(element)
+    root, canvas = element, _canvas(element)
     # a stack, not recursion: groups nested thousands deep are still read
-    stack = [(element, matrix, Paint())]
+    stack = [(element, matrix, Paint(), None if canvas is None else (canvas[1] - canvas[0], canvas[3] - canvas[2]))]
     while stack:
-        element, matrix, paint = stack.pop()
-        if not isinstance(element.tag, str) or element.tag.rsplit("}", 1)[-1] in _NOT_DRAWN or styles.hidden(element):
+        element, matrix, paint, viewport = stack.pop()
+        tag = element.tag.rsplit("}", 1)[-1] if isinstance(element.tag, str) else None
+        if tag is None or tag in _NOT_DRAWN or styles.hidden(element):
             continue
         matrix = matrix @ _parse_transform(element.get("transform", ""))
+        if tag == "svg" and element is not root:
+            matrix = matrix @ viewport_transform(element, viewport)
+            viewport = viewport_size(element, viewport)
         fill, rule, visibility, stroke = (styles.value(element, name)
                                           for name in ("fill", "fill-rule", "visibility", "stroke"))
         paint = Paint(paint.fill if fill is None else fill,
@@ -208,7 +212,7 @@ def _walk(element, matrix):
                       paint.invisible if visibility is None else visibility.strip().lower() in ("hidden", "collapse"),
                       paint.stroke if stroke is None else stroke)
         yield element, matrix, paint
-        stack.extend((child, matrix, paint) for child in reversed(element))
+        stack.extend((child, matrix, paint, viewport) for child in reversed(element))
 
 
 def _parse_transform(text: str) -> np.ndarray:
@@ -251,7 +255,7 @@ def _length(element, name: str, where: str) -> float | None:
     if not match:
         raise MeshError(f"{where}: cannot read its {name}={text!r} (give a number, or px, in, cm, mm, pt, pc; "
                         f"not a percentage or em)")
-    value = float(match.group(1)) * _UNITS[match.group(2)]
+    value = float(match.group(1)) * LENGTH_UNITS[match.group(2)]
     if not math.isfinite(value) or value < 0 and name not in ("x", "y", "cx", "cy"):
         raise MeshError(f"{where}: its {name}={text!r} is " + ("negative" if value < 0 else "not finite"))
     return value
