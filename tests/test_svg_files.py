@@ -233,6 +233,12 @@ def test_an_svg_outline_counts_the_other_shapes_it_passed_over(tmp_path, body, p
     ('<svg x="50%" width="50%" height="100%" viewBox="0 0 10 10"><rect width="10" height="10"/></svg>',
      [100, 200, 0, 100]),  # percentages of the root's 200 x 100
     ('<svg x="5" y="5"><rect width="10" height="10"/></svg>', [5, 15, 5, 15]),  # no viewBox: placed only
+    ('<svg width="-50%" height="100" viewBox="0 0 10 10" preserveAspectRatio="none"><rect width="10" height="10"/>'
+     '</svg>', [0, 200, 0, 100]),  # a negative width is invalid: the default 100 %, not a mirror
+    ('<svg width="100" height="50" viewBox="0 0 10 10" preserveAspectRatio="xMinYMin foo">'
+     '<rect width="10" height="10"/></svg>', [25, 75, 0, 50]),  # not of the grammar: xMidYMid meet
+    ('<svg width="0" height="10"><rect width="50" height="50"/></svg><rect x="1" y="2" width="3" height="4"/>',
+     [1, 4, 2, 6]),  # a viewport of width 0 draws nothing
     ('<g transform="translate(10 0)"><svg width="20" height="20" viewBox="0 0 2 2"><svg x="1" width="1" height="1" '
      'viewBox="0 0 4 4"><rect width="4" height="4"/></svg></svg></g>', [20, 30, 0, 10]),  # nested twice
 ])
@@ -242,3 +248,23 @@ def test_a_nested_svg_places_its_shapes_in_its_viewport(tmp_path, body, box):
     X = read_outline(svg).outer
     got = [X[:, 0].min(), X[:, 0].max(), -X[:, 1].max(), -X[:, 1].min()]  # x0 x1 y0 y1, y down as in SVG
     np.testing.assert_allclose(got, box, atol=1e-9)
+
+
+@pytest.mark.parametrize("body, box", [
+    ('<rect width="10" height="20" style="transform: translate(5px, 7px)"/>', [5, 15, 7, 27]),
+    ('<rect width="10" height="20" style="transform: rotate(90deg)"/>', [-20, 0, 0, 10]),
+    ('<rect width="10" height="20" style="transform: rotate(0.25turn)"/>', [-20, 0, 0, 10]),
+    ('<rect width="10" height="20" style="transform: rotate(1.5707963267948966rad)"/>', [-20, 0, 0, 10]),
+    ('<rect width="10" height="20" style="transform: skew(45deg)"/>', [0, 30, 0, 20]),
+    ('<style>.tall { transform: scaleY(2) translateX(3px) }</style><rect class="tall" width="10" height="20"/>',
+     [3, 13, 0, 40]),
+    # the style's transform is the element's, not the attribute's as well
+    ('<rect width="10" height="20" transform="translate(100 0)" style="transform: translateY(5px)"/>', [0, 10, 5, 25]),
+    ('<rect width="10" height="20" transform="translate(100 0)" style="transform: none"/>', [0, 10, 0, 20]),
+    ('<rect width="10" height="20" transform="translate(100 0) rotate(90 5 5)"/>', [90, 110, 0, 10]),
+])
+def test_a_css_transform_moves_the_shape_as_a_browser_does(tmp_path, body, box):
+    svg = tmp_path / "css.svg"
+    svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 200 100">{body}</svg>')
+    X = read_outline(svg).outer
+    np.testing.assert_allclose([X[:, 0].min(), X[:, 0].max(), -X[:, 1].max(), -X[:, 1].min()], box, atol=1e-9)

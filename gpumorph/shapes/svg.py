@@ -23,11 +23,11 @@ from gpumorph.shapes import geometry as geo
 from gpumorph.shapes.outline import Outline, make_outline
 from gpumorph.shapes.svg_path import NUMBER, extent, parse_path, sample_segment
 from gpumorph.shapes.svg_style import Styles, parse_colour
-from gpumorph.shapes.svg_viewport import LENGTH_UNITS, viewport_size, viewport_transform
+from gpumorph.shapes.svg_transform import (LENGTH_UNITS, parse_transform, viewport_drawn, viewport_size,
+                                           viewport_transform)
 
 # Curves are sampled at least this finely, relative to the drawing's bounding box.
 _SAMPLES_PER_SIZE = 1000
-_TRANSFORM = re.compile(r"(matrix|translate|scale|rotate|skewX|skewY)\s*\(([^)]*)\)")
 SHAPES = ("path", "polygon", "polyline", "rect", "circle", "ellipse")
 _SHAPE_NAMES = "<path>, <polygon>, <polyline>, <rect>, <circle> or <ellipse>"
 _LENGTH = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(px|in|cm|mm|pt|pc)?\s*")
@@ -201,8 +201,10 @@ def _walk(element, matrix):
         tag = element.tag.rsplit("}", 1)[-1] if isinstance(element.tag, str) else None
         if tag is None or tag in _NOT_DRAWN or styles.hidden(element):
             continue
-        matrix = matrix @ _parse_transform(element.get("transform", ""))
+        matrix = matrix @ parse_transform(styles.value(element, "transform") or "")  # a style's over the attribute
         if tag == "svg" and element is not root:
+            if not viewport_drawn(element, viewport):
+                continue
             matrix = matrix @ viewport_transform(element, viewport)
             viewport = viewport_size(element, viewport)
         fill, rule, visibility, stroke = (styles.value(element, name)
@@ -213,36 +215,6 @@ def _walk(element, matrix):
                       paint.stroke if stroke is None else stroke)
         yield element, matrix, paint
         stack.extend((child, matrix, paint, viewport) for child in reversed(element))
-
-
-def _parse_transform(text: str) -> np.ndarray:
-    total = np.eye(3)
-    for name, args in _TRANSFORM.findall(text):
-        v = [float(x) for x in NUMBER.findall(args)]
-        m = np.eye(3)
-        try:
-            if name == "matrix":
-                m[:2, :] = np.array(v[:6]).reshape(3, 2).T
-            elif name == "translate":
-                m[0, 2], m[1, 2] = v[0], (v[1] if len(v) > 1 else 0.0)
-            elif name == "scale":
-                m[0, 0], m[1, 1] = v[0], (v[1] if len(v) > 1 else v[0])
-            elif name == "rotate":
-                a = math.radians(v[0])
-                r = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
-                if len(v) >= 3:
-                    t, back = np.eye(3), np.eye(3)
-                    t[:2, 2], back[:2, 2] = v[1:3], [-v[1], -v[2]]
-                    r = t @ r @ back
-                m = r
-            elif name == "skewX":
-                m[0, 1] = math.tan(math.radians(v[0]))
-            else:
-                m[1, 0] = math.tan(math.radians(v[0]))
-        except (IndexError, ValueError):
-            raise MeshError(f"cannot read the SVG transform {name}({args})") from None
-        total = total @ m
-    return total
 
 
 def _length(element, name: str, where: str) -> float | None:
