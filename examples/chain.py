@@ -57,7 +57,8 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     from gpumorph import MorphChain
     from gpumorph.cli.chain import parse_durations
-    from gpumorph.export import FrameTimeline, render_animation, summary_line
+    from gpumorph.export import FrameTimeline, render_animation
+    from gpumorph.cli.scripts import print_render_summary
 
     K0, K1, K2, F = keyframes(args.triangles)
     chain = MorphChain([K0, K1, K2], F, durations=parse_durations(args.durations), device=args.device)
@@ -72,7 +73,7 @@ def main(argv=None) -> int:
           f"{folded} degenerate triangle-frames in {len(timeline)} frames")
     summary = render_animation(chain, args.output, times=timeline, size=args.size, samples=args.samples,
                                fps=args.fps, wireframe=args.wireframe, gl_backend=args.gl_backend, progress=False)
-    print(summary_line(summary))
+    print_render_summary(summary, args)
     return 0
 
 

@@ -68,8 +68,8 @@ def parse_args(argv):
 def main(argv=None) -> int:
     args = parse_args(argv)
     from gpumorph import Morph, gallery
-    from gpumorph.export import render_animation, summary_line
-    from gpumorph.cli.scripts import script_render_options
+    from gpumorph.export import render_animation
+    from gpumorph.cli.scripts import print_render_summary, script_render_options
     from gpumorph.render import Texturing, fit_uv
 
     pair = gallery.vortex(triangles=args.triangles, twist=2.0 * np.pi * args.twist)
@@ -84,7 +84,7 @@ def main(argv=None) -> int:
     print(f"vortex: {pair.n_triangles} triangles, centre turned {args.twist:g} times; "
           f"a {image.shape[1]}x{image.shape[0]} picture, {what}")
     summary = render_animation(morph, args.output, texture=texture, progress=False, **script_render_options(args))
-    print(summary_line(summary))
+    print_render_summary(summary, args)
     return 0
 
 

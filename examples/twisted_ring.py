@@ -36,7 +36,8 @@ def parse_args(argv):
 def main(argv=None) -> int:
     args = parse_args(argv)
     from gpumorph import Morph, gallery
-    from gpumorph.export import frame_times, render_animation, summary_line
+    from gpumorph.export import frame_times, render_animation
+    from gpumorph.cli.scripts import print_render_summary
     from gpumorph.cli.scripts import script_render_options
 
     pair = gallery.ring(triangles=args.triangles, turns=args.turns)
@@ -51,7 +52,7 @@ def main(argv=None) -> int:
           f"(outer rim .. inner rim); {morph.report['violations']} incoherent dual edges; "
           f"{folded} degenerate triangle-frames in {args.count} frames")
     summary = render_animation(morph, args.output, progress=False, **script_render_options(args))
-    print(summary_line(summary))
+    print_render_summary(summary, args)
     return 0
 
 

@@ -41,7 +41,8 @@ def parse_args(argv):
 def main(argv=None) -> int:
     args = parse_args(argv)
     from gpumorph import Morph, gallery
-    from gpumorph.export import render_animation, summary_line
+    from gpumorph.export import render_animation
+    from gpumorph.cli.scripts import print_render_summary
 
     start = time.perf_counter()
     pair = gallery.vortex(triangles=args.triangles, twist=2.0 * np.pi * args.twist)
@@ -58,7 +59,7 @@ def main(argv=None) -> int:
     options = {key: getattr(args, key)
                for key in ("count", "size", "samples", "fps", "ease", "wireframe", "gl_backend")}
     summary = render_animation(morph, args.output, progress=None, **options)
-    print(summary_line(summary))
+    print_render_summary(summary, args)
     return 0
 
 

@@ -95,8 +95,11 @@ def test_twisted_ring_gif_and_png_sequence(tmp_path, capsys, device, gl):
 
     folder = tmp_path / "frames"
     args = ["-o", str(folder / "ring_####.png"), "--count", "3", "--size", "64x48", "--triangles", "800",
-            "--device", device]
+            "--device", device, "--samples", "3"]
     assert module.main(args) == 0
+    # as `gpumorph render` says it: the samples asked for are not what the frames drew with
+    assert "gpumorph: note: the frames drew with 2 MSAA samples, not the 3 asked (MSAA takes powers of two)" \
+        in capsys.readouterr().err
     names = sorted(p.name for p in folder.iterdir())
     assert names == ["ring_0000.png", "ring_0001.png", "ring_0002.png"]
     first = iio.imread(folder / names[0])

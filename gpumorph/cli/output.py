@@ -195,7 +195,7 @@ def report_outcome(args, summary: dict, **extra) -> int:
         emit_json(summary_record(summary, exit_code, **extra))
         return exit_code
     print(summary_line(summary))
-    if (note := _samples_note(getattr(args, "samples", None), summary)) is not None:
+    if (note := samples_note(getattr(args, "samples", None), summary)) is not None:
         print(note, file=sys.stderr)
     for record in summary["failed"]:
         print(f"gpumorph: failed: frame {record['frame']} ({record['path']}): {record['error']}", file=sys.stderr)
@@ -210,7 +210,7 @@ def report_outcome(args, summary: dict, **extra) -> int:
     return exit_code
 
 
-def _samples_note(asked, summary: dict) -> str | None:
+def samples_note(asked, summary: dict) -> str | None:
     """The line that says the frames drew with fewer MSAA samples than --samples asked, or None
     (no frame drew, or they drew with what was asked; 1 means none, as 0). On a farm (a summary
     with "workers") the count is the fewest a worker drew with, 0 where none drew."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["morph_and_render", "parse_script_args", "script_parser", "script_render_options"]
+__all__ = ["morph_and_render", "parse_script_args", "print_render_summary", "script_parser", "script_render_options"]
 
 _RENDER_KEYS = ("count", "size", "samples", "fps", "wireframe", "gl_backend")
 
@@ -39,11 +39,24 @@ def morph_and_render(pair, args, **render_options) -> int:
     """A script's last step: the Morph of ``pair`` on ``args.device``, a line of its report,
     the render to ``args.output`` (the parsed rendering options, and ``render_options``), and
     the summary line; 0."""
-    from gpumorph.export import render_animation, summary_line
+    from gpumorph.export import render_animation
     from gpumorph.morph import Morph
 
     morph = Morph(pair, device=args.device)
     print(f"{morph.report['violations']} incoherent dual edges, {len(morph.report['inverted'])} inverted triangles")
     summary = render_animation(morph, args.output, progress=False, **script_render_options(args), **render_options)
-    print(summary_line(summary))
+    print_render_summary(summary, args)
     return 0
+
+
+def print_render_summary(summary: dict, args) -> None:
+    """A script's render, as `gpumorph render` reports it: the summary line, and on stderr the
+    note where the frames drew with fewer MSAA samples than ``args.samples`` asked."""
+    import sys
+
+    from gpumorph.cli.output import samples_note
+    from gpumorph.export import summary_line
+
+    print(summary_line(summary))
+    if (note := samples_note(getattr(args, "samples", None), summary)) is not None:
+        print(note, file=sys.stderr)
