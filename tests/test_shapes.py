@@ -811,3 +811,28 @@ def test_examples_draw_pair_and_render(tmp_path, capsys, name, files):
         assert (tmp_path / f).exists()
     pair = compatible_pair(tmp_path / files[0], tmp_path / files[1], triangles=300)
     assert check(pair, device="cpu")["coherent"]
+
+
+def test_fill_holes_morphs_drawings_with_different_numbers_of_holes(tmp_path, capsys):
+    """A ring into a disc is refused, naming --fill-holes; with it, the ring is morphed as a
+    disc, and the line and the provenance say so."""
+    from gpumorph.cli import main
+
+    t = np.linspace(0.0, 2.0 * np.pi, 64, endpoint=False)
+    circle = np.stack([np.cos(t), np.sin(t)], axis=1)
+    ring = {"outer": 2.0 * circle, "holes": [0.8 * circle[::-1]]}
+    with pytest.raises(MeshError, match=r"has 1 hole\(s\) but .* has 0: a compatible pair needs the same number "
+                                        r"\(pair --fill-holes morphs both as if they had none\)"):
+        compatible_pair(ring, circle, triangles=300)
+    pair = compatible_pair(ring, circle, triangles=300, fill_holes=True)
+    assert pair.provenance["holes_filled"] == [1, 0] and pair.notes[-1].endswith("; filled the source's 1 hole")
+    assert len(pair.provenance["outline_points"]) == 1  # one ring: no hole meshed
+    a, b, c = (pair.source[pair.triangles[:, k]] for k in range(3))
+    area = 0.5 * np.abs((b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0]).sum()
+    assert area == pytest.approx(4.0 * np.pi, rel=0.01)  # the whole disc of radius 2, its hole filled
+    path = tmp_path / "ring.json"
+    path.write_text(json.dumps({"outer": ring["outer"].tolist(), "holes": [h.tolist() for h in ring["holes"]]}))
+    np.savetxt(tmp_path / "disc.csv", circle, delimiter=",")
+    assert main(["pair", str(path), str(tmp_path / "disc.csv"), "-o", str(tmp_path / "p.npz"), "--triangles", "300",
+                 "--fill-holes"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("; filled the source's 1 hole")

@@ -52,6 +52,8 @@ def add_pair_command(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--threshold", type=unit_float, metavar="X",
                         help="pictures: inside where luminance < X (default: alpha >= 0.5; without alpha, or "
                              "where alpha is 0.5 or more everywhere, luminance < 0.5)")
+    parser.add_argument("--fill-holes", action="store_true",
+                        help="morph both shapes as if they had no holes (for drawings with different numbers of holes)")
     parser.add_argument("--overwrite", action="store_true", help="replace -o if it exists")
     add_memory_argument(parser)
     add_verbose_argument(parser)
@@ -76,6 +78,7 @@ def cmd_pair(args) -> int:
         match=args.match,
         path_id=args.path,
         threshold=args.threshold,
+        fill_holes=args.fill_holes,
     )
     with writing(output) as (temporary,):
         save_pair(pair, temporary)
@@ -93,7 +96,10 @@ def _check_size(args):
     wanted, source = args.triangles or DEFAULT_TRIANGLES, args.source
     if args.max_area is not None:  # read once, here, and built from
         source = read_outline(args.source, path_id=args.path, threshold=args.threshold)
-        wanted = check_max_area(args.max_area, abs(source.area), "--max-area")
+        from gpumorph.shapes.geometry import ring_area
+
+        area = abs(ring_area(source.outer)) if args.fill_holes else abs(source.area)  # filled: the outer ring's
+        wanted = check_max_area(args.max_area, area, "--max-area")
     least = max(wanted, COARSE_TRIANGLES_PER_POINT * (args.points or 0))
     estimate = MemoryEstimate()
     estimate.add("Python and the outline readers", "host", PYTHON_BYTES)

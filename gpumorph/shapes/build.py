@@ -89,6 +89,7 @@ def compatible_pair(
     threshold: float | None = None,
     name: str | None = None,
     max_bytes: int = DEFAULT_MAX_INPUT_BYTES,
+    fill_holes: bool = False,
 ) -> MeshPair:
     """A compatible pair of triangulations of two outlines, valid in both.
 
@@ -103,6 +104,8 @@ def compatible_pair(
     path_id: the SVG element id to read (one id, or a (source, target) pair).
     threshold: luminance threshold for PNGs (default: their alpha channel).
     max_bytes: the largest outline file read (default 2 GiB).
+    fill_holes: morph both shapes as if they had no holes (a letter O into an I); the
+        provenance (``holes_filled``) and the summary say how many each had.
 
     Each outline is built scaled by a power of two to unit size, and the result scaled back
     exactly: the pair does not depend on the outlines' units. Coordinates must be within
@@ -117,6 +120,9 @@ def compatible_pair(
     ids = path_id if isinstance(path_id, (tuple, list)) else (path_id, path_id)
     source, source_exponent = _unit_sized(load_outline(src, "source", ids[0], threshold, max_bytes))
     target, target_exponent = _unit_sized(load_outline(dst, "target", ids[1], threshold, max_bytes))
+    filled = [len(source.holes), len(target.holes)] if fill_holes else [0, 0]
+    if fill_holes:
+        source, target = (dataclasses.replace(o, holes=[]) for o in (source, target))
     landmarks = parse_landmarks(match)
     given_area = max_area
     if max_area is not None:
@@ -176,6 +182,7 @@ def compatible_pair(
         "pieces_left_out": [source.left_out, target.left_out],
         # other shapes of each SVG drawing, not read (pair --path reads a shape by its id)
         "shapes_passed_over": [source.passed_over, target.passed_over],
+        "holes_filled": filled,  # fill_holes: the holes each drawing had
         "outline_points": corr.counts,
         "boundary_vertices": int(boundary.sum()),
         "ring_vertices": int(ring_count),
@@ -275,6 +282,8 @@ def summary(provenance: dict) -> str:
         + "".join(f"; passed over {n} other shape{'s' if n > 1 else ''} of the {which} drawing (--path reads "
                   "a shape by its id)"
                   for n, which in zip(provenance.get("shapes_passed_over", (0, 0)), ("source", "target")) if n)
+        + "".join(f"; filled the {which}'s {n} hole{'s' if n > 1 else ''}"
+                  for n, which in zip(provenance.get("holes_filled", (0, 0)), ("source", "target")) if n)
     )
 
 

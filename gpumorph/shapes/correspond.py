@@ -107,7 +107,7 @@ def correspond(source: Outline, target: Outline, points: int, match=None) -> Cor
     if len(source.holes) != len(target.holes):
         raise MeshError(
             f"{source.name} has {len(source.holes)} hole(s) but {target.name} has {len(target.holes)}: "
-            f"a compatible pair needs the same number"
+            f"a compatible pair needs the same number (pair --fill-holes morphs both as if they had none)"
         )
     info = {"points": n}
     if match is None or len(match) == 0:
