@@ -40,6 +40,7 @@ def main(argv=None) -> int:
     import imageio.v3 as iio
 
     from gpumorph import Morph, gallery
+    from gpumorph.cli.scripts import print_render_summary
     from gpumorph.export import render_animation
     from gpumorph.export.contact_sheet import ContactSheet
     from gpumorph.morph import check
@@ -69,6 +70,7 @@ def main(argv=None) -> int:
     summary = render_animation(morphs["coherent"], gif, count=args.count, size=args.size, samples=args.samples,
                                fps=args.fps, gl_backend=args.gl_backend, overwrite=True, contact_sheet=sheet)
     sheet.write()
+    print_render_summary(summary, args)
     print(f"wrote {gif} ({summary['frames']} frames) and {sheet.path}: {len(sheet.tiles)} tiles")
     return 0
 

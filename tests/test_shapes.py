@@ -455,13 +455,15 @@ def test_svg_filled_shapes_win_over_outlines_drawn_with_fill_none(tmp_path):
 def test_svg_style_sheets_hide_and_unfill_as_exporters_write_them(tmp_path):
     """Illustrator writes its styles as classes in a <style> sheet (often in CDATA): a class
     with display:none hides a layer, one with fill:none marks a frame; an id rule outranks a
-    class, a class a tag, and the style attribute all of them."""
+    class, a class a tag, and the style attribute all of them; an !important rule outranks
+    every rule that is not."""
     svg = tmp_path / "illustrator.svg"
     svg.write_text(
         '<svg xmlns="http://www.w3.org/2000/svg"><defs><style><![CDATA[ /* exported */ .st0{fill:none;stroke:#000;}'
-        ' .st1 { fill: #C00 } .off, .gone{display: NONE !important} path{fill:none} #keep{display:inline} ]]>'
-        '</style></defs>'
+        ' .st1 { fill: #C00 } .off{display: NONE !important} .gone{display: none} path{fill:none}'
+        ' #keep, #forced {display:inline} ]]></style></defs>'
         '<g class="off"><polygon id="hidden" points="0,0 90,0 0,90"/></g>'
+        '<polygon id="forced" class="off" points="0,0 80,0 0,80"/>'
         '<rect class="st0" id="frame" x="-9" y="-9" width="99" height="99"/>'
         '<path id="plain" d="M0 0 H5 V5 Z"/>'  # unfilled by the tag rule
         '<path id="shape" class="st1" d="M0 0 H20 V10 Z"/>'  # the class outranks the tag rule
@@ -469,8 +471,9 @@ def test_svg_style_sheets_hide_and_unfill_as_exporters_write_them(tmp_path):
         "</svg>"
     )
     assert read_outline(svg).name.endswith("path id='shape'")
-    with pytest.raises(MeshError, match="the element with id 'hidden' is not drawn"):
-        read_outline(svg, path_id="hidden")
+    for hidden in ("hidden", "forced"):  # forced: the class's !important outranks the id rule
+        with pytest.raises(MeshError, match=f"the element with id '{hidden}' is not drawn"):
+            read_outline(svg, path_id=hidden)
     assert read_outline(svg, path_id="keep").area == pytest.approx(24.5)
     svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><style>.a{fill:none}</style>'
                    '<path id="one" class="a" d="M0 0 H5 V5 Z" style="fill:red"/>'
@@ -836,3 +839,10 @@ def test_fill_holes_morphs_drawings_with_different_numbers_of_holes(tmp_path, ca
     assert main(["pair", str(path), str(tmp_path / "disc.csv"), "-o", str(tmp_path / "p.npz"), "--triangles", "300",
                  "--fill-holes"]) == 0
     assert capsys.readouterr().out.rstrip().endswith("; filled the source's 1 hole")
+    pair = compatible_pair(circle, ring, triangles=300, fill_holes=True)
+    assert pair.provenance["holes_filled"] == [0, 1] and pair.notes[-1].endswith("; filled the target's 1 hole")
+    # --max-area counts the filled area: the disc's 4 pi, not the ring's 3.36 pi
+    code = main(["pair", str(path), str(tmp_path / "disc.csv"), "-o", str(tmp_path / "q.npz"), "--max-area", "1e-7",
+                 "--fill-holes"])
+    err = capsys.readouterr().err
+    assert code == 2 and "the source's area, 12.5" in err, err

@@ -206,8 +206,9 @@ def test_pair_says_what_it_left_out_of_which_drawing(tmp_path):
     ('<rect width="100%" height="100%" fill="white"/><path d="M10 10 H40 V40 H10 Z"/>', 0),
     ('<path d="M10 10 H40 V40 H10 Z"/><rect x="50" y="50" width="9" height="9" fill="none"/>'
      '<rect id="a" x="70" y="70" width="9" height="9" fill="none" stroke="red"/>', 1),  # paints nothing; a frame
-    ('<defs><path id="d" d="M0 0 H5 V5 Z"/></defs><path id="a" d="M10 10 H40 V40 H10 Z"/>'
-     '<use href="#d" x="50"/><use href="#d" x="70" style="visibility: hidden"/><text x="5" y="95">label</text>', 1),
+    ('<defs><path id="d" d="M0 0 H5 V5 Z"/><text id="t">label</text></defs><path id="a" d="M10 10 H40 V40 H10 Z"/>'
+     '<use href="#d" x="50"/><use href="#d" x="70" style="visibility: hidden"/><text x="5" y="95">label</text>'
+     '<use href="#t"/><use href="#missing"/><use/>', 1),  # a clone of a shape; not of text, nothing, or hidden
     ('<path d="M10 10 H40 V40 H10 Z"/><path d="M60 60 H90 V90 H60 Z" style="visibility: hidden"/>'
      '<g style="display: none"><path d="M60 10 H90 V40 H60 Z"/></g><defs><path d="M0 0 H5 V5 Z"/></defs>', 0),
 ])
@@ -239,6 +240,8 @@ def test_an_svg_outline_counts_the_other_shapes_it_passed_over(tmp_path, body, p
      '<rect width="10" height="10"/></svg>', [25, 75, 0, 50]),  # not of the grammar: xMidYMid meet
     ('<svg width="0" height="10"><rect width="50" height="50"/></svg><rect x="1" y="2" width="3" height="4"/>',
      [1, 4, 2, 6]),  # a viewport of width 0 draws nothing
+    ('<svg viewBox="0 0 0 10"><rect width="50" height="50"/></svg><rect x="1" y="2" width="3" height="4"/>',
+     [1, 4, 2, 6]),  # nor one whose viewBox has a width of 0
     ('<g transform="translate(10 0)"><svg width="20" height="20" viewBox="0 0 2 2"><svg x="1" width="1" height="1" '
      'viewBox="0 0 4 4"><rect width="4" height="4"/></svg></svg></g>', [20, 30, 0, 10]),  # nested twice
 ])
@@ -262,6 +265,30 @@ def test_a_nested_svg_places_its_shapes_in_its_viewport(tmp_path, body, box):
     ('<rect width="10" height="20" transform="translate(100 0)" style="transform: translateY(5px)"/>', [0, 10, 5, 25]),
     ('<rect width="10" height="20" transform="translate(100 0)" style="transform: none"/>', [0, 10, 0, 20]),
     ('<rect width="10" height="20" transform="translate(100 0) rotate(90 5 5)"/>', [90, 110, 0, 10]),
+    ('<rect width="10" height="20" style="transform: rotate(100grad)"/>', [-20, 0, 0, 10]),
+    ('<rect width="10" height="10" style="transform: skew(30deg, 10deg)"/>',
+     [0, 10 + 10 * np.tan(np.pi / 6), 0, 10 + 10 * np.tan(np.pi / 18)]),  # x += tan 30° y, y += tan 10° x
+    ('<rect width="10" height="20" style="transform: translate(1in, 0.5in)"/>', [96, 106, 48, 68]),
+    ('<rect width="10" height="20" style="transform: scale(50%)"/>', [0, 5, 0, 10]),
+    # a sheet's over the attribute, the style's over the sheet's, an !important sheet's over the style's
+    ('<style>#r { transform: translate(5px, 0) }</style><rect id="r" width="10" height="20" '
+     'transform="translate(100 0)"/>', [5, 15, 0, 20]),
+    ('<style>#r { transform: translate(5px, 0) }</style><rect id="r" width="10" height="20" '
+     'style="transform: translate(50px, 0)"/>', [50, 60, 0, 20]),
+    ('<style>#r { transform: translate(5px, 0) !important }</style><rect id="r" width="10" height="20" '
+     'style="transform: translate(50px, 0)"/>', [5, 15, 0, 20]),
+    # values CSS does not read, or cannot resolve without a box, are dropped: the attribute stays
+    ('<rect width="10" height="20" transform="translate(100 0)" style="transform: rotate(90)"/>', [100, 110, 0, 20]),
+    ('<rect width="10" height="20" transform="translate(100 0)" style="transform: foo"/>', [100, 110, 0, 20]),
+    ('<rect width="10" height="20" transform="translate(100 0)" style="transform: translate(50%)"/>',
+     [100, 110, 0, 20]),
+    ('<rect width="10" height="20" transform="translate(100 0)" style="transform: rotateZ(90deg)"/>',
+     [100, 110, 0, 20]),
+    ('<rect width="10" height="20" transform="translate(100 0)" style="transform: rotate(45 deg)"/>',
+     [100, 110, 0, 20]),
+    # the attribute reads SVG's numbers as before: no units
+    ('<rect width="10" height="20" transform="rotate(90)"/>', [-20, 0, 0, 10]),
+    ('<rect width="10" height="20" transform="translate(1e1,2E0)"/>', [10, 20, 2, 22]),
 ])
 def test_a_css_transform_moves_the_shape_as_a_browser_does(tmp_path, body, box):
     svg = tmp_path / "css.svg"

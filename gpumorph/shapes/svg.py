@@ -6,8 +6,10 @@ Straight segments keep exactly their end points; curves are sampled finely (at l
 1/1000 of the drawing's size), and :mod:`~gpumorph.shapes.correspond` resamples the result by
 arc length. SVG's y axis points down: y is negated, so the outline is upright in the mesh.
 The outline's nodes (what landmark indices count) are the segments' end points, in order.
-The path data itself is read and sampled in :mod:`gpumorph.shapes.svg_path`, and styles
-(display, fill, fill-rule) come from :mod:`gpumorph.shapes.svg_style`.
+The path data itself is read and sampled in :mod:`gpumorph.shapes.svg_path`, styles
+(display, visibility, fill, fill-rule, stroke, transform) come from
+:mod:`gpumorph.shapes.svg_style`, and transforms and nested viewports are worked out in
+:mod:`gpumorph.shapes.svg_transform`.
 """
 from __future__ import annotations
 
@@ -23,8 +25,8 @@ from gpumorph.shapes import geometry as geo
 from gpumorph.shapes.outline import Outline, make_outline
 from gpumorph.shapes.svg_path import NUMBER, extent, parse_path, sample_segment
 from gpumorph.shapes.svg_style import Styles, parse_colour
-from gpumorph.shapes.svg_transform import (LENGTH_UNITS, parse_transform, viewport_drawn, viewport_size,
-                                           viewport_transform)
+from gpumorph.shapes.svg_transform import (LENGTH_UNITS, parse_css_transform, parse_transform, viewport_drawn,
+                                           viewport_size, viewport_transform)
 
 # Curves are sampled at least this finely, relative to the drawing's bounding box.
 _SAMPLES_PER_SIZE = 1000
@@ -124,18 +126,35 @@ def _chosen(root, chosen, outline: Outline, path_id) -> Outline:
     the drawing paints (none counted where an id chose)."""
     if path_id is None:
         canvas = _canvas(root)
+        ids = {element.get("id"): element for element in root.iter() if element.get("id")}
         outline.passed_over = sum(1 for element, matrix, paint in _walk(root, np.eye(3))
-                                  if element is not chosen and _painted_shape(element, matrix, paint, canvas))
+                                  if element is not chosen and _painted_shape(element, matrix, paint, canvas, ids))
     return outline
 
 
-def _painted_shape(element, matrix, paint, canvas) -> bool:
+def _transform(element, styles) -> np.ndarray:
+    """The element's transform: CSS's property where a style or a sheet sets one that CSS
+    reads, in place of the attribute (as browsers do, a value it cannot read is dropped)."""
+    attribute = element.get("transform")
+    value = styles.value(element, "transform")
+    if value is not None and value != attribute:
+        css = parse_css_transform(value)
+        if css is not None:
+            return css
+    return parse_transform(attribute or "")
+
+
+def _painted_shape(element, matrix, paint, canvas, ids) -> bool:
     """Whether ``element`` is a shape that paints something, filled or stroked, other than a
     background: a visible path, polygon or polyline, a rect, circle or ellipse of lengths
-    read_svg reads that is not a rect covering the whole canvas, or a <use> clone."""
+    read_svg reads that is not a rect covering the whole canvas, or a visible <use> of an
+    element (``ids``: by id) that is or holds such a shape (its paint not judged)."""
     tag = element.tag.rsplit("}", 1)[-1]
-    if tag == "use":  # a clone of a shape, drawn where it stands
-        return not paint.invisible
+    if tag == "use":  # a clone, drawn where it stands
+        href = element.get("href") or element.get("{http://www.w3.org/1999/xlink}href") or ""
+        target = ids.get(href[1:]) if href.startswith("#") else None
+        return not paint.invisible and target is not None and any(
+            isinstance(e.tag, str) and e.tag.rsplit("}", 1)[-1] in SHAPES for e in target.iter())
     stroked = paint.stroke is not None and paint.stroke.strip().lower() != "none"
     if tag not in SHAPES or paint.invisible or (paint.no_fill and not stroked):
         return False
@@ -201,7 +220,7 @@ def _walk(element, matrix):
         tag = element.tag.rsplit("}", 1)[-1] if isinstance(element.tag, str) else None
         if tag is None or tag in _NOT_DRAWN or styles.hidden(element):
             continue
-        matrix = matrix @ parse_transform(styles.value(element, "transform") or "")  # a style's over the attribute
+        matrix = matrix @ _transform(element, styles)
         if tag == "svg" and element is not root:
             if not viewport_drawn(element, viewport):
                 continue

@@ -1,8 +1,10 @@
-"""The style of SVG elements as far as choosing an outline needs it: ``display`` and ``fill``,
-from an element's ``style`` attribute, the file's ``<style>`` sheets (selectors ``.class``,
-``#id`` and ``tag``, as Illustrator and Inkscape write them; other selectors are not read) and
-its presentation attributes, in the order CSS gives them (style, then the sheet's most specific
-rule, the later of equals, then the attribute)."""
+"""The style of SVG elements as far as choosing and placing an outline needs it (``display``,
+``visibility``, ``fill``, ``fill-rule``, ``stroke``, ``transform``), from an element's
+``style`` attribute, the file's ``<style>`` sheets (selectors ``.class``, ``#id`` and ``tag``,
+as Illustrator and Inkscape write them; other selectors are not read) and its presentation
+attributes, in the order CSS gives them: an ``!important`` declaration of the style, then of
+the sheet's most specific rule (the later of equals), then the style's, the sheet's and last
+the attribute."""
 from __future__ import annotations
 
 import re
@@ -23,14 +25,19 @@ _RULE = re.compile(r"([^{}]+)\{([^{}]*)\}")
 _SIMPLE = re.compile(r"([.#]?)([A-Za-z_][\w-]*)")
 
 
-def _declarations(text: str) -> dict[str, str]:
-    """``name: value; ...`` -> {name: value}, names lower-case, values without !important."""
-    out = {}
+_IMPORTANT = re.compile(r"!\s*important\s*$", re.I)
+
+
+def _declarations(text: str) -> tuple[dict[str, str], dict[str, str]]:
+    """``name: value; ...`` -> ({name: value}, {name: value} of those marked !important),
+    names lower-case, values without the mark."""
+    normal, important = {}, {}
     for item in text.split(";"):
         name, colon, value = item.partition(":")
         if colon:
-            out[name.strip().lower()] = re.sub(r"!\s*important\s*$", "", value.strip(), flags=re.I).strip()
-    return out
+            marked = _IMPORTANT.search(value.strip())
+            (important if marked else normal)[name.strip().lower()] = _IMPORTANT.sub("", value.strip()).strip()
+    return normal, important
 
 
 class Styles:
@@ -65,13 +72,19 @@ class Styles:
         declared = self._cache.get(element)
         if declared is None:
             declared = dict(element.attrib)
+            rules = []
             if self._rules:
                 keys = [element.tag.rsplit("}", 1)[-1]] + [f".{c}" for c in element.get("class", "").split()]
                 if element.get("id"):
                     keys.append(f"#{element.get('id')}")
-                for _, rule in sorted(rank_rule for key in keys for rank_rule in self._rules.get(key, [])):
-                    declared.update(rule)
-            declared.update(_declarations(element.get("style", "")))
+                rules = [rule for _, rule in sorted(rank_rule for key in keys for rank_rule in self._rules.get(key, []))]
+            style = _declarations(element.get("style", ""))
+            for normal, _ in rules:
+                declared.update(normal)
+            declared.update(style[0])
+            for _, important in rules:
+                declared.update(important)
+            declared.update(style[1])
             self._cache[element] = declared
         return declared
 

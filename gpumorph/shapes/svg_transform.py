@@ -12,18 +12,25 @@ import numpy as np
 from gpumorph.mesh import MeshError
 from gpumorph.shapes.svg_path import NUMBER
 
-__all__ = ["LENGTH_UNITS", "parse_transform", "viewport_drawn", "viewport_size", "viewport_transform"]
+__all__ = ["LENGTH_UNITS", "parse_css_transform", "parse_transform", "viewport_drawn", "viewport_size",
+           "viewport_transform"]
 
 _LENGTH = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(px|in|cm|mm|pt|pc|%)?\s*")
 # user units (px) per unit of an absolute length, as CSS defines them
 LENGTH_UNITS = {None: 1.0, "px": 1.0, "in": 96.0, "cm": 96.0 / 2.54, "mm": 96.0 / 25.4, "pt": 96.0 / 72.0, "pc": 16.0}
 _ALIGN = {"Min": 0.0, "Mid": 0.5, "Max": 1.0}
 _ALIGNS = re.compile(r"x(Min|Mid|Max)Y(Min|Mid|Max)")
-# SVG's transform functions, and CSS's (a transform in a style or a sheet), with CSS's units
-_TRANSFORM = re.compile(r"(matrix|translate[XY]?|scale[XY]?|rotate|skew[XY]?)\s*\(([^)]*)\)")
-_ARGUMENT = re.compile(rf"({NUMBER.pattern})\s*(px|deg|rad|turn|grad)?")
-# an argument in SVG's units: lengths in px (user units), angles in degrees
-_ARGUMENT_UNITS = {None: 1.0, "px": 1.0, "deg": 1.0, "rad": 180.0 / math.pi, "turn": 360.0, "grad": 0.9}
+# SVG's transform functions (the attribute: numbers in user units and degrees), and CSS's (the
+# property, from a style or a sheet: lengths and angles with their units)
+_TRANSFORM = re.compile(r"(matrix|translate|scale|rotate|skewX|skewY)\s*\(([^)]*)\)")
+_CSS_TRANSFORM = re.compile(r"\s*([A-Za-z]+)\s*\(([^)]*)\)\s*")
+_CSS_ARGUMENT = re.compile(rf"\s*({NUMBER.pattern})([A-Za-z%]*)\s*")
+_ANGLES = {"deg": 1.0, "rad": 180.0 / math.pi, "turn": 360.0, "grad": 0.9}
+# each CSS function: the kind of its arguments, how many it takes, and SVG's function for them
+_CSS_FUNCTIONS = {"matrix": ("number", 6, 6), "translate": ("length", 1, 2), "translateX": ("length", 1, 1),
+                  "translateY": ("length", 1, 1), "scale": ("scale", 1, 2), "scaleX": ("scale", 1, 1),
+                  "scaleY": ("scale", 1, 1), "rotate": ("angle", 1, 1), "skew": ("angle", 1, 2),
+                  "skewX": ("angle", 1, 1), "skewY": ("angle", 1, 1)}
 
 
 def _length(element, name: str, reference: float | None, default):
@@ -60,8 +67,12 @@ def _view_box(element):
 
 
 def viewport_drawn(element, parent) -> bool:
-    """False for a nested <svg> of width or height 0, which SVG does not draw."""
+    """False for a nested <svg> of width or height 0, or whose viewBox has a width or height
+    of 0, which SVG does not draw."""
     pw, ph = parent if parent is not None else (None, None)
+    box = [float(v) for v in NUMBER.findall(element.get("viewBox", ""))]
+    if len(box) == 4 and (box[2] == 0 or box[3] == 0):
+        return False
     return _length(element, "width", pw, pw) != 0 and _length(element, "height", ph, ph) != 0
 
 
@@ -104,37 +115,78 @@ def viewport_transform(element, parent) -> np.ndarray:
 
 
 def parse_transform(text: str) -> np.ndarray:
-    """The matrix of an SVG transform attribute, or of a CSS transform (px lengths; angles in
-    deg, rad, turn or grad; translateX/Y, scaleX/Y, skew); "none" and "" are the identity."""
+    """The matrix of an SVG transform attribute (matrix, translate, scale, rotate, skewX,
+    skewY; numbers in user units and degrees); "" is the identity."""
     total = np.eye(3)
     for name, args in _TRANSFORM.findall(text):
-        v = [float(x) * _ARGUMENT_UNITS[unit or None] for x, unit in _ARGUMENT.findall(args)]
-        m = np.eye(3)
-        if name in ("translateX", "translateY", "scaleX", "scaleY") and v:
-            rest = 0.0 if name.startswith("translate") else 1.0
-            name, v = name[:-1], ([v[0], rest] if name.endswith("X") else [rest, v[0]])
-        try:
-            if name == "matrix":
-                m[:2, :] = np.array(v[:6]).reshape(3, 2).T
-            elif name == "translate":
-                m[0, 2], m[1, 2] = v[0], (v[1] if len(v) > 1 else 0.0)
-            elif name == "scale":
-                m[0, 0], m[1, 1] = v[0], (v[1] if len(v) > 1 else v[0])
-            elif name == "skew":
-                m[0, 1], m[1, 0] = math.tan(math.radians(v[0])), math.tan(math.radians(v[1] if len(v) > 1 else 0.0))
-            elif name == "rotate":
-                a = math.radians(v[0])
-                r = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
-                if len(v) >= 3:
-                    t, back = np.eye(3), np.eye(3)
-                    t[:2, 2], back[:2, 2] = v[1:3], [-v[1], -v[2]]
-                    r = t @ r @ back
-                m = r
-            elif name == "skewX":
-                m[0, 1] = math.tan(math.radians(v[0]))
-            else:
-                m[1, 0] = math.tan(math.radians(v[0]))
-        except (IndexError, ValueError):
-            raise MeshError(f"cannot read the SVG transform {name}({args})") from None
-        total = total @ m
+        total = total @ _matrix(name, [float(x) for x in NUMBER.findall(args)], f"{name}({args})")
     return total
+
+
+def parse_css_transform(text: str) -> np.ndarray | None:
+    """The matrix of a CSS ``transform`` value (matrix, translate, translateX/Y, scale,
+    scaleX/Y, rotate, skew, skewX/Y; lengths in px, in, cm, mm, pt or pc, angles in deg, rad,
+    turn or grad, scales as numbers or percentages; "none" the identity), or None where the
+    value is not one CSS reads or needs a box to resolve (a percentage length, em, a 3-D
+    function): a browser then drops the declaration."""
+    text = text.strip()
+    if text == "none":
+        return np.eye(3)
+    total, position = np.eye(3), 0
+    while position < len(text):
+        call = _CSS_TRANSFORM.match(text, position)
+        if call is None or call.group(1) not in _CSS_FUNCTIONS:
+            return None
+        position = call.end()
+        name, kind, least, most = call.group(1), *_CSS_FUNCTIONS[call.group(1)]
+        values = []
+        for argument in call.group(2).split(","):
+            match = _CSS_ARGUMENT.fullmatch(argument)
+            if match is None:
+                return None
+            value, unit = float(match.group(1)), match.group(2)
+            if kind == "length" and (unit in LENGTH_UNITS or (unit == "" and value == 0)):
+                values.append(value * LENGTH_UNITS.get(unit or None, 1.0))
+            elif kind == "angle" and (unit in _ANGLES or (unit == "" and value == 0)):
+                values.append(value * _ANGLES.get(unit, 1.0))
+            elif kind == "scale" and unit in ("", "%"):
+                values.append(value / 100.0 if unit == "%" else value)
+            elif kind == "number" and unit == "":
+                values.append(value)
+            else:
+                return None
+        if not least <= len(values) <= most:
+            return None
+        if name in ("translateX", "scaleX"):
+            name, values = name[:-1], [values[0], 0.0 if name == "translateX" else 1.0]
+        elif name in ("translateY", "scaleY"):
+            name, values = name[:-1], [0.0 if name == "translateY" else 1.0, values[0]]
+        total = total @ _matrix(name, values, call.group(0))
+    return total
+
+
+def _matrix(name: str, v: list, what: str) -> np.ndarray:
+    m = np.eye(3)
+    try:
+        if name == "matrix":
+            m[:2, :] = np.array(v[:6]).reshape(3, 2).T
+        elif name == "translate":
+            m[0, 2], m[1, 2] = v[0], (v[1] if len(v) > 1 else 0.0)
+        elif name == "scale":
+            m[0, 0], m[1, 1] = v[0], (v[1] if len(v) > 1 else v[0])
+        elif name == "skew":
+            m[0, 1], m[1, 0] = math.tan(math.radians(v[0])), math.tan(math.radians(v[1] if len(v) > 1 else 0.0))
+        elif name == "rotate":
+            a = math.radians(v[0])
+            m = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+            if len(v) >= 3:
+                t, back = np.eye(3), np.eye(3)
+                t[:2, 2], back[:2, 2] = v[1:3], [-v[1], -v[2]]
+                m = t @ m @ back
+        elif name == "skewX":
+            m[0, 1] = math.tan(math.radians(v[0]))
+        else:
+            m[1, 0] = math.tan(math.radians(v[0]))
+    except (IndexError, ValueError):
+        raise MeshError(f"cannot read the SVG transform {what.strip()}") from None
+    return m
