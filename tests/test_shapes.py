@@ -237,18 +237,20 @@ def test_png_reader_alpha_threshold_and_holes(tmp_path):
     iio.imwrite(tmp_path / "disc.png", grey)
     disc = read_outline(tmp_path / "disc.png", threshold=0.5)
     assert disc.area == pytest.approx(np.pi * 30**2, rel=0.03) and not disc.holes and disc.left_out == 0
-    grey[58:62, 78:82] = 255  # a hole with a dot inside: the dot is a part left out
+    grey[58:62, 78:82] = 255  # a hole with a dot inside: a speck, under 0.2 % of the shape, not a part
     grey[60, 80] = 0
     iio.imwrite(tmp_path / "dot.png", grey)
     dot = read_outline(tmp_path / "dot.png", threshold=0.5)
-    assert len(dot.holes) == 1 and dot.left_out == 1
+    assert len(dot.holes) == 1 and dot.left_out == 0
     block = np.full((120, 160), 255, dtype=np.uint8)
     block[10:110, 30:130] = 0  # 10,000 pixels: a hole under 20 is a speck, filled
     block[50:54, 50:54] = 255
     block[52, 52] = 0  # its dot joins the shape with it
+    block[2:4, 2:4] = block[115, 150] = 0  # specks (under 20 pixels): not parts
+    block[112:118, 2:6] = 0  # 24 pixels: a part
     iio.imwrite(tmp_path / "speck.png", block)
     speck = read_outline(tmp_path / "speck.png", threshold=0.5)
-    assert not speck.holes and speck.left_out == 0
+    assert not speck.holes and speck.left_out == 1
     iio.imwrite(tmp_path / "empty.png", np.zeros((20, 20, 4), dtype=np.uint8))
     with pytest.raises(MeshError, match="empty.png: the silhouette is empty"):
         read_outline(tmp_path / "empty.png")

@@ -34,7 +34,8 @@ class Outline:
             silhouette), else None.
         left_out: how many other parts of the drawing the outline leaves out: an SVG shape's
             other subpaths that begin a filled area outside its outline or in its holes (each
-            judged by its first point), a picture's other regions. A pair morphs one connected
+            judged by its first point), a picture's other regions (specks under
+            raster.MIN_HOLE_FRACTION of its area not counted). A pair morphs one connected
             shape.
         passed_over: how many other shapes of an SVG drawing paint something, besides the one
             read (a background rect not counted; 0 where an id chose the shape).

@@ -134,8 +134,10 @@ def trace_outline(field: np.ndarray, level: float, *, name: str = "image", how: 
     k = int(np.argmax(areas))
     holes = [r for j, r in enumerate(rings) if j != k]
     outline = make_outline(rings[k], holes, name=name, kind="png")
-    # the other regions (those in its holes too), less those that filled specks joined to it
-    outline.left_out = int(np.unique(labels[(labels > 0) & ~shape]).size)
+    # the other regions (those in its holes too), less those that filled specks joined to it,
+    # and less specks themselves: regions under MIN_HOLE_FRACTION of the shape, as for holes
+    other = np.bincount(labels[(labels > 0) & ~shape], minlength=count + 1)
+    outline.left_out = int(np.sum(other >= max(4.0, MIN_HOLE_FRACTION * shape.sum())))
     if colours is not None:
         mean = np.clip(colours[shape].mean(axis=0), 0.0, 1.0)
         outline.colour = tuple(float(c) for c in np.resize(mean, 3))
