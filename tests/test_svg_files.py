@@ -295,3 +295,38 @@ def test_a_css_transform_moves_the_shape_as_a_browser_does(tmp_path, body, box):
     svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 200 100">{body}</svg>')
     X = read_outline(svg).outer
     np.testing.assert_allclose([X[:, 0].min(), X[:, 0].max(), -X[:, 1].max(), -X[:, 1].min()], box, atol=1e-9)
+
+
+@pytest.mark.parametrize("body, box, passed_over", [
+    ('<defs><path id="p" d="M0 0 H10 V10 H0 Z"/></defs><use href="#p" x="5" y="7"/>', [5, 15, 7, 17], 0),
+    ('<defs><symbol id="s" viewBox="0 0 10 10"><rect width="10" height="10"/></symbol></defs>'
+     '<use xlink:href="#s" x="20" width="50" height="50"/>', [20, 70, 0, 50], 0),  # a symbol fitted into the use
+    ('<defs><symbol id="s" viewBox="0 0 10 10"><rect width="10" height="10"/></symbol></defs>'
+     '<use href="#s" x="20" width="50" height="20"/>', [35, 55, 0, 20], 0),  # xMidYMid meet
+    ('<defs><path id="p" d="M0 0 H10 V10 H0 Z"/></defs><g transform="translate(100 0)"><use href="#p" x="5"/></g>'
+     '<use href="#p" x="50" y="50"/>', [105, 115, 0, 10], 1),  # the second clone is another shape
+    ('<g id="g"><use href="#g"/><rect width="3" height="3"/></g>', [0, 3, 0, 3], 0),  # a clone of itself: once
+    ('<defs><path id="p" d="M0 0 H10 V10 H0 Z"/></defs><use href="#p" style="display: none"/>'
+     '<rect x="1" y="2" width="3" height="4"/>', [1, 4, 2, 6], 0),
+])
+def test_a_use_draws_what_it_clones_where_it_stands(tmp_path, body, box, passed_over):
+    svg = tmp_path / "use.svg"
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg" xmlns:xlink="http://www.w3.org/1999/xlink" '
+                   f'viewBox="0 0 200 100">{body}</svg>')
+    outline = read_outline(svg)
+    X = outline.outer
+    np.testing.assert_allclose([X[:, 0].min(), X[:, 0].max(), -X[:, 1].max(), -X[:, 1].min()], box, atol=1e-9)
+    assert outline.passed_over == passed_over
+
+
+def test_a_shape_in_defs_is_read_by_its_id_where_a_use_draws_it(tmp_path):
+    svg = tmp_path / "use.svg"
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><defs><path id="p" d="M0 0 H10 V10 H0 Z"/>'
+                   '<path id="q" d="M0 0 H3 V3 Z"/></defs><use href="#p" x="5"/></svg>')
+    X = read_outline(svg, path_id="p").outer
+    assert X[:, 0].min() == pytest.approx(5)
+    with pytest.raises(MeshError, match="the element with id 'q' is not drawn"):
+        read_outline(svg, path_id="q")
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><use href="other.svg#p"/></svg>')
+    with pytest.raises(MeshError, match="<use> references to another file: unlink the clones"):
+        read_outline(svg)

@@ -25,8 +25,9 @@ from gpumorph.shapes import geometry as geo
 from gpumorph.shapes.outline import Outline, make_outline
 from gpumorph.shapes.svg_path import NUMBER, extent, parse_path, sample_segment
 from gpumorph.shapes.svg_style import Styles, parse_colour
-from gpumorph.shapes.svg_transform import (LENGTH_UNITS, parse_css_transform, parse_transform, viewport_drawn,
-                                           viewport_size, viewport_transform)
+from gpumorph.shapes.svg_transform import (LENGTH_UNITS, MAX_USE_DEPTH, parse_css_transform, parse_transform,
+                                           symbol_viewport, use_offset, use_target, viewport_drawn, viewport_size,
+                                           viewport_transform)
 
 # Curves are sampled at least this finely, relative to the drawing's bounding box.
 _SAMPLES_PER_SIZE = 1000
@@ -92,7 +93,8 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
             if path_id is None and no_fill:
                 unfilled["path"] = unfilled["path"] or (element, (closed, matrix, where, rings, evenodd, paint.colour))
                 continue
-            return _chosen(root, element, _outline(closed, matrix, where, rings, evenodd, paint.colour), path_id)
+            return _chosen(root, (element, matrix), _outline(closed, matrix, where, rings, evenodd, paint.colour),
+                           path_id)
         found = (element, (closed, matrix, where, None, evenodd, paint.colour))
         if tag == "rect" and _covers(_rings(closed, matrix), canvas):
             background = background or found
@@ -104,7 +106,7 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
     # background rectangle last
     for found in (basic, unfilled["path"], unfilled["basic"], background):
         if found is not None:
-            return _chosen(root, found[0], _outline(*found[1]), path_id)
+            return _chosen(root, (found[0], found[1][1]), _outline(*found[1]), path_id)
     if path_id is not None:
         if path_id in drawn:
             found = f" (ids found: {', '.join(ids[:10])})" if ids else ""
@@ -122,13 +124,15 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
 
 
 def _chosen(root, chosen, outline: Outline, path_id) -> Outline:
-    """The outline read from element ``chosen``, with ``passed_over``: how many other shapes
-    the drawing paints (none counted where an id chose)."""
+    """The outline read from ``chosen`` (an element and its transform: a <use> draws one
+    element in several places), with ``passed_over``: how many other shapes the drawing paints
+    (none counted where an id chose)."""
     if path_id is None:
         canvas = _canvas(root)
-        ids = {element.get("id"): element for element in root.iter() if element.get("id")}
-        outline.passed_over = sum(1 for element, matrix, paint in _walk(root, np.eye(3))
-                                  if element is not chosen and _painted_shape(element, matrix, paint, canvas, ids))
+        outline.passed_over = sum(
+            1 for element, matrix, paint in _walk(root, np.eye(3))
+            if not (element is chosen[0] and np.array_equal(matrix, chosen[1]))
+            and _painted_shape(element, matrix, paint, canvas))
     return outline
 
 
@@ -144,17 +148,12 @@ def _transform(element, styles) -> np.ndarray:
     return parse_transform(attribute or "")
 
 
-def _painted_shape(element, matrix, paint, canvas, ids) -> bool:
+def _painted_shape(element, matrix, paint, canvas) -> bool:
     """Whether ``element`` is a shape that paints something, filled or stroked, other than a
-    background: a visible path, polygon or polyline, a rect, circle or ellipse of lengths
-    read_svg reads that is not a rect covering the whole canvas, or a visible <use> of an
-    element (``ids``: by id) that is or holds such a shape (its paint not judged)."""
+    background: a visible path, polygon or polyline, or a rect, circle or ellipse of lengths
+    read_svg reads that is not a rect covering the whole canvas (a shape a <use> clones comes
+    from the walk as itself)."""
     tag = element.tag.rsplit("}", 1)[-1]
-    if tag == "use":  # a clone, drawn where it stands
-        href = element.get("href") or element.get("{http://www.w3.org/1999/xlink}href") or ""
-        target = ids.get(href[1:]) if href.startswith("#") else None
-        return not paint.invisible and target is not None and any(
-            isinstance(e.tag, str) and e.tag.rsplit("}", 1)[-1] in SHAPES for e in target.iter())
     stroked = paint.stroke is not None and paint.stroke.strip().lower() != "none"
     if tag not in SHAPES or paint.invisible or (paint.no_fill and not stroked):
         return False
@@ -172,8 +171,10 @@ def _hint(root) -> str:
     tags = {element.tag.rsplit("}", 1)[-1] for element in root.iter() if isinstance(element.tag, str)}
     if "text" in tags:
         return "; its <text> is not an outline: convert it to paths (Inkscape: Path > Object to Path)"
-    if "use" in tags:
-        return "; its shapes are <use> references: unlink the clones (Inkscape: Edit > Clone > Unlink Clone)"
+    if any(tag.rsplit("}", 1)[-1] == "use" and not use_target(element)
+           for element in root.iter() if isinstance(tag := element.tag, str)):
+        return ("; its shapes are <use> references to another file: unlink the clones (Inkscape: Edit > Clone > "
+                "Unlink Clone)")
     if "image" in tags:
         return "; it holds an embedded picture: give the picture itself (a PNG silhouette) instead"
     return ""
@@ -210,22 +211,30 @@ class Paint(NamedTuple):
 def _walk(element, matrix):
     """(element, its full transform, its Paint) for the element and its descendants that are
     drawn, in document order (not inside _NOT_DRAWN containers, not hidden by display: none;
-    styles as svg_style reads them; a nested <svg>'s viewport placed as SVG places it)."""
+    styles as svg_style reads them; a nested <svg>'s viewport placed as SVG places it; what a
+    <use> clones, after it, where it stands: translated by its x and y, a <symbol> fitted into
+    its width and height, inheriting the <use>'s paint)."""
     styles = Styles(element)
     root, canvas = element, _canvas(element)
-    # a stack, not recursion: groups nested thousands deep are still read
-    stack = [(element, matrix, Paint(), None if canvas is None else (canvas[1] - canvas[0], canvas[3] - canvas[2]))]
+    ids = {e.get("id"): e for e in root.iter() if e.get("id")}
+    # a stack, not recursion: groups nested thousands deep are still read. Each entry: the
+    # element, the transform and paint it inherits, the viewport's size, and the <use>
+    # elements cloning it (innermost last: a clone of an ancestor is not expanded again)
+    size = None if canvas is None else (canvas[1] - canvas[0], canvas[3] - canvas[2])
+    stack = [(element, matrix, Paint(), size, ())]
     while stack:
-        element, matrix, paint, viewport = stack.pop()
+        element, matrix, paint, viewport, uses = stack.pop()
         tag = element.tag.rsplit("}", 1)[-1] if isinstance(element.tag, str) else None
-        if tag is None or tag in _NOT_DRAWN or styles.hidden(element):
+        cloned_symbol = tag == "symbol" and uses and ids.get(use_target(uses[-1])) is element
+        if tag is None or (tag in _NOT_DRAWN and not cloned_symbol) or styles.hidden(element):
             continue
         matrix = matrix @ _transform(element, styles)
-        if tag == "svg" and element is not root:
-            if not viewport_drawn(element, viewport):
+        if (tag == "svg" and element is not root) or cloned_symbol:
+            frame = element if tag == "svg" else symbol_viewport(element, uses[-1])
+            if not viewport_drawn(frame, viewport):
                 continue
-            matrix = matrix @ viewport_transform(element, viewport)
-            viewport = viewport_size(element, viewport)
+            matrix = matrix @ viewport_transform(frame, viewport)
+            viewport = viewport_size(frame, viewport)
         fill, rule, visibility, stroke = (styles.value(element, name)
                                           for name in ("fill", "fill-rule", "visibility", "stroke"))
         paint = Paint(paint.fill if fill is None else fill,
@@ -233,7 +242,13 @@ def _walk(element, matrix):
                       paint.invisible if visibility is None else visibility.strip().lower() in ("hidden", "collapse"),
                       paint.stroke if stroke is None else stroke)
         yield element, matrix, paint
-        stack.extend((child, matrix, paint, viewport) for child in reversed(element))
+        if tag == "use":
+            target = ids.get(use_target(element))
+            chain = {id(u) for u in (*uses, element)}  # a clone holding one of these would clone itself
+            if target is not None and len(uses) < MAX_USE_DEPTH and not any(id(e) in chain for e in target.iter()):
+                stack.append((target, matrix @ use_offset(element, viewport), paint, viewport, (*uses, element)))
+            continue
+        stack.extend((child, matrix, paint, viewport, uses) for child in reversed(element))
 
 
 def _length(element, name: str, where: str) -> float | None:

@@ -1,19 +1,23 @@
 """Where an SVG element's contents go in its parent's user units: its transform (SVG's
-attribute, or CSS's property from a style or a sheet), and a nested <svg>'s viewport (its x, y,
-width and height, and its viewBox fitted in by preserveAspectRatio), as SVG defines them. As
+attribute, or CSS's property from a style or a sheet), a nested <svg>'s viewport (its x, y,
+width and height, and its viewBox fitted in by preserveAspectRatio), and what a <use> clones
+(moved by its x and y; a <symbol> fitted into its width and height), as SVG defines them. As
 browsers do, a viewport value that cannot be read is taken as absent."""
 from __future__ import annotations
 
 import math
 import re
+import xml.etree.ElementTree as ET
 
 import numpy as np
 
 from gpumorph.mesh import MeshError
 from gpumorph.shapes.svg_path import NUMBER
 
-__all__ = ["LENGTH_UNITS", "parse_css_transform", "parse_transform", "viewport_drawn", "viewport_size",
-           "viewport_transform"]
+__all__ = ["LENGTH_UNITS", "MAX_USE_DEPTH", "parse_css_transform", "parse_transform", "symbol_viewport",
+           "use_offset", "use_target", "viewport_drawn", "viewport_size", "viewport_transform"]
+
+MAX_USE_DEPTH = 32  # a <use> of a <use> of ...: deeper than any drawing needs
 
 _LENGTH = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(px|in|cm|mm|pt|pc|%)?\s*")
 # user units (px) per unit of an absolute length, as CSS defines them
@@ -190,3 +194,23 @@ def _matrix(name: str, v: list, what: str) -> np.ndarray:
     except (IndexError, ValueError):
         raise MeshError(f"cannot read the SVG transform {what.strip()}") from None
     return m
+
+
+def use_target(use) -> str:
+    """The id a <use> points at ("" where it points at none in this file)."""
+    href = use.get("href") or use.get("{http://www.w3.org/1999/xlink}href") or ""
+    return href[1:] if href.startswith("#") else ""
+
+
+def use_offset(use, parent) -> np.ndarray:
+    """translate(x, y) of a <use> (lengths or percentages of ``parent``, the viewport's size)."""
+    pw, ph = parent if parent is not None else (None, None)
+    return np.array([[1.0, 0.0, _length(use, "x", pw, 0.0)], [0.0, 1.0, _length(use, "y", ph, 0.0)], [0.0, 0.0, 1.0]])
+
+
+def symbol_viewport(symbol, use) -> ET.Element:
+    """A stand-in <svg> for a cloned <symbol>: its viewBox and preserveAspectRatio, and the
+    <use>'s width and height (SVG's 100 % where absent), at 0, 0 (use_offset moves it)."""
+    attrib = {k: v for k, v in symbol.attrib.items() if k in ("viewBox", "preserveAspectRatio")}
+    attrib.update({k: use.get(k) for k in ("width", "height") if use.get(k) is not None})
+    return ET.Element("svg", attrib)
