@@ -13,8 +13,6 @@ The path data itself is read and sampled in :mod:`gpumorph.shapes.svg_path`, sty
 """
 from __future__ import annotations
 
-import math
-import re
 import xml.etree.ElementTree as ET
 from typing import NamedTuple
 
@@ -24,16 +22,15 @@ from gpumorph.mesh import MeshError
 from gpumorph.shapes import geometry as geo
 from gpumorph.shapes.outline import Outline, make_outline
 from gpumorph.shapes.svg_path import NUMBER, extent, parse_path, sample_segment
+from gpumorph.shapes.svg_shapes import basic_shape, polygon_subpaths, shape_length
 from gpumorph.shapes.svg_style import Styles, parse_colour
-from gpumorph.shapes.svg_transform import (LENGTH_UNITS, MAX_USE_DEPTH, parse_css_transform, parse_transform,
-                                           symbol_viewport, use_offset, use_target, viewport_drawn, viewport_size,
-                                           viewport_transform)
+from gpumorph.shapes.svg_transform import (MAX_USE_DEPTH, parse_css_transform, parse_transform, symbol_viewport,
+                                           use_offset, use_target, viewport_drawn, viewport_size, viewport_transform)
 
 # Curves are sampled at least this finely, relative to the drawing's bounding box.
 _SAMPLES_PER_SIZE = 1000
 SHAPES = ("path", "polygon", "polyline", "rect", "circle", "ellipse")
 _SHAPE_NAMES = "<path>, <polygon>, <polyline>, <rect>, <circle> or <ellipse>"
-_LENGTH = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(px|in|cm|mm|pt|pc)?\s*")
 
 
 def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
@@ -66,12 +63,12 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
             continue
         where = f"{path}: {tag}" + (f" id={ident!r}" if ident else "")
         if tag in ("path", "polygon", "polyline"):
-            subpaths = parse_path(element.get("d", ""), where) if tag == "path" else _polygon(element, where, tag)
+            subpaths = parse_path(element.get("d", ""), where) if tag == "path" else polygon_subpaths(element, where, tag)
         elif path_id is None and (basic is not None or no_fill and unfilled["basic"] is not None):
             continue
         else:
             try:
-                subpaths = parse_path(_basic_shape(element, tag, where), where)
+                subpaths = parse_path(basic_shape(element, tag, where), where)
             except MeshError as error:  # e.g. a background rect of width="100%"
                 if path_id is not None:
                     raise
@@ -160,7 +157,7 @@ def _painted_shape(element, matrix, paint, canvas) -> bool:
     if tag in ("path", "polygon", "polyline"):
         return True
     try:
-        closed = [s for s in parse_path(_basic_shape(element, tag, tag), tag) if s[2]]
+        closed = [s for s in parse_path(basic_shape(element, tag, tag), tag) if s[2]]
     except MeshError:  # e.g. width="100%": a background, or nothing read_svg could read
         return False
     return bool(closed) and not (tag == "rect" and _covers(_rings(closed, matrix), canvas))
@@ -251,75 +248,6 @@ def _walk(element, matrix):
         stack.extend((child, matrix, paint, viewport, uses) for child in reversed(element))
 
 
-def _length(element, name: str, where: str) -> float | None:
-    """The attribute ``name`` as a length in user units (a number, or px, in, cm, mm, pt, pc);
-    None where it is absent or "auto"."""
-    text = element.get(name)
-    if text is None or text.strip() == "auto":
-        return None
-    match = _LENGTH.fullmatch(text)
-    if not match:
-        raise MeshError(f"{where}: cannot read its {name}={text!r} (give a number, or px, in, cm, mm, pt, pc; "
-                        f"not a percentage or em)")
-    value = float(match.group(1)) * LENGTH_UNITS[match.group(2)]
-    if not math.isfinite(value) or value < 0 and name not in ("x", "y", "cx", "cy"):
-        raise MeshError(f"{where}: its {name}={text!r} is " + ("negative" if value < 0 else "not finite"))
-    return value
-
-
-def _basic_shape(element, tag: str, where: str) -> str:
-    """The path data that SVG defines a <rect>, <circle> or <ellipse> to be ("" for one of no
-    area), its corners or quadrant points the nodes; clockwise on screen, as SVG draws them."""
-    def get(name):
-        value = _length(element, name, where)
-        return 0.0 if value is None else value
-
-    if tag == "rect":
-        x, y, w, h = get("x"), get("y"), get("width"), get("height")
-        rx, ry = _length(element, "rx", where), _length(element, "ry", where)
-        if rx is None:
-            rx = ry
-        if ry is None:
-            ry = rx
-        rx, ry = min(rx or 0.0, w / 2), min(ry or 0.0, h / 2)
-        if w <= 0 or h <= 0:
-            return ""
-        if rx <= 0 or ry <= 0:
-            return f"M{x!r},{y!r} H{x + w!r} V{y + h!r} H{x!r} Z"
-        arc = f"A{rx!r},{ry!r} 0 0 1"
-        return (f"M{x + rx!r},{y!r} H{x + w - rx!r} {arc} {x + w!r},{y + ry!r} V{y + h - ry!r} "
-                f"{arc} {x + w - rx!r},{y + h!r} H{x + rx!r} {arc} {x!r},{y + h - ry!r} V{y + ry!r} "
-                f"{arc} {x + rx!r},{y!r} Z")
-    cx, cy = get("cx"), get("cy")
-    if tag == "circle":
-        rx = ry = get("r")
-    else:  # SVG 2: a missing or "auto" radius of an ellipse takes the other's value
-        rx, ry = _length(element, "rx", where), _length(element, "ry", where)
-        rx, ry = (ry if rx is None else rx) or 0.0, (rx if ry is None else ry) or 0.0
-    if rx <= 0 or ry <= 0:
-        return ""
-    arc = f"A{rx!r},{ry!r} 0 0 1"
-    return (f"M{cx + rx!r},{cy!r} {arc} {cx!r},{cy + ry!r} {arc} {cx - rx!r},{cy!r} "
-            f"{arc} {cx!r},{cy - ry!r} {arc} {cx + rx!r},{cy!r} Z")
-
-
-def _polygon(element, where: str, tag: str = "polygon"):
-    """The one subpath of a <polygon> (closed) or a <polyline> (closed where its last point is
-    its first, else open: an outline is never closed by guesswork)."""
-    values = [float(x) for x in NUMBER.findall(element.get("points", ""))]
-    if len(values) % 2:
-        raise MeshError(f"{where}: its points attribute has an odd count of numbers")
-    points = np.array(values, dtype=float).reshape(-1, 2)
-    closed = True
-    if tag == "polyline":
-        closed = len(points) > 1 and bool(np.all(points[0] == points[-1]))
-        points = points[:-1] if closed else points
-    if len(points) < 1:
-        return []
-    segments = [("L", points[k], points[(k + 1) % len(points)]) for k in range(len(points) - (not closed))]
-    return [(segments, points[0], closed)]
-
-
 def _canvas(root) -> tuple[float, float, float, float] | None:
     """(x0, x1, y0, y1) of the drawing's canvas, upright (y negated), from the root's viewBox,
     else its width and height; None where neither says."""
@@ -327,7 +255,7 @@ def _canvas(root) -> tuple[float, float, float, float] | None:
     if len(box) == 4 and box[2] > 0 and box[3] > 0:
         return box[0], box[0] + box[2], -(box[1] + box[3]), -box[1]
     try:
-        width, height = _length(root, "width", "svg"), _length(root, "height", "svg")
+        width, height = shape_length(root, "width", "svg"), shape_length(root, "height", "svg")
     except MeshError:  # width="100%": no size of its own
         return None
     return (0.0, width, -height, 0.0) if width and height else None
