@@ -308,6 +308,16 @@ def test_a_css_transform_moves_the_shape_as_a_browser_does(tmp_path, body, box):
     ('<g id="g"><use href="#g"/><rect width="3" height="3"/></g>', [0, 3, 0, 3], 0),  # a clone of itself: once
     ('<defs><path id="p" d="M0 0 H10 V10 H0 Z"/></defs><use href="#p" style="display: none"/>'
      '<rect x="1" y="2" width="3" height="4"/>', [1, 4, 2, 6], 0),
+    ('<path id="p" d="M0 0 H10 V10 H0 Z"/><use href="#p"/>', [0, 10, 0, 10], 1),  # a clone in the same place
+    # uses that would clone each other are not drawn (SVG 2), whichever comes first
+    ('<g id="b"><use href="#a" y="50"/></g><g id="a"><rect width="3" height="3"/><use href="#b" x="50"/></g>',
+     [0, 3, 0, 3], 0),
+    ('<defs><symbol id="s" viewBox="0 0 10 10" style="display: none"><rect width="10" height="10"/></symbol>'
+     '</defs><use href="#s" width="50" height="50"/>', [0, 50, 0, 50], 0),  # a symbol's display: none is moot
+    ('<defs><svg id="s" viewBox="0 0 10 10" width="10" height="10"><rect width="10" height="10"/></svg></defs>'
+     '<use href="#s" width="50" height="50"/>', [0, 50, 0, 50], 0),  # the use's size is the svg's
+    ('<defs><path id="p" d="M0 0 H10 V10 H0 Z"/><path id="p" d="M0 0 H40 V40 H0 Z"/></defs><use href="#p"/>',
+     [0, 10, 0, 10], 0),  # the first element of an id, as getElementById finds it
 ])
 def test_a_use_draws_what_it_clones_where_it_stands(tmp_path, body, box, passed_over):
     svg = tmp_path / "use.svg"
@@ -330,3 +340,24 @@ def test_a_shape_in_defs_is_read_by_its_id_where_a_use_draws_it(tmp_path):
     svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><use href="other.svg#p"/></svg>')
     with pytest.raises(MeshError, match="<use> references to another file: unlink the clones"):
         read_outline(svg)
+
+
+def test_uses_past_the_limits_are_said_and_do_not_run_away(tmp_path):
+    """A chain of uses deeper than MAX_USE_DEPTH is not drawn, and the refusal says so; uses of
+    uses of ... (4 ** 12 clones in 2 kB) stop at MAX_CLONES, in seconds."""
+    from gpumorph.shapes.svg_transform import MAX_USE_DEPTH
+
+    svg = tmp_path / "deep.svg"
+    chain = "".join(f'<g id="u{k}"><use href="#u{k + 1}"/></g>' for k in range(MAX_USE_DEPTH + 2))
+    svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg"><defs>{chain}'
+                   f'<rect id="u{MAX_USE_DEPTH + 2}" width="5" height="5"/></defs><use href="#u0"/></svg>')
+    with pytest.raises(MeshError, match=rf"passed over 1 <use> clone\(s\) nested over {MAX_USE_DEPTH} deep"):
+        read_outline(svg)
+    levels = "".join(f'<g id="l{k}">' + "".join(f'<use href="#l{k + 1}" x="{i}"/>' for i in range(4)) + "</g>"
+                     for k in range(12))
+    svg.write_text(f'<svg xmlns="http://www.w3.org/2000/svg"><defs>{levels}<rect id="l12" width="5" height="5"/>'
+                   '</defs><rect width="9" height="9"/><use href="#l0"/></svg>')
+    start = time.perf_counter()
+    outline = read_outline(svg)
+    assert time.perf_counter() - start < 60 and outline.area == pytest.approx(81)
+    assert 0 < outline.passed_over <= 100_000

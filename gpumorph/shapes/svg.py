@@ -24,8 +24,9 @@ from gpumorph.shapes.outline import Outline, make_outline
 from gpumorph.shapes.svg_path import NUMBER, extent, parse_path, sample_segment
 from gpumorph.shapes.svg_shapes import basic_shape, polygon_subpaths, shape_length
 from gpumorph.shapes.svg_style import Styles, parse_colour
-from gpumorph.shapes.svg_transform import (MAX_USE_DEPTH, parse_css_transform, parse_transform, symbol_viewport,
-                                           use_offset, use_target, viewport_drawn, viewport_size, viewport_transform)
+from gpumorph.shapes.svg_transform import (MAX_CLONES, MAX_USE_DEPTH, cyclic_uses, element_ids, parse_css_transform,
+                                           parse_transform, symbol_viewport, use_offset, use_target, viewport_drawn,
+                                           viewport_size, viewport_transform)
 
 # Curves are sampled at least this finely, relative to the drawing's bounding box.
 _SAMPLES_PER_SIZE = 1000
@@ -47,7 +48,8 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
     ids, basic, passed, drawn = [], None, None, {}
     unfilled = {"path": None, "basic": None}  # the first of each kind with fill="none"
     background, canvas = None, _canvas(root)  # a rect that covers the whole canvas
-    for element, matrix, paint in _walk(root, np.eye(3)):
+    skipped = []  # <use> clones past the limits
+    for index, (element, matrix, paint) in enumerate(_walk(root, np.eye(3), skipped)):
         tag = element.tag.rsplit("}", 1)[-1]
         no_fill, evenodd = paint.no_fill, paint.evenodd
         if paint.invisible and tag in SHAPES:  # visibility: hidden
@@ -88,11 +90,10 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
                 passed = passed or f"{where}, which encloses no area"
                 continue
             if path_id is None and no_fill:
-                unfilled["path"] = unfilled["path"] or (element, (closed, matrix, where, rings, evenodd, paint.colour))
+                unfilled["path"] = unfilled["path"] or (index, (closed, matrix, where, rings, evenodd, paint.colour))
                 continue
-            return _chosen(root, (element, matrix), _outline(closed, matrix, where, rings, evenodd, paint.colour),
-                           path_id)
-        found = (element, (closed, matrix, where, None, evenodd, paint.colour))
+            return _chosen(root, index, _outline(closed, matrix, where, rings, evenodd, paint.colour), path_id)
+        found = (index, (closed, matrix, where, None, evenodd, paint.colour))
         if tag == "rect" and _covers(_rings(closed, matrix), canvas):
             background = background or found
         elif no_fill:
@@ -103,7 +104,7 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
     # background rectangle last
     for found in (basic, unfilled["path"], unfilled["basic"], background):
         if found is not None:
-            return _chosen(root, (found[0], found[1][1]), _outline(*found[1]), path_id)
+            return _chosen(root, found[0], _outline(*found[1]), path_id)
     if path_id is not None:
         if path_id in drawn:
             found = f" (ids found: {', '.join(ids[:10])})" if ids else ""
@@ -117,19 +118,19 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
         raise MeshError(f"{path}: no {_SHAPE_NAMES} with id {path_id!r} "
                         f"(ids found: {listed})")
     raise MeshError(f"{path}: no closed {_SHAPE_NAMES} found"
-                    + (f"; passed over {passed.removeprefix(f'{path}: ')}" if passed else "") + _hint(root))
+                    + (f"; passed over {passed.removeprefix(f'{path}: ')}" if passed else "")
+                    + (f"; passed over {len(skipped)} <use> clone(s) nested over {MAX_USE_DEPTH} deep or past "
+                       f"the first {MAX_CLONES:,}" if skipped else "") + _hint(root))
 
 
-def _chosen(root, chosen, outline: Outline, path_id) -> Outline:
-    """The outline read from ``chosen`` (an element and its transform: a <use> draws one
-    element in several places), with ``passed_over``: how many other shapes the drawing paints
-    (none counted where an id chose)."""
+def _chosen(root, chosen: int, outline: Outline, path_id) -> Outline:
+    """The outline read from the walk's element number ``chosen`` (a <use> draws one element
+    in several places), with ``passed_over``: how many other shapes the drawing paints (none
+    counted where an id chose)."""
     if path_id is None:
         canvas = _canvas(root)
-        outline.passed_over = sum(
-            1 for element, matrix, paint in _walk(root, np.eye(3))
-            if not (element is chosen[0] and np.array_equal(matrix, chosen[1]))
-            and _painted_shape(element, matrix, paint, canvas))
+        outline.passed_over = sum(1 for k, (element, matrix, paint) in enumerate(_walk(root, np.eye(3)))
+                                  if k != chosen and _painted_shape(element, matrix, paint, canvas))
     return outline
 
 
@@ -205,29 +206,33 @@ class Paint(NamedTuple):
         return (0.0, 0.0, 0.0) if self.fill is None else parse_colour(self.fill)
 
 
-def _walk(element, matrix):
+def _walk(element, matrix, skipped=None):
     """(element, its full transform, its Paint) for the element and its descendants that are
     drawn, in document order (not inside _NOT_DRAWN containers, not hidden by display: none;
     styles as svg_style reads them; a nested <svg>'s viewport placed as SVG places it; what a
     <use> clones, after it, where it stands: translated by its x and y, a <symbol> fitted into
-    its width and height, inheriting the <use>'s paint)."""
+    its width and height, inheriting the <use>'s paint; not a use whose clone would hold itself,
+    nor clones past MAX_USE_DEPTH deep or MAX_CLONES in all: ``skipped``, a list, gets those)."""
     styles = Styles(element)
     root, canvas = element, _canvas(element)
-    ids = {e.get("id"): e for e in root.iter() if e.get("id")}
+    ids = element_ids(root)
+    cyclic, clones = cyclic_uses(root, ids), 0
     # a stack, not recursion: groups nested thousands deep are still read. Each entry: the
     # element, the transform and paint it inherits, the viewport's size, and the <use>
-    # elements cloning it (innermost last: a clone of an ancestor is not expanded again)
+    # elements cloning it (innermost last)
     size = None if canvas is None else (canvas[1] - canvas[0], canvas[3] - canvas[2])
     stack = [(element, matrix, Paint(), size, ())]
     while stack:
         element, matrix, paint, viewport, uses = stack.pop()
         tag = element.tag.rsplit("}", 1)[-1] if isinstance(element.tag, str) else None
-        cloned_symbol = tag == "symbol" and uses and ids.get(use_target(uses[-1])) is element
-        if tag is None or (tag in _NOT_DRAWN and not cloned_symbol) or styles.hidden(element):
+        cloned = bool(uses) and ids.get(use_target(uses[-1])) is element  # what a <use> points at
+        if tag is None or (tag in _NOT_DRAWN and not (cloned and tag == "symbol")):
+            continue
+        if styles.hidden(element) and not (cloned and tag == "symbol"):  # a symbol's display: none is moot
             continue
         matrix = matrix @ _transform(element, styles)
-        if (tag == "svg" and element is not root) or cloned_symbol:
-            frame = element if tag == "svg" else symbol_viewport(element, uses[-1])
+        if (tag == "svg" and element is not root) or (cloned and tag == "symbol"):
+            frame = symbol_viewport(element, uses[-1]) if cloned else element
             if not viewport_drawn(frame, viewport):
                 continue
             matrix = matrix @ viewport_transform(frame, viewport)
@@ -241,9 +246,12 @@ def _walk(element, matrix):
         yield element, matrix, paint
         if tag == "use":
             target = ids.get(use_target(element))
-            chain = {id(u) for u in (*uses, element)}  # a clone holding one of these would clone itself
-            if target is not None and len(uses) < MAX_USE_DEPTH and not any(id(e) in chain for e in target.iter()):
-                stack.append((target, matrix @ use_offset(element, viewport), paint, viewport, (*uses, element)))
+            if target is not None and id(element) not in cyclic:
+                if len(uses) < MAX_USE_DEPTH and clones < MAX_CLONES:
+                    clones += 1
+                    stack.append((target, matrix @ use_offset(element, viewport), paint, viewport, (*uses, element)))
+                elif skipped is not None:
+                    skipped.append(element)
             continue
         stack.extend((child, matrix, paint, viewport, uses) for child in reversed(element))
 

@@ -14,10 +14,12 @@ import numpy as np
 from gpumorph.mesh import MeshError
 from gpumorph.shapes.svg_path import NUMBER
 
-__all__ = ["LENGTH_UNITS", "MAX_USE_DEPTH", "parse_css_transform", "parse_transform", "symbol_viewport",
-           "use_offset", "use_target", "viewport_drawn", "viewport_size", "viewport_transform"]
+__all__ = ["LENGTH_UNITS", "MAX_CLONES", "MAX_USE_DEPTH", "cyclic_uses", "element_ids", "parse_css_transform",
+           "parse_transform", "symbol_viewport", "use_offset", "use_target", "viewport_drawn", "viewport_size",
+           "viewport_transform"]
 
 MAX_USE_DEPTH = 32  # a <use> of a <use> of ...: deeper than any drawing needs
+MAX_CLONES = 100_000  # clones a walk expands, at most: uses of uses grow as a power
 
 _LENGTH = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(px|in|cm|mm|pt|pc|%)?\s*")
 # user units (px) per unit of an absolute length, as CSS defines them
@@ -208,9 +210,46 @@ def use_offset(use, parent) -> np.ndarray:
     return np.array([[1.0, 0.0, _length(use, "x", pw, 0.0)], [0.0, 1.0, _length(use, "y", ph, 0.0)], [0.0, 0.0, 1.0]])
 
 
-def symbol_viewport(symbol, use) -> ET.Element:
-    """A stand-in <svg> for a cloned <symbol>: its viewBox and preserveAspectRatio, and the
-    <use>'s width and height (SVG's 100 % where absent), at 0, 0 (use_offset moves it)."""
-    attrib = {k: v for k, v in symbol.attrib.items() if k in ("viewBox", "preserveAspectRatio")}
+def symbol_viewport(element, use) -> ET.Element:
+    """A stand-in <svg> for a cloned <symbol> or <svg>: its viewBox and preserveAspectRatio
+    (an <svg>'s x and y too), and the <use>'s width and height where it gives them, else the
+    element's (SVG's 100 % where neither does); the <use>'s x and y are use_offset's."""
+    keep = ("viewBox", "preserveAspectRatio") + (("x", "y", "width", "height") if _tag(element) == "svg" else ())
+    attrib = {k: v for k, v in element.attrib.items() if k in keep}
     attrib.update({k: use.get(k) for k in ("width", "height") if use.get(k) is not None})
     return ET.Element("svg", attrib)
+
+
+def _tag(element) -> str | None:
+    return element.tag.rsplit("}", 1)[-1] if isinstance(element.tag, str) else None
+
+
+def element_ids(root) -> dict:
+    """{id: element}, the first element of each id winning, as getElementById finds it."""
+    ids = {}
+    for element in root.iter():
+        if element.get("id"):
+            ids.setdefault(element.get("id"), element)
+    return ids
+
+
+def cyclic_uses(root, ids) -> set:
+    """The id() of each <use> whose clone would hold itself, directly or through other uses
+    (SVG 2: such a use is not drawn)."""
+    uses = [e for e in root.iter() if _tag(e) == "use"]
+    refers = {}  # id(use) -> the uses inside what it clones
+    for use in uses:
+        target = ids.get(use_target(use))
+        refers[id(use)] = [] if target is None else [id(e) for e in target.iter() if _tag(e) == "use"]
+    cyclic = set()
+    for use in uses:
+        seen, todo = set(), list(refers[id(use)])
+        while todo:
+            other = todo.pop()
+            if other == id(use):
+                cyclic.add(id(use))
+                break
+            if other not in seen:
+                seen.add(other)
+                todo.extend(refers.get(other, ()))
+    return cyclic
