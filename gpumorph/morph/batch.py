@@ -106,7 +106,7 @@ class FrameBatch:
         """The interleaved untranslated solutions at `times`, and the solve's info. cold: keep
         no history, fixed convergence checks, start from zero or from `keys`: the result is a
         function of `times` (and the keys) alone."""
-        k, d, n = self.size, self.device, self.n
+        k = self.size
         for f, t in enumerate(times):
             self._rhs_into(t, self.rhs, f, k)
         guess, first_check = None, None
