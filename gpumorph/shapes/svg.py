@@ -65,7 +65,8 @@ def read_svg(path, text: str, *, path_id: str | None = None) -> Outline:
             continue
         where = f"{path}: {tag}" + (f" id={ident!r}" if ident else "")
         if tag in ("path", "polygon", "polyline"):
-            subpaths = parse_path(element.get("d", ""), where) if tag == "path" else polygon_subpaths(element, where, tag)
+            subpaths = (parse_path(element.get("d", ""), where) if tag == "path"
+                        else polygon_subpaths(element, where, tag))
         elif path_id is None and (basic is not None or no_fill and unfilled["basic"] is not None):
             continue
         else:

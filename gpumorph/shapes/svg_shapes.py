@@ -4,18 +4,14 @@ units."""
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 
 from gpumorph.mesh import MeshError
 from gpumorph.shapes.svg_path import NUMBER
-from gpumorph.shapes.svg_transform import LENGTH_UNITS
+from gpumorph.shapes.svg_transform import LENGTH, LENGTH_UNITS
 
 __all__ = ["basic_shape", "polygon_subpaths", "shape_length"]
-
-_LENGTH = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(px|in|cm|mm|pt|pc)?\s*")
-
 
 def shape_length(element, name: str, where: str) -> float | None:
     """The attribute ``name`` as a length in user units (a number, or px, in, cm, mm, pt, pc);
@@ -23,8 +19,8 @@ def shape_length(element, name: str, where: str) -> float | None:
     text = element.get(name)
     if text is None or text.strip() == "auto":
         return None
-    match = _LENGTH.fullmatch(text)
-    if not match:
+    match = LENGTH.fullmatch(text)
+    if not match or match.group(2) == "%":
         raise MeshError(f"{where}: cannot read its {name}={text!r} (give a number, or px, in, cm, mm, pt, pc; "
                         f"not a percentage or em)")
     value = float(match.group(1)) * LENGTH_UNITS[match.group(2)]

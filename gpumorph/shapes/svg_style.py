@@ -77,7 +77,8 @@ class Styles:
                 keys = [element.tag.rsplit("}", 1)[-1]] + [f".{c}" for c in element.get("class", "").split()]
                 if element.get("id"):
                     keys.append(f"#{element.get('id')}")
-                rules = [rule for _, rule in sorted(rank_rule for key in keys for rank_rule in self._rules.get(key, []))]
+                ranked = sorted(rank_rule for key in keys for rank_rule in self._rules.get(key, []))
+                rules = [rule for _, rule in ranked]
             style = _declarations(element.get("style", ""))
             for normal, _ in rules:
                 declared.update(normal)

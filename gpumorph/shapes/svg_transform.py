@@ -14,14 +14,15 @@ import numpy as np
 from gpumorph.mesh import MeshError
 from gpumorph.shapes.svg_path import NUMBER
 
-__all__ = ["LENGTH_UNITS", "MAX_CLONES", "MAX_USE_DEPTH", "cyclic_uses", "element_ids", "parse_css_transform",
-           "parse_transform", "symbol_viewport", "use_offset", "use_target", "viewport_drawn", "viewport_size",
-           "viewport_transform"]
+__all__ = ["LENGTH", "LENGTH_UNITS", "MAX_CLONES", "MAX_USE_DEPTH", "cyclic_uses", "element_ids",
+           "parse_css_transform", "parse_transform", "symbol_viewport", "use_offset", "use_target",
+           "viewport_drawn", "viewport_size", "viewport_transform"]
 
 MAX_USE_DEPTH = 32  # a <use> of a <use> of ...: deeper than any drawing needs
 MAX_CLONES = 100_000  # clones a walk expands, at most: uses of uses grow as a power
 
-_LENGTH = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(px|in|cm|mm|pt|pc|%)?\s*")
+# a length: a number, and a unit or a percentage
+LENGTH = re.compile(rf"\s*({NUMBER.pattern})\s*(px|in|cm|mm|pt|pc|%)?\s*")
 # user units (px) per unit of an absolute length, as CSS defines them
 LENGTH_UNITS = {None: 1.0, "px": 1.0, "in": 96.0, "cm": 96.0 / 2.54, "mm": 96.0 / 25.4, "pt": 96.0 / 72.0, "pc": 16.0}
 _ALIGN = {"Min": 0.0, "Mid": 0.5, "Max": 1.0}
@@ -43,7 +44,7 @@ def _length(element, name: str, reference: float | None, default):
     """A viewport attribute in user units: a number, a length, or a percentage of
     ``reference`` (the parent viewport's width or height; ``default`` where that is unknown);
     ``default`` where absent or unreadable (a width or height below 0 too)."""
-    match = _LENGTH.fullmatch(element.get(name, ""))
+    match = LENGTH.fullmatch(element.get(name, ""))
     if not match:
         return default
     if match.group(2) == "%":
